@@ -1,0 +1,143 @@
+"""Skeleton and Clip, the in-memory model every format reads into, and forward kinematics.
+
+Units are whatever the source file uses until a retarget map converts them; LaFAN1
+clips are Y-up centimetres. Quaternions follow :mod:`tweenkit.quat` (w first).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tweenkit import quat
+
+LAFAN1_JSON = Path(__file__).parent / "data" / "lafan1_skeleton.json"
+
+
+@dataclass
+class Skeleton:
+    """A joint hierarchy.
+
+    names : list of J joint names, parents before children.
+    parents : (J,) int, -1 for a root.
+    offsets : (J, 3) float64, rest translation of each joint in its parent's frame.
+    rest_rotations : (J, 4) float64, rest/pre-rotation of each joint (identity for BVH).
+    end_sites : {joint index: (3,) offset} for BVH ``End Site`` leaves.
+    """
+
+    names: list[str]
+    parents: np.ndarray
+    offsets: np.ndarray
+    rest_rotations: np.ndarray | None = None
+    end_sites: dict[int, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.parents = np.asarray(self.parents, dtype=np.int64)
+        self.offsets = np.asarray(self.offsets, dtype=np.float64).reshape(-1, 3)
+        if self.rest_rotations is None:
+            self.rest_rotations = np.tile(quat.IDENTITY, (len(self.names), 1))
+        for j, p in enumerate(self.parents):
+            if p >= j:
+                raise ValueError(f"joint {self.names[j]!r} comes before its parent")
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.names)
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+    def children(self, j: int) -> list[int]:
+        return [int(c) for c in np.nonzero(self.parents == j)[0]]
+
+    def rest_pose(self) -> "Clip":
+        """A one-frame clip in the rest pose."""
+        return Clip(self, self.rest_rotations[None].copy(), self.offsets[None].copy(), fps=30.0)
+
+    @classmethod
+    def lafan1(cls) -> "Skeleton":
+        """The canonical 22-joint LaFAN1 skeleton (Y-up, cm)."""
+        data = json.loads(LAFAN1_JSON.read_text())
+        return cls(data["joints"], np.array(data["parents"]), np.array(data["offsets"]))
+
+
+@dataclass
+class Clip:
+    """An animation on a skeleton.
+
+    rotations : (T, J, 4) float64, local joint rotations (unit quaternions, w first).
+    positions : (T, J, 3) float64, local joint translations; a joint without animated
+        translation holds its rest offset. ``positions[:, 0]`` is the root trajectory.
+    fps : frames per second.
+    translated : (J,) bool, which joints carry animated translation (BVH position channels).
+    meta : format-specific data a writer needs to reproduce the source file.
+    """
+
+    skeleton: Skeleton
+    rotations: np.ndarray
+    positions: np.ndarray
+    fps: float = 30.0
+    translated: np.ndarray | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.rotations = np.asarray(self.rotations, dtype=np.float64)
+        self.positions = np.asarray(self.positions, dtype=np.float64)
+        if self.translated is None:
+            self.translated = np.zeros(self.skeleton.num_joints, dtype=bool)
+            self.translated[0] = True
+
+    @property
+    def num_frames(self) -> int:
+        return self.rotations.shape[0]
+
+    @property
+    def root_positions(self) -> np.ndarray:
+        return self.positions[:, 0]
+
+    def replace(self, **changes: Any) -> "Clip":
+        return dataclasses.replace(self, **changes)
+
+    def frames(self, index: np.ndarray | slice) -> "Clip":
+        """A clip made of the selected frames."""
+        return self.replace(rotations=self.rotations[index], positions=self.positions[index])
+
+    def global_transforms(self) -> tuple[np.ndarray, np.ndarray]:
+        """Global rotations (T, J, 4) and positions (T, J, 3)."""
+        return forward_kinematics(self.rotations, self.positions, self.skeleton.parents)
+
+
+def forward_kinematics(rotations, positions, parents) -> tuple:
+    """Local to global, numpy or torch alike.
+
+    rotations : (..., J, 4) local quaternions; positions : (..., J, 3) local translations;
+    parents : (J,) with parents before children. Returns global (rotations, positions).
+    """
+    grot = [rotations[..., 0, :]]
+    gpos = [positions[..., 0, :]]
+    for j in range(1, len(parents)):
+        p = int(parents[j])
+        grot.append(quat.mul(grot[p], rotations[..., j, :]))
+        gpos.append(gpos[p] + quat.rotate(grot[p], positions[..., j, :]))
+    if type(rotations).__module__.startswith("torch"):
+        import torch
+
+        return torch.stack(grot, dim=-2), torch.stack(gpos, dim=-2)
+    return np.stack(grot, axis=-2), np.stack(gpos, axis=-2)
+
+
+def inverse_kinematics(global_rotations: np.ndarray, global_positions: np.ndarray, parents) -> tuple[np.ndarray, np.ndarray]:
+    """Global to local (numpy): the inverse of :func:`forward_kinematics`."""
+    lrot = global_rotations.copy()
+    lpos = global_positions.copy()
+    par = np.asarray(parents)
+    child = np.arange(1, len(par))
+    pj = par[1:]
+    inv_parent = quat.conj(global_rotations[..., pj, :])
+    lrot[..., 1:, :] = quat.mul(inv_parent, global_rotations[..., child, :])
+    lpos[..., 1:, :] = quat.rotate(inv_parent, global_positions[..., child, :] - global_positions[..., pj, :])
+    return lrot, lpos

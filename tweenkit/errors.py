@@ -1,0 +1,42 @@
+"""Typed exceptions; the CLI maps each to one line on stderr and an exit code."""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class TweenkitError(Exception):
+    """Base class. ``exit_code`` is what the CLI returns for it."""
+
+    exit_code = 1
+
+    def __init__(self, message: str, path: str | Path | None = None):
+        super().__init__(message)
+        self.message = message
+        self.path = str(path) if path is not None else None
+
+    def __str__(self) -> str:
+        return f"{self.path}: {self.message}" if self.path else self.message
+
+
+class FormatError(TweenkitError):
+    """An input file is missing, unreadable or malformed (exit 1)."""
+
+    exit_code = 1
+
+
+class RetargetError(TweenkitError):
+    """No retarget map fits a skeleton, or a map file is invalid (exit 1)."""
+
+    exit_code = 1
+
+
+class CheckpointError(TweenkitError):
+    """A model checkpoint is corrupt or does not match the model (exit 1)."""
+
+    exit_code = 1
+
+
+class UsageError(TweenkitError):
+    """Options that do not make sense together or for this input (exit 2)."""
+
+    exit_code = 2

@@ -1,0 +1,328 @@
+"""BVH (Biovision Hierarchy) reader and writer.
+
+Any ROOT/JOINT/End Site hierarchy, 3 or 6 (or any mix of position and rotation) channels
+per joint, any Euler order per joint as its CHANNELS line lists it. The MOTION block is
+parsed and written whole with numpy, not value by value.
+
+A channel ``Xposition`` replaces the joint's OFFSET x while animated (the LaFAN1
+convention). A read clip keeps in ``clip.meta["bvh"]`` the channel layout, the frame
+time string and the Euler angles as read, so that writing it back reproduces every value.
+"""
+from __future__ import annotations
+
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from tweenkit import quat
+from tweenkit.clip import Clip, Skeleton
+from tweenkit.errors import FormatError
+
+POSITION_CHANNELS = {"xposition": 0, "yposition": 1, "zposition": 2}
+ROTATION_CHANNELS = {"xrotation": "X", "yrotation": "Y", "zrotation": "Z"}
+_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+
+
+# --- reading ---------------------------------------------------------------------------
+
+
+def _parse_hierarchy(lines: list[str], path: Path):
+    """Parse HIERARCHY lines. Returns (names, parents, offsets, channels, end_sites, motion_line)."""
+    names: list[str] = []
+    parents: list[int] = []
+    offsets: list[list[float]] = []
+    channels: list[list[str]] = []
+    end_sites: dict[int, np.ndarray] = {}
+    stack: list[int] = []  # joint index per open brace; -2 marks an End Site block
+    pending: int | None = None
+    i = 0
+    while i < len(lines):
+        tokens = lines[i].split()
+        i += 1
+        if not tokens:
+            continue
+        key = tokens[0].upper()
+        if key == "HIERARCHY":
+            continue
+        if key in ("ROOT", "JOINT"):
+            if len(tokens) < 2:
+                raise FormatError(f"line {i}: {tokens[0]} without a name", path)
+            if key == "ROOT" and stack:
+                raise FormatError(f"line {i}: ROOT inside another joint", path)
+            parent = next((s for s in reversed(stack) if s >= 0), -1)
+            if key == "JOINT" and parent < 0:
+                raise FormatError(f"line {i}: JOINT outside a ROOT", path)
+            names.append(" ".join(tokens[1:]))
+            parents.append(parent)
+            offsets.append([0.0, 0.0, 0.0])
+            channels.append([])
+            pending = len(names) - 1
+        elif key == "END":
+            pending = -2
+        elif key == "{":
+            if pending is None:
+                raise FormatError(f"line {i}: '{{' without a joint", path)
+            stack.append(pending)
+            pending = None
+        elif key == "}":
+            if not stack:
+                raise FormatError(f"line {i}: unbalanced '}}'", path)
+            stack.pop()
+        elif key == "OFFSET":
+            values = _floats(tokens[1:4], path, f"line {i}: OFFSET")
+            if len(values) != 3:
+                raise FormatError(f"line {i}: OFFSET needs 3 values", path)
+            if stack and stack[-1] == -2:
+                owner = next((s for s in reversed(stack) if s >= 0), None)
+                if owner is not None:
+                    end_sites[owner] = np.array(values)
+            elif stack:
+                offsets[stack[-1]] = values
+        elif key == "CHANNELS":
+            if not stack or stack[-1] < 0:
+                raise FormatError(f"line {i}: CHANNELS outside a joint", path)
+            try:
+                count = int(tokens[1])
+            except (IndexError, ValueError):
+                raise FormatError(f"line {i}: CHANNELS needs a count", path) from None
+            chans = tokens[2:]
+            if len(chans) != count:
+                raise FormatError(f"line {i}: CHANNELS says {count} but lists {len(chans)}", path)
+            for c in chans:
+                if c.lower() not in POSITION_CHANNELS and c.lower() not in ROTATION_CHANNELS:
+                    raise FormatError(f"line {i}: unknown channel {c!r} on joint {names[stack[-1]]!r}", path)
+            channels[stack[-1]] = chans
+        elif key == "MOTION":
+            if stack:
+                raise FormatError(f"line {i}: MOTION before the hierarchy is closed", path)
+            return names, parents, offsets, channels, end_sites, i
+        else:
+            raise FormatError(f"line {i}: unexpected {tokens[0]!r} in HIERARCHY", path)
+    raise FormatError("no MOTION section", path)
+
+
+def _floats(tokens: list[str], path: Path, where: str) -> list[float]:
+    try:
+        return [float(t) for t in tokens]
+    except ValueError:
+        raise FormatError(f"{where}: non-numeric value", path) from None
+
+
+def _parse_motion(lines: list[str], start: int, num_channels: int, path: Path):
+    """Parse ``Frames:``/``Frame Time:`` and the data block. Returns (data (T, C), frame_time str)."""
+    header: dict[str, str] = {}
+    i = start
+    while i < len(lines) and len(header) < 2:
+        line = lines[i].strip()
+        i += 1
+        if not line:
+            continue
+        if line.lower().startswith("frames:"):
+            header["frames"] = line.split(":", 1)[1].strip()
+        elif line.lower().startswith("frame time:"):
+            header["time"] = line.split(":", 1)[1].strip()
+        else:
+            raise FormatError(f"line {i}: expected 'Frames:' and 'Frame Time:', got {line[:40]!r}", path)
+    if "frames" not in header or "time" not in header:
+        raise FormatError("MOTION lacks 'Frames:' or 'Frame Time:'", path)
+    try:
+        frames = int(header["frames"])
+        frame_time = float(header["time"])
+    except ValueError:
+        raise FormatError("MOTION header: Frames must be an integer and Frame Time a number", path) from None
+    if frames < 1 or not frame_time > 0:
+        raise FormatError(f"MOTION header: {frames} frames at frame time {header['time']}", path)
+    rows = [r for r in lines[i:] if r.strip()]
+    if len(rows) < frames:
+        raise FormatError(f"truncated MOTION block: header says {frames} frames, found {len(rows)}", path)
+    block = "\n".join(rows)
+    data = None
+    if num_channels:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            try:
+                flat = np.fromstring(block, dtype=np.float64, sep=" ")
+            except (ValueError, DeprecationWarning):
+                flat = None
+        if flat is not None and flat.size == len(rows) * num_channels and np.all(np.isfinite(flat)):
+            data = flat.reshape(len(rows), num_channels)
+    else:
+        data = np.zeros((len(rows), 0))
+    if data is None:
+        _diagnose(rows, num_channels, i + 1, path)
+    return data, header["time"]
+
+
+def _diagnose(rows: list[str], num_channels: int, first_line: int, path: Path) -> None:
+    """Slow path, only for a broken block: name the first bad frame."""
+    for k, row in enumerate(rows):
+        tokens = row.split()
+        if len(tokens) != num_channels:
+            raise FormatError(f"frame {k} has {len(tokens)} values, expected {num_channels}", path)
+        for t in tokens:
+            if not _NUMBER.match(t):
+                raise FormatError(f"frame {k}: non-numeric value {t[:20]!r}", path)
+    raise FormatError("MOTION block holds non-finite values", path)
+
+
+def read_bvh(path: str | Path) -> Clip:
+    """Read a BVH file into a :class:`Clip` (local quaternions, local translations)."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise FormatError("no such file", path) from None
+    except OSError as e:
+        raise FormatError(f"cannot read: {e.strerror}", path) from None
+    text = raw.decode("utf-8", errors="replace")
+    if not text.strip():
+        raise FormatError("empty file", path)
+    lines = text.splitlines()
+    first = next(line for line in lines if line.strip())
+    if first.split()[0].upper() != "HIERARCHY":
+        raise FormatError("not a BVH file (it does not start with HIERARCHY)", path)
+    names, parents, offsets, channels, end_sites, motion_at = _parse_hierarchy(lines, path)
+    if not names:
+        raise FormatError("no ROOT joint", path)
+    num_channels = sum(len(c) for c in channels)
+    data, frame_time = _parse_motion(lines, motion_at, num_channels, path)
+    skeleton = Skeleton(names, np.array(parents), np.array(offsets), end_sites=end_sites)
+    return _clip_from_channels(skeleton, channels, data, frame_time)
+
+
+def _layout(channels: list[list[str]]):
+    """Column indices: pos_cols (J, 3) (-1 if absent), rot_cols (J, 3), orders (J,)."""
+    J = len(channels)
+    pos_cols = -np.ones((J, 3), dtype=np.int64)
+    rot_cols = -np.ones((J, 3), dtype=np.int64)
+    orders = []
+    col = 0
+    for j, chans in enumerate(channels):
+        order = ""
+        for c in chans:
+            lc = c.lower()
+            if lc in POSITION_CHANNELS:
+                pos_cols[j, POSITION_CHANNELS[lc]] = col
+            else:
+                rot_cols[j, len(order)] = col
+                order += ROTATION_CHANNELS[lc]
+            col += 1
+        orders.append(order)
+    return pos_cols, rot_cols, orders
+
+
+def _clip_from_channels(skeleton: Skeleton, channels, data: np.ndarray, frame_time: str) -> Clip:
+    T, J = data.shape[0], skeleton.num_joints
+    pos_cols, rot_cols, orders = _layout(channels)
+    positions = np.broadcast_to(skeleton.offsets, (T, J, 3)).copy()
+    has_pos = pos_cols >= 0
+    jj, aa = np.nonzero(has_pos)
+    positions[:, jj, aa] = data[:, pos_cols[jj, aa]]
+    rotations = np.tile(quat.IDENTITY, (T, J, 1))
+    euler = np.zeros((T, J, 3))
+    for order in set(orders):
+        js = [j for j, o in enumerate(orders) if o == order]
+        if not order:
+            continue
+        if len(order) != 3 or len(set(order)) != 3:
+            raise FormatError(f"joint {skeleton.names[js[0]]!r}: rotation channels {order!r} are not three distinct axes")
+        angles = data[:, rot_cols[js]]  # (T, n, 3) in channel order
+        euler[:, js] = angles
+        rotations[:, js] = quat.from_euler(angles, order)
+    meta = {"bvh": {"channels": channels, "frame_time": frame_time, "euler_reference": euler}}
+    return Clip(skeleton, rotations, positions, fps=1.0 / float(frame_time), translated=has_pos.any(axis=1), meta=meta)
+
+
+# --- writing ---------------------------------------------------------------------------
+
+
+def default_channels(clip: Clip) -> list[list[str]]:
+    """Channel layout for a clip that did not come from BVH: ZXY rotations, positions where translated."""
+    out = []
+    for j in range(clip.skeleton.num_joints):
+        rot = ["Zrotation", "Xrotation", "Yrotation"]
+        out.append((["Xposition", "Yposition", "Zposition"] if clip.translated[j] else []) + rot)
+    return out
+
+
+def clip_to_channels(clip: Clip) -> tuple[np.ndarray, list[list[str]]]:
+    """The (T, C) channel block of a clip in its BVH layout (the source's, or ZXY)."""
+    bvh = clip.meta.get("bvh", {})
+    channels = bvh.get("channels") or default_channels(clip)
+    T, J = clip.num_frames, clip.skeleton.num_joints
+    pos_cols, rot_cols, orders = _layout(channels)
+    C = sum(len(c) for c in channels)
+    data = np.zeros((T, C))
+    jj, aa = np.nonzero(pos_cols >= 0)
+    data[:, pos_cols[jj, aa]] = clip.positions[:, jj, aa]
+    reference = bvh.get("euler_reference")
+    if reference is not None and reference.shape != (T, J, 3):
+        reference = None
+    for order in set(orders):
+        if not order:
+            continue
+        js = [j for j, o in enumerate(orders) if o == order]
+        ref = reference[:, js] if reference is not None else None
+        angles = quat.to_euler(clip.rotations[:, js], order, reference=ref)
+        if ref is None:
+            angles = np.unwrap(angles, period=360.0, axis=0)
+        data[:, rot_cols[js]] = angles
+    return data, channels
+
+
+def _header(skeleton: Skeleton, channels: list[list[str]]) -> str:
+    out = ["HIERARCHY"]
+    J = skeleton.num_joints
+
+    def fmt(v) -> str:
+        return " ".join(f"{x:.6f}" for x in v)
+
+    def emit(j: int, depth: int) -> None:
+        ind = "\t" * depth
+        kind = "ROOT" if skeleton.parents[j] < 0 else "JOINT"
+        out.append(f"{ind}{kind} {skeleton.names[j]}")
+        out.append(f"{ind}{{")
+        out.append(f"{ind}\tOFFSET {fmt(skeleton.offsets[j])}")
+        if channels[j]:
+            out.append(f"{ind}\tCHANNELS {len(channels[j])} {' '.join(channels[j])}")
+        kids = skeleton.children(j)
+        for c in kids:
+            emit(c, depth + 1)
+        if j in skeleton.end_sites or not kids:
+            end = skeleton.end_sites.get(j, np.zeros(3))
+            out.extend([f"{ind}\tEnd Site", f"{ind}\t{{", f"{ind}\t\tOFFSET {fmt(end)}", f"{ind}\t}}"])
+        out.append(f"{ind}}}")
+
+    for root in [j for j in range(J) if skeleton.parents[j] < 0]:
+        emit(root, 0)
+    return "\n".join(out) + "\n"
+
+
+def format_block(data: np.ndarray, decimals: int = 6) -> str:
+    """The MOTION rows as text, formatted in one C-level pass."""
+    T, C = data.shape
+    if C == 0:
+        return "\n" * T
+    row = " ".join([f"%.{decimals}f"] * C) + "\n"
+    return (row * T) % tuple(data.ravel().tolist())
+
+
+def bvh_text(clip: Clip) -> str:
+    """The whole BVH file for a clip."""
+    data, channels = clip_to_channels(clip)
+    frame_time = clip.meta.get("bvh", {}).get("frame_time")
+    if frame_time is None or abs(float(frame_time) - 1.0 / clip.fps) > 1e-9:
+        frame_time = f"{1.0 / clip.fps:.8f}"
+    motion = f"MOTION\nFrames: {clip.num_frames}\nFrame Time: {frame_time}\n"
+    return _header(clip.skeleton, channels) + motion + format_block(data)
+
+
+def write_bvh(clip: Clip, path: str | Path) -> None:
+    """Write ``clip`` as BVH to ``path`` (the caller handles atomic replacement)."""
+    Path(path).write_text(bvh_text(clip))
+
+
+readers = {"bvh": read_bvh}
+writers = {"bvh": write_bvh}

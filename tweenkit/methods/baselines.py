@@ -1,0 +1,60 @@
+"""The interpolation baselines: zero velocity, LERP and SLERP, vectorised over frames and joints."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tweenkit import quat
+from tweenkit.methods.base import Keyframes, segments
+
+
+def _lerp_positions(keys: Keyframes, i: np.ndarray, a: np.ndarray) -> np.ndarray:
+    if len(keys.times) < 2:
+        return np.repeat(keys.positions[:1], len(i), axis=0)
+    p0, p1 = keys.positions[i], keys.positions[i + 1]
+    return p0 + a[:, None, None] * (p1 - p0)
+
+
+@dataclass
+class ZeroVelocity:
+    """Hold the last key until the next one (the first key before it)."""
+
+    name: str = "zerovel"
+    needs_lafan1: bool = False
+
+    def fill(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        last = np.clip(np.searchsorted(keys.times, times + 1e-9, side="right") - 1, 0, len(keys.times) - 1)
+        return keys.rotations[last].copy(), keys.positions[last].copy()
+
+
+@dataclass
+class Lerp:
+    """Translations and quaternion components linear (sign-aligned), renormalised."""
+
+    name: str = "lerp"
+    needs_lafan1: bool = False
+
+    def fill(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        i, a = segments(keys.times, times)
+        if len(keys.times) < 2:
+            return np.repeat(keys.rotations[:1], len(times), axis=0), _lerp_positions(keys, i, a)
+        q0, q1 = keys.rotations[i], keys.rotations[i + 1]
+        q1 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0.0, -q1, q1)
+        rot = quat.normalize(q0 + a[:, None, None] * (q1 - q0))
+        return rot, _lerp_positions(keys, i, a)
+
+
+@dataclass
+class Slerp:
+    """Translations linear; each joint's rotation spherically interpolated on the shortest path."""
+
+    name: str = "slerp"
+    needs_lafan1: bool = False
+
+    def fill(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        i, a = segments(keys.times, times)
+        if len(keys.times) < 2:
+            return np.repeat(keys.rotations[:1], len(times), axis=0), _lerp_positions(keys, i, a)
+        rot = quat.slerp(keys.rotations[i], keys.rotations[i + 1], np.broadcast_to(a[:, None], i.shape + (keys.rotations.shape[1],)))
+        return rot, _lerp_positions(keys, i, a)

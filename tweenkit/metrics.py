@@ -1,0 +1,156 @@
+"""Metrics of the LaFAN1 benchmark (Harvey et al. 2020) and checks that need no ground truth.
+
+Benchmark metrics take global quantities of the generated (transition) frames:
+
+* ``l2q`` : mean over sequences and frames of the L2 norm, over all joints and
+  components, of the global-quaternion difference.
+* ``l2p`` : the same for global positions after normalising every coordinate
+  (joint x axis) by a mean and standard deviation.
+* ``npss`` : power-weighted earth mover's distance between the normalised power spectra
+  (real part of the FFT over time, squared) of ground truth and prediction, over all
+  joint-quaternion components.
+
+Arrays are ``(N, T, J, 4)`` / ``(N, T, J, 3)``: N sequences of T transition frames.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class PositionStats:
+    """Per-coordinate statistics of global positions: mean, std of shape (J, 3)."""
+
+    mean: np.ndarray
+    std: np.ndarray
+    source: str = "clip"
+
+    @classmethod
+    def of(cls, global_positions: np.ndarray, source: str = "clip") -> "PositionStats":
+        flat = global_positions.reshape(-1, *global_positions.shape[-2:])
+        return cls(flat.mean(axis=0), flat.std(axis=0), source)
+
+    def normalize(self, x: np.ndarray) -> np.ndarray:
+        return (x - self.mean) / np.where(self.std > 1e-8, self.std, 1.0)
+
+    def to_json(self) -> dict:
+        return {"mean": self.mean.tolist(), "std": self.std.tolist(), "source": self.source}
+
+    @classmethod
+    def from_json(cls, data: dict, source: str) -> "PositionStats":
+        return cls(np.asarray(data["mean"], dtype=np.float64), np.asarray(data["std"], dtype=np.float64), source)
+
+
+def l2q(gt_global_rot: np.ndarray, pred_global_rot: np.ndarray) -> float:
+    """L2Q over ``(..., T, J, 4)`` arrays."""
+    diff = (pred_global_rot - gt_global_rot).reshape(*gt_global_rot.shape[:-2], -1)
+    return float(np.mean(np.linalg.norm(diff, axis=-1)))
+
+
+def l2p(gt_global_pos: np.ndarray, pred_global_pos: np.ndarray, stats: PositionStats) -> float:
+    """L2P over ``(..., T, J, 3)`` arrays, normalised by ``stats``."""
+    diff = stats.normalize(pred_global_pos) - stats.normalize(gt_global_pos)
+    return float(np.mean(np.linalg.norm(diff.reshape(*diff.shape[:-2], -1), axis=-1)))
+
+
+def npss_terms(gt: np.ndarray, pred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per (sequence, feature) EMD and weight for ``(N, T, D)`` arrays."""
+    gt_power = np.square(np.real(np.fft.fft(gt, axis=1)))
+    pred_power = np.square(np.real(np.fft.fft(pred, axis=1)))
+    gt_total = gt_power.sum(axis=1)
+    pred_total = pred_power.sum(axis=1)
+    gt_cdf = np.cumsum(gt_power / np.where(gt_total > 0, gt_total, 1.0)[:, None, :], axis=1)
+    pred_cdf = np.cumsum(pred_power / np.where(pred_total > 0, pred_total, 1.0)[:, None, :], axis=1)
+    emd = np.sum(np.abs(pred_cdf - gt_cdf), axis=1)
+    return emd, gt_total
+
+
+def npss(gt_global_rot: np.ndarray, pred_global_rot: np.ndarray) -> float:
+    """NPSS over ``(N, T, J, 4)`` arrays (joints and components flattened into features)."""
+    N, T = gt_global_rot.shape[:2]
+    emd, weight = npss_terms(gt_global_rot.reshape(N, T, -1), pred_global_rot.reshape(N, T, -1))
+    return float(np.average(emd, weights=weight)) if weight.sum() > 0 else 0.0
+
+
+def npss_ragged(gt_runs: list[np.ndarray], pred_runs: list[np.ndarray]) -> float:
+    """NPSS over sequences of different lengths: each run ``(T_i, J, 4)`` is one sequence, weights pooled."""
+    emds, weights = [], []
+    for g, p in zip(gt_runs, pred_runs):
+        e, w = npss_terms(g.reshape(1, len(g), -1), p.reshape(1, len(p), -1))
+        emds.append(e.ravel())
+        weights.append(w.ravel())
+    if not emds:
+        return 0.0
+    w = np.concatenate(weights)
+    return float(np.average(np.concatenate(emds), weights=w)) if w.sum() > 0 else 0.0
+
+
+# --- checks without ground truth ------------------------------------------------------
+
+
+def runs(mask: np.ndarray) -> list[np.ndarray]:
+    """Maximal runs of True in a 1-D mask, as index arrays."""
+    idx = np.nonzero(mask)[0]
+    if idx.size == 0:
+        return []
+    breaks = np.nonzero(np.diff(idx) > 1)[0] + 1
+    return np.split(idx, breaks)
+
+
+def foot_joints(names: list[str]) -> list[int]:
+    """Joints whose names say foot, ankle or toe."""
+    keys = ("foot", "toe", "ankle")
+    return [j for j, n in enumerate(names) if any(k in n.lower() for k in keys) and "end" not in n.lower()]
+
+
+def foot_sliding(global_pos: np.ndarray, feet: list[int], height: float, frames: np.ndarray | None = None) -> float:
+    """Mean horizontal foot speed (units per frame) while a foot is in ground contact.
+
+    A foot is in contact when it is within ``0.03 * height`` of its lowest point in the clip
+    (Y up). ``height`` is the character's size (e.g. leg length). ``frames`` limits the
+    average to those frame indices (the generated ones).
+    """
+    if not feet or global_pos.shape[0] < 2:
+        return 0.0
+    f = global_pos[:, feet]  # (T, F, 3)
+    y = f[..., 1]
+    contact = (y - y.min(axis=0, keepdims=True)) < 0.03 * height
+    step = np.linalg.norm(np.diff(f[..., [0, 2]], axis=0), axis=-1)  # (T-1, F)
+    both = contact[1:] & contact[:-1]
+    if frames is not None:
+        sel = np.zeros(len(step), dtype=bool)
+        sel[np.clip(frames[frames > 0] - 1, 0, len(step) - 1)] = True
+        both &= sel[:, None]
+    return float(step[both].mean()) if both.any() else 0.0
+
+
+def jerk(global_pos: np.ndarray, fps: float, frames: np.ndarray | None = None) -> float:
+    """Mean magnitude of the third time derivative of joint positions (units / s^3)."""
+    if global_pos.shape[0] < 4:
+        return 0.0
+    j = np.linalg.norm(np.diff(global_pos, n=3, axis=0), axis=-1) * fps**3  # (T-3, J)
+    if frames is not None:
+        sel = np.zeros(len(j), dtype=bool)
+        sel[np.clip(frames - 2, 0, len(j) - 1)] = True
+        j = j[sel]
+    return float(j.mean()) if j.size else 0.0
+
+
+def bone_length_drift(global_pos: np.ndarray, parents: np.ndarray, key_frames: np.ndarray, frames: np.ndarray) -> float:
+    """Largest relative change, over ``frames``, of a bone that is rigid across the key frames.
+
+    A bone counts as rigid when its length varies by under 1% over the keys (bones that
+    carry a trajectory, such as an extra root above the hips, are left out).
+    """
+    if len(frames) == 0 or len(key_frames) == 0:
+        return 0.0
+    child = np.arange(1, len(parents))
+    lengths = np.linalg.norm(global_pos[:, child] - global_pos[:, parents[1:]], axis=-1)  # (T, J-1)
+    at_keys = lengths[key_frames]
+    ref = at_keys.mean(axis=0)
+    rigid = (ref > 1e-6) & (at_keys.std(axis=0) < 0.01 * np.maximum(ref, 1e-6))
+    if not rigid.any():
+        return 0.0
+    return float(np.max(np.abs(lengths[frames][:, rigid] - ref[rigid]) / ref[rigid]))

@@ -1,0 +1,223 @@
+"""``complete()``: read -> (retarget) -> fill -> (smooth) -> (retarget back) -> write + report.
+
+The CLI's ``complete`` command is a thin wrapper over :func:`complete`; scripts call it
+directly or use :func:`complete_clip` on a clip they already hold.
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tweenkit import formats, metrics, quat
+from tweenkit.clip import Clip
+from tweenkit.errors import FormatError, UsageError
+from tweenkit.keys import KeySpec
+from tweenkit.methods import Keyframes, Method, get_method
+from tweenkit.methods.base import segments
+
+
+@dataclass
+class Completion:
+    """A completed clip and what is known about it."""
+
+    clip: Clip
+    key_frames: np.ndarray  # (K,) output frame indices that are keys
+    generated: np.ndarray  # (G,) output frame indices that were generated
+    ground_truth: Clip | None  # the dense input, when there is one to compare with
+    method: str
+    seconds: float = 0.0
+    report: dict[str, Any] = field(default_factory=dict)
+
+
+def _output_times(clip: Clip, key_idx: np.ndarray, fps: float | None) -> tuple[np.ndarray, float]:
+    """Times of the output frames: the input's frames, or a new grid at ``fps`` over the key range."""
+    if fps is None:
+        return np.arange(clip.num_frames) / clip.fps, clip.fps
+    if not fps > 0:
+        raise UsageError("--fps must be positive")
+    t0, t1 = key_idx[0] / clip.fps, key_idx[-1] / clip.fps
+    n = int(round((t1 - t0) * fps)) + 1
+    return t0 + np.arange(n) / fps, fps
+
+
+def fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Run ``method`` on the keys of ``clip`` at ``times``; keys land exactly. Returns rot, pos, key output indices."""
+    rotations = quat.make_continuous(clip.rotations)
+    keys = Keyframes(clip.skeleton, key_idx / clip.fps, rotations[key_idx], clip.positions[key_idx])
+    rot, pos = method.fill(keys, times)
+    # Keys are sacred: output frames at key times take the input values bit for bit.
+    out_idx = key_output_frames(keys.times, times)
+    on_grid = np.abs(times[out_idx] - keys.times) < 1e-6
+    out_idx, src = out_idx[on_grid], key_idx[on_grid]
+    rot[out_idx] = clip.rotations[src]
+    pos[out_idx] = clip.positions[src]
+    return rot, pos, out_idx
+
+
+def key_output_frames(key_times: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Nearest output frame of each key time (``times`` is a uniform grid)."""
+    step = times[1] - times[0] if len(times) > 1 else 1.0
+    return np.clip(np.round((key_times - times[0]) / step).astype(np.int64), 0, len(times) - 1)
+
+
+def complete_clip(
+    clip: Clip,
+    keys: KeySpec | np.ndarray,
+    method: str | Method = "slerp",
+    fps: float | None = None,
+    smooth: int = 0,
+    stats: metrics.PositionStats | None = None,
+    checkpoint: str | Path | None = None,
+) -> Completion:
+    """Complete ``clip`` from its key frames. ``keys`` is a KeySpec or an index array."""
+    start = time.perf_counter()
+    if isinstance(keys, KeySpec):
+        if keys.is_empty() and fps is None:
+            raise UsageError("say which frames are keys: --keys, --every or --context/--gap (or --fps to resample a key-only file)")
+        key_idx = keys.resolve(clip.num_frames)
+    else:
+        key_idx = np.asarray(keys, dtype=np.int64)
+    m = get_method(method, checkpoint) if isinstance(method, str) else method
+    times, out_fps = _output_times(clip, key_idx, fps)
+    if m.needs_lafan1:
+        from tweenkit.retarget import retargeted_fill
+
+        rot, pos, out_keys = retargeted_fill(clip, key_idx, m, times)
+    else:
+        rot, pos, out_keys = fill(clip, key_idx, m, times)
+    meta = dict(clip.meta)
+    if "bvh" in meta:
+        meta["bvh"] = _bvh_reference(meta["bvh"], key_idx, key_idx / clip.fps, times)
+    out = clip.replace(rotations=rot, positions=pos, fps=out_fps, meta=meta)
+    if smooth:
+        from tweenkit.methods.smoothing import smooth_clip
+
+        out = smooth_clip(out, out_keys, smooth)
+    generated = np.setdiff1d(np.arange(out.num_frames), out_keys)
+    dense = fps is None and len(key_idx) < clip.num_frames
+    result = Completion(out, out_keys, generated, clip if dense else None, m.name, time.perf_counter() - start)
+    result.report = report(result, stats)
+    return result
+
+
+def _bvh_reference(bvh_meta: dict, key_idx: np.ndarray, key_times: np.ndarray, times: np.ndarray) -> dict:
+    """Euler angles the BVH writer should stay near: the keys' own, unwrapped and interpolated between keys."""
+    ref = bvh_meta.get("euler_reference")
+    if ref is None:
+        return bvh_meta
+    ref_k = np.unwrap(ref[key_idx], period=360.0, axis=0)
+    i, a = segments(key_times, times)
+    interp = ref_k[i] + a[:, None, None] * (ref_k[np.minimum(i + 1, len(ref_k) - 1)] - ref_k[i])
+    return {**bvh_meta, "euler_reference": interp}
+
+
+def report(result: Completion, stats: metrics.PositionStats | None = None) -> dict[str, Any]:
+    """Metrics of a completion: benchmark metrics against the ground truth when there is one, and checks."""
+    out = result.clip
+    g_rot, g_pos = out.global_transforms()
+    sk = out.skeleton
+    rest = sk.rest_pose().global_transforms()[1][0]
+    height = _character_size(sk, rest)
+    rep: dict[str, Any] = {
+        "method": result.method,
+        "frames": int(out.num_frames),
+        "keys": int(len(result.key_frames)),
+        "frames_generated": int(len(result.generated)),
+        "fps": float(out.fps),
+        "seconds": round(result.seconds, 4),
+    }
+    checks = {
+        "keyframe_error_deg": 0.0,
+        "bone_length_drift": metrics.bone_length_drift(g_pos, sk.parents, result.key_frames, result.generated),
+        "foot_sliding": metrics.foot_sliding(g_pos, metrics.foot_joints(sk.names), height, result.generated),
+        "jerk": metrics.jerk(g_pos, out.fps, result.generated),
+    }
+    gt = result.ground_truth
+    if gt is not None:
+        gt_rot = quat.make_continuous(gt.rotations)
+        key = result.key_frames
+        checks["keyframe_error_deg"] = float(np.degrees(quat.angle(out.rotations[key], gt_rot[key])).max()) if len(key) else 0.0
+        if len(result.generated):
+            gt_grot, gt_gpos = forward_global(gt_rot, gt.positions, sk.parents)
+            p_grot, _ = forward_global(quat.make_continuous(out.rotations), out.positions, sk.parents)
+            stats = stats or metrics.PositionStats.of(gt_gpos, source="clip")
+            gen = result.generated
+            rep["l2q"] = metrics.l2q(gt_grot[gen], p_grot[gen])
+            rep["l2p"] = metrics.l2p(gt_gpos[gen], g_pos[gen], stats)
+            spans = metrics.runs(np.isin(np.arange(out.num_frames), gen))
+            rep["npss"] = metrics.npss_ragged([gt_grot[s] for s in spans], [p_grot[s] for s in spans])
+            rep["stats_source"] = stats.source
+            checks["foot_sliding_ground_truth"] = metrics.foot_sliding(gt_gpos, metrics.foot_joints(sk.names), height, gen)
+    rep["checks"] = checks
+    return rep
+
+
+def forward_global(rotations: np.ndarray, positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Global rotations (sign-continuous over time) and positions."""
+    from tweenkit.clip import forward_kinematics
+
+    grot, gpos = forward_kinematics(rotations, positions, parents)
+    return quat.make_continuous(grot), gpos
+
+
+def _character_size(sk, rest_global: np.ndarray) -> float:
+    """A length scale for thresholds: the rest pose's largest extent."""
+    ext = rest_global.max(axis=0) - rest_global.min(axis=0)
+    return float(max(ext.max(), 1e-6))
+
+
+def load_stats(path: str | Path) -> metrics.PositionStats:
+    """Read ``--stats FILE`` (JSON with ``mean`` and ``std``, each (J, 3))."""
+    path = Path(path)
+    try:
+        return metrics.PositionStats.from_json(json.loads(path.read_text()), source=str(path))
+    except FileNotFoundError:
+        raise FormatError("no such file", path) from None
+    except (ValueError, KeyError, TypeError) as e:
+        raise FormatError(f"not a statistics file ({e})", path) from None
+
+
+def complete(
+    input: str | Path,
+    output: str | Path,
+    keys: KeySpec | None = None,
+    method: str = "slerp",
+    fps: float | None = None,
+    smooth: int = 0,
+    report_path: str | Path | None = None,
+    stats_path: str | Path | None = None,
+    checkpoint: str | Path | None = None,
+    force: bool = False,
+) -> Completion:
+    """Read ``input``, complete it and write ``output`` (format from its extension) and the JSON report."""
+    input, output = Path(input), Path(output)
+    if output.exists() and not force:
+        raise UsageError("output exists (use --force to overwrite)", output)
+    if output.resolve() == input.resolve():
+        raise UsageError("output would overwrite the input", output)
+    stats = load_stats(stats_path) if stats_path else None
+    clip = formats.read(input)
+    result = complete_clip(clip, keys or KeySpec(), method, fps, smooth, stats, checkpoint)
+    formats.write(result.clip, output)
+    result.report = {"input": str(input), "output": str(output), "key_spec": (keys or KeySpec()).describe(), **result.report}
+    if report_path:
+        write_json(result.report, report_path)
+    return result
+
+
+def write_json(data: dict, path: str | Path) -> None:
+    """Write JSON atomically."""
+    import os
+    import tempfile
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        json.dump(data, f, indent=2)
+    os.replace(tmp, path)

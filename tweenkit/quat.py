@@ -1,0 +1,214 @@
+"""Quaternions: the one convention used everywhere in tweenkit.
+
+Convention
+----------
+* A quaternion is an array ``(..., 4)`` ordered ``(w, x, y, z)``: scalar first.
+* Hamilton product; rotations are *active* and act on column vectors:
+  ``rotate(q, v) = q * (0, v) * conj(q)``.
+* Composition reads right to left: ``mul(a, b)`` applies ``b`` first, then ``a``.
+  A joint's global rotation is ``mul(global[parent], local[joint])``.
+* Unit length is kept by every producer (readers, interpolators, the model's output).
+
+The core operations (``mul``, ``conj``, ``rotate``, ``normalize``) are written with
+elementwise arithmetic only, so the same function serves numpy arrays and torch tensors;
+torch is never imported here. Conversions to and from Euler angles and matrices go
+through scipy's ``Rotation`` and are numpy only.
+"""
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+
+Array = Any  # numpy.ndarray or torch.Tensor
+
+IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def _stack(parts: list, like: Array) -> Array:
+    if type(like).__module__.startswith("torch"):
+        import torch
+
+        return torch.stack(parts, dim=-1)
+    return np.stack(parts, axis=-1)
+
+
+def mul(a: Array, b: Array) -> Array:
+    """Hamilton product ``a * b`` of ``(..., 4)`` arrays (broadcasting)."""
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return _stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        a if not np.isscalar(a) else b,
+    )
+
+
+def conj(q: Array) -> Array:
+    """Conjugate, the inverse of a unit quaternion."""
+    return _stack([q[..., 0], -q[..., 1], -q[..., 2], -q[..., 3]], q)
+
+
+inv = conj
+
+
+def rotate(q: Array, v: Array) -> Array:
+    """Rotate vectors ``v (..., 3)`` by unit quaternions ``q (..., 4)``."""
+    w = q[..., 0:1]
+    u = q[..., 1:4]
+    if type(q).__module__.startswith("torch"):
+        import torch
+
+        cross = torch.linalg.cross
+    else:
+        cross = np.cross
+    uv = cross(u, v)
+    return v + 2.0 * (w * uv + cross(u, uv))
+
+
+def normalize(q: Array, eps: float = 1e-12) -> Array:
+    """Scale to unit length."""
+    if type(q).__module__.startswith("torch"):
+        return q / q.norm(dim=-1, keepdim=True).clamp_min(eps)
+    return q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), eps)
+
+
+def make_continuous(q: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Flip signs along ``axis`` (time) so consecutive quaternions have dot >= 0."""
+    q = np.moveaxis(np.array(q, dtype=np.float64, copy=True), axis, 0)
+    if len(q) > 1:
+        dots = np.sum(q[1:] * q[:-1], axis=-1)
+        flips = np.cumprod(np.where(dots < 0.0, -1.0, 1.0), axis=0)
+        q[1:] *= flips[..., None]
+    return np.moveaxis(q, 0, axis)
+
+
+def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Spherical interpolation on the shortest path.
+
+    ``a, b : (..., 4)`` unit quaternions, ``t : (...)`` in [0, 1] broadcasting against
+    ``a[..., 0]``. Safe for identical, nearly identical (falls back to normalised LERP)
+    and antipodal inputs (``b`` is negated, so the path is the short one).
+    """
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)[..., None]
+    dot = np.sum(a * b, axis=-1, keepdims=True)
+    b = np.where(dot < 0.0, -b, b)
+    dot = np.abs(dot)
+    near = dot > 0.9995
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    sin_theta = np.sin(theta)
+    safe = np.where(near, 1.0, sin_theta)
+    wa = np.where(near, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
+    wb = np.where(near, t, np.sin(t * theta) / safe)
+    return normalize(wa * a + wb * b)
+
+
+def between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Shortest rotation taking direction ``u`` to direction ``v`` (both ``(..., 3)``)."""
+    u = u / np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-12)
+    v = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+    w = 1.0 + np.sum(u * v, axis=-1, keepdims=True)
+    xyz = np.cross(u, v)
+    # Antipodal: any axis perpendicular to u.
+    anti = w[..., 0] < 1e-9
+    if np.any(anti):
+        alt = np.cross(u, np.array([1.0, 0.0, 0.0]))
+        small = np.linalg.norm(alt, axis=-1) < 1e-6
+        alt = np.where(small[..., None], np.cross(u, np.array([0.0, 1.0, 0.0])), alt)
+        xyz = np.where(anti[..., None], alt, xyz)
+        w = np.where(anti[..., None], 0.0, w)
+    return normalize(np.concatenate([w, xyz], axis=-1))
+
+
+def angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rotation angle (radians) between unit quaternions, sign-independent."""
+    d = mul(conj(a), b)
+    return 2.0 * np.arctan2(np.linalg.norm(d[..., 1:], axis=-1), np.abs(d[..., 0]))
+
+
+# --- conversions (numpy + scipy) -------------------------------------------------------
+
+
+def from_euler(angles_deg: np.ndarray, order: str) -> np.ndarray:
+    """Intrinsic Euler angles ``(..., 3)`` in degrees, in the order they are listed.
+
+    ``order`` is a BVH channel order such as ``"ZXY"``: the rotation is
+    ``R = Rz(a0) * Rx(a1) * Ry(a2)``, which is how BVH composes its channels.
+    """
+    from scipy.spatial.transform import Rotation
+
+    a = np.asarray(angles_deg, dtype=np.float64)
+    flat = a.reshape(-1, 3)
+    q = Rotation.from_euler(order.upper(), flat, degrees=True).as_quat(scalar_first=True)
+    return q.reshape(a.shape[:-1] + (4,))
+
+
+def to_euler(q: np.ndarray, order: str, reference: np.ndarray | None = None) -> np.ndarray:
+    """Inverse of :func:`from_euler`, in degrees.
+
+    With ``reference`` (same shape as the result), of the equivalent angle triples
+    (the two Tait-Bryan solutions, each shifted by multiples of 360) the one nearest the
+    reference is returned, so a file read and written back keeps its own angle values.
+    """
+    from scipy.spatial.transform import Rotation
+
+    q = np.asarray(q, dtype=np.float64)
+    flat = q.reshape(-1, 4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # gimbal lock notice
+        e = Rotation.from_quat(flat, scalar_first=True).as_euler(order.upper(), degrees=True)
+    e = e.reshape(q.shape[:-1] + (3,))
+    if reference is None:
+        return e
+    ref = np.asarray(reference, dtype=np.float64)
+    alt = np.stack([e[..., 0] + 180.0, 180.0 - e[..., 1], e[..., 2] + 180.0], axis=-1)
+    cands = []
+    for c in (e, alt):
+        c = c + 360.0 * np.round((ref - c) / 360.0)
+        cands.append(c)
+    d0 = np.sum((cands[0] - ref) ** 2, axis=-1, keepdims=True)
+    d1 = np.sum((cands[1] - ref) ** 2, axis=-1, keepdims=True)
+    return np.where(d1 < d0, cands[1], cands[0])
+
+
+def from_matrix(m: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``(..., 3, 3)`` to quaternions."""
+    from scipy.spatial.transform import Rotation
+
+    m = np.asarray(m, dtype=np.float64)
+    q = Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat(scalar_first=True)
+    return q.reshape(m.shape[:-2] + (4,))
+
+
+def to_matrix(q: np.ndarray) -> np.ndarray:
+    """Quaternions to rotation matrices ``(..., 3, 3)``."""
+    from scipy.spatial.transform import Rotation
+
+    q = np.asarray(q, dtype=np.float64)
+    m = Rotation.from_quat(q.reshape(-1, 4), scalar_first=True).as_matrix()
+    return m.reshape(q.shape[:-1] + (3, 3))
+
+
+def from_two_axes(primary: np.ndarray, secondary: np.ndarray, axis_p: np.ndarray, axis_s: np.ndarray) -> np.ndarray:
+    """Rotation taking local ``axis_p`` to world ``primary`` and ``axis_s`` as close as possible to ``secondary``.
+
+    All inputs ``(..., 3)``; used to pose a joint from a bone direction plus a twist reference.
+    """
+
+    def frame(p: np.ndarray, s: np.ndarray) -> np.ndarray:
+        x = p / np.maximum(np.linalg.norm(p, axis=-1, keepdims=True), 1e-12)
+        z = np.cross(x, s)
+        z = z / np.maximum(np.linalg.norm(z, axis=-1, keepdims=True), 1e-12)
+        y = np.cross(z, x)
+        return np.stack([x, y, z], axis=-1)
+
+    world = frame(primary, secondary)
+    local = frame(np.broadcast_to(axis_p, primary.shape), np.broadcast_to(axis_s, secondary.shape))
+    return from_matrix(world @ np.swapaxes(local, -1, -2))
