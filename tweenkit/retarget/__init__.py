@@ -1,0 +1,43 @@
+"""Retargeting onto the LaFAN1 skeleton and back (see ``solve.py`` for the method)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from tweenkit.clip import Clip
+from tweenkit.retarget.maps import RetargetMap, find_map, load_maps
+from tweenkit.retarget.solve import Retargeter
+
+
+def retargeter_for(clip: Clip, map_choice: str | Path | None = None, path: str | Path | None = None) -> Retargeter:
+    """A Retargeter for the clip's skeleton, with the map named or detected."""
+    return Retargeter(clip.skeleton, find_map(clip.skeleton, map_choice, path))
+
+
+def to_lafan1(clip: Clip, map_choice: str | Path | None = None) -> Clip:
+    """The clip retargeted onto the LaFAN1 skeleton (Y up, centimetres)."""
+    return retargeter_for(clip, map_choice).to_lafan1(clip)
+
+
+def retargeted_fill(clip: Clip, key_idx: np.ndarray, method, times: np.ndarray, map_choice: str | Path | None = None):
+    """Fill on LaFAN1 with ``method`` and bring the result back onto the clip's skeleton.
+
+    Source joints without a LaFAN1 counterpart are SLERPed between their own keys; the
+    output at every key is the user's own key pose.
+    """
+    from tweenkit.methods.baselines import Slerp
+    from tweenkit.pipeline import fill
+
+    rt = retargeter_for(clip, map_choice)
+    lafan = rt.to_lafan1(clip)
+    l_rot, l_pos, _ = fill(lafan, key_idx, method, times)
+    fb_rot, fb_pos, out_keys = fill(clip, key_idx, Slerp(), times)
+    rot, pos = rt.from_lafan1(l_rot, l_pos, fb_rot, fb_pos)
+    src = key_idx[np.isin(np.round(key_idx / clip.fps * 1e6), np.round(times[out_keys] * 1e6))]
+    rot[out_keys] = clip.rotations[src]
+    pos[out_keys] = clip.positions[src]
+    return rot, pos, out_keys
+
+
+__all__ = ["RetargetMap", "Retargeter", "find_map", "load_maps", "to_lafan1", "retargeter_for", "retargeted_fill"]

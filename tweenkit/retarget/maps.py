@@ -1,0 +1,95 @@
+"""Retarget maps: one TOML file per source skeleton family, in ``retarget_maps/``.
+
+A map names the family, lists the joints that recognise it (``require``), gives the
+LaFAN1 joint -> source joint correspondence (``[joints]``; a LaFAN1 joint left out takes
+its share of its chain's rotation), the source's up axis (``up = "Y"`` or ``"Z"``) and
+units (``units = "auto"`` decides centimetres or metres from the leg length, or a number:
+source units to centimetres). Joint names match case-insensitively after a namespace
+prefix such as ``mixamorig:`` or ``mixamorig7:`` is stripped.
+"""
+from __future__ import annotations
+
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from tweenkit.clip import Skeleton
+from tweenkit.errors import RetargetError
+
+LAFAN1_JOINTS = Skeleton.lafan1().names
+
+
+def maps_dir() -> Path:
+    """``$TWEENKIT_MAPS`` or the repository's ``retarget_maps/``."""
+    env = os.environ.get("TWEENKIT_MAPS")
+    return Path(env) if env else Path(__file__).resolve().parents[2] / "retarget_maps"
+
+
+def plain_name(name: str) -> str:
+    """Joint name without namespace prefix, lower case: ``mixamorig7:LeftArm`` -> ``leftarm``."""
+    return name.rsplit(":", 1)[-1].rsplit("|", 1)[-1].strip().lower()
+
+
+@dataclass
+class RetargetMap:
+    name: str
+    description: str
+    require: list[str]
+    joints: dict[str, str]  # LaFAN1 name -> source name
+    up: str = "Y"
+    units: str | float = "auto"
+    path: Path | None = None
+
+    @classmethod
+    def load(cls, path: str | Path) -> "RetargetMap":
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise RetargetError("no such retarget map", path) from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+            raise RetargetError(f"not a valid TOML retarget map ({e})", path) from None
+        joints = data.get("joints", {})
+        unknown = [k for k in joints if k not in LAFAN1_JOINTS]
+        if unknown:
+            raise RetargetError(f"[joints] names {unknown[0]!r}, which is not a LaFAN1 joint", path)
+        if "Hips" not in joints:
+            raise RetargetError("[joints] must map Hips", path)
+        up = str(data.get("up", "Y")).upper()
+        if up not in ("Y", "Z"):
+            raise RetargetError(f"up must be 'Y' or 'Z', not {up!r}", path)
+        return cls(data.get("name", path.stem), data.get("description", ""), list(data.get("require", joints.values())), dict(joints), up, data.get("units", "auto"), path)
+
+    def missing(self, skeleton: Skeleton) -> list[str]:
+        """Required joints the skeleton lacks."""
+        have = {plain_name(n) for n in skeleton.names}
+        return [r for r in self.require if plain_name(r) not in have]
+
+    def source_indices(self, skeleton: Skeleton) -> dict[str, int]:
+        """LaFAN1 joint -> index in ``skeleton`` for every mapped joint the skeleton has."""
+        index = {plain_name(n): i for i, n in enumerate(skeleton.names)}
+        return {t: index[plain_name(s)] for t, s in self.joints.items() if plain_name(s) in index}
+
+
+def load_maps(directory: Path | None = None) -> list[RetargetMap]:
+    return [RetargetMap.load(p) for p in sorted((directory or maps_dir()).glob("*.toml"))]
+
+
+def find_map(skeleton: Skeleton, choice: str | Path | None = None, path: str | Path | None = None) -> RetargetMap:
+    """The map named (or at the path) ``choice``, else the most specific map the skeleton satisfies."""
+    if choice:
+        p = Path(choice)
+        if p.suffix == ".toml" or p.exists():
+            return RetargetMap.load(p)
+        for m in load_maps():
+            if m.name == str(choice) or (m.path and m.path.stem == str(choice)):
+                return m
+        raise RetargetError(f"no retarget map called {choice!r} (have: {', '.join(m.name for m in load_maps())})", path)
+    maps = load_maps()
+    fitting = [m for m in maps if not m.missing(skeleton)]
+    if fitting:
+        return max(fitting, key=lambda m: len(m.require))
+    ranked = sorted(maps, key=lambda m: len(m.missing(skeleton)) / max(len(m.require), 1))[:3]
+    closest = "; ".join(f"{m.name} lacks {', '.join(m.missing(skeleton)[:4])}{' ...' if len(m.missing(skeleton)) > 4 else ''}" for m in ranked)
+    raise RetargetError(f"no retarget map fits this skeleton ({skeleton.num_joints} joints); closest: {closest}", path)

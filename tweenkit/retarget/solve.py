@@ -1,0 +1,208 @@
+"""Rotation transfer between a source skeleton and LaFAN1 through a shared T-pose.
+
+Both skeletons are posed the same way (legs down, spine up, arms out to the sides, feet
+forward, character facing +Z, Y up), solving joints from the root outwards so that each
+joint's bone to its mapped child points the canonical way; the hips and the chest fix
+their twist with the hip and shoulder lines. For each mapped pair (source s, LaFAN1 t)
+the constant offset ``C = Rs^-1 Rt`` then carries bone direction and twist over exactly:
+``Gt = Gs C`` per frame. A LaFAN1 joint without a source joint takes its share of its
+chain's rotation (interpolated between the nearest mapped joints by arc length). The
+hip trajectory is scaled by the ratio of hip heights. Going back runs the construction
+the other way; source joints without a LaFAN1 counterpart take their own local rotations
+from a fallback (the SLERP of their own keys).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from tweenkit import quat
+from tweenkit.clip import Clip, Skeleton, forward_kinematics, inverse_kinematics
+from tweenkit.retarget.maps import RetargetMap
+
+UP, DOWN = np.array([0.0, 1.0, 0.0]), np.array([0.0, -1.0, 0.0])
+LEFT, RIGHT, FORWARD = np.array([1.0, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+
+# LaFAN1 joint -> (primary child, canonical T-pose direction of that bone)
+CHAIN = {
+    "Hips": ("Spine", UP),
+    "LeftUpLeg": ("LeftLeg", DOWN),
+    "LeftLeg": ("LeftFoot", DOWN),
+    "LeftFoot": ("LeftToe", FORWARD),
+    "RightUpLeg": ("RightLeg", DOWN),
+    "RightLeg": ("RightFoot", DOWN),
+    "RightFoot": ("RightToe", FORWARD),
+    "Spine": ("Spine1", UP),
+    "Spine1": ("Spine2", UP),
+    "Spine2": ("Neck", UP),
+    "Neck": ("Head", UP),
+    "LeftShoulder": ("LeftArm", LEFT),
+    "LeftArm": ("LeftForeArm", LEFT),
+    "LeftForeArm": ("LeftHand", LEFT),
+    "RightShoulder": ("RightArm", RIGHT),
+    "RightArm": ("RightForeArm", RIGHT),
+    "RightForeArm": ("RightHand", RIGHT),
+}
+# joints whose twist is fixed by a left-right line
+TWIST = {"Hips": ("LeftUpLeg", "RightUpLeg"), "Spine2": ("LeftShoulder", "RightShoulder")}
+LEG = ("LeftUpLeg", "LeftLeg", "LeftFoot")
+
+Z_UP_TO_Y_UP = quat.from_euler(np.array([-90.0, 0.0, 0.0]), "XYZ")
+
+
+def _tpose(skeleton: Skeleton, roles: dict[int, tuple], root_rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Solve local rotations so each role's bone points its way. Returns global rotations, positions (J, ...)."""
+    local = skeleton.rest_rotations.copy()
+    local[0] = quat.mul(root_rotation, local[0])
+    parents = skeleton.parents
+    for j in range(skeleton.num_joints):
+        if j not in roles:
+            continue
+        child, direction, twist = roles[j]
+        g, p = forward_kinematics(local, skeleton.offsets, parents)
+        v = p[child] - p[j]
+        if np.linalg.norm(v) < 1e-9:
+            continue
+        s = p[twist[0]] - p[twist[1]] if twist is not None else None
+        if s is not None and np.linalg.norm(np.cross(v, s)) > 1e-3 * np.linalg.norm(v) * np.linalg.norm(s):
+            r = quat.from_two_axes(direction, LEFT, v, s)
+        else:
+            r = quat.between(v, direction)
+        new_global = quat.mul(r, g[j])
+        parent_g = g[parents[j]] if parents[j] >= 0 else quat.IDENTITY
+        local[j] = quat.mul(quat.conj(parent_g), new_global)
+    return forward_kinematics(local, skeleton.offsets, parents)
+
+
+def _hip_height(global_pos: np.ndarray, hips: int) -> float:
+    return float(global_pos[hips, 1] - global_pos[:, 1].min())
+
+
+class Retargeter:
+    """Transfers motion between ``source`` (a skeleton the map fits) and LaFAN1."""
+
+    def __init__(self, source: Skeleton, rmap: RetargetMap, target: Skeleton | None = None):
+        self.source = source
+        self.map = rmap
+        self.target = target or Skeleton.lafan1()
+        tnames = self.target.names
+        self.pairs = {self.target.index(t): s for t, s in rmap.source_indices(source).items()}  # t -> s
+        self.axis = Z_UP_TO_Y_UP if rmap.up == "Z" else quat.IDENTITY.copy()
+        self.scale = self._unit_scale()
+
+        t_roles = {tnames.index(j): (tnames.index(c), d, self._twist(j, tnames.index)) for j, (c, d) in CHAIN.items()}
+        self.t_rot, self.t_pos = _tpose(self.target, t_roles, quat.IDENTITY)
+        s_roles = {}
+        for t, s in self.pairs.items():
+            child = self._mapped_descendant(t)
+            if child is None:
+                continue
+            name = tnames[t]
+            twist = None
+            if name in TWIST and all(tnames.index(x) in self.pairs for x in TWIST[name]):
+                twist = tuple(self.pairs[tnames.index(x)] for x in TWIST[name])
+            s_roles[s] = (self.pairs[child], CHAIN[name][1], twist)
+        self.s_rot, s_pos = _tpose(source, s_roles, self.axis)
+        hips = tnames.index("Hips")
+        self.ratio = _hip_height(self.t_pos, hips) / max(_hip_height(s_pos, self.pairs[hips]) * self.scale, 1e-9)
+        self.offset = {t: quat.mul(quat.conj(self.s_rot[s]), self.t_rot[t]) for t, s in self.pairs.items()}
+        self._plan_unmapped()
+
+    def _twist(self, name: str, index) -> tuple[int, int] | None:
+        return tuple(index(x) for x in TWIST[name]) if name in TWIST else None
+
+    def _unit_scale(self) -> float:
+        if self.map.units != "auto":
+            return float(self.map.units)
+        idx = self.map.source_indices(self.source)
+        leg = [idx[j] for j in LEG if j in idx]
+        length = sum(np.linalg.norm(self.source.offsets[j]) for j in leg[1:])
+        if length <= 0:
+            length = float(np.ptp(self.source.rest_pose().global_transforms()[1][0][:, 1]))
+        return 100.0 if length < 5.0 else 1.0
+
+    def _mapped_descendant(self, t: int) -> int | None:
+        """First mapped joint along ``t``'s primary chain below it."""
+        name = self.target.names[t]
+        while name in CHAIN:
+            name = CHAIN[name][0]
+            j = self.target.index(name)
+            if j in self.pairs:
+                return j
+        return None
+
+    def _plan_unmapped(self) -> None:
+        """For each unmapped LaFAN1 joint: (ancestor, descendant or None, fraction along the chain)."""
+        self.unmapped = []
+        lengths = np.linalg.norm(self.target.offsets, axis=-1)
+        for t in range(self.target.num_joints):
+            if t in self.pairs:
+                continue
+            a = int(self.target.parents[t])
+            dist_a = lengths[t]
+            while a not in self.pairs:
+                dist_a += lengths[a]
+                a = int(self.target.parents[a])
+            d = None
+            name = self.target.names[t]
+            dist_d = 0.0
+            while name in CHAIN:
+                name = CHAIN[name][0]
+                j = self.target.index(name)
+                dist_d += lengths[j]
+                if j in self.pairs:
+                    d = j
+                    break
+            frac = dist_a / (dist_a + dist_d) if d is not None else 0.0
+            self.unmapped.append((t, a, d, frac))
+
+    # --- source -> LaFAN1 ----------------------------------------------------------
+
+    def to_lafan1(self, clip: Clip) -> Clip:
+        """The clip on the LaFAN1 skeleton (Y up, cm)."""
+        gs, ps = clip.global_transforms()
+        gs = quat.mul(self.axis, gs)
+        ps = quat.rotate(self.axis, ps) * self.scale
+        T, J = clip.num_frames, self.target.num_joints
+        gt = np.zeros((T, J, 4))
+        for t, s in self.pairs.items():
+            gt[:, t] = quat.mul(gs[:, s], self.offset[t])
+        for t, a, d, frac in self.unmapped:
+            delta_a = quat.mul(gt[:, a], quat.conj(self.t_rot[a]))
+            delta = delta_a if d is None else quat.slerp(delta_a, quat.mul(gt[:, d], quat.conj(self.t_rot[d])), np.full(T, frac))
+            gt[:, t] = quat.mul(delta, self.t_rot[t])
+        hips = self.target.index("Hips")
+        positions = np.broadcast_to(self.target.offsets, (T, J, 3)).copy()
+        positions[:, hips] = ps[:, self.pairs[hips]] * self.ratio
+        local, _ = inverse_kinematics(gt, np.zeros((T, J, 3)), self.target.parents)
+        return Clip(self.target, quat.make_continuous(local), positions, fps=clip.fps, meta={"retarget_map": self.map.name})
+
+    # --- LaFAN1 -> source ----------------------------------------------------------
+
+    def from_lafan1(self, rotations: np.ndarray, positions: np.ndarray, fallback_rot: np.ndarray, fallback_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """LaFAN1 local rotations/positions (T, 22, ...) -> source local rotations/positions.
+
+        Source joints without a LaFAN1 counterpart take ``fallback_rot/pos`` (T, Js, ...).
+        """
+        gt, pt = forward_kinematics(rotations, positions, self.target.parents)
+        inv_axis = quat.conj(self.axis)
+        mapped = {s: quat.mul(inv_axis, quat.mul(gt[:, t], quat.conj(self.offset[t]))) for t, s in self.pairs.items()}
+        hips_t = self.target.index("Hips")
+        hips_s = self.pairs[hips_t]
+        hips_world = quat.rotate(inv_axis, pt[:, hips_t] / self.ratio) / self.scale
+        sk = self.source
+        T = rotations.shape[0]
+        rot = fallback_rot.copy()
+        pos = fallback_pos.copy()
+        g = np.zeros((T, sk.num_joints, 4))
+        p = np.zeros((T, sk.num_joints, 3))
+        for j in range(sk.num_joints):
+            par = int(sk.parents[j])
+            pg = g[:, par] if par >= 0 else np.broadcast_to(quat.IDENTITY, (T, 4))
+            pp = p[:, par] if par >= 0 else np.zeros((T, 3))
+            if j in mapped:
+                rot[:, j] = quat.mul(quat.conj(pg), mapped[j])
+            if j == hips_s:
+                pos[:, j] = quat.rotate(quat.conj(pg), hips_world - pp)
+            g[:, j] = quat.mul(pg, rot[:, j])
+            p[:, j] = pp + quat.rotate(pg, pos[:, j])
+        return quat.normalize(rot), pos
