@@ -127,6 +127,150 @@ def _print_report(rep: dict, as_json: bool) -> None:
     err_console().print(table)
 
 
+@app.command()
+def benchmark(
+    data: Path = typer.Option(..., "--data", help="Folder or zip of BVH clips (LaFAN1 layout, or any with --split)."),
+    split: Optional[Path] = typer.Option(None, "--split", help="Split JSON (not needed for LaFAN1's own layout)."),
+    methods: str = typer.Option("zerovel,slerp", "--methods", help="Comma-separated methods, any that complete accepts."),
+    lengths: str = typer.Option("5,15,30,45", "--lengths", help="Transition lengths."),
+    checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", help="TWTR weights (default: the packaged model)."),
+    json_path: Optional[Path] = typer.Option(None, "--json", help="Write every number here."),
+    workers: int = typer.Option(2, "--workers", help="Processes for loading and retargeting."),
+) -> None:
+    """The LaFAN1 benchmark (the paper's Table 1): L2Q, L2P and NPSS per method and transition length.
+
+    Example: tweenkit benchmark --data bandai-namco-motion-2.zip --split bandai-namco-motion-2.split.json --json bench.json
+    """
+
+    def body() -> None:
+        from tweenkit.benchmark import run_benchmark
+        from tweenkit.keys import parse_keys
+        from tweenkit.pipeline import write_json
+
+        with _progress() as update:
+            result = run_benchmark(data, split, [m.strip() for m in methods.split(",") if m.strip()], parse_keys(lengths), checkpoint, update, workers)
+        if json_path:
+            write_json(result.to_json(), json_path)
+        _print_table(result)
+
+    run(body)
+
+
+def _print_table(result) -> None:
+    table = Table(title=f"LaFAN1 benchmark on {Path(result.dataset).name} ({result.windows['test']} test windows)")
+    table.add_column("Length")
+    for metric in ("L2Q", "L2P", "NPSS"):
+        for n in result.lengths:
+            table.add_column(f"{metric} {n}", justify="right")
+    for m, by_len in result.table.items():
+        row = [m]
+        for metric, fmt in (("l2q", "{:.2f}"), ("l2p", "{:.2f}"), ("npss", "{:.4f}")):
+            row += [fmt.format(by_len[n][metric]) for n in result.lengths]
+        table.add_row(*row)
+    out_console().print(table)
+
+
+class _progress:
+    """Rich progress bars on a terminal, one plain line per stage otherwise."""
+
+    def __enter__(self):
+        from rich.progress import Progress
+
+        self.tty = sys.stderr.isatty() and not State.quiet
+        self.bar = Progress(console=err_console(), transient=True) if self.tty else None
+        self.tasks: dict[str, int] = {}
+        if self.bar:
+            self.bar.start()
+        return self.update
+
+    def update(self, stage: str, done: int, total: int) -> None:
+        if self.bar:
+            if stage not in self.tasks:
+                self.tasks[stage] = self.bar.add_task(stage, total=total)
+            self.bar.update(self.tasks[stage], completed=done)
+        elif done == total and not State.quiet:
+            err_console().print(f"{stage}: {total} done", markup=False)
+
+    def __exit__(self, *exc) -> None:
+        if self.bar:
+            self.bar.stop()
+
+
+@app.command()
+def retarget(
+    input: Path = typer.Argument(..., help="A clip, or a folder/zip of clips with --layout lafan1."),
+    output: Path = typer.Option(..., "--output", "-o", help="Output BVH (or folder with --layout lafan1)."),
+    map_choice: Optional[str] = typer.Option(None, "--map", help="Retarget map name or TOML path (default: detected)."),
+    layout: Optional[str] = typer.Option(None, "--layout", help="'lafan1': write a whole dataset as {action}_{subject}.bvh."),
+    split: Optional[Path] = typer.Option(None, "--split", help="Split JSON for --layout lafan1 (train -> subject1-4, test -> subject5)."),
+    force: bool = typer.Option(False, "--force", "-f", help="Overwrite existing outputs."),
+    workers: int = typer.Option(2, "--workers", help="Processes for a dataset."),
+) -> None:
+    """Retarget a clip (or a dataset) onto the 22-joint LaFAN1 skeleton.
+
+    Example: tweenkit retarget mixamo_walk.bvh -o walk_lafan1.bvh
+    """
+
+    def body() -> None:
+        from tweenkit import formats
+        from tweenkit.retarget import retargeter_for
+
+        if layout is None:
+            if output.exists() and not force:
+                from tweenkit.errors import UsageError
+
+                raise UsageError("output exists (use --force to overwrite)", output)
+            clip = formats.read(input)
+            rt = retargeter_for(clip, map_choice, input)
+            formats.write(rt.to_lafan1(clip), output)
+            if not State.quiet:
+                err_console().print(f"{input} ({rt.map.name} map) -> {output} (LaFAN1, {clip.num_frames} frames)", markup=False)
+            return
+        from tweenkit.export import export_lafan1_layout
+
+        if layout != "lafan1":
+            from tweenkit.errors import UsageError
+
+            raise UsageError(f"unknown layout {layout!r} (only 'lafan1')")
+        with _progress() as update:
+            summary = export_lafan1_layout(input, output, split, map_choice, workers, force, update)
+        if not State.quiet:
+            err_console().print(f"{summary['written']} clips written to {output}, {summary['failed']} failed", markup=False)
+        if summary["failed"]:
+            raise typer.Exit(1)
+
+    run(body)
+
+
+@app.command()
+def train(
+    data: Path = typer.Option(..., "--data", help="Folder or zip of BVH clips (retargeted to LaFAN1 with the maps)."),
+    split: Optional[Path] = typer.Option(None, "--split", help="Split JSON (not needed for LaFAN1's own layout)."),
+    out: Path = typer.Option(..., "--out", help="Checkpoint folder; an existing one is resumed."),
+    config: Optional[Path] = typer.Option(None, "--config", help="TOML with [train], [model], [mix] settings."),
+    steps: Optional[int] = typer.Option(None, "--steps", help="Override the number of training steps."),
+    workers: int = typer.Option(2, "--workers", help="Processes for loading and retargeting."),
+) -> None:
+    """Train TWTR (resumable; CUDA when present; DDP under torchrun).
+
+    Example: tweenkit train --data bandai-namco-motion-2.zip --split bandai-namco-motion-2.split.json --out runs/twtr
+    """
+
+    def body() -> None:
+        from tweenkit.model.train import TrainConfig, train as do_train
+
+        cfg = TrainConfig.from_file(config)
+        if steps is not None:
+            cfg.steps = steps
+        with _progress() as update:
+            last = do_train(data, split, out, cfg, lambda s, n, rec: update("training", s, n))
+        if not State.quiet:
+            shown = ", ".join(f"{k} {v:.4g}" for k, v in last.items() if isinstance(v, float))
+            err_console().print(f"{out}: step {last.get('step')}: {shown}", markup=False)
+
+    run(body)
+
+
 def main() -> None:
     """Console-script entry point."""
     app()

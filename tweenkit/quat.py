@@ -57,18 +57,18 @@ def conj(q: Array) -> Array:
 inv = conj
 
 
+def _cross(a: Array, b: Array) -> Array:
+    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
+    return _stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], a if not np.isscalar(a) else b)
+
+
 def rotate(q: Array, v: Array) -> Array:
     """Rotate vectors ``v (..., 3)`` by unit quaternions ``q (..., 4)``."""
     w = q[..., 0:1]
     u = q[..., 1:4]
-    if type(q).__module__.startswith("torch"):
-        import torch
-
-        cross = torch.linalg.cross
-    else:
-        cross = np.cross
-    uv = cross(u, v)
-    return v + 2.0 * (w * uv + cross(u, uv))
+    uv = _cross(u, v)
+    return v + 2.0 * (w * uv + _cross(u, uv))
 
 
 def normalize(q: Array, eps: float = 1e-12) -> Array:

@@ -176,7 +176,12 @@ def read_bvh(path: str | Path) -> Clip:
         raise FormatError("no such file", path) from None
     except OSError as e:
         raise FormatError(f"cannot read: {e.strerror}", path) from None
-    text = raw.decode("utf-8", errors="replace")
+    return parse_bvh(raw.decode("utf-8", errors="replace"), path)
+
+
+def parse_bvh(text: str, path: str | Path = "<bvh>") -> Clip:
+    """Parse BVH text; ``path`` names the source in errors."""
+    path = Path(path)
     if not text.strip():
         raise FormatError("empty file", path)
     lines = text.splitlines()

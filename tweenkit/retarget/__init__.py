@@ -10,9 +10,18 @@ from tweenkit.retarget.maps import RetargetMap, find_map, load_maps
 from tweenkit.retarget.solve import Retargeter
 
 
+_CACHE: dict[tuple, Retargeter] = {}
+
+
 def retargeter_for(clip: Clip, map_choice: str | Path | None = None, path: str | Path | None = None) -> Retargeter:
-    """A Retargeter for the clip's skeleton, with the map named or detected."""
-    return Retargeter(clip.skeleton, find_map(clip.skeleton, map_choice, path))
+    """A Retargeter for the clip's skeleton, with the map named or detected (reused for identical skeletons)."""
+    sk = clip.skeleton
+    key = (tuple(sk.names), sk.parents.tobytes(), sk.offsets.tobytes(), sk.rest_rotations.tobytes(), str(map_choice))
+    if key not in _CACHE:
+        if len(_CACHE) > 256:
+            _CACHE.clear()
+        _CACHE[key] = Retargeter(sk, find_map(sk, map_choice, path))
+    return _CACHE[key]
 
 
 def to_lafan1(clip: Clip, map_choice: str | Path | None = None) -> Clip:

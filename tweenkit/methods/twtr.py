@@ -1,0 +1,115 @@
+"""TWTR inference for any clip length and key layout on the LaFAN1 skeleton.
+
+Every gap between two consecutive keys becomes one window: with sparse keys it spans the
+key before and the key after the gap as well (as training's ``sparse`` layout), with a
+run of contiguous keys before the gap it takes up to 10 of them as context (as the
+``transition`` layout). All windows of a clip run as one padded batch. Keys are exact.
+The network runs at the frame rate of the output grid (it was trained at 30 fps).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tweenkit.methods.base import Keyframes
+from tweenkit.model.features import make_window, uncanonicalize
+
+CONTEXT = 10
+MAX_WINDOW = 100
+
+
+@dataclass
+class TwtrMethod:
+    model: object
+    info: dict = field(default_factory=dict)
+    name: str = "twtr"
+    needs_lafan1: bool = True
+    batch_size: int = 256
+
+    @classmethod
+    def load(cls, checkpoint: str | Path | None = None) -> "TwtrMethod":
+        from tweenkit.model.checkpoint import load
+
+        model, info = load(checkpoint)
+        return cls(model, info)
+
+    def predict(self, rot: np.ndarray, root: np.ndarray, known: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Windows (B, T, J, 4), (B, T, 3) with key/valid masks -> completed rotations and roots, keys exact."""
+        import torch
+
+        out_q, out_p = [], []
+        for s in range(0, len(rot), self.batch_size):
+            sl = slice(s, s + self.batch_size)
+            w = make_window(rot[sl], root[sl], known[sl], valid[sl], self.model.config.interpolation)
+            with torch.no_grad():
+                q, p, _ = self.model(*(torch.as_tensor(x, dtype=torch.float32) for x in (w.rot, w.root, w.vel, w.tta)), torch.as_tensor(w.kind))
+            q, p = uncanonicalize(q.double().numpy(), p.double().numpy(), w.yaw, w.origin)
+            out_q.append(q)
+            out_p.append(p)
+        q, p = np.concatenate(out_q), np.concatenate(out_p)
+        k = known & valid
+        return np.where(k[..., None, None], rot, q), np.where(k[..., None], root, p)
+
+    def fill_batch(self, rot: np.ndarray, pos: np.ndarray, known_idx: np.ndarray, trans_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Benchmark windows: frames ``trans_idx`` from keys ``known_idx`` (context, then the target)."""
+        end = int(trans_idx.max()) + 2  # up to and including the target frame
+        known = np.zeros((len(rot), end), dtype=bool)
+        known[:, known_idx[known_idx < end]] = True
+        q, p = self.predict(rot[:, :end], pos[:, :end, 0], known, np.ones_like(known))
+        out_pos = pos[:, trans_idx].copy()
+        out_pos[:, :, 0] = p[:, trans_idx]
+        return q[:, trans_idx], out_pos
+
+    def fill(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        step = times[1] - times[0] if len(times) > 1 else 1.0 / 30
+        kf = np.clip(np.round((keys.times - times[0]) / step).astype(int), 0, len(times) - 1)
+        T, J = len(times), keys.rotations.shape[1]
+        from tweenkit.methods.baselines import Slerp
+
+        rot, pos = Slerp().fill(keys, times)  # outside the key range, and the starting point for every gap
+        known = np.zeros(T, dtype=bool)
+        known[kf] = True
+        rot[kf], pos[kf] = keys.rotations, keys.positions
+        spans = gap_windows(kf)
+        if not spans:
+            return rot, pos
+        L = max(e - s + 1 for s, _, _, e in spans)
+        w_rot = np.empty((len(spans), L, J, 4))
+        w_root = np.empty((len(spans), L, 3))
+        w_known = np.zeros((len(spans), L), dtype=bool)
+        w_valid = np.zeros((len(spans), L), dtype=bool)
+        for i, (s, _, _, e) in enumerate(spans):
+            n = e - s + 1
+            w_rot[i, :n], w_root[i, :n] = rot[s : e + 1], pos[s : e + 1, 0]
+            w_rot[i, n:], w_root[i, n:] = rot[e], pos[e, 0]
+            w_known[i, :n], w_valid[i, :n] = known[s : e + 1], True
+        q, p = self.predict(w_rot, w_root, w_known, w_valid)
+        for i, (s, a, b, _) in enumerate(spans):
+            rot[a + 1 : b] = q[i, a + 1 - s : b - s]
+            pos[a + 1 : b, 0] = p[i, a + 1 - s : b - s]
+        return rot, pos
+
+
+def gap_windows(key_frames: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """(start, a, b, end) per gap (a, b) between consecutive keys: the window each gap is solved in."""
+    k = np.asarray(key_frames)
+    out = []
+    for i in range(len(k) - 1):
+        a, b = int(k[i]), int(k[i + 1])
+        if b - a < 2:
+            continue
+        if i > 0 and a - k[i - 1] > 1 and b - k[i - 1] <= MAX_WINDOW:
+            s = int(k[i - 1])
+        else:
+            s = a
+            j = i
+            while j > 0 and k[j - 1] == k[j] - 1 and a - k[j - 1] < CONTEXT:
+                j -= 1
+                s = int(k[j])
+        e = b
+        if i + 2 < len(k) and k[i + 2] - b > 1 and k[i + 2] - s <= MAX_WINDOW:
+            e = int(k[i + 2])
+        out.append((s, a, b, e))
+    return out

@@ -1,0 +1,82 @@
+"""Training windows sampled from clips on the LaFAN1 skeleton (section 3.3, extended).
+
+Each batch has one layout, so no batch needs padding:
+
+* ``transition`` (the paper's): 10 context keys, n unknown frames, 1 target key, n drawn
+  from [5, 44] with weight proportional to 1/n;
+* ``sparse``: keys every k frames (k uniform in [5, 30]) over 2 or 3 gaps, as ``--every``
+  produces;
+* ``long``: as ``transition`` with n uniform in [45, 88], for gaps longer than the paper's.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tweenkit.lafan1_data import LafanSet
+from tweenkit.model.features import Window, make_window
+
+N_CONTEXT = 10
+
+
+@dataclass
+class Batch:
+    window: Window
+    gt_rot: np.ndarray  # (B, T, J, 4) canonical frame
+    gt_root: np.ndarray  # (B, T, 3)
+    gt_vel: np.ndarray  # (B, T, 3)
+    known: np.ndarray  # (B, T)
+
+
+@dataclass
+class LayoutMix:
+    transition: float = 0.5
+    sparse: float = 0.35
+    long: float = 0.15
+
+
+class WindowSampler:
+    def __init__(self, data: LafanSet, seed: int = 0, mix: LayoutMix | None = None, interpolation: str = "slerp"):
+        self.rot = np.concatenate(data.rotations)
+        self.root = np.concatenate([p[:, 0] for p in data.positions])
+        self.lengths = np.array([len(r) for r in data.rotations])
+        self.starts = np.concatenate([[0], np.cumsum(self.lengths)[:-1]])
+        self.rng = np.random.default_rng(seed)
+        self.mix = mix or LayoutMix()
+        self.interpolation = interpolation
+        n = np.arange(5, 45)
+        self.n_weights = (1.0 / n) / np.sum(1.0 / n)
+
+    def layout(self) -> tuple[int, np.ndarray]:
+        """A window length and its key mask (T,)."""
+        kind = self.rng.choice(3, p=[self.mix.transition, self.mix.sparse, self.mix.long])
+        if kind == 1:
+            k = int(self.rng.integers(5, 31))
+            gaps = int(self.rng.integers(2, 4))
+            T = gaps * k + 1
+            known = np.zeros(T, dtype=bool)
+            known[::k] = True
+            return T, known
+        n = int(self.rng.choice(np.arange(5, 45), p=self.n_weights)) if kind == 0 else int(self.rng.integers(45, 89))
+        T = N_CONTEXT + n + 1
+        known = np.zeros(T, dtype=bool)
+        known[:N_CONTEXT] = True
+        known[-1] = True
+        return T, known
+
+    def sample(self, batch: int) -> Batch:
+        T, known_1 = self.layout()
+        counts = np.maximum(self.lengths - T + 1, 0)
+        if counts.sum() == 0:
+            T, known_1 = N_CONTEXT + 6, np.r_[np.ones(N_CONTEXT, bool), np.zeros(5, bool), [True]]
+            counts = np.maximum(self.lengths - T + 1, 0)
+        clip = self.rng.choice(len(counts), size=batch, p=counts / counts.sum())
+        offset = (self.rng.random(batch) * counts[clip]).astype(np.int64)
+        idx = (self.starts[clip] + offset)[:, None] + np.arange(T)[None]
+        rot, root = self.rot[idx], self.root[idx]
+        known = np.broadcast_to(known_1, (batch, T)).copy()
+        valid = np.ones((batch, T), dtype=bool)
+        window = make_window(rot, root, known, valid, self.interpolation)
+        gt_vel = np.diff(window.canon_root, axis=1, prepend=window.canon_root[:, :1])
+        return Batch(window, window.canon_rot, window.canon_root, gt_vel, known)

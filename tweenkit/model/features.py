@@ -1,0 +1,115 @@
+"""What the network sees: canonicalised, interpolated windows on the LaFAN1 skeleton.
+
+Shared by training and inference, numpy only. A window is ``rot (B, T, J, 4)`` local
+quaternions and ``root (B, T, 3)`` root positions (cm) with ``known (B, T)`` key frames
+and ``valid (B, T)`` frames that belong to the window (the rest is padding, "ignored").
+
+* Canonical frame: translate so the root is at XZ = 0 at the reference key (the last key
+  before the first unknown frame) and turn about Y so the root faces +X there.
+* Input masking: every unknown frame is filled from the keys around it, by SLERP (default)
+  or LERP for rotations and linearly for the root.
+* Time to arrival: frames until the window's last key. Frame kinds: 0 key, 1 unknown, 2 ignored.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tweenkit import quat
+
+KEY, UNKNOWN, IGNORED = 0, 1, 2
+
+
+@dataclass
+class Window:
+    rot: np.ndarray  # (B, T, J, 4) filled input, canonical frame
+    root: np.ndarray  # (B, T, 3)
+    vel: np.ndarray  # (B, T, 3)
+    tta: np.ndarray  # (B, T)
+    kind: np.ndarray  # (B, T) int
+    yaw: np.ndarray  # (B, 4) rotation taken out
+    origin: np.ndarray  # (B, 3) translation taken out
+    canon_rot: np.ndarray  # (B, T, J, 4) the window itself in the canonical frame (ground truth in training)
+    canon_root: np.ndarray  # (B, T, 3)
+
+
+def _neighbours(known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index of the previous and next known frame for every frame (B, T)."""
+    B, T = known.shape
+    idx = np.broadcast_to(np.arange(T), (B, T))
+    prev = np.maximum.accumulate(np.where(known, idx, -1), axis=1)
+    nxt = _next_known(known)
+    prev = np.where(prev < 0, nxt, prev)
+    nxt = np.where(nxt >= T, prev, nxt)
+    return prev, nxt
+
+
+def _next_known(known: np.ndarray) -> np.ndarray:
+    B, T = known.shape
+    idx = np.broadcast_to(np.arange(T), (B, T))
+    rev = np.where(known, idx, T)[:, ::-1]
+    return np.minimum.accumulate(rev, axis=1)[:, ::-1]
+
+
+def interpolate(rot: np.ndarray, root: np.ndarray, known: np.ndarray, mode: str = "slerp") -> tuple[np.ndarray, np.ndarray]:
+    """Fill unknown frames from the surrounding keys (B, T, ...)."""
+    prev, nxt = _neighbours(known)
+    span = np.maximum(nxt - prev, 1)
+    t = np.arange(rot.shape[1])[None]
+    a = np.clip((t - prev) / span, 0.0, 1.0)
+    b_idx = np.arange(rot.shape[0])[:, None]
+    q0, q1 = rot[b_idx, prev], rot[b_idx, nxt]
+    if mode == "lerp":
+        q1 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0, -q1, q1)
+        q = quat.normalize(q0 + a[..., None, None] * (q1 - q0))
+    else:
+        q = quat.slerp(q0, q1, np.broadcast_to(a[..., None], q0.shape[:-1]))
+    r = root[b_idx, prev] + a[..., None] * (root[b_idx, nxt] - root[b_idx, prev])
+    q = np.where(known[..., None, None], rot, q)
+    r = np.where(known[..., None], root, r)
+    return q, r
+
+
+def reference_frame(known: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """The last key before the first unknown frame of each window (B,)."""
+    unknown = valid & ~known
+    first_unknown = np.where(unknown.any(axis=1), unknown.argmax(axis=1), known.shape[1] - 1)
+    idx = np.arange(known.shape[1])[None]
+    before = known & (idx < first_unknown[:, None])
+    return np.where(before.any(axis=1), np.where(before, idx, -1).max(axis=1), known.argmax(axis=1))
+
+
+def canonicalize(rot: np.ndarray, root: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Turn and move windows so the root faces +X at XZ = 0 at frame ``ref``. Returns rot, root, yaw, origin."""
+    b = np.arange(rot.shape[0])
+    fwd = quat.rotate(rot[b, ref, 0], np.array([0.0, 1.0, 0.0])) * np.array([1.0, 0.0, 1.0])
+    bad = np.linalg.norm(fwd, axis=-1) < 1e-6
+    fwd[bad] = [1.0, 0.0, 0.0]
+    yaw = quat.between(np.broadcast_to(np.array([1.0, 0.0, 0.0]), fwd.shape), fwd)
+    origin = root[b, ref] * np.array([1.0, 0.0, 1.0])
+    inv = quat.conj(yaw)[:, None]
+    rot = rot.copy()
+    rot[:, :, 0] = quat.mul(inv, rot[:, :, 0])
+    root = quat.rotate(inv, root - origin[:, None])
+    return rot, root, yaw, origin
+
+
+def uncanonicalize(rot: np.ndarray, root: np.ndarray, yaw: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    rot = rot.copy()
+    rot[:, :, 0] = quat.mul(yaw[:, None], rot[:, :, 0])
+    return rot, quat.rotate(yaw[:, None], root) + origin[:, None]
+
+
+def make_window(rot: np.ndarray, root: np.ndarray, known: np.ndarray, valid: np.ndarray, mode: str = "slerp") -> Window:
+    """Canonicalise and fill a batch of windows."""
+    known = known & valid
+    ref = reference_frame(known, valid)
+    rot, root, yaw, origin = canonicalize(quat.make_continuous(rot, axis=1), root, ref)
+    q, r = interpolate(rot, root, known, mode)
+    vel = np.diff(r, axis=1, prepend=r[:, :1])
+    idx = np.arange(rot.shape[1])[None]
+    last_key = np.where(known, idx, -1).max(axis=1)
+    tta = np.clip(last_key[:, None] - idx, 0, None).astype(np.float64)
+    kind = np.where(~valid, IGNORED, np.where(known, KEY, UNKNOWN))
+    return Window(q, r, vel, tta, kind, yaw, origin, rot, root)

@@ -1,0 +1,43 @@
+"""The training loss, equations (7)-(9): 100 x L1 on local quaternions + 1 x FK loss.
+
+The FK loss is L1 on global positions (cm) plus L1 on global quaternions, computed by
+forward kinematics on the LaFAN1 skeleton. Added (documented in the model card): L1 on
+the root velocity, weight 1, which trains the velocity head the paper decodes. All terms
+average over the unknown frames only (keys are replaced by the input at inference).
+"""
+from __future__ import annotations
+
+import torch
+
+from tweenkit.clip import forward_kinematics
+
+ALPHA_R, ALPHA_FK, ALPHA_V = 100.0, 1.0, 1.0
+
+
+def align_signs(target: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:
+    """Flip target quaternions into the reference's hemisphere (q and -q are one rotation)."""
+    return torch.where((target * reference).sum(-1, keepdim=True) < 0, -target, target)
+
+
+def twtr_loss(pred_q, pred_p, pred_v, gt_q, gt_p, gt_v, unknown, offsets, parents) -> tuple[torch.Tensor, dict]:
+    """pred/gt q (B, T, J, 4), p/v (B, T, 3); unknown (B, T) bool; offsets (J, 3) cm."""
+    gt_q = align_signs(gt_q, pred_q.detach())
+    w = unknown.to(pred_q.dtype)
+    n = w.sum().clamp_min(1.0)
+
+    def masked_l1(a, b):
+        return ((a - b).abs().flatten(2).mean(-1) * w).sum() / n
+
+    def positions(q, p):
+        J = q.shape[2]
+        local = offsets.to(q.dtype).expand(*q.shape[:2], J, 3).clone()
+        local[:, :, 0] = p
+        return forward_kinematics(q, local, parents)
+
+    pg_q, pg_p = positions(pred_q, pred_p)
+    gg_q, gg_p = positions(gt_q, gt_p)
+    rec = masked_l1(pred_q, gt_q)
+    fk = masked_l1(pg_p, gg_p) + masked_l1(pg_q, align_signs(gg_q, pg_q.detach()))
+    vel = masked_l1(pred_v, gt_v)
+    total = ALPHA_R * rec + ALPHA_FK * fk + ALPHA_V * vel
+    return total, {"rec": float(rec), "fk": float(fk), "vel": float(vel)}

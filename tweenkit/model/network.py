@@ -1,0 +1,122 @@
+"""TWTR, the Tween Transformer (the paper's section 3.1), in torch.
+
+Input encoding: three two-layer ReLU FFNs, hidden 16 for each joint's local quaternion
+(one FFN shared by all joints), 8 for the root position and 8 for the root velocity,
+output sizes ``embed_q``, ``embed_p``, ``embed_v``; concatenated into one token per frame
+of size ``d_model = embed_p + embed_v + J * embed_q``. Added to it: the sinusoidal
+encoding of time to arrival (basis 10000) and a learnable embedding of the frame's kind
+(key / unknown / ignored).
+
+Transformer: a standard ``nn.Transformer`` encoder-decoder. The encoder reads the token
+sequence; the decoder input is the same token sequence (the masked, interpolated
+input), so every frame is generated in one pass. Ignored frames are masked from
+attention with key-padding masks on both; no causal mask is used, since the
+in-betweens depend on the keys after them as much as on those before.
+
+Output decoding: the decoder's tokens split back into root position, root velocity and
+per-joint slices, each through a two-layer ReLU FFN with the same hidden sizes, giving
+3, 3 and 4 values. Addition (``residual = true``, as the Delta-Interpolator does): the
+network predicts corrections to the interpolated input rather than absolute values, so an
+untrained network starts at the interpolation baseline.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+import torch
+from torch import nn
+
+POS_SCALE = 100.0  # cm -> network units (m)
+VEL_SCALE = 5.0  # cm/frame -> network units
+
+
+@dataclass
+class TwtrConfig:
+    joints: int = 22
+    embed_p: int = 16
+    embed_v: int = 16
+    embed_q: int = 8
+    heads: int = 8
+    encoder_layers: int = 2
+    decoder_layers: int = 2
+    feedforward: int = 512
+    dropout: float = 0.2
+    attention_dropout: float = 0.0
+    residual: bool = True
+    interpolation: str = "slerp"
+    basis: float = 10000.0
+
+    @property
+    def d_model(self) -> int:
+        return self.embed_p + self.embed_v + self.joints * self.embed_q
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "TwtrConfig":
+        names = {f.name for f in fields(cls)}
+        unknown = set(data) - names
+        if unknown:
+            raise ValueError(f"unknown model settings: {', '.join(sorted(unknown))}")
+        return cls(**data)
+
+
+def ffn(inp: int, hidden: int, out: int) -> nn.Sequential:
+    """L(x) = Linear(ReLU(Linear(x))), equation (1)."""
+    return nn.Sequential(nn.Linear(inp, hidden), nn.ReLU(), nn.Linear(hidden, out))
+
+
+def tta_encoding(tta: torch.Tensor, d: int, basis: float) -> torch.Tensor:
+    """Equation (3): sin/cos of tta / basis^(2i/d), (B, T) -> (B, T, d)."""
+    i = torch.arange(0, d, 2, dtype=tta.dtype, device=tta.device)
+    freq = torch.pow(torch.tensor(basis, dtype=tta.dtype, device=tta.device), -i / d)
+    angles = tta[..., None] * freq
+    enc = torch.zeros(*tta.shape, d, dtype=tta.dtype, device=tta.device)
+    enc[..., 0::2] = torch.sin(angles)
+    enc[..., 1::2] = torch.cos(angles[..., : d // 2])
+    return enc
+
+
+class Twtr(nn.Module):
+    def __init__(self, config: TwtrConfig):
+        super().__init__()
+        self.config = c = config
+        if c.d_model % c.heads:
+            raise ValueError(f"d_model {c.d_model} is not divisible by heads {c.heads}")
+        self.enc_p, self.enc_v, self.enc_q = ffn(3, 8, c.embed_p), ffn(3, 8, c.embed_v), ffn(4, 16, c.embed_q)
+        self.kind = nn.Embedding(3, c.d_model)
+        self.transformer = nn.Transformer(
+            d_model=c.d_model, nhead=c.heads, num_encoder_layers=c.encoder_layers, num_decoder_layers=c.decoder_layers,
+            dim_feedforward=c.feedforward, dropout=c.dropout, batch_first=True,
+        )
+        for module in self.transformer.modules():
+            if isinstance(module, nn.MultiheadAttention):
+                module.dropout = c.attention_dropout
+        self.dec_p, self.dec_v, self.dec_q = ffn(c.embed_p, 8, 3), ffn(c.embed_v, 8, 3), ffn(c.embed_q, 16, 4)
+        if c.residual:
+            for head in (self.dec_p, self.dec_v, self.dec_q):
+                nn.init.zeros_(head[-1].weight)
+                nn.init.zeros_(head[-1].bias)
+
+    def forward(self, q: torch.Tensor, p: torch.Tensor, v: torch.Tensor, tta: torch.Tensor, kind: torch.Tensor):
+        """q (B, T, J, 4) interpolated local quaternions, p/v (B, T, 3) root position/velocity (cm),
+        tta (B, T), kind (B, T) long. Returns q (normalised), p, v of the same shapes."""
+        c = self.config
+        B, T = q.shape[:2]
+        ps, vs = p / POS_SCALE, v / VEL_SCALE
+        tokens = torch.cat([self.enc_p(ps), self.enc_v(vs), self.enc_q(q).reshape(B, T, -1)], dim=-1)
+        tokens = tokens + tta_encoding(tta, c.d_model, c.basis) + self.kind(kind)
+        pad = kind == 2
+        out = self.transformer(tokens, tokens, src_key_padding_mask=pad, tgt_key_padding_mask=pad, memory_key_padding_mask=pad)
+        dp, dv = out[..., : c.embed_p], out[..., c.embed_p : c.embed_p + c.embed_v]
+        dq = out[..., c.embed_p + c.embed_v :].reshape(B, T, c.joints, c.embed_q)
+        op, ov, oq = self.dec_p(dp), self.dec_v(dv), self.dec_q(dq)
+        if c.residual:
+            op, ov, oq = op + ps, ov + vs, oq + q
+        oq = oq / oq.norm(dim=-1, keepdim=True).clamp_min(1e-8)
+        return oq, op * POS_SCALE, ov * VEL_SCALE
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())

@@ -1,0 +1,215 @@
+"""``tweenkit train``: TWTR on any dataset retargeted to LaFAN1 (section 3.3 by default).
+
+Adam, lr 1e-4, dropout 0.2, batch 64 unless a config file says otherwise (TOML with
+``[train]``, ``[model]`` and ``[mix]`` tables). Every ``eval_every`` steps (an "epoch"
+here) it measures the validation L2P (LaFAN1 protocol, transitions of 15 and 30 frames)
+next to SLERP's and writes a resumable checkpoint (weights, optimizer state, config,
+history). Runs on CUDA when present, else CPU; under ``torchrun`` it trains with DDP
+(gloo on CPU, nccl on GPU), each process sampling its own windows.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+import tomllib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from tweenkit.errors import UsageError
+from tweenkit.model.data import LayoutMix
+from tweenkit.model.network import TwtrConfig
+
+
+@dataclass
+class TrainConfig:
+    steps: int = 20000
+    batch: int = 64
+    lr: float = 1e-4
+    lr_final: float | None = None  # cosine decay to this after warm-up; None keeps lr constant
+    warmup: int = 0
+    seed: int = 0
+    eval_every: int = 500
+    val_windows: int = 256
+    threads: int = 0
+    model: TwtrConfig = field(default_factory=TwtrConfig)
+    mix: LayoutMix = field(default_factory=LayoutMix)
+
+    @classmethod
+    def from_file(cls, path: str | Path | None) -> "TrainConfig":
+        if not path:
+            return cls()
+        try:
+            data = tomllib.loads(Path(path).read_text())
+        except FileNotFoundError:
+            raise UsageError("no such config file", path) from None
+        except tomllib.TOMLDecodeError as e:
+            raise UsageError(f"not valid TOML ({e})", path) from None
+        try:
+            return cls(**data.get("train", {}), model=TwtrConfig.from_dict(data.get("model", {})), mix=LayoutMix(**data.get("mix", {})))
+        except (TypeError, ValueError) as e:
+            raise UsageError(f"bad setting ({e})", path) from None
+
+    def to_dict(self) -> dict:
+        return {"train": {k: v for k, v in asdict(self).items() if k not in ("model", "mix")}, "model": self.model.to_dict(), "mix": asdict(self.mix)}
+
+
+def learning_rate(cfg: TrainConfig, step: int) -> float:
+    if cfg.warmup and step < cfg.warmup:
+        return cfg.lr * (step + 1) / cfg.warmup
+    if cfg.lr_final is None:
+        return cfg.lr
+    t = min(1.0, (step - cfg.warmup) / max(1, cfg.steps - cfg.warmup))
+    return cfg.lr_final + 0.5 * (cfg.lr - cfg.lr_final) * (1 + math.cos(math.pi * t))
+
+
+def _distributed():
+    import torch
+    import torch.distributed as dist
+
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+    rank = dist.get_rank() if world > 1 else 0
+    return world, rank
+
+
+def _optimizer_tensors(opt) -> tuple[dict, dict]:
+    import torch
+
+    tensors, meta = {}, {"param_groups": [{k: v for k, v in g.items() if k != "params"} for g in opt.param_groups]}
+    for i, st in opt.state_dict()["state"].items():
+        for k, v in st.items():
+            tensors[f"{i}.{k}"] = v if torch.is_tensor(v) else torch.tensor(v)
+    return tensors, meta
+
+
+def _load_optimizer(opt, folder: Path) -> None:
+    from safetensors.torch import load_file
+
+    path = folder / "optimizer.safetensors"
+    if not path.exists():
+        return
+    flat = load_file(str(path))
+    state: dict[int, dict] = {}
+    for key, v in flat.items():
+        i, name = key.split(".", 1)
+        state.setdefault(int(i), {})[name] = v
+    sd = opt.state_dict()
+    sd["state"] = state
+    opt.load_state_dict(sd)
+
+
+def validation_set(val, n_windows: int, seed: int):
+    """Benchmark-protocol validation windows (65 frames every 40), a fixed subset."""
+    from tweenkit.lafan1_data import center_and_face, windows
+
+    rot, pos = windows(val, 65, 40)
+    if len(rot) == 0:
+        return None
+    pick = np.random.default_rng(seed).permutation(len(rot))[:n_windows]
+    return center_and_face(rot[pick], pos[pick], val.skeleton.parents)
+
+
+def train(
+    data: str | Path,
+    split: str | Path | None,
+    out: str | Path,
+    config: TrainConfig | None = None,
+    progress: Callable[[int, int, dict], None] | None = None,
+    workers: int = 2,
+) -> dict:
+    """Train (or resume) into ``out``; returns the last validation record."""
+    import torch
+
+    from tweenkit.benchmark import evaluate
+    from tweenkit.datasets import open_dataset
+    from tweenkit.lafan1_data import center_and_face, load_split, position_stats, windows
+    from tweenkit.methods.baselines import Slerp
+    from tweenkit.methods.twtr import TwtrMethod
+    from tweenkit.model import checkpoint
+    from tweenkit.model.data import WindowSampler
+    from tweenkit.model.losses import twtr_loss
+    from tweenkit.model.network import Twtr
+
+    cfg = config or TrainConfig()
+    world, rank = _distributed()
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    device = torch.device("cuda", rank % max(torch.cuda.device_count(), 1)) if torch.cuda.is_available() else torch.device("cpu")
+    out = Path(out)
+    ds = open_dataset(data, split)
+    train_set = load_split(ds, "train", workers)
+    val_set = load_split(ds, "val", workers) if "val" in ds.splits else None
+    parents = train_set.skeleton.parents
+    offsets = torch.as_tensor(train_set.skeleton.offsets, dtype=torch.float32, device=device)
+    mean, std = position_stats(*center_and_face(*windows(train_set, 50, 20), parents), parents)
+    val = validation_set(val_set, cfg.val_windows, cfg.seed) if val_set else None
+
+    torch.manual_seed(cfg.seed)
+    model = Twtr(cfg.model).to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    step, history = 0, []
+    if (out / checkpoint.CONFIG).exists() and (out / checkpoint.WEIGHTS).exists():
+        from safetensors.torch import load_file
+
+        info = json.loads((out / checkpoint.CONFIG).read_text())
+        model.load_state_dict(load_file(str(out / checkpoint.WEIGHTS)))
+        _load_optimizer(opt, out)
+        step, history = int(info.get("step", 0)), info.get("history", [])
+    net = model
+    if world > 1:
+        net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
+    sampler = WindowSampler(train_set, seed=cfg.seed * 1000 + rank + step, mix=cfg.mix, interpolation=cfg.model.interpolation)
+    slerp_val = {n: evaluate(Slerp(), *val, n, mean, std, parents)["l2p"] for n in (15, 30)} if val else {}
+    started = time.time()
+    last: dict = {}
+
+    def t(x, dtype=torch.float32):
+        return torch.as_tensor(x, dtype=dtype, device=device)
+
+    while step < cfg.steps:
+        model.train()
+        for g in opt.param_groups:
+            g["lr"] = learning_rate(cfg, step)
+        b = sampler.sample(cfg.batch)
+        w = b.window
+        q, p, v = net(t(w.rot), t(w.root), t(w.vel), t(w.tta), t(w.kind, torch.long))
+        unknown = t(~b.known, torch.bool)
+        loss, parts = twtr_loss(q, p, v, t(b.gt_rot), t(b.gt_root), t(b.gt_vel), unknown, offsets, parents)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        opt.step()
+        step += 1
+        last = {"step": step, "loss": float(loss), **parts, "lr": opt.param_groups[0]["lr"]}
+        if progress and rank == 0:
+            progress(step, cfg.steps, last)
+        if rank == 0 and (step % cfg.eval_every == 0 or step == cfg.steps):
+            record = {**last, "seconds": round(time.time() - started, 1)}
+            if val:
+                model.eval()
+                method = TwtrMethod(model)
+                for n in (15, 30):
+                    record[f"val_l2p_{n}"] = evaluate(method, *val, n, mean, std, parents)["l2p"]
+                    record[f"val_l2p_{n}_slerp"] = slerp_val[n]
+            history.append(record)
+            info = {"format": "tweenkit-twtr", "model": cfg.model.to_dict(), "config": cfg.to_dict(), "step": step,
+                    "data": str(data), "split": str(split) if split else None, "history": history,
+                    "position_stats": {"mean": mean.tolist(), "std": std.tolist()}}
+            tensors, meta = _optimizer_tensors(opt)
+            info["optimizer"] = meta
+            checkpoint.save(model, info, out, tensors)
+            with open(out / "log.jsonl", "a") as f:
+                f.write(json.dumps(record) + "\n")
+            last = record
+    if world > 1:
+        import torch.distributed as dist
+
+        dist.barrier()
+        dist.destroy_process_group()
+    return last
