@@ -106,11 +106,11 @@ def complete_clip(
 
 
 def _bvh_reference(bvh_meta: dict, key_idx: np.ndarray, key_times: np.ndarray, times: np.ndarray) -> dict:
-    """Euler angles the BVH writer should stay near: the keys' own, unwrapped and interpolated between keys."""
+    """Euler angles the BVH writer should stay near: the keys' own values, interpolated between keys."""
     ref = bvh_meta.get("euler_reference")
     if ref is None:
         return bvh_meta
-    ref_k = np.unwrap(ref[key_idx], period=360.0, axis=0)
+    ref_k = ref[key_idx]
     i, a = segments(key_times, times)
     interp = ref_k[i] + a[:, None, None] * (ref_k[np.minimum(i + 1, len(ref_k) - 1)] - ref_k[i])
     return {**bvh_meta, "euler_reference": interp}

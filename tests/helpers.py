@@ -1,0 +1,35 @@
+"""Helpers shared by the tests: a tiny BVH, and the obvious slow parsers to compare with."""
+import numpy as np
+
+TINY = """HIERARCHY
+ROOT Hips
+{
+\tOFFSET 0 0 0
+\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+\tJOINT Leg
+\t{
+\t\tOFFSET 0 -1.5e1 0
+\t\tCHANNELS 3 Xrotation Zrotation Yrotation
+\t\tEnd Site
+\t\t{
+\t\t\tOFFSET 0 -10 0
+\t\t}
+\t}
+}
+MOTION
+Frames: 2
+Frame Time: 0.0333333
+1 2 3 10 20 30 5 6 7
+1.5e0 2 3 -10 20 190 5 6 7
+"""
+
+
+def raw_block(text: str) -> np.ndarray:
+    """The MOTION values as written, parsed the slow, obvious way."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.strip().lower().startswith("frame time")) + 1
+    return np.array([[float(v) for v in line.split()] for line in lines[start:] if line.strip()])
+
+
+def header(text: str) -> list[str]:
+    return [" ".join(line.split()) for line in text.split("MOTION")[0].splitlines() if line.strip()]

@@ -1,0 +1,145 @@
+"""`tweenkit complete` on real clips: layout kept, keys exact, SLERP correct, errors clean."""
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation, Slerp
+
+from conftest import ASSETS
+from helpers import TINY, header, raw_block
+from tweenkit import quat
+from tweenkit.formats.bvh import read_bvh
+
+
+def independent_slerp(clip, keys):
+    """Per joint, scipy's Slerp between consecutive keys."""
+    T, J = clip.rotations.shape[:2]
+    out = np.zeros((T, J, 4))
+    for j in range(J):
+        rots = Rotation.from_quat(clip.rotations[keys, j], scalar_first=True)
+        out[:, j] = Slerp(keys, rots)(np.arange(T)).as_quat(scalar_first=True)
+    return out
+
+
+def test_complete_bandai_every_10(cli, bandai_clips, tmp_path):
+    for src in bandai_clips[:3]:
+        before = src.read_bytes()
+        out, rep = tmp_path / f"{src.stem}.out.bvh", tmp_path / f"{src.stem}.json"
+        res = cli("complete", src, "-o", out, "--method", "slerp", "--every", "10", "--report", rep)
+        assert res.exit_code == 0, res.output
+        assert src.read_bytes() == before  # the input is never modified
+        text_in, text_out = src.read_text(), out.read_text()
+        assert [h for h in header(text_in) if not h.startswith("OFFSET")] == [h for h in header(text_out) if not h.startswith("OFFSET")]
+        a, b = raw_block(text_in), raw_block(text_out)
+        assert a.shape == b.shape
+        keys = np.r_[np.arange(0, len(a), 10), len(a) - 1] if (len(a) - 1) % 10 else np.arange(0, len(a), 10)
+        assert np.abs(b[keys] - a[keys]).max() < 1e-4  # key frames equal the input
+        src_clip, out_clip = read_bvh(src), read_bvh(out)
+        ref = independent_slerp(src_clip, np.unique(keys))
+        assert np.degrees(quat.angle(out_clip.rotations, ref)).max() < 0.01
+        report = json.loads(rep.read_text())
+        assert {"l2p", "l2q", "npss"} <= set(report) and report["frames_generated"] == len(a) - len(np.unique(keys))
+        assert report["checks"]["keyframe_error_deg"] < 1e-6
+
+
+def test_sparse_keyframes_file_resampled_to_30_fps(cli, tmp_path):
+    src = ASSETS / "bvh" / "ganimator_Joe_Baseball-Milling-Idle-edited-keyframes.bvh"
+    out = tmp_path / "joe.bvh"
+    res = cli("complete", src, "-o", out, "--fps", "30")
+    assert res.exit_code == 0, res.output
+    keys_in, dense = read_bvh(src), read_bvh(out)
+    assert dense.num_frames == 601 and dense.fps == pytest.approx(30.0)
+    a, b = raw_block(src.read_text()), raw_block(out.read_text())
+    assert np.abs(b[::30] - a).max() < 1e-4  # passes through every key
+    assert np.degrees(quat.angle(dense.rotations[::30], keys_in.rotations)).max() < 1e-6
+    # Between keys the motion is smooth: no frame jumps more than the largest key-to-key step / 30 * 2.
+    step = np.degrees(quat.angle(dense.rotations[1:], dense.rotations[:-1])).max()
+    key_step = np.degrees(quat.angle(keys_in.rotations[1:], keys_in.rotations[:-1])).max()
+    assert step <= key_step / 30 * 2 + 1e-6
+
+
+@pytest.mark.parametrize("method", ["zerovel", "lerp", "slerp"])
+def test_every_method_keeps_keys_exact(method, cli, bandai_clips, tmp_path):
+    src = bandai_clips[0]
+    out = tmp_path / "o.bvh"
+    a = raw_block(src.read_text())
+    keys = [0, 7, 40, 41, len(a) - 1]
+    assert cli("complete", src, "-o", out, "-m", method, "--keys", ",".join(map(str, keys))).exit_code == 0
+    b = raw_block(out.read_text())
+    assert np.abs(b[keys] - a[keys]).max() < 1e-4
+    if method == "zerovel":
+        assert np.abs(b[8:40] - b[7]).max() < 1e-4
+
+
+def write(tmp_path, text, name="bad.bvh"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize(
+    "text, code, message",
+    [
+        ("", 1, "empty file"),
+        (TINY.replace("1.5e0 2 3 -10 20 190 5 6 7\n", ""), 1, "truncated MOTION block"),
+        (TINY.replace(" 5 6 7\n1.5e0", " 5 6\n1.5e0"), 1, "frame 0 has 8 values"),
+        (TINY.replace("1.5e0 2 3", "1.5e0 x 3"), 1, "non-numeric value"),
+        (TINY.replace("Zrotation Xrotation Yrotation", "Zrotation Xrotation Qrotation"), 1, "unknown channel 'Qrotation'"),
+    ],
+)
+def test_bad_files_exit_1_with_one_line_and_no_output(text, code, message, cli, tmp_path):
+    src = write(tmp_path, text)
+    out = tmp_path / "out.bvh"
+    res = cli("complete", src, "-o", out, "--every", "1")
+    assert res.exit_code == code
+    assert message in res.output and f"error: {src}:" in res.output
+    assert len(res.output.strip().splitlines()) == 1 and "Traceback" not in res.output
+    assert not out.exists() and list(tmp_path.iterdir()) == [src]
+
+
+def test_usage_errors_exit_2(cli, tmp_path):
+    src = write(tmp_path, TINY, "ok.bvh")
+    out = tmp_path / "out.bvh"
+    res = cli("complete", src, "-o", out, "--keys", "0,5")
+    assert res.exit_code == 2 and "key frame 5 is out of range" in res.output and not out.exists()
+    res = cli("complete", src, "-o", out, "--every", "1", "--method", "magic")
+    assert res.exit_code == 2 and "unknown method 'magic'" in res.output
+    res = cli("complete", src, "-o", out)
+    assert res.exit_code == 2 and "--keys" in res.output
+
+
+def test_missing_input_and_existing_output(cli, tmp_path):
+    res = cli("complete", tmp_path / "nope.bvh", "-o", tmp_path / "o.bvh", "--every", "2")
+    assert res.exit_code == 1 and "no such file" in res.output
+    src = write(tmp_path, TINY, "ok.bvh")
+    out = write(tmp_path, "keep me", "o.bvh")
+    res = cli("complete", src, "-o", out, "--every", "1")
+    assert res.exit_code == 2 and "--force" in res.output and out.read_text() == "keep me"
+    assert cli("complete", src, "-o", out, "--every", "1", "--force").exit_code == 0
+    assert out.read_text().startswith("HIERARCHY")
+
+
+def test_console_script_and_help(tmp_path):
+    exe = Path(sys.executable).with_name("tweenkit")
+    assert exe.exists()
+    help_text = subprocess.run([exe, "complete", "--help"], capture_output=True, text=True, check=True).stdout
+    for opt in ("--method", "--keys", "--every", "--context", "--gap", "--fps", "--report", "--smooth", "--force"):
+        assert opt in help_text
+    src = write(tmp_path, TINY, "ok.bvh")
+    run = subprocess.run([exe, "complete", src, "-o", tmp_path / "o.bvh", "--every", "9"], capture_output=True, text=True)
+    assert run.returncode == 0 and (tmp_path / "o.bvh").exists()
+    run = subprocess.run([exe, "complete", tmp_path / "none.bvh", "-o", tmp_path / "x.bvh", "--every", "9"], capture_output=True, text=True)
+    assert run.returncode == 1 and run.stderr.startswith("error: ") and "Traceback" not in run.stderr
+
+
+def test_python_api(bandai_clips, tmp_path):
+    import tweenkit
+
+    clip = tweenkit.read(bandai_clips[1])
+    done = tweenkit.complete_clip(clip, tweenkit.KeySpec(every=15), method="slerp")
+    tweenkit.write(done.clip, tmp_path / "api.bvh")
+    assert done.report["l2p"] > 0 and tweenkit.read(tmp_path / "api.bvh").num_frames == clip.num_frames
