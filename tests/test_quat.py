@@ -70,3 +70,13 @@ def test_forward_kinematics_numpy_and_torch_agree():
     # A joint's global position is its parent's plus the rotated offset.
     j, p = 3, sk.parents[3]
     assert np.allclose(gp[:, j], gp[:, p] + quat.rotate(gr[:, p], pos[:, j]))
+
+
+@pytest.mark.parametrize("order", ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"])
+def test_euler_at_gimbal_lock_is_still_the_same_rotation(order):
+    angles = np.array([[30.0, 90.0, 10.0], [-50.0, -90.0, 25.0], [0.0, 90.0, 0.0]])
+    q = quat.from_euler(angles, order)
+    back = quat.from_euler(quat.to_euler(q, order), order)
+    assert np.all(quat.angle(q, back) < 1e-6)
+    rnd = quat.normalize(rng.normal(size=(500, 4)))
+    assert np.all(quat.angle(rnd, quat.from_euler(quat.to_euler(rnd, order), order)) < 1e-9)

@@ -20,7 +20,7 @@ from tweenkit import quat
 from tweenkit.clip import Skeleton, forward_kinematics, inverse_kinematics
 from tweenkit.datasets import Dataset
 
-CACHE_VERSION = "1"
+CACHE_VERSION = "2"
 
 
 @dataclass

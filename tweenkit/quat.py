@@ -16,7 +16,6 @@ through scipy's ``Rotation`` and are numpy only.
 """
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
 import numpy as np
@@ -136,43 +135,50 @@ def angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 # --- conversions (numpy + scipy) -------------------------------------------------------
 
 
+AXES = {"X": 0, "Y": 1, "Z": 2}
+
+
 def from_euler(angles_deg: np.ndarray, order: str) -> np.ndarray:
     """Intrinsic Euler angles ``(..., 3)`` in degrees, in the order they are listed.
 
     ``order`` is a BVH channel order such as ``"ZXY"``: the rotation is
     ``R = Rz(a0) * Rx(a1) * Ry(a2)``, which is how BVH composes its channels.
     """
-    from scipy.spatial.transform import Rotation
-
-    a = np.asarray(angles_deg, dtype=np.float64)
-    flat = a.reshape(-1, 3)
-    q = Rotation.from_euler(order.upper(), flat, degrees=True).as_quat(scalar_first=True)
-    return q.reshape(a.shape[:-1] + (4,))
+    half = np.radians(np.asarray(angles_deg, dtype=np.float64)) * 0.5
+    c, s = np.cos(half), np.sin(half)
+    q = None
+    for i, axis in enumerate(order.upper()):
+        qi = np.zeros(half.shape[:-1] + (4,))
+        qi[..., 0] = c[..., i]
+        qi[..., 1 + AXES[axis]] = s[..., i]
+        q = qi if q is None else mul(q, qi)
+    return q
 
 
 def to_euler(q: np.ndarray, order: str, reference: np.ndarray | None = None) -> np.ndarray:
-    """Inverse of :func:`from_euler`, in degrees.
+    """Inverse of :func:`from_euler`, in degrees (three distinct axes).
 
     With ``reference`` (same shape as the result), of the equivalent angle triples
     (the two Tait-Bryan solutions, each shifted by multiples of 360) the one nearest the
     reference is returned, so a file read and written back keeps its own angle values.
     """
-    from scipy.spatial.transform import Rotation
-
-    q = np.asarray(q, dtype=np.float64)
-    flat = q.reshape(-1, 4)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # gimbal lock notice
-        e = Rotation.from_quat(flat, scalar_first=True).as_euler(order.upper(), degrees=True)
-    e = e.reshape(q.shape[:-1] + (3,))
+    i, j, k = (AXES[a] for a in order.upper())
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0  # cyclic orders (XYZ, YZX, ZXY) or not
+    m = to_matrix(q)
+    sb = np.clip(sign * m[..., i, k], -1.0, 1.0)
+    b = np.arcsin(sb)
+    a = np.arctan2(-sign * m[..., j, k], m[..., k, k])
+    c = np.arctan2(-sign * m[..., i, j], m[..., i, i])
+    lock = np.abs(sb) > 1.0 - 1e-12  # gimbal lock: put the whole turn on the first angle
+    if np.any(lock):
+        a = np.where(lock, np.arctan2(sign * m[..., k, j], m[..., j, j]), a)
+        c = np.where(lock, 0.0, c)
+    e = np.degrees(np.stack([a, b, c], axis=-1))
     if reference is None:
         return e
     ref = np.asarray(reference, dtype=np.float64)
     alt = np.stack([e[..., 0] + 180.0, 180.0 - e[..., 1], e[..., 2] + 180.0], axis=-1)
-    cands = []
-    for c in (e, alt):
-        c = c + 360.0 * np.round((ref - c) / 360.0)
-        cands.append(c)
+    cands = [x + 360.0 * np.round((ref - x) / 360.0) for x in (e, alt)]
     d0 = np.sum((cands[0] - ref) ** 2, axis=-1, keepdims=True)
     d1 = np.sum((cands[1] - ref) ** 2, axis=-1, keepdims=True)
     return np.where(d1 < d0, cands[1], cands[0])
@@ -188,12 +194,17 @@ def from_matrix(m: np.ndarray) -> np.ndarray:
 
 
 def to_matrix(q: np.ndarray) -> np.ndarray:
-    """Quaternions to rotation matrices ``(..., 3, 3)``."""
-    from scipy.spatial.transform import Rotation
-
+    """Unit quaternions to rotation matrices ``(..., 3, 3)``."""
     q = np.asarray(q, dtype=np.float64)
-    m = Rotation.from_quat(q.reshape(-1, 4), scalar_first=True).as_matrix()
-    return m.reshape(q.shape[:-1] + (3, 3))
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
+        ],
+        axis=-2,
+    )
 
 
 def from_two_axes(primary: np.ndarray, secondary: np.ndarray, axis_p: np.ndarray, axis_s: np.ndarray) -> np.ndarray:

@@ -22,6 +22,7 @@ from tweenkit.errors import FormatError
 
 POSITION_CHANNELS = {"xposition": 0, "yposition": 1, "zposition": 2}
 ROTATION_CHANNELS = {"xrotation": "X", "yrotation": "Y", "zrotation": "Z"}
+_FRAME_TIME = re.compile(r"^[ \t]*Frame Time:[^\n]*$", re.IGNORECASE | re.MULTILINE)
 _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 
 
@@ -110,13 +111,15 @@ def _floats(tokens: list[str], path: Path, where: str) -> list[float]:
         raise FormatError(f"{where}: non-numeric value", path) from None
 
 
-def _parse_motion(lines: list[str], start: int, num_channels: int, path: Path):
-    """Parse ``Frames:``/``Frame Time:`` and the data block. Returns (data (T, C), frame_time str)."""
+def _parse_motion(lines: list[str], start: int, body: str, num_channels: int, path: Path):
+    """Parse ``Frames:``/``Frame Time:`` and the data block ``body`` (the text after them).
+
+    Returns (data (T, C), frame_time str). The block is parsed in one numpy call; only a
+    block that does not parse cleanly is walked line by line, to name the bad frame.
+    """
     header: dict[str, str] = {}
-    i = start
-    while i < len(lines) and len(header) < 2:
-        line = lines[i].strip()
-        i += 1
+    for raw in lines[start:]:
+        line = raw.strip()
         if not line:
             continue
         if line.lower().startswith("frames:"):
@@ -124,7 +127,7 @@ def _parse_motion(lines: list[str], start: int, num_channels: int, path: Path):
         elif line.lower().startswith("frame time:"):
             header["time"] = line.split(":", 1)[1].strip()
         else:
-            raise FormatError(f"line {i}: expected 'Frames:' and 'Frame Time:', got {line[:40]!r}", path)
+            raise FormatError(f"expected 'Frames:' and 'Frame Time:' after MOTION, got {line[:40]!r}", path)
     if "frames" not in header or "time" not in header:
         raise FormatError("MOTION lacks 'Frames:' or 'Frame Time:'", path)
     try:
@@ -134,28 +137,23 @@ def _parse_motion(lines: list[str], start: int, num_channels: int, path: Path):
         raise FormatError("MOTION header: Frames must be an integer and Frame Time a number", path) from None
     if frames < 1 or not frame_time > 0:
         raise FormatError(f"MOTION header: {frames} frames at frame time {header['time']}", path)
-    rows = [r for r in lines[i:] if r.strip()]
+    if num_channels == 0:
+        return np.zeros((frames, 0)), header["time"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            flat = np.fromstring(body, dtype=np.float64, sep=" ")
+        except (ValueError, DeprecationWarning):
+            flat = None
+    if flat is not None and flat.size >= frames * num_channels and flat.size % num_channels == 0 and np.isfinite(flat).all():
+        return flat.reshape(-1, num_channels), header["time"]
+    rows = [r for r in body.splitlines() if r.strip()]
     if len(rows) < frames:
         raise FormatError(f"truncated MOTION block: header says {frames} frames, found {len(rows)}", path)
-    block = "\n".join(rows)
-    data = None
-    if num_channels:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")
-            try:
-                flat = np.fromstring(block, dtype=np.float64, sep=" ")
-            except (ValueError, DeprecationWarning):
-                flat = None
-        if flat is not None and flat.size == len(rows) * num_channels and np.all(np.isfinite(flat)):
-            data = flat.reshape(len(rows), num_channels)
-    else:
-        data = np.zeros((len(rows), 0))
-    if data is None:
-        _diagnose(rows, num_channels, i + 1, path)
-    return data, header["time"]
+    _diagnose(rows, num_channels, path)
 
 
-def _diagnose(rows: list[str], num_channels: int, first_line: int, path: Path) -> None:
+def _diagnose(rows: list[str], num_channels: int, path: Path) -> None:
     """Slow path, only for a broken block: name the first bad frame."""
     for k, row in enumerate(rows):
         tokens = row.split()
@@ -184,15 +182,16 @@ def parse_bvh(text: str, path: str | Path = "<bvh>") -> Clip:
     path = Path(path)
     if not text.strip():
         raise FormatError("empty file", path)
-    lines = text.splitlines()
-    first = next(line for line in lines if line.strip())
-    if first.split()[0].upper() != "HIERARCHY":
+    if text.split(None, 1)[0].upper() != "HIERARCHY":
         raise FormatError("not a BVH file (it does not start with HIERARCHY)", path)
+    ft = _FRAME_TIME.search(text)
+    head, body = (text[: ft.end()], text[ft.end() :]) if ft else (text, "")
+    lines = head.splitlines()
     names, parents, offsets, channels, end_sites, motion_at = _parse_hierarchy(lines, path)
     if not names:
         raise FormatError("no ROOT joint", path)
     num_channels = sum(len(c) for c in channels)
-    data, frame_time = _parse_motion(lines, motion_at, num_channels, path)
+    data, frame_time = _parse_motion(lines, motion_at, body, num_channels, path)
     skeleton = Skeleton(names, np.array(parents), np.array(offsets), end_sites=end_sites)
     return _clip_from_channels(skeleton, channels, data, frame_time)
 

@@ -40,4 +40,4 @@ def twtr_loss(pred_q, pred_p, pred_v, gt_q, gt_p, gt_v, unknown, offsets, parent
     fk = masked_l1(pg_p, gg_p) + masked_l1(pg_q, align_signs(gg_q, pg_q.detach()))
     vel = masked_l1(pred_v, gt_v)
     total = ALPHA_R * rec + ALPHA_FK * fk + ALPHA_V * vel
-    return total, {"rec": float(rec), "fk": float(fk), "vel": float(vel)}
+    return total, {"rec": float(rec.detach()), "fk": float(fk.detach()), "vel": float(vel.detach())}

@@ -95,8 +95,10 @@ class Twtr(nn.Module):
                 module.dropout = c.attention_dropout
         self.dec_p, self.dec_v, self.dec_q = ffn(c.embed_p, 8, 3), ffn(c.embed_v, 8, 3), ffn(c.embed_q, 16, 4)
         if c.residual:
+            # Small (not zero) output weights: the network starts at the interpolation and
+            # gradients still reach every layer from the first step.
             for head in (self.dec_p, self.dec_v, self.dec_q):
-                nn.init.zeros_(head[-1].weight)
+                nn.init.normal_(head[-1].weight, std=1e-3)
                 nn.init.zeros_(head[-1].bias)
 
     def forward(self, q: torch.Tensor, p: torch.Tensor, v: torch.Tensor, tta: torch.Tensor, kind: torch.Tensor):

@@ -189,6 +189,10 @@ def train(
         last = {"step": step, "loss": float(loss), **parts, "lr": opt.param_groups[0]["lr"]}
         if progress and rank == 0:
             progress(step, cfg.steps, last)
+        if rank == 0 and step % 100 == 0:
+            out.mkdir(parents=True, exist_ok=True)
+            with open(out / "log.jsonl", "a") as f:
+                f.write(json.dumps({**last, "seconds": round(time.time() - started, 1)}) + "\n")
         if rank == 0 and (step % cfg.eval_every == 0 or step == cfg.steps):
             record = {**last, "seconds": round(time.time() - started, 1)}
             if val:

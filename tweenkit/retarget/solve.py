@@ -45,6 +45,7 @@ CHAIN = {
 # joints whose twist is fixed by a left-right line
 TWIST = {"Hips": ("LeftUpLeg", "RightUpLeg"), "Spine2": ("LeftShoulder", "RightShoulder")}
 LEG = ("LeftUpLeg", "LeftLeg", "LeftFoot")
+FEET = ("LeftFoot", "LeftToe", "RightFoot", "RightToe")
 
 Z_UP_TO_Y_UP = quat.from_euler(np.array([-90.0, 0.0, 0.0]), "XYZ")
 
@@ -73,8 +74,9 @@ def _tpose(skeleton: Skeleton, roles: dict[int, tuple], root_rotation: np.ndarra
     return forward_kinematics(local, skeleton.offsets, parents)
 
 
-def _hip_height(global_pos: np.ndarray, hips: int) -> float:
-    return float(global_pos[hips, 1] - global_pos[:, 1].min())
+def _hip_height(global_pos: np.ndarray, hips: int, feet: list[int]) -> float:
+    """Height of the hips above the lowest foot joint in the T-pose (extra roots on the ground do not count)."""
+    return float(global_pos[hips, 1] - global_pos[feet, 1].min())
 
 
 class Retargeter:
@@ -103,7 +105,8 @@ class Retargeter:
             s_roles[s] = (self.pairs[child], CHAIN[name][1], twist)
         self.s_rot, s_pos = _tpose(source, s_roles, self.axis)
         hips = tnames.index("Hips")
-        self.ratio = _hip_height(self.t_pos, hips) / max(_hip_height(s_pos, self.pairs[hips]) * self.scale, 1e-9)
+        feet = [tnames.index(n) for n in FEET if tnames.index(n) in self.pairs]
+        self.ratio = _hip_height(self.t_pos, hips, feet) / max(_hip_height(s_pos, self.pairs[hips], [self.pairs[f] for f in feet]) * self.scale, 1e-9)
         self.offset = {t: quat.mul(quat.conj(self.s_rot[s]), self.t_rot[t]) for t, s in self.pairs.items()}
         self._plan_unmapped()
 

@@ -1,0 +1,75 @@
+"""BVH read/write throughput: tweenkit against a line-by-line pure-Python reader and writer.
+
+Run: .venv/bin/python bench/bvh_io.py   (uses ../shared; prints a table, ratios in the last column)
+
+Both sides handle the same real files in the same run. The reader is timed as a whole
+(hierarchy, MOTION block, Euler -> quaternion); the baseline parses the MOTION block only,
+``list(map(float, line.split()))`` per line, so the comparison flatters the baseline.
+The writer is timed from a clip to the full file text against ``" ".join(f"{v:.6f}" ...)``
+per line of the same channel block.
+"""
+from __future__ import annotations
+
+import platform
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+SHARED = ROOT.parent / "shared"
+
+from rich.console import Console  # noqa: E402
+from rich.table import Table  # noqa: E402
+
+from tweenkit.formats.bvh import bvh_text, clip_to_channels, parse_bvh  # noqa: E402
+
+
+def corpus() -> list[tuple[str, str]]:
+    texts = [(p.name, p.read_text()) for p in sorted((SHARED / "assets" / "bvh").glob("*.bvh"))]
+    with zipfile.ZipFile(SHARED / "data" / "bandai-namco-motion-2.zip") as z:
+        names = [n for n in z.namelist() if n.endswith(".bvh")][::29]
+        texts += [(n, z.read(n).decode()) for n in names]
+    return texts
+
+
+def baseline_read(text: str) -> list[list[float]]:
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.strip().lower().startswith("frame time")) + 1
+    return [list(map(float, line.split())) for line in lines[start:] if line.strip()]
+
+
+def baseline_write(rows) -> str:
+    return "".join(" ".join(f"{v:.6f}" for v in row) + "\n" for row in rows)
+
+
+def best_of(fn, repeat: int = 3) -> float:
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def main() -> None:
+    texts = corpus()
+    mb = sum(len(t) for _, t in texts) / 1e6
+    clips = [parse_bvh(t, n) for n, t in texts]
+    blocks = [clip_to_channels(c)[0].tolist() for c in clips]
+    out_mb = sum(len(bvh_text(c)) for c in clips) / 1e6
+    r_tk = best_of(lambda: [parse_bvh(t, n) for n, t in texts])
+    r_py = best_of(lambda: [baseline_read(t) for _, t in texts])
+    w_tk = best_of(lambda: [bvh_text(c) for c in clips])
+    w_py = best_of(lambda: [baseline_write(b) for b in blocks])
+    table = Table(title=f"BVH I/O, {len(texts)} real files, {mb:.1f} MB ({platform.processor() or platform.machine()}, Python {platform.python_version()})")
+    for col in ("", "tweenkit MB/s", "line-by-line MB/s", "ratio"):
+        table.add_column(col, justify="right")
+    table.add_row("read", f"{mb / r_tk:.1f}", f"{mb / r_py:.1f}", f"{r_py / r_tk:.2f}x")
+    table.add_row("write", f"{out_mb / w_tk:.1f}", f"{out_mb / w_py:.1f}", f"{w_py / w_tk:.2f}x")
+    Console().print(table)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,205 @@
+"""Retargeting onto LaFAN1 and back, on real clips, with the figures the issue asks for."""
+import zipfile
+
+import numpy as np
+import pytest
+
+from conftest import ASSETS, SPLIT, ZIP, need_shared, split_names
+from tweenkit import metrics, quat
+from tweenkit.clip import Clip, Skeleton, forward_kinematics
+from tweenkit.errors import RetargetError
+from tweenkit.formats.bvh import parse_bvh, read_bvh
+from tweenkit.retarget import find_map, load_maps, retargeter_for
+from tweenkit.retarget.solve import CHAIN
+
+LAFAN = Skeleton.lafan1()
+LIMBS = {"LeftForeArm", "LeftHand", "RightForeArm", "RightHand", "LeftLeg", "LeftFoot", "RightLeg", "RightFoot"}  # child end of upper/lower arm and leg
+# Bones from a joint to a child that is not on its main chain: rigid offsets inside the pelvis
+# and the rib cage. Their direction is fixed in the parent's frame, so only the rest geometry of
+# the two rigs decides their angle; the test checks that this angle does not change over time.
+BRANCH = {t for t in ("LeftUpLeg", "RightUpLeg", "LeftShoulder", "RightShoulder")}
+
+
+def bone_cosines(rt, clip):
+    """Per mapped LaFAN1 bone: cosine per frame between source and LaFAN1 bone directions."""
+    lafan = rt.to_lafan1(clip)
+    _, ps = clip.global_transforms()
+    ps = quat.rotate(rt.axis, ps)
+    _, pt = lafan.global_transforms()
+    out = {}
+    for t in range(1, LAFAN.num_joints):
+        p = int(LAFAN.parents[t])
+        if t in rt.pairs and p in rt.pairs:
+            ds = ps[:, rt.pairs[t]] - ps[:, rt.pairs[p]]
+            dt = pt[:, t] - pt[:, p]
+            n = np.linalg.norm(ds, axis=-1) * np.linalg.norm(dt, axis=-1)
+            if np.all(n > 1e-9):
+                out[LAFAN.names[t]] = np.sum(ds * dt, axis=-1) / n
+    return out, lafan, ps, pt
+
+
+def sliding(pos, feet):
+    return metrics.foot_sliding(pos, feet, height=100.0)
+
+
+@pytest.fixture(scope="module")
+def bandai_test_clips():
+    need_shared()
+    with zipfile.ZipFile(ZIP) as z:
+        return [parse_bvh(z.read(f"Bandai-Namco-Research-Motiondataset-2/data/{n}.bvh").decode(), n) for n in split_names("test")]
+
+
+def test_bandai_test_split_bone_directions_and_foot_sliding(bandai_test_clips):
+    assert len(bandai_test_clips) == 262
+    feet_t = [LAFAN.index(n) for n in ("LeftFoot", "LeftToe", "RightFoot", "RightToe")]
+    worst_mean, worst_limb, worst_excess = 1.0, 1.0, 0.0
+    total_src = total_tgt = 0.0
+    for clip in bandai_test_clips:
+        rt = retargeter_for(clip)
+        assert rt.map.name == "bandai-namco"
+        cos, lafan, ps, pt = bone_cosines(rt, clip)
+        assert {"Spine", "Neck", "Head", "LeftArm", "LeftForeArm", "LeftHand", "LeftLeg", "LeftFoot", "LeftToe"} <= set(cos)
+        for bone, c in cos.items():
+            if bone in BRANCH:
+                assert np.ptp(c) < 1e-6, (clip.meta, bone)  # rigid: the parent's rotation is carried exactly
+                continue
+            worst_mean = min(worst_mean, c.mean())
+            if bone in LIMBS:
+                worst_limb = min(worst_limb, c.min())
+        feet_s = [rt.pairs[j] for j in feet_t]
+        src = sliding(ps * rt.scale * rt.ratio, feet_s)
+        tgt = sliding(pt, feet_t)
+        total_src += src
+        total_tgt += tgt
+        worst_excess = max(worst_excess, tgt - 1.2 * src)
+    assert worst_mean >= 0.99
+    assert worst_limb >= 0.95
+    # Over the split the retargeted feet slide no more than 1.2x the source's (scaled by the
+    # hip-height ratio); per clip too, give or take 1 mm per frame for clips that stand still.
+    assert total_tgt <= 1.2 * total_src
+    assert worst_excess <= 0.1
+
+
+def test_bandai_round_trip_rotations_and_end_effectors(bandai_test_clips):
+    for clip in bandai_test_clips[::5]:
+        rt = retargeter_for(clip)
+        lafan = rt.to_lafan1(clip)
+        rot, pos = rt.from_lafan1(lafan.rotations, lafan.positions, clip.rotations, clip.positions)
+        g0, p0 = clip.global_transforms()
+        g1, p1 = forward_kinematics(rot, pos, clip.skeleton.parents)
+        mapped = list(rt.pairs.values())
+        assert np.degrees(quat.angle(g0[:, mapped], g1[:, mapped])).max() < 1.0
+        ends = [clip.skeleton.index(n) for n in ("Hand_L", "Hand_R", "Foot_L", "Foot_R", "Head")]
+        assert np.linalg.norm(p0[:, ends] - p1[:, ends], axis=-1).max() * rt.scale < 1.0
+
+
+REAL_FILES = {
+    "bandai-namco": None,
+    "mixamo": "ganimator_Joe_Walk-In-Circle.bvh",
+    "mixamo-short-spine": "pymo_AV_8Walk_Meredith_HVHA_Rep1.bvh",
+    "cmu": "cmu_01_01_assimp.bvh",
+    "cmu-3dsmax": "cmu_131_01_3dsmax.bvh",
+    "cmu-daz": "cmu_08_01_trimmed_ganimator.bvh",
+    "biovision": "Boxing_Toes_assimp.bvh",
+    "biovision-chest2": "bvhpython_test_mocapbank.bvh",
+}
+
+
+@pytest.mark.parametrize("map_name, file", [(m, f) for m, f in REAL_FILES.items() if f])
+def test_shipped_maps_on_real_files(map_name, file):
+    clip = read_bvh(ASSETS / "bvh" / file)
+    rt = retargeter_for(clip)
+    assert rt.map.name == map_name
+    cos, lafan, _, pt = bone_cosines(rt, clip.frames(slice(0, 300)))
+    chain = [b for b in cos if b not in BRANCH]
+    assert len(chain) >= 10
+    # Bone directions follow the source (bones whose source path has no extra joint are exact).
+    assert np.mean([cos[b].mean() for b in chain]) > 0.995
+    assert min(cos[b].mean() for b in chain) > 0.97
+    # Heights come out in centimetres on LaFAN1's proportions, whatever the source units.
+    hips = pt[:, 0, 1].mean()
+    assert 60 < hips < 110
+
+
+def lafan_clip_from(bandai_clip):
+    return retargeter_for(bandai_clip).to_lafan1(bandai_clip)
+
+
+def renamed(lafan: Clip, names: dict, extra_root: str | None = None, z_up: bool = False) -> Clip:
+    """A LaFAN1 clip dressed as another rig: other joint names, optionally Z-up."""
+    sk = Skeleton([names.get(n, n) for n in LAFAN.names], LAFAN.parents, LAFAN.offsets.copy())
+    rot, pos = lafan.rotations.copy(), lafan.positions.copy()
+    if z_up:
+        to_z = quat.from_euler(np.array([90.0, 0, 0]), "XYZ")
+        rot[:, 0] = quat.mul(to_z, rot[:, 0])
+        pos[:, 0] = quat.rotate(to_z, pos[:, 0])
+    return Clip(sk, rot, pos, fps=lafan.fps)
+
+
+SMPL = {"Hips": "Pelvis", "LeftUpLeg": "L_Hip", "LeftLeg": "L_Knee", "LeftFoot": "L_Ankle", "LeftToe": "L_Foot",
+        "RightUpLeg": "R_Hip", "RightLeg": "R_Knee", "RightFoot": "R_Ankle", "RightToe": "R_Foot", "Spine": "Spine1",
+        "Spine1": "Spine2", "Spine2": "Spine3", "Neck": "Neck", "Head": "Head", "LeftShoulder": "L_Collar",
+        "LeftArm": "L_Shoulder", "LeftForeArm": "L_Elbow", "LeftHand": "L_Wrist", "RightShoulder": "R_Collar",
+        "RightArm": "R_Shoulder", "RightForeArm": "R_Elbow", "RightHand": "R_Wrist"}
+UNREAL = {"Hips": "pelvis", "LeftUpLeg": "thigh_l", "LeftLeg": "calf_l", "LeftFoot": "foot_l", "LeftToe": "ball_l",
+          "RightUpLeg": "thigh_r", "RightLeg": "calf_r", "RightFoot": "foot_r", "RightToe": "ball_r", "Spine": "spine_01",
+          "Spine1": "spine_02", "Spine2": "spine_03", "Neck": "neck_01", "Head": "head", "LeftShoulder": "clavicle_l",
+          "LeftArm": "upperarm_l", "LeftForeArm": "lowerarm_l", "LeftHand": "hand_l", "RightShoulder": "clavicle_r",
+          "RightArm": "upperarm_r", "RightForeArm": "lowerarm_r", "RightHand": "hand_r"}
+
+
+@pytest.mark.parametrize("map_name, names, z_up", [("smpl", SMPL, False), ("unreal-mannequin", UNREAL, True), ("lafan1", {}, False)])
+def test_maps_without_a_real_file(map_name, names, z_up, bandai_test_clips):
+    """SMPL's and the UE mannequin's documented joint lists (and LaFAN1 itself) on real motion."""
+    lafan = lafan_clip_from(bandai_test_clips[0])
+    rig = renamed(lafan, names, z_up=z_up)
+    rt = retargeter_for(rig)
+    assert rt.map.name == map_name
+    back = rt.to_lafan1(rig)
+    g0, p0 = lafan.global_transforms()
+    g1, p1 = back.global_transforms()
+    # Same proportions, so the motion must come back unchanged (identity up to float error).
+    assert np.abs(p0 - p1).max() < 1e-6 * 100 + 1e-3
+    assert np.degrees(quat.angle(g0, g1)).max() < 1e-4
+
+
+def test_every_map_is_exercised():
+    tested = {m for m, f in REAL_FILES.items()} | {"smpl", "unreal-mannequin", "lafan1"}
+    assert {m.name for m in load_maps()} == tested
+
+
+@pytest.mark.parametrize("file", ["ganimator_Elephant_idle1.bvh", "ganimator_Crabnew_Crab-dance-long.bvh"])
+def test_no_map_fits_a_quadruped(file, cli, tmp_path):
+    out = tmp_path / "o.bvh"
+    res = cli("retarget", ASSETS / "bvh" / file, "-o", out)
+    assert res.exit_code == 1 and not out.exists()
+    assert "no retarget map fits this skeleton" in res.output and "closest:" in res.output and "lacks" in res.output
+    with pytest.raises(RetargetError):
+        find_map(read_bvh(ASSETS / "bvh" / file).skeleton)
+
+
+def test_retarget_cli_writes_lafan1(cli, tmp_path):
+    out = tmp_path / "joe_lafan1.bvh"
+    res = cli("retarget", ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh", "-o", out)
+    assert res.exit_code == 0, res.output
+    clip = read_bvh(out)
+    assert clip.skeleton.names == LAFAN.names and np.allclose(clip.skeleton.offsets, LAFAN.offsets, atol=1e-5)
+    assert find_map(clip.skeleton).name == "lafan1"
+
+
+def test_lafan1_layout_export_of_the_whole_dataset(tmp_path):
+    need_shared()
+    from tweenkit.export import export_lafan1_layout
+
+    out = tmp_path / "lafan1"
+    summary = export_lafan1_layout(ZIP, out, SPLIT, workers=2)
+    assert summary == {"written": 2902, "failed": 0, "errors": {}}
+    files = sorted(out.glob("*.bvh"))
+    assert len(files) == 2902
+    subjects = {f.stem.split("_")[1] for f in files}
+    assert subjects == {"subject1", "subject2", "subject3", "subject4", "subject5"}
+    assert all(f.stem.count("_") == 1 for f in files)
+    assert len([f for f in files if f.stem.endswith("subject5")]) == len(split_names("test"))
+    for f in files:
+        clip = read_bvh(f)
+        assert clip.skeleton.names == LAFAN.names
