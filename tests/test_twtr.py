@@ -1,0 +1,142 @@
+"""TWTR: learning, inference, checkpoints, distributed training, the packaged model."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import ZIP, need_shared, split_names
+from helpers import raw_block
+from tweenkit.errors import CheckpointError
+from tweenkit.model import checkpoint
+from tweenkit.model.network import Twtr, TwtrConfig
+
+TINY = TwtrConfig(embed_p=8, embed_v=8, embed_q=4, heads=4, feedforward=128, dropout=0.0)
+TINY_TOML = """
+[train]
+steps = 1
+batch = 4
+eval_every = 1
+val_windows = 4
+[model]
+embed_p = 8
+embed_v = 8
+embed_q = 4
+heads = 4
+feedforward = 64
+dropout = 0.0
+"""
+
+
+@pytest.fixture(scope="module")
+def lafan_small(tmp_path_factory):
+    """A few real Bandai-Namco clips retargeted and written in LaFAN1's layout."""
+    need_shared()
+    from tweenkit.datasets import open_dataset
+    from tweenkit.export import export_lafan1_layout
+
+    root = tmp_path_factory.mktemp("lafan_small")
+    split = root / "split.json"
+    split.write_text(json.dumps({"clips": {"train": split_names("train")[::300], "test": split_names("test")[::60]}}))
+    export_lafan1_layout(ZIP, root / "data", split, workers=1)
+    return root / "data"
+
+
+@pytest.fixture(scope="module")
+def real_windows(lafan_small):
+    from tweenkit.datasets import open_dataset
+    from tweenkit.lafan1_data import load_split
+
+    os.environ.setdefault("TWEENKIT_CACHE", str(lafan_small.parent / "cache"))
+    return load_split(open_dataset(lafan_small), "train", workers=1)
+
+
+def test_tiny_model_overfits_one_real_window(real_windows):
+    from tweenkit.model.data import WindowSampler
+    from tweenkit.model.losses import twtr_loss
+
+    torch.manual_seed(0)
+    batch = WindowSampler(real_windows, seed=3).sample(1)
+    w = batch.window
+    model = Twtr(TINY)
+    opt = torch.optim.Adam(model.parameters(), lr=2e-3)
+    f = lambda x, d=torch.float32: torch.as_tensor(x, dtype=d)  # noqa: E731
+    offsets = f(real_windows.skeleton.offsets)
+    args = (f(w.rot), f(w.root), f(w.vel), f(w.tta), f(w.kind, torch.long))
+    losses = []
+    for _ in range(600):
+        q, p, v = model(*args)
+        loss, _ = twtr_loss(q, p, v, f(batch.gt_rot), f(batch.gt_root), f(batch.gt_vel), f(~batch.known, torch.bool), offsets, real_windows.skeleton.parents)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(float(loss))
+    assert losses[-1] < losses[0] / 10
+
+
+def test_untrained_residual_model_starts_at_slerp_and_keeps_keys(real_windows):
+    from tweenkit.methods.baselines import Slerp
+    from tweenkit.methods.base import Keyframes
+    from tweenkit.methods.twtr import TwtrMethod
+
+    longest = int(np.argmax([len(r) for r in real_windows.rotations]))
+    rot, pos = real_windows.rotations[longest][:80], real_windows.positions[longest][:80]
+    assert len(rot) == 80
+    keys = np.array([0, 1, 2, 20, 47, 79])
+    k = Keyframes(real_windows.skeleton, keys / 30, rot[keys], pos[keys])
+    t = np.arange(80) / 30
+    m = TwtrMethod(Twtr(TwtrConfig()).eval())
+    r1, p1 = m.fill(k, t)
+    r0, p0 = Slerp().fill(k, t)
+    assert np.array_equal(r1[keys], rot[keys]) and np.array_equal(p1[keys], pos[keys])
+    assert np.abs(p1 - p0).max() < 1.0  # cm: small initial corrections only
+
+
+def test_checkpoint_round_trip_and_errors(tmp_path):
+    model = Twtr(TINY)
+    checkpoint.save(model, {"model": TINY.to_dict()}, tmp_path / "ok")
+    loaded, info = checkpoint.load(tmp_path / "ok")
+    for a, b in zip(model.state_dict().values(), loaded.state_dict().values()):
+        assert torch.equal(a, b)
+    # corrupt weights
+    bad = tmp_path / "corrupt"
+    bad.mkdir()
+    (bad / "config.json").write_text(json.dumps({"model": TINY.to_dict()}))
+    (bad / "model.safetensors").write_bytes(b"\x00\x01garbage" * 10)
+    with pytest.raises(CheckpointError, match="weights are corrupt"):
+        checkpoint.load(bad)
+    # weights of another size
+    other = tmp_path / "other"
+    checkpoint.save(Twtr(TwtrConfig(embed_q=6, heads=4)), {"model": TINY.to_dict()}, other)
+    with pytest.raises(CheckpointError, match="do not match the config"):
+        checkpoint.load(other)
+    (other / "config.json").write_text("{not json")
+    with pytest.raises(CheckpointError, match="not a TWTR config"):
+        checkpoint.load(other)
+    with pytest.raises(CheckpointError, match="no such checkpoint"):
+        checkpoint.load(tmp_path / "missing")
+
+
+def test_cli_reports_a_bad_checkpoint(cli, tmp_path, bandai_clips):
+    res = cli("complete", bandai_clips[0], "-o", tmp_path / "o.bvh", "--every", "10", "--method", "twtr", "--checkpoint", tmp_path / "nothing")
+    assert res.exit_code == 1 and "no such checkpoint" in res.output and not (tmp_path / "o.bvh").exists()
+
+
+def test_torchrun_two_processes_train_one_step(lafan_small, tmp_path):
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY_TOML)
+    torchrun = Path(sys.executable).with_name("torchrun")
+    env = {**os.environ, "TWEENKIT_CACHE": str(lafan_small.parent / "cache"), "OMP_NUM_THREADS": "1"}
+    run = subprocess.run(
+        [torchrun, "--nproc_per_node=2", "--master_port=29531", "-m", "tweenkit.cli", "-q", "train", "--data", lafan_small, "--out", tmp_path / "ddp", "--config", cfg, "--workers", "1"],
+        capture_output=True, text=True, env=env, timeout=600,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    info = json.loads((tmp_path / "ddp" / "config.json").read_text())
+    assert info["step"] == 1 and (tmp_path / "ddp" / "model.safetensors").exists()
+    loaded, _ = checkpoint.load(tmp_path / "ddp")
+    assert isinstance(loaded, Twtr)
