@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from conftest import SPLIT, ZIP, need_shared, split_names
+from conftest import ZIP, need_shared, split_names
 from test_metrics import reference_npss
 from tweenkit.export import export_lafan1_layout
 
@@ -205,7 +205,7 @@ def test_bad_benchmark_inputs(cli, tmp_path, lafan_layout):
     head, motion = text.split("MOTION\n")
     rows = motion.splitlines()[2:][:30]
     for name in ("walk_subject1.bvh", "walk_subject5.bvh"):
-        (short / name).write_text(head + f"MOTION\nFrames: 30\nFrame Time: 0.033333\n" + "\n".join(rows) + "\n")
+        (short / name).write_text(head + "MOTION\nFrames: 30\nFrame Time: 0.033333\n" + "\n".join(rows) + "\n")
     res = cli("benchmark", "--data", short, "--json", out)
     assert res.exit_code == 2 and "no test clip is longer than 65 frames" in res.output and not out.exists()
     split = tmp_path / "split.json"

@@ -1,6 +1,5 @@
 """`tweenkit complete` on real clips: layout kept, keys exact, SLERP correct, errors clean."""
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path

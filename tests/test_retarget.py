@@ -10,7 +10,6 @@ from tweenkit.clip import Clip, Skeleton, forward_kinematics
 from tweenkit.errors import RetargetError
 from tweenkit.formats.bvh import parse_bvh, read_bvh
 from tweenkit.retarget import find_map, load_maps, retargeter_for
-from tweenkit.retarget.solve import CHAIN
 
 LAFAN = Skeleton.lafan1()
 LIMBS = {"LeftForeArm", "LeftHand", "RightForeArm", "RightHand", "LeftLeg", "LeftFoot", "RightLeg", "RightFoot"}  # child end of upper/lower arm and leg

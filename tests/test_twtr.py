@@ -10,7 +10,6 @@ import pytest
 import torch
 
 from conftest import ZIP, need_shared, split_names
-from helpers import raw_block
 from tweenkit.errors import CheckpointError
 from tweenkit.model import checkpoint
 from tweenkit.model.network import Twtr, TwtrConfig
@@ -36,7 +35,6 @@ dropout = 0.0
 def lafan_small(tmp_path_factory):
     """A few real Bandai-Namco clips retargeted and written in LaFAN1's layout."""
     need_shared()
-    from tweenkit.datasets import open_dataset
     from tweenkit.export import export_lafan1_layout
 
     root = tmp_path_factory.mktemp("lafan_small")

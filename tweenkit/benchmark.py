@@ -13,7 +13,7 @@ from typing import Callable
 
 import numpy as np
 
-from tweenkit import metrics, quat
+from tweenkit import metrics
 from tweenkit.clip import forward_kinematics
 from tweenkit.datasets import open_dataset
 from tweenkit.errors import UsageError

@@ -142,16 +142,19 @@ def from_euler(angles_deg: np.ndarray, order: str) -> np.ndarray:
     """Intrinsic Euler angles ``(..., 3)`` in degrees, in the order they are listed.
 
     ``order`` is a BVH channel order such as ``"ZXY"``: the rotation is
-    ``R = Rz(a0) * Rx(a1) * Ry(a2)``, which is how BVH composes its channels.
+    ``R = Rz(a0) * Rx(a1) * Ry(a2)``, which is how BVH composes its channels. Closed form
+    of the product of the three axis quaternions (three distinct axes).
     """
+    i, j, k = (AXES[a] for a in order.upper())
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0
     half = np.radians(np.asarray(angles_deg, dtype=np.float64)) * 0.5
     c, s = np.cos(half), np.sin(half)
-    q = None
-    for i, axis in enumerate(order.upper()):
-        qi = np.zeros(half.shape[:-1] + (4,))
-        qi[..., 0] = c[..., i]
-        qi[..., 1 + AXES[axis]] = s[..., i]
-        q = qi if q is None else mul(q, qi)
+    c1, c2, c3, s1, s2, s3 = c[..., 0], c[..., 1], c[..., 2], s[..., 0], s[..., 1], s[..., 2]
+    q = np.empty(half.shape[:-1] + (4,))
+    q[..., 0] = c1 * c2 * c3 - sign * s1 * s2 * s3
+    q[..., 1 + i] = s1 * c2 * c3 + sign * c1 * s2 * s3
+    q[..., 1 + j] = c1 * s2 * c3 - sign * s1 * c2 * s3
+    q[..., 1 + k] = c1 * c2 * s3 + sign * s1 * s2 * c3
     return q
 
 

@@ -305,12 +305,46 @@ def _header(skeleton: Skeleton, channels: list[list[str]]) -> str:
 
 
 def format_block(data: np.ndarray, decimals: int = 6) -> str:
-    """The MOTION rows as text, formatted in one C-level pass."""
+    """The MOTION rows as text, ``%.{decimals}f`` values separated by spaces, one row a line.
+
+    Vectorised: values are rounded to fixed point, their digits laid out in a byte matrix
+    (one row per value, right-aligned), and the padding squeezed out in one pass.
+    """
     T, C = data.shape
     if C == 0:
         return "\n" * T
-    row = " ".join([f"%.{decimals}f"] * C) + "\n"
-    return (row * T) % tuple(data.ravel().tolist())
+    x = data.ravel()
+    scale = 10**decimals
+    fixed = np.round(np.abs(x) * scale).astype(np.int64)
+    negative = (x < 0) & (fixed > 0)
+    whole, frac = np.divmod(fixed, scale)
+    digits = np.ones(len(x), dtype=np.int64)
+    for p in range(1, 19):
+        more = whole >= 10**p
+        if not more.any():
+            break
+        digits += more
+    width = int(digits.max())
+    pad = 0  # a byte that never occurs in the output
+    cols = 1 + width + 1 + decimals + 1  # sign, integer digits, point, fraction, separator
+    out = np.full((len(x), cols), pad, dtype=np.uint8)
+    rest = whole.copy()
+    for p in range(width):
+        col = width - p  # column 1..width holds integer digits, units at column `width`
+        d = (rest % 10).astype(np.uint8) + 48
+        rest //= 10
+        show = digits > p
+        out[show, col] = d[show]
+    rows = np.nonzero(negative)[0]
+    out[rows, width - digits[rows]] = ord("-")
+    out[:, width + 1] = ord(".")
+    rest = frac.copy()
+    for p in range(decimals):
+        out[:, width + 1 + decimals - p] = (rest % 10).astype(np.uint8) + 48
+        rest //= 10
+    out[:, -1] = ord(" ")
+    out[C - 1 :: C, -1] = ord("\n")
+    return out[out != pad].tobytes().decode("ascii")
 
 
 def bvh_text(clip: Clip) -> str:

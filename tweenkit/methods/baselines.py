@@ -28,33 +28,38 @@ class ZeroVelocity:
         return keys.rotations[last].copy(), keys.positions[last].copy()
 
 
+class _Blending:
+    """Shared by LERP and SLERP: linear translations, rotations blended by ``blend``."""
+
+    def blend(self, q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:  # (T, J, 4), (T, J)
+        raise NotImplementedError
+
+    def fill(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        i, a = segments(keys.times, times)
+        if len(keys.times) < 2:
+            return np.repeat(keys.rotations[:1], len(times), axis=0), _lerp_positions(keys, i, a)
+        weights = np.broadcast_to(a[:, None], i.shape + (keys.rotations.shape[1],))
+        return self.blend(keys.rotations[i], keys.rotations[i + 1], weights), _lerp_positions(keys, i, a)
+
+
 @dataclass
-class Lerp:
+class Lerp(_Blending):
     """Translations and quaternion components linear (sign-aligned), renormalised."""
 
     name: str = "lerp"
     needs_lafan1: bool = False
 
-    def fill(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        i, a = segments(keys.times, times)
-        if len(keys.times) < 2:
-            return np.repeat(keys.rotations[:1], len(times), axis=0), _lerp_positions(keys, i, a)
-        q0, q1 = keys.rotations[i], keys.rotations[i + 1]
+    def blend(self, q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:
         q1 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0.0, -q1, q1)
-        rot = quat.normalize(q0 + a[:, None, None] * (q1 - q0))
-        return rot, _lerp_positions(keys, i, a)
+        return quat.normalize(q0 + a[..., None] * (q1 - q0))
 
 
 @dataclass
-class Slerp:
+class Slerp(_Blending):
     """Translations linear; each joint's rotation spherically interpolated on the shortest path."""
 
     name: str = "slerp"
     needs_lafan1: bool = False
 
-    def fill(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        i, a = segments(keys.times, times)
-        if len(keys.times) < 2:
-            return np.repeat(keys.rotations[:1], len(times), axis=0), _lerp_positions(keys, i, a)
-        rot = quat.slerp(keys.rotations[i], keys.rotations[i + 1], np.broadcast_to(a[:, None], i.shape + (keys.rotations.shape[1],)))
-        return rot, _lerp_positions(keys, i, a)
+    def blend(self, q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:
+        return quat.slerp(q0, q1, a)
