@@ -17,9 +17,14 @@ Output decoding: the decoder's tokens split back into root position, root veloci
 per-joint slices, each through a two-layer ReLU FFN with the same hidden sizes, giving
 3, 3 and 4 values. Addition (``residual = true``, as the Delta-Interpolator does): the
 network predicts corrections to the interpolated input rather than absolute values, so an
-untrained network starts at the interpolation baseline.
+untrained network starts near the interpolation baseline. The corrections are scaled by
+``residual_scale`` (0.05): residuals are small (a few hundredths in quaternion components,
+a few cm at the root), and with the heads' ordinary initialisation the gradients reach
+every layer from the first step (with near-zero heads instead, nothing upstream learned).
 """
 from __future__ import annotations
+
+import math
 
 from dataclasses import asdict, dataclass, fields
 
@@ -43,6 +48,8 @@ class TwtrConfig:
     dropout: float = 0.2
     attention_dropout: float = 0.0
     residual: bool = True
+    residual_scale: float = 0.05
+    pre_norm: bool = True
     interpolation: str = "slerp"
     basis: float = 10000.0
 
@@ -86,20 +93,18 @@ class Twtr(nn.Module):
             raise ValueError(f"d_model {c.d_model} is not divisible by heads {c.heads}")
         self.enc_p, self.enc_v, self.enc_q = ffn(3, 8, c.embed_p), ffn(3, 8, c.embed_v), ffn(4, 16, c.embed_q)
         self.kind = nn.Embedding(3, c.d_model)
+        nn.init.normal_(self.kind.weight, std=0.02)
+        # As in Vaswani et al., the content embedding is scaled by sqrt(d_model) so that the
+        # positional encoding (unit amplitude) does not drown the pose in the token.
+        self.content_scale = math.sqrt(c.d_model)
         self.transformer = nn.Transformer(
             d_model=c.d_model, nhead=c.heads, num_encoder_layers=c.encoder_layers, num_decoder_layers=c.decoder_layers,
-            dim_feedforward=c.feedforward, dropout=c.dropout, batch_first=True,
+            dim_feedforward=c.feedforward, dropout=c.dropout, batch_first=True, norm_first=c.pre_norm,
         )
         for module in self.transformer.modules():
             if isinstance(module, nn.MultiheadAttention):
                 module.dropout = c.attention_dropout
         self.dec_p, self.dec_v, self.dec_q = ffn(c.embed_p, 8, 3), ffn(c.embed_v, 8, 3), ffn(c.embed_q, 16, 4)
-        if c.residual:
-            # Small (not zero) output weights: the network starts at the interpolation and
-            # gradients still reach every layer from the first step.
-            for head in (self.dec_p, self.dec_v, self.dec_q):
-                nn.init.normal_(head[-1].weight, std=1e-3)
-                nn.init.zeros_(head[-1].bias)
 
     def forward(self, q: torch.Tensor, p: torch.Tensor, v: torch.Tensor, tta: torch.Tensor, kind: torch.Tensor):
         """q (B, T, J, 4) interpolated local quaternions, p/v (B, T, 3) root position/velocity (cm),
@@ -108,14 +113,15 @@ class Twtr(nn.Module):
         B, T = q.shape[:2]
         ps, vs = p / POS_SCALE, v / VEL_SCALE
         tokens = torch.cat([self.enc_p(ps), self.enc_v(vs), self.enc_q(q).reshape(B, T, -1)], dim=-1)
-        tokens = tokens + tta_encoding(tta, c.d_model, c.basis) + self.kind(kind)
+        tokens = tokens * self.content_scale + tta_encoding(tta, c.d_model, c.basis) + self.kind(kind)
         pad = kind == 2
         out = self.transformer(tokens, tokens, src_key_padding_mask=pad, tgt_key_padding_mask=pad, memory_key_padding_mask=pad)
         dp, dv = out[..., : c.embed_p], out[..., c.embed_p : c.embed_p + c.embed_v]
         dq = out[..., c.embed_p + c.embed_v :].reshape(B, T, c.joints, c.embed_q)
         op, ov, oq = self.dec_p(dp), self.dec_v(dv), self.dec_q(dq)
         if c.residual:
-            op, ov, oq = op + ps, ov + vs, oq + q
+            r = c.residual_scale
+            op, ov, oq = r * op + ps, r * ov + vs, r * oq + q
         oq = oq / oq.norm(dim=-1, keepdim=True).clamp_min(1e-8)
         return oq, op * POS_SCALE, ov * VEL_SCALE
 

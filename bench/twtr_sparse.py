@@ -1,0 +1,68 @@
+"""TWTR against SLERP on whole Bandai-Namco test clips, through `complete` (retargeting there and back).
+
+Run: .venv/bin/python bench/twtr_sparse.py [--checkpoint PATH]
+Settings: keys every 15 and every 30 frames; and benchmark-style gaps of 45, 60 and 88
+frames (10 context keys, the gap, 1 target, repeated). Per clip, the report's L2P
+(positions normalised by the clip's own statistics) and foot sliding (cm per frame at
+contacts, generated frames only); the table shows means over the clips long enough.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+sys.path.insert(0, str(ROOT))
+
+from tweenkit.formats.bvh import parse_bvh  # noqa: E402
+from tweenkit.keys import KeySpec  # noqa: E402
+from tweenkit.methods import get_method  # noqa: E402
+from tweenkit.pipeline import complete_clip  # noqa: E402
+
+SETTINGS = {"every 15": KeySpec(every=15), "every 30": KeySpec(every=30), "gap 45": KeySpec(context=10, gap=45),
+            "gap 60": KeySpec(context=10, gap=60), "gap 88": KeySpec(context=10, gap=88)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--checkpoint", default=None)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    split = json.loads((SHARED / "data" / "bandai-namco-motion-2.split.json").read_text())["clips"]["test"]
+    methods = {"twtr": get_method("twtr", args.checkpoint), "slerp": get_method("slerp")}
+    rows: dict[str, dict[str, list]] = {s: {m: [] for m in methods} for s in SETTINGS}
+    with zipfile.ZipFile(SHARED / "data" / "bandai-namco-motion-2.zip") as z:
+        for name in split:
+            clip = parse_bvh(z.read(f"Bandai-Namco-Research-Motiondataset-2/data/{name}.bvh").decode(), name)
+            for setting, spec in SETTINGS.items():
+                if spec.gap and clip.num_frames < spec.context + spec.gap + 1:
+                    continue
+                for m, method in methods.items():
+                    rep = complete_clip(clip, spec, method).report
+                    rows[setting][m].append((rep["l2p"], rep["checks"]["foot_sliding"]))
+    table = Table(title="TWTR vs SLERP on whole Bandai-Namco test clips (means over clips)")
+    for col in ("keys", "clips", "L2P twtr", "L2P slerp", "ratio", "foot sliding twtr", "foot sliding slerp"):
+        table.add_column(col, justify="right")
+    out = {}
+    for setting, by_m in rows.items():
+        t, s = np.array(by_m["twtr"]), np.array(by_m["slerp"])
+        if not len(t):
+            continue
+        out[setting] = {"clips": len(t), "l2p_twtr": t[:, 0].mean(), "l2p_slerp": s[:, 0].mean(), "slide_twtr": t[:, 1].mean(), "slide_slerp": s[:, 1].mean()}
+        o = out[setting]
+        table.add_row(setting, str(len(t)), f"{o['l2p_twtr']:.3f}", f"{o['l2p_slerp']:.3f}", f"{o['l2p_twtr'] / o['l2p_slerp']:.2f}", f"{o['slide_twtr']:.3f}", f"{o['slide_slerp']:.3f}")
+    Console().print(table)
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
