@@ -167,14 +167,14 @@ def to_euler(q: np.ndarray, order: str, reference: np.ndarray | None = None) -> 
     """
     i, j, k = (AXES[a] for a in order.upper())
     sign = 1.0 if (j - i) % 3 == 1 else -1.0  # cyclic orders (XYZ, YZX, ZXY) or not
-    m = to_matrix(q)
-    sb = np.clip(sign * m[..., i, k], -1.0, 1.0)
+    q = np.asarray(q, dtype=np.float64)
+    sb = np.clip(sign * _matrix_entry(q, i, k), -1.0, 1.0)
     b = np.arcsin(sb)
-    a = np.arctan2(-sign * m[..., j, k], m[..., k, k])
-    c = np.arctan2(-sign * m[..., i, j], m[..., i, i])
+    a = np.arctan2(-sign * _matrix_entry(q, j, k), _matrix_entry(q, k, k))
+    c = np.arctan2(-sign * _matrix_entry(q, i, j), _matrix_entry(q, i, i))
     lock = np.abs(sb) > 1.0 - 1e-12  # gimbal lock: put the whole turn on the first angle
     if np.any(lock):
-        a = np.where(lock, np.arctan2(sign * m[..., k, j], m[..., j, j]), a)
+        a = np.where(lock, np.arctan2(sign * _matrix_entry(q, k, j), _matrix_entry(q, j, j)), a)
         c = np.where(lock, 0.0, c)
     e = np.degrees(np.stack([a, b, c], axis=-1))
     if reference is None:
@@ -194,6 +194,16 @@ def from_matrix(m: np.ndarray) -> np.ndarray:
     m = np.asarray(m, dtype=np.float64)
     q = Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat(scalar_first=True)
     return q.reshape(m.shape[:-2] + (4,))
+
+
+def _matrix_entry(q: np.ndarray, r: int, c: int) -> np.ndarray:
+    """One entry of the rotation matrix of unit quaternions ``q (..., 4)``."""
+    v = q[..., 1:]
+    if r == c:
+        return 1.0 - 2.0 * (np.sum(v * v, axis=-1) - v[..., r] * v[..., r])
+    k = 3 - r - c  # the third axis
+    sign = 1.0 if (c - r) % 3 == 1 else -1.0  # R[r, c] = 2 (v_r v_c - sign * w v_k)
+    return 2.0 * (v[..., r] * v[..., c] - sign * q[..., 0] * v[..., k])
 
 
 def to_matrix(q: np.ndarray) -> np.ndarray:

@@ -139,6 +139,11 @@ def _parse_motion(lines: list[str], start: int, body: str, num_channels: int, pa
         raise FormatError(f"MOTION header: {frames} frames at frame time {header['time']}", path)
     if num_channels == 0:
         return np.zeros((frames, 0)), header["time"]
+    return parse_block(body, frames, num_channels, path), header["time"]
+
+
+def parse_block(body: str, frames: int, num_channels: int, path: str | Path = "<bvh>") -> np.ndarray:
+    """The MOTION rows ``body`` as a (T, C) array, in one numpy call (T >= ``frames``)."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         try:
@@ -146,11 +151,11 @@ def _parse_motion(lines: list[str], start: int, body: str, num_channels: int, pa
         except (ValueError, DeprecationWarning):
             flat = None
     if flat is not None and flat.size >= frames * num_channels and flat.size % num_channels == 0 and np.isfinite(flat).all():
-        return flat.reshape(-1, num_channels), header["time"]
+        return flat.reshape(-1, num_channels)
     rows = [r for r in body.splitlines() if r.strip()]
     if len(rows) < frames:
         raise FormatError(f"truncated MOTION block: header says {frames} frames, found {len(rows)}", path)
-    _diagnose(rows, num_channels, path)
+    _diagnose(rows, num_channels, Path(path))
 
 
 def _diagnose(rows: list[str], num_channels: int, path: Path) -> None:
@@ -318,7 +323,9 @@ def format_block(data: np.ndarray, decimals: int = 6) -> str:
     fixed = np.round(np.abs(x) * scale).astype(np.int64)
     negative = (x < 0) & (fixed > 0)
     whole, frac = np.divmod(fixed, scale)
-    digits = np.ones(len(x), dtype=np.int64)
+    if whole.max(initial=0) < 2**31:
+        whole, frac = whole.astype(np.int32), frac.astype(np.int32)
+    digits = np.ones(len(x), dtype=np.int8)
     for p in range(1, 19):
         more = whole >= 10**p
         if not more.any():
@@ -331,17 +338,15 @@ def format_block(data: np.ndarray, decimals: int = 6) -> str:
     rest = whole.copy()
     for p in range(width):
         col = width - p  # column 1..width holds integer digits, units at column `width`
-        d = (rest % 10).astype(np.uint8) + 48
-        rest //= 10
-        show = digits > p
-        out[show, col] = d[show]
+        rest, d = np.divmod(rest, 10)
+        out[:, col] = np.where(digits > p, d.astype(np.uint8) + 48, pad)
     rows = np.nonzero(negative)[0]
     out[rows, width - digits[rows]] = ord("-")
     out[:, width + 1] = ord(".")
-    rest = frac.copy()
+    rest = frac
     for p in range(decimals):
-        out[:, width + 1 + decimals - p] = (rest % 10).astype(np.uint8) + 48
-        rest //= 10
+        rest, d = np.divmod(rest, 10)
+        out[:, width + 1 + decimals - p] = d.astype(np.uint8) + 48
     out[:, -1] = ord(" ")
     out[C - 1 :: C, -1] = ord("\n")
     return out[out != pad].tobytes().decode("ascii")
