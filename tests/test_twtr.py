@@ -138,3 +138,35 @@ def test_torchrun_two_processes_train_one_step(lafan_small, tmp_path):
     assert info["step"] == 1 and (tmp_path / "ddp" / "model.safetensors").exists()
     loaded, _ = checkpoint.load(tmp_path / "ddp")
     assert isinstance(loaded, Twtr)
+
+
+def test_packaged_model_beats_slerp_on_real_test_windows():
+    """The default checkpoint, on benchmark windows from test clips it never saw."""
+    need_shared()
+    from tweenkit.benchmark import evaluate
+    from tweenkit.datasets import open_dataset
+    from tweenkit.lafan1_data import center_and_face, load_split, position_stats, windows
+    from tweenkit.methods.baselines import Slerp
+    from tweenkit.methods.twtr import TwtrMethod
+    from conftest import SPLIT
+
+    model = TwtrMethod.load()
+    ds = open_dataset(ZIP, SPLIT)
+    ds.splits = {"test": split_names("test")[::8]}
+    test = load_split(ds, "test", workers=1)
+    rot, pos = center_and_face(*windows(test, 65, 40), test.skeleton.parents)
+    mean, std = position_stats(rot, pos, test.skeleton.parents)
+    for n in (5, 15, 30):
+        ours = evaluate(model, rot, pos, n, mean, std, test.skeleton.parents)
+        base = evaluate(Slerp(), rot, pos, n, mean, std, test.skeleton.parents)
+        assert ours["l2p"] < base["l2p"] and ours["l2q"] < base["l2q"], (n, ours, base)
+
+
+def test_twtr_complete_keeps_keys_exact(cli, bandai_clips, tmp_path):
+    src, out = bandai_clips[3], tmp_path / "twtr.bvh"
+    res = cli("complete", src, "-o", out, "--method", "twtr", "--every", "12")
+    assert res.exit_code == 0, res.output
+    a, b = raw_block(src.read_text()), raw_block(out.read_text())
+    keys = sorted(set(range(0, len(a), 12)) | {len(a) - 1})
+    assert a.shape == b.shape and np.abs(b[keys] - a[keys]).max() < 1e-4
+    assert np.abs(b - a).max() > 1e-3  # and the in-betweens were generated, not copied

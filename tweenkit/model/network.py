@@ -25,6 +25,7 @@ every layer from the first step (with near-zero heads instead, nothing upstream 
 from __future__ import annotations
 
 import math
+import warnings
 
 from dataclasses import asdict, dataclass, fields
 
@@ -97,10 +98,12 @@ class Twtr(nn.Module):
         # As in Vaswani et al., the content embedding is scaled by sqrt(d_model) so that the
         # positional encoding (unit amplitude) does not drown the pose in the token.
         self.content_scale = math.sqrt(c.d_model)
-        self.transformer = nn.Transformer(
-            d_model=c.d_model, nhead=c.heads, num_encoder_layers=c.encoder_layers, num_decoder_layers=c.decoder_layers,
-            dim_feedforward=c.feedforward, dropout=c.dropout, batch_first=True, norm_first=c.pre_norm,
-        )
+        with warnings.catch_warnings():  # nested-tensor fast path notice for pre-norm layers
+            warnings.simplefilter("ignore", UserWarning)
+            self.transformer = nn.Transformer(
+                d_model=c.d_model, nhead=c.heads, num_encoder_layers=c.encoder_layers, num_decoder_layers=c.decoder_layers,
+                dim_feedforward=c.feedforward, dropout=c.dropout, batch_first=True, norm_first=c.pre_norm,
+            )
         for module in self.transformer.modules():
             if isinstance(module, nn.MultiheadAttention):
                 module.dropout = c.attention_dropout
