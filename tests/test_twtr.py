@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from conftest import ZIP, need_shared, split_names
+from helpers import raw_block
 from tweenkit.errors import CheckpointError
 from tweenkit.model import checkpoint
 from tweenkit.model.network import Twtr, TwtrConfig
