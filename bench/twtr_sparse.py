@@ -3,8 +3,8 @@
 Run: .venv/bin/python bench/twtr_sparse.py [--checkpoint PATH]
 Settings: keys every 15 and every 30 frames; and benchmark-style gaps of 45, 60 and 88
 frames (10 context keys, the gap, 1 target, repeated). Per clip, the report's L2P
-(positions normalised by the clip's own statistics) and foot sliding (cm per frame at
-contacts, generated frames only); the table shows means over the clips long enough.
+(positions normalised by the clip's own statistics), mean joint position error (cm) and
+foot sliding (cm per frame at contacts), over the generated frames; the table shows means over the clips long enough.
 """
 from __future__ import annotations
 
@@ -47,18 +47,19 @@ def main() -> None:
                     continue
                 for m, method in methods.items():
                     rep = complete_clip(clip, spec, method).report
-                    rows[setting][m].append((rep["l2p"], rep["checks"]["foot_sliding"]))
+                    rows[setting][m].append((rep["l2p"], rep["checks"]["foot_sliding"], rep["position_error"]))
     table = Table(title="TWTR vs SLERP on whole Bandai-Namco test clips (means over clips)")
-    for col in ("keys", "clips", "L2P twtr", "L2P slerp", "ratio", "foot sliding twtr", "foot sliding slerp"):
+    for col in ("keys", "clips", "L2P twtr", "L2P slerp", "ratio", "joint error cm twtr", "slerp", "foot sliding twtr", "slerp"):
         table.add_column(col, justify="right")
     out = {}
     for setting, by_m in rows.items():
         t, s = np.array(by_m["twtr"]), np.array(by_m["slerp"])
         if not len(t):
             continue
-        out[setting] = {"clips": len(t), "l2p_twtr": t[:, 0].mean(), "l2p_slerp": s[:, 0].mean(), "slide_twtr": t[:, 1].mean(), "slide_slerp": s[:, 1].mean()}
+        out[setting] = {"clips": len(t), "l2p_twtr": t[:, 0].mean(), "l2p_slerp": s[:, 0].mean(), "slide_twtr": t[:, 1].mean(), "slide_slerp": s[:, 1].mean(),
+                         "error_twtr": t[:, 2].mean(), "error_slerp": s[:, 2].mean()}
         o = out[setting]
-        table.add_row(setting, str(len(t)), f"{o['l2p_twtr']:.3f}", f"{o['l2p_slerp']:.3f}", f"{o['l2p_twtr'] / o['l2p_slerp']:.2f}", f"{o['slide_twtr']:.3f}", f"{o['slide_slerp']:.3f}")
+        table.add_row(setting, str(len(t)), f"{o['l2p_twtr']:.3f}", f"{o['l2p_slerp']:.3f}", f"{o['l2p_twtr'] / o['l2p_slerp']:.2f}", f"{o['error_twtr']:.2f}", f"{o['error_slerp']:.2f}", f"{o['slide_twtr']:.3f}", f"{o['slide_slerp']:.3f}")
     Console().print(table)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))

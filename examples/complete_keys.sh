@@ -6,5 +6,5 @@ cd "$(dirname "$0")/.."
 TK=${TWEENKIT:-.venv/bin/tweenkit}
 mkdir -p out
 $TK complete examples/walk_turn_left_keys.bvh -o out/walk_turn_left_twtr.bvh --fps 30 --method twtr --report out/walk_turn_left_twtr.json --force
-$TK complete examples/walk_turn_left_keys.bvh -o out/walk_turn_left_slerp.bvh --fps 30 --method slerp --force -q
+$TK -q complete examples/walk_turn_left_keys.bvh -o out/walk_turn_left_slerp.bvh --fps 30 --method slerp --force
 echo "wrote out/walk_turn_left_twtr.bvh and out/walk_turn_left_slerp.bvh"

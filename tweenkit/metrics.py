@@ -29,8 +29,12 @@ class PositionStats:
 
     @classmethod
     def of(cls, global_positions: np.ndarray, source: str = "clip") -> "PositionStats":
+        """Statistics of one clip. A coordinate that barely moves in it (a foot planted
+        flat for the whole clip has a height std of 1e-5 cm) would dominate L2P, so each
+        std is floored at the clip's median std."""
         flat = global_positions.reshape(-1, *global_positions.shape[-2:])
-        return cls(flat.mean(axis=0), flat.std(axis=0), source)
+        std = flat.std(axis=0)
+        return cls(flat.mean(axis=0), np.maximum(std, np.median(std)), source)
 
     def normalize(self, x: np.ndarray) -> np.ndarray:
         return (x - self.mean) / np.where(self.std > 1e-8, self.std, 1.0)

@@ -149,6 +149,7 @@ def report(result: Completion, stats: metrics.PositionStats | None = None) -> di
             gen = result.generated
             rep["l2q"] = metrics.l2q(gt_grot[gen], p_grot[gen])
             rep["l2p"] = metrics.l2p(gt_gpos[gen], g_pos[gen], stats)
+            rep["position_error"] = float(np.linalg.norm(g_pos[gen] - gt_gpos[gen], axis=-1).mean())
             spans = metrics.runs(np.isin(np.arange(out.num_frames), gen))
             rep["npss"] = metrics.npss_ragged([gt_grot[s] for s in spans], [p_grot[s] for s in spans])
             rep["stats_source"] = stats.source
@@ -215,9 +216,11 @@ def write_json(data: dict, path: str | Path) -> None:
     import os
     import tempfile
 
+    from tweenkit.formats import publish
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     with os.fdopen(fd, "w") as f:
         json.dump(data, f, indent=2)
-    os.replace(tmp, path)
+    publish(tmp, path)

@@ -19,6 +19,14 @@ READERS: dict[str, Callable[[Path], Clip]] = {**bvh.readers}
 WRITERS: dict[str, Callable[[Clip, Path], None]] = {**bvh.writers}
 
 
+def publish(tmp: str | Path, path: Path) -> None:
+    """Give a finished temporary file the usual permissions (umask) and move it into place."""
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(tmp, 0o666 & ~mask)
+    os.replace(tmp, path)
+
+
 def extension(path: str | Path) -> str:
     return Path(path).suffix.lower().lstrip(".")
 
@@ -49,7 +57,7 @@ def write(clip: Clip, path: str | Path, force: bool = True) -> None:
     os.close(fd)
     try:
         WRITERS[ext](clip, Path(tmp))
-        os.replace(tmp, path)
+        publish(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
