@@ -171,3 +171,22 @@ def test_twtr_complete_keeps_keys_exact(cli, bandai_clips, tmp_path):
     keys = sorted(set(range(0, len(a), 12)) | {len(a) - 1})
     assert a.shape == b.shape and np.abs(b[keys] - a[keys]).max() < 1e-4
     assert np.abs(b - a).max() > 1e-3  # and the in-betweens were generated, not copied
+
+
+def test_training_resumes_from_its_checkpoint(lafan_small, tmp_path, monkeypatch):
+    from tweenkit.model.train import TrainConfig, train
+
+    monkeypatch.setenv("TWEENKIT_CACHE", str(lafan_small.parent / "cache"))
+    cfg_path = tmp_path / "tiny.toml"
+    cfg_path.write_text(TINY_TOML)
+    cfg = TrainConfig.from_file(cfg_path)
+    out = tmp_path / "run"
+    first = train(lafan_small, None, out, cfg, workers=1)
+    assert first["step"] == 1
+    weights = (out / "model.safetensors").read_bytes()
+    cfg.steps = 3
+    second = train(lafan_small, None, out, cfg, workers=1)
+    assert second["step"] == 3  # went on from step 1, not from scratch
+    info = json.loads((out / "config.json").read_text())
+    assert [h["step"] for h in info["history"]] == [1, 2, 3]
+    assert (out / "model.safetensors").read_bytes() != weights
