@@ -95,10 +95,6 @@ class Clip:
     def num_frames(self) -> int:
         return self.rotations.shape[0]
 
-    @property
-    def root_positions(self) -> np.ndarray:
-        return self.positions[:, 0]
-
     def replace(self, **changes: Any) -> "Clip":
         return dataclasses.replace(self, **changes)
 

@@ -11,7 +11,6 @@ import re
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
 
 from tweenkit import formats
 from tweenkit.clip import Clip
@@ -43,10 +42,6 @@ class Dataset:
         if self.root.is_file():
             return parse_bvh(self._zip().read(where).decode("utf-8", errors="replace"), f"{self.root}:{where}")
         return formats.read(where)
-
-    def clips(self, split: str) -> Iterator[tuple[str, Clip]]:
-        for name in self.names(split):
-            yield name, self.read(name)
 
     def _zip(self) -> zipfile.ZipFile:
         if self._handle is None:

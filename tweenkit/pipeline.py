@@ -122,7 +122,7 @@ def report(result: Completion, stats: metrics.PositionStats | None = None) -> di
     g_rot, g_pos = out.global_transforms()
     sk = out.skeleton
     rest = sk.rest_pose().global_transforms()[1][0]
-    height = _character_size(sk, rest)
+    height = _character_size(rest)
     rep: dict[str, Any] = {
         "method": result.method,
         "frames": int(out.num_frames),
@@ -166,7 +166,7 @@ def forward_global(rotations: np.ndarray, positions: np.ndarray, parents: np.nda
     return quat.make_continuous(grot), gpos
 
 
-def _character_size(sk, rest_global: np.ndarray) -> float:
+def _character_size(rest_global: np.ndarray) -> float:
     """A length scale for thresholds: the rest pose's largest extent."""
     ext = rest_global.max(axis=0) - rest_global.min(axis=0)
     return float(max(ext.max(), 1e-6))

@@ -53,8 +53,6 @@ def conj(q: Array) -> Array:
     return _stack([q[..., 0], -q[..., 1], -q[..., 2], -q[..., 3]], q)
 
 
-inv = conj
-
 
 def _cross(a: Array, b: Array) -> Array:
     ax, ay, az = a[..., 0], a[..., 1], a[..., 2]

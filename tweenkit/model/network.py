@@ -128,6 +128,3 @@ class Twtr(nn.Module):
         oq = oq / oq.norm(dim=-1, keepdim=True).clamp_min(1e-8)
         return oq, op * POS_SCALE, ov * VEL_SCALE
 
-
-def count_parameters(model: nn.Module) -> int:
-    return sum(p.numel() for p in model.parameters())
