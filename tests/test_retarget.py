@@ -158,7 +158,7 @@ def test_maps_without_a_real_file(map_name, names, z_up, bandai_test_clips):
     g0, p0 = lafan.global_transforms()
     g1, p1 = back.global_transforms()
     # Same proportions, so the motion must come back unchanged (identity up to float error).
-    assert np.abs(p0 - p1).max() < 1e-6 * 100 + 1e-3
+    assert np.abs(p0 - p1).max() < 1e-3  # cm
     assert np.degrees(quat.angle(g0, g1)).max() < 1e-4
 
 

@@ -16,7 +16,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from tweenkit.errors import TweenkitError
+from tweenkit.errors import TweenkitError, UsageError
 
 EXIT_HELP = "Exit codes: 0 success, 1 bad input file, 2 bad usage, 130 interrupted."
 
@@ -217,8 +217,6 @@ def retarget(
 
         if layout is None:
             if output.exists() and not force:
-                from tweenkit.errors import UsageError
-
                 raise UsageError("output exists (use --force to overwrite)", output)
             clip = formats.read(input)
             rt = retargeter_for(clip, map_choice, input)
@@ -229,8 +227,6 @@ def retarget(
         from tweenkit.export import export_lafan1_layout
 
         if layout != "lafan1":
-            from tweenkit.errors import UsageError
-
             raise UsageError(f"unknown layout {layout!r} (only 'lafan1')")
         with _progress() as update:
             summary = export_lafan1_layout(input, output, split, map_choice, workers, force, update)

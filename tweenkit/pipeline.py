@@ -121,8 +121,7 @@ def report(result: Completion, stats: metrics.PositionStats | None = None) -> di
     out = result.clip
     g_rot, g_pos = out.global_transforms()
     sk = out.skeleton
-    rest = sk.rest_pose().global_transforms()[1][0]
-    height = _character_size(rest)
+    height = _character_size(g_pos)
     rep: dict[str, Any] = {
         "method": result.method,
         "frames": int(out.num_frames),
@@ -166,10 +165,12 @@ def forward_global(rotations: np.ndarray, positions: np.ndarray, parents: np.nda
     return quat.make_continuous(grot), gpos
 
 
-def _character_size(rest_global: np.ndarray) -> float:
-    """A length scale for thresholds: the rest pose's largest extent."""
-    ext = rest_global.max(axis=0) - rest_global.min(axis=0)
-    return float(max(ext.max(), 1e-6))
+def _character_size(global_pos: np.ndarray) -> float:
+    """A length scale for contact thresholds: the character's tallest vertical extent in the clip.
+
+    (Not the rest pose's extent: rigs such as Bandai-Namco's place the hips hundreds of cm from an
+    extra root in their rest offsets.)"""
+    return float(max(np.ptp(global_pos[..., 1], axis=-1).max(), 1e-6))
 
 
 def load_stats(path: str | Path) -> metrics.PositionStats:

@@ -43,9 +43,9 @@ def retargeted_fill(clip: Clip, key_idx: np.ndarray, method, times: np.ndarray, 
     l_rot, l_pos, _ = fill(lafan, key_idx, method, times)
     fb_rot, fb_pos, out_keys = fill(clip, key_idx, Slerp(), times)
     rot, pos = rt.from_lafan1(l_rot, l_pos, fb_rot, fb_pos)
-    src = key_idx[np.isin(np.round(key_idx / clip.fps * 1e6), np.round(times[out_keys] * 1e6))]
-    rot[out_keys] = clip.rotations[src]
-    pos[out_keys] = clip.positions[src]
+    # fill() put the user's key poses, bit for bit, at out_keys of the fallback: keep those.
+    rot[out_keys] = fb_rot[out_keys]
+    pos[out_keys] = fb_pos[out_keys]
     return rot, pos, out_keys
 
 
