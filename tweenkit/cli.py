@@ -72,22 +72,45 @@ def _size(path: Path) -> str:
     return f"{n / 1e6:.2f} MB" if n >= 1e5 else f"{n / 1e3:.1f} kB"
 
 
+# Options of the file formats, shared by `complete` and `convert`.
+SkeletonOpt = typer.Option(None, "--skeleton", help="USD: the Skeleton prim path to read (default: the first with an animation).")
+AnimationOpt = typer.Option(None, "--animation", help="glTF: the animation to read, by name or index (default: all).")
+FirstOpt = typer.Option(False, "--first", help="glTF: read only the first animation.")
+SkinOpt = typer.Option(None, "--skin", help="glTF: the skin (index) whose joints are animated (default: 0).")
+NewAnimationOpt = typer.Option(None, "--new-animation", help="USD out: author a new SkelAnimation NAME instead of replacing the source's.")
+AsLayerOpt = typer.Option(False, "--as-layer", help="USD out: write an override layer that sublayers the input instead of a whole stage.")
+KeepOriginalOpt = typer.Option(False, "--keep-original", help="glTF out: keep the source animation and add the result as NAME-tweened.")
+
+
+def _format_options(skeleton, animation, first, skin, new_animation, as_layer, keep_original) -> tuple[dict, dict]:
+    read = {"skeleton": skeleton, "animation": animation, "first": first, "skin": skin}
+    write = {"new_animation": new_animation, "as_layer": as_layer, "keep_original": keep_original}
+    return read, write
+
+
 @app.command()
 def complete(
-    input: Path = typer.Argument(..., help="Input clip (.bvh)."),
+    input: Path = typer.Argument(..., help="Input clip (.bvh, .usd/.usda/.usdc/.usdz, .gltf/.glb)."),
     output: Path = typer.Option(..., "--output", "-o", help="Output file; its extension picks the format."),
     method: str = typer.Option("slerp", "--method", "-m", help="zerovel, lerp, slerp or twtr."),
-    keys: Optional[str] = typer.Option(None, "--keys", help="Key frame indices, e.g. 0,15,30."),
+    keys: Optional[str] = typer.Option(None, "--keys", help="Key frame indices, e.g. 0,15,30 (USD/glTF: every sample is a key unless this says otherwise)."),
     every: Optional[int] = typer.Option(None, "--every", help="Every Nth frame is a key, plus the last."),
     context: Optional[int] = typer.Option(None, "--context", help="Benchmark style: K context keys ..."),
     gap: Optional[int] = typer.Option(None, "--gap", help="... then G unknown frames and one target key, repeated."),
-    fps: Optional[float] = typer.Option(None, "--fps", help="Resample: output at F frames per second over the key range; with no key option every input frame is a key."),
+    fps: Optional[float] = typer.Option(None, "--fps", help="Resample: output at F frames per second over the key range; with no key option every input frame is a key (USD default: the stage's rate; glTF: 30)."),
     smooth: int = typer.Option(0, "--smooth", help="Moving-average window (frames) applied to generated frames; keys stay exact."),
     report: Optional[Path] = typer.Option(None, "--report", help="Write the JSON report here."),
     stats: Optional[Path] = typer.Option(None, "--stats", help="JSON with position mean/std for L2P (default: the clip's own)."),
     checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", help="TWTR weights (default: the packaged model)."),
     force: bool = typer.Option(False, "--force", "-f", help="Overwrite an existing output."),
     json_out: bool = typer.Option(False, "--json", help="Print the report as JSON on stdout."),
+    skeleton: Optional[str] = SkeletonOpt,
+    animation: Optional[str] = AnimationOpt,
+    first: bool = FirstOpt,
+    skin: Optional[int] = SkinOpt,
+    new_animation: Optional[str] = NewAnimationOpt,
+    as_layer: bool = AsLayerOpt,
+    keep_original: bool = KeepOriginalOpt,
 ) -> None:
     """Complete a clip from its key frames and write it with a metrics report.
 
@@ -99,12 +122,50 @@ def complete(
         from tweenkit.pipeline import complete as do_complete
 
         spec = KeySpec(parse_keys(keys) if keys is not None else None, every, context, gap)
-        result = do_complete(input, output, spec, method, fps, smooth, report, stats, checkpoint, force)
+        read, write = _format_options(skeleton, animation, first, skin, new_animation, as_layer, keep_original)
+        result = do_complete(input, output, spec, method, fps, smooth, report, stats, checkpoint, force, read, write)
         _print_report(result.report, json_out)
-        if not State.quiet:
-            err_console().print(f"{input} ({_size(input)}) -> {output} ({_size(output)})", markup=False)
+        _done_line(input, output)
 
     run(body)
+
+
+@app.command()
+def convert(
+    input: Path = typer.Argument(..., help="Input file (.bvh, .usd/.usda/.usdc/.usdz, .gltf/.glb)."),
+    output: Path = typer.Option(..., "--output", "-o", help="Output file; its extension picks the format."),
+    force: bool = typer.Option(False, "--force", "-f", help="Overwrite an existing output."),
+    json_out: bool = typer.Option(False, "--json", help="Print what was converted as JSON on stdout."),
+    skeleton: Optional[str] = SkeletonOpt,
+    animation: Optional[str] = AnimationOpt,
+    first: bool = FirstOpt,
+    skin: Optional[int] = SkinOpt,
+    new_animation: Optional[str] = NewAnimationOpt,
+    as_layer: bool = AsLayerOpt,
+    keep_original: bool = KeepOriginalOpt,
+) -> None:
+    """Convert between BVH, USD and glTF, frame for frame (no in-betweening).
+
+    Example: tweenkit convert walk.bvh -o walk.usdz
+    """
+
+    def body() -> None:
+        from tweenkit.pipeline import convert as do_convert
+
+        read, write = _format_options(skeleton, animation, first, skin, new_animation, as_layer, keep_original)
+        result = do_convert(input, output, force, read, write)
+        if json_out:
+            import json
+
+            print(json.dumps(result.report, indent=2))
+        _done_line(input, output)
+
+    run(body)
+
+
+def _done_line(input: Path, output: Path) -> None:
+    if not State.quiet:
+        err_console().print(f"{input} ({_size(input)}) -> {output} ({_size(output)})", markup=False)
 
 
 def _print_report(rep: dict, as_json: bool) -> None:
@@ -115,16 +176,21 @@ def _print_report(rep: dict, as_json: bool) -> None:
         return
     if State.quiet:
         return
-    table = Table(title=f"{rep['method']}: {rep['frames_generated']} of {rep['frames']} frames generated")
-    table.add_column("metric")
-    table.add_column("value", justify="right")
-    for k in ("l2q", "l2p", "npss"):
-        if k in rep:
-            table.add_row(k, f"{rep[k]:.4f}")
-    for k, v in rep["checks"].items():
-        table.add_row(k, f"{v:.4g}")
-    table.add_row("seconds", f"{rep['seconds']:.3f}")
-    err_console().print(table)
+    source = rep.get("source", {})
+    if "skeleton" in source and len(source.get("skeletons", [])) > 1:
+        err_console().print(f"skeleton {source['skeleton']} ({source['skeleton_choice']}; the stage has {len(source['skeletons'])})", markup=False)
+    for clip in rep.get("clips", [rep]):
+        name = f"{clip['name']}: " if clip.get("name") and "clips" in rep else ""
+        table = Table(title=f"{name}{clip['method']}: {clip['frames_generated']} of {clip['frames']} frames generated")
+        table.add_column("metric")
+        table.add_column("value", justify="right")
+        for k in ("l2q", "l2p", "npss"):
+            if k in clip:
+                table.add_row(k, f"{clip[k]:.4f}")
+        for k, v in clip["checks"].items():
+            table.add_row(k, f"{v:.4g}")
+        table.add_row("seconds", f"{clip['seconds']:.3f}")
+        err_console().print(table)
 
 
 @app.command()

@@ -72,9 +72,12 @@ class Clip:
     rotations : (T, J, 4) float64, local joint rotations (unit quaternions, w first).
     positions : (T, J, 3) float64, local joint translations; a joint without animated
         translation holds its rest offset. ``positions[:, 0]`` is the root trajectory.
-    fps : frames per second.
+    fps : frames per second (nominal, when ``times`` is given).
     translated : (J,) bool, which joints carry animated translation (BVH position channels).
-    meta : format-specific data a writer needs to reproduce the source file.
+    meta : format-specific data a writer needs to reproduce the source file; ``meta["keyed"]``
+        marks a clip whose every frame is a key (USD time samples, glTF sampler keys).
+    times : (T,) float64 seconds of each frame, for formats whose samples need not be evenly
+        spaced (USD, glTF); None means ``arange(T) / fps``.
     """
 
     skeleton: Skeleton
@@ -83,10 +86,13 @@ class Clip:
     fps: float = 30.0
     translated: np.ndarray | None = None
     meta: dict[str, Any] = field(default_factory=dict)
+    times: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.rotations = np.asarray(self.rotations, dtype=np.float64)
         self.positions = np.asarray(self.positions, dtype=np.float64)
+        if self.times is not None:
+            self.times = np.asarray(self.times, dtype=np.float64)
         if self.translated is None:
             self.translated = np.zeros(self.skeleton.num_joints, dtype=bool)
             self.translated[0] = True
@@ -95,12 +101,29 @@ class Clip:
     def num_frames(self) -> int:
         return self.rotations.shape[0]
 
+    @property
+    def frame_times(self) -> np.ndarray:
+        """(T,) seconds of each frame."""
+        return self.times if self.times is not None else np.arange(self.num_frames) / self.fps
+
+    def frame_step(self) -> float:
+        """The spacing of evenly spaced frames in seconds; a FormatError when they are not evenly spaced."""
+        if self.times is None or self.num_frames < 2:
+            return 1.0 / self.fps
+        steps = np.diff(self.times)
+        if np.ptp(steps) > 1e-6 * max(steps.mean(), 1e-9):
+            from tweenkit.errors import FormatError
+
+            raise FormatError("frames are not evenly spaced in time (use `complete --fps` to resample)")
+        return float(steps.mean())
+
     def replace(self, **changes: Any) -> "Clip":
         return dataclasses.replace(self, **changes)
 
     def frames(self, index: np.ndarray | slice) -> "Clip":
         """A clip made of the selected frames."""
-        return self.replace(rotations=self.rotations[index], positions=self.positions[index])
+        times = None if self.times is None else self.times[index]
+        return self.replace(rotations=self.rotations[index], positions=self.positions[index], times=times)
 
     def global_transforms(self) -> tuple[np.ndarray, np.ndarray]:
         """Global rotations (T, J, 4) and positions (T, J, 3)."""
@@ -117,6 +140,10 @@ def forward_kinematics(rotations, positions, parents) -> tuple:
     gpos = [positions[..., 0, :]]
     for j in range(1, len(parents)):
         p = int(parents[j])
+        if p < 0:  # another root
+            grot.append(rotations[..., j, :])
+            gpos.append(positions[..., j, :])
+            continue
         grot.append(quat.mul(grot[p], rotations[..., j, :]))
         gpos.append(gpos[p] + quat.rotate(grot[p], positions[..., j, :]))
     if type(rotations).__module__.startswith("torch"):
@@ -131,9 +158,9 @@ def inverse_kinematics(global_rotations: np.ndarray, global_positions: np.ndarra
     lrot = global_rotations.copy()
     lpos = global_positions.copy()
     par = np.asarray(parents)
-    child = np.arange(1, len(par))
-    pj = par[1:]
+    child = np.nonzero(par >= 0)[0]
+    pj = par[child]
     inv_parent = quat.conj(global_rotations[..., pj, :])
-    lrot[..., 1:, :] = quat.mul(inv_parent, global_rotations[..., child, :])
-    lpos[..., 1:, :] = quat.rotate(inv_parent, global_positions[..., child, :] - global_positions[..., pj, :])
+    lrot[..., child, :] = quat.mul(inv_parent, global_rotations[..., child, :])
+    lpos[..., child, :] = quat.rotate(inv_parent, global_positions[..., child, :] - global_positions[..., pj, :])
     return lrot, lpos

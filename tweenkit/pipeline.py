@@ -34,21 +34,28 @@ class Completion:
     report: dict[str, Any] = field(default_factory=dict)
 
 
-def _output_times(clip: Clip, key_idx: np.ndarray, fps: float | None) -> tuple[np.ndarray, float]:
-    """Times of the output frames: the input's frames, or a new grid at ``fps`` over the key range."""
+def _output_times(clip: Clip, key_idx: np.ndarray, fps: float | None, exact_key_times: bool) -> tuple[np.ndarray, float]:
+    """Times of the output frames: the input's frames, or a new grid at ``fps`` over the key range.
+
+    With ``exact_key_times``, key times that fall between grid frames are added as frames of
+    their own (formats with free sample times: USD, glTF), so every key is kept as it is."""
     if fps is None:
-        return np.arange(clip.num_frames) / clip.fps, clip.fps
+        return clip.frame_times, clip.fps
     if not fps > 0:
         raise UsageError("--fps must be positive")
-    t0, t1 = key_idx[0] / clip.fps, key_idx[-1] / clip.fps
-    n = int(round((t1 - t0) * fps)) + 1
-    return t0 + np.arange(n) / fps, fps
+    key_times = clip.frame_times[key_idx]
+    t0, t1 = key_times[0], key_times[-1]
+    if not exact_key_times:
+        return t0 + np.arange(int(round((t1 - t0) * fps)) + 1) / fps, fps
+    grid = t0 + np.arange(int(np.floor((t1 - t0) * fps + 1e-6)) + 1) / fps
+    near = np.abs(grid[key_output_frames(key_times, grid)] - key_times) < 1e-6
+    return np.union1d(grid, key_times[~near]), fps
 
 
 def fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Run ``method`` on the keys of ``clip`` at ``times``; keys land exactly. Returns rot, pos, key output indices."""
     rotations = quat.make_continuous(clip.rotations)
-    keys = Keyframes(clip.skeleton, key_idx / clip.fps, rotations[key_idx], clip.positions[key_idx])
+    keys = Keyframes(clip.skeleton, clip.frame_times[key_idx], rotations[key_idx], clip.positions[key_idx])
     rot, pos = method.fill(keys, times)
     # Keys are sacred: output frames at key times take the input values bit for bit.
     out_idx = key_output_frames(keys.times, times)
@@ -60,9 +67,10 @@ def fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.ndarray) -> 
 
 
 def key_output_frames(key_times: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Nearest output frame of each key time (``times`` is a uniform grid)."""
-    step = times[1] - times[0] if len(times) > 1 else 1.0
-    return np.clip(np.round((key_times - times[0]) / step).astype(np.int64), 0, len(times) - 1)
+    """Nearest output frame of each key time (``times`` sorted)."""
+    right = np.clip(np.searchsorted(times, key_times), 0, len(times) - 1)
+    left = np.clip(right - 1, 0, len(times) - 1)
+    return np.where(np.abs(times[left] - key_times) <= np.abs(times[right] - key_times), left, right)
 
 
 def complete_clip(
@@ -73,27 +81,35 @@ def complete_clip(
     smooth: int = 0,
     stats: metrics.PositionStats | None = None,
     checkpoint: str | Path | None = None,
+    exact_key_times: bool = True,
 ) -> Completion:
-    """Complete ``clip`` from its key frames. ``keys`` is a KeySpec or an index array."""
+    """Complete ``clip`` from its key frames. ``keys`` is a KeySpec or an index array.
+
+    A clip whose every frame is a key (``clip.meta["keyed"]``: USD samples, glTF keys) needs no
+    key option; its output is sampled at ``fps``, by default the file's own rate."""
     start = time.perf_counter()
+    keyed = bool(clip.meta.get("keyed"))
     if isinstance(keys, KeySpec):
-        if keys.is_empty() and fps is None:
+        if keys.is_empty() and fps is None and not keyed:
             raise UsageError("say which frames are keys: --keys, --every or --context/--gap (or --fps to resample a key-only file)")
         key_idx = keys.resolve(clip.num_frames)
+        if keys.is_empty() and keyed and fps is None:
+            fps = float(clip.meta.get("default_fps", clip.fps))
     else:
         key_idx = np.asarray(keys, dtype=np.int64)
     m = get_method(method, checkpoint) if isinstance(method, str) else method
-    times, out_fps = _output_times(clip, key_idx, fps)
+    times, out_fps = _output_times(clip, key_idx, fps, exact_key_times)
     if m.needs_lafan1:
         from tweenkit.retarget import retargeted_fill
 
         rot, pos, out_keys = retargeted_fill(clip, key_idx, m, times)
     else:
         rot, pos, out_keys = fill(clip, key_idx, m, times)
-    meta = dict(clip.meta)
+    meta = {k: v for k, v in clip.meta.items() if k != "keyed"}
     if "bvh" in meta:
-        meta["bvh"] = _bvh_reference(meta["bvh"], key_idx, key_idx / clip.fps, times)
-    out = clip.replace(rotations=rot, positions=pos, fps=out_fps, meta=meta)
+        meta["bvh"] = _bvh_reference(meta["bvh"], key_idx, clip.frame_times[key_idx], times)
+    uniform = len(times) < 3 or np.ptp(np.diff(times)) < 1e-9
+    out = clip.replace(rotations=rot, positions=pos, fps=out_fps, meta=meta, times=None if uniform and times[0] == 0 else times)
     if smooth:
         from tweenkit.methods.smoothing import smooth_clip
 
@@ -184,6 +200,23 @@ def load_stats(path: str | Path) -> metrics.PositionStats:
         raise FormatError(f"not a statistics file ({e})", path) from None
 
 
+@dataclass
+class FileResult:
+    """What :func:`complete` or :func:`convert` did to one file."""
+
+    input: Path
+    output: Path
+    completions: list[Completion]
+    report: dict[str, Any]
+
+
+def _check_paths(input: Path, output: Path, force: bool) -> None:
+    if output.exists() and not force:
+        raise UsageError("output exists (use --force to overwrite)", output)
+    if output.exists() and output.resolve() == input.resolve():
+        raise UsageError("output would overwrite the input", output)
+
+
 def complete(
     input: str | Path,
     output: str | Path,
@@ -195,21 +228,40 @@ def complete(
     stats_path: str | Path | None = None,
     checkpoint: str | Path | None = None,
     force: bool = False,
-) -> Completion:
-    """Read ``input``, complete it and write ``output`` (format from its extension) and the JSON report."""
+    read_options: dict[str, Any] | None = None,
+    write_options: dict[str, Any] | None = None,
+) -> FileResult:
+    """Read ``input``, complete each clip in it, write ``output`` (format from its extension) and the JSON report.
+
+    ``read_options``/``write_options`` are the formats' choices (``skeleton``, ``animation``,
+    ``first``, ``skin``; ``new_animation``, ``as_layer``, ``keep_original``)."""
     input, output = Path(input), Path(output)
-    if output.exists() and not force:
-        raise UsageError("output exists (use --force to overwrite)", output)
-    if output.resolve() == input.resolve():
-        raise UsageError("output would overwrite the input", output)
+    _check_paths(input, output, force)
     stats = load_stats(stats_path) if stats_path else None
-    clip = formats.read(input)
-    result = complete_clip(clip, keys or KeySpec(), method, fps, smooth, stats, checkpoint)
-    formats.write(result.clip, output)
-    result.report = {"input": str(input), "output": str(output), "key_spec": (keys or KeySpec()).describe(), **result.report}
+    doc = formats.load(input, **(read_options or {}))
+    exact = formats.extension(output) != "bvh"  # BVH frames are evenly spaced; other formats keep off-grid keys
+    spec = keys or KeySpec()
+    done = [complete_clip(c, spec, method, fps, smooth, stats, checkpoint, exact) for c in doc.clips]
+    formats.save(doc.with_clips([d.clip for d in done]), output, **(write_options or {}))
+    head = {"input": str(input), "output": str(output), "key_spec": spec.describe(), "source": doc.info}
+    if len(done) == 1:
+        report = {**head, **done[0].report}
+    else:
+        report = {**head, "clips": [{"name": c.meta.get("name"), **d.report} for c, d in zip(doc.clips, done)]}
     if report_path:
-        write_json(result.report, report_path)
-    return result
+        write_json(report, report_path)
+    return FileResult(input, output, done, report)
+
+
+def convert(input: str | Path, output: str | Path, force: bool = False,
+            read_options: dict[str, Any] | None = None, write_options: dict[str, Any] | None = None) -> FileResult:
+    """Write ``input``'s clips in ``output``'s format, frame for frame, with no in-betweening."""
+    input, output = Path(input), Path(output)
+    _check_paths(input, output, force)
+    doc = formats.load(input, **(read_options or {}))
+    formats.save(doc, output, **(write_options or {}))
+    clips = [{"name": c.meta.get("name"), "frames": c.num_frames, "joints": c.skeleton.num_joints} for c in doc.clips]
+    return FileResult(input, output, [], {"input": str(input), "output": str(output), "source": doc.info, "clips": clips})
 
 
 def write_json(data: dict, path: str | Path) -> None:

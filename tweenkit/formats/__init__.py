@@ -1,22 +1,33 @@
 """Format registry: one module per format, each exporting ``readers`` and ``writers`` dicts.
 
-``read(path)`` and ``write(clip, path)`` dispatch on the file extension. ``write`` is
-atomic: it writes a temporary file beside the target and renames it, so a failure never
-leaves a half-written output.
+``load(path)`` reads a :class:`Document` (the clips in a file, plus what its writer needs to
+write the file back); ``save(doc, path)`` writes one in the format named by ``path``'s
+extension. A writer given a document read from its own format rewrites that file with the
+new animation; given another format's, it builds a file from scratch. ``save`` is atomic: it
+writes a temporary file beside the target and renames it, so a failure never leaves a
+half-written output. ``read``/``write`` are the one-clip shorthands.
 """
 from __future__ import annotations
 
 import os
 import tempfile
 from pathlib import Path
-from typing import Callable
+from contextlib import contextmanager
+from typing import Any, Callable, Iterator
 
 from tweenkit.clip import Clip
-from tweenkit.errors import FormatError, UsageError
-from tweenkit.formats import bvh
+from tweenkit.errors import FormatError, TweenkitError, UsageError
+from tweenkit.formats import bvh, usd
+from tweenkit.formats.document import Document
 
-READERS: dict[str, Callable[[Path], Clip]] = {**bvh.readers}
-WRITERS: dict[str, Callable[[Clip, Path], None]] = {**bvh.writers}
+
+Reader = Callable[..., Document]
+Writer = Callable[..., None]
+READERS: dict[str, Reader] = {**bvh.readers, **usd.readers}
+WRITERS: dict[str, Writer] = {**bvh.writers, **usd.writers}
+# Options a format understands, for reading and for writing; any other given option is a usage error.
+READ_OPTIONS = {e: usd.READ_OPTIONS for e in usd.readers}
+WRITE_OPTIONS = {e: usd.WRITE_OPTIONS for e in usd.writers}
 
 
 def publish(tmp: str | Path, path: Path) -> None:
@@ -31,8 +42,28 @@ def extension(path: str | Path) -> str:
     return Path(path).suffix.lower().lstrip(".")
 
 
-def read(path: str | Path) -> Clip:
-    """Read any supported file into a :class:`Clip`."""
+def _check_options(table: dict[str, set[str]], ext: str, options: dict[str, Any], path: Path) -> dict[str, Any]:
+    given = {k: v for k, v in options.items() if v not in (None, False)}
+    unknown = sorted(set(given) - table.get(ext, set()))
+    if unknown:
+        flags = ", ".join("--" + k.replace("_", "-") for k in unknown)
+        raise UsageError(f"{flags} does not apply to .{ext} files", path)
+    return given
+
+
+@contextmanager
+def _naming(path: Path) -> Iterator[None]:
+    """Errors raised without a file name get ``path``'s."""
+    try:
+        yield
+    except TweenkitError as e:
+        if e.path is None:
+            e.path = str(path)
+        raise
+
+
+def load(path: str | Path, **options: Any) -> Document:
+    """Read any supported file. ``options`` are the format's reading choices (e.g. ``skeleton=`` for USD)."""
     path = Path(path)
     ext = extension(path)
     if ext not in READERS:
@@ -41,23 +72,36 @@ def read(path: str | Path) -> Clip:
         raise FormatError("no such file", path)
     if path.is_dir():
         raise FormatError("is a folder, not a file", path)
-    return READERS[ext](path)
+    with _naming(path):
+        return READERS[ext](path, **_check_options(READ_OPTIONS, ext, options, path))
 
 
-def write(clip: Clip, path: str | Path, force: bool = True) -> None:
-    """Write ``clip`` in the format named by ``path``'s extension, atomically."""
+def read(path: str | Path, **options: Any) -> Clip:
+    """Read the (first) clip of any supported file."""
+    return load(path, **options).clips[0]
+
+
+def save(doc: Document, path: str | Path, force: bool = True, **options: Any) -> None:
+    """Write ``doc`` in the format named by ``path``'s extension, atomically."""
     path = Path(path)
     ext = extension(path)
     if ext not in WRITERS:
         raise UsageError(f"cannot write format {ext!r} (supported: {', '.join(sorted(WRITERS))})", path)
     if path.exists() and not force:
         raise UsageError("output exists (use --force to overwrite)", path)
+    given = _check_options(WRITE_OPTIONS, ext, options, path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp.{ext}", dir=path.parent)
     os.close(fd)
     try:
-        WRITERS[ext](clip, Path(tmp))
+        with _naming(path):
+            WRITERS[ext](doc, Path(tmp), final=path, **given)
         publish(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write(clip: Clip, path: str | Path, force: bool = True) -> None:
+    """Write one clip (from scratch, or back into its source file's document when it has one)."""
+    save(Document(None, "clip", [clip]), path, force)

@@ -19,10 +19,12 @@ import numpy as np
 from tweenkit import quat
 from tweenkit.clip import Clip, Skeleton
 from tweenkit.errors import FormatError
+from tweenkit.formats.document import Document
 
 POSITION_CHANNELS = {"xposition": 0, "yposition": 1, "zposition": 2}
 ROTATION_CHANNELS = {"xrotation": "X", "yrotation": "Y", "zrotation": "Z"}
 _FRAME_TIME = re.compile(r"^[ \t]*Frame Time:[^\n]*$", re.IGNORECASE | re.MULTILINE)
+SAME_ROTATION_RAD = 1e-6  # ~6e-5 degrees: float32 quaternions and angles agree to a few 1e-7
 _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 
 
@@ -222,6 +224,33 @@ def _layout(channels: list[list[str]]):
     return pos_cols, rot_cols, orders
 
 
+def euler_style(euler: np.ndarray) -> dict:
+    """How the file writes its angles, for writing them the same way without the angles at hand:
+    ``euler_wrapped`` (every angle in [-180, 180]) and ``euler_start`` (the first frame's)."""
+    return {"euler_wrapped": bool(np.all(np.abs(euler) <= 180.0 + 1e-9)), "euler_start": euler[0] if len(euler) else None}
+
+
+def portable_layout(bvh_meta: dict) -> dict:
+    """The BVH layout of a clip as plain JSON data, for formats that carry it along (USD, glTF)."""
+    start = bvh_meta.get("euler_start")
+    return {
+        "channels": bvh_meta["channels"],
+        "frame_time": bvh_meta.get("frame_time"),
+        "euler_wrapped": bool(bvh_meta.get("euler_wrapped", False)),
+        "euler_start": None if start is None else np.asarray(start).tolist(),
+    }
+
+
+def layout_from_portable(data: dict, num_joints: int) -> dict | None:
+    """``clip.meta["bvh"]`` from :func:`portable_layout`'s data, or None when it does not fit the skeleton."""
+    if not isinstance(data, dict) or len(data.get("channels") or []) != num_joints:
+        return None
+    start = data.get("euler_start")
+    if start is not None and np.shape(start) != (num_joints, 3):
+        start = None
+    return {**data, "euler_start": None if start is None else np.asarray(start, dtype=np.float64)}
+
+
 def _clip_from_channels(skeleton: Skeleton, channels, data: np.ndarray, frame_time: str) -> Clip:
     T, J = data.shape[0], skeleton.num_joints
     pos_cols, rot_cols, orders = _layout(channels)
@@ -240,7 +269,7 @@ def _clip_from_channels(skeleton: Skeleton, channels, data: np.ndarray, frame_ti
         angles = data[:, rot_cols[js]]  # (T, n, 3) in channel order
         euler[:, js] = angles
         rotations[:, js] = quat.from_euler(angles, order)
-    meta = {"bvh": {"channels": channels, "frame_time": frame_time, "euler_reference": euler}}
+    meta = {"bvh": {"channels": channels, "frame_time": frame_time, "euler_reference": euler, **euler_style(euler)}}
     return Clip(skeleton, rotations, positions, fps=1.0 / float(frame_time), translated=has_pos.any(axis=1), meta=meta)
 
 
@@ -275,8 +304,16 @@ def clip_to_channels(clip: Clip) -> tuple[np.ndarray, list[list[str]]]:
         js = [j for j, o in enumerate(orders) if o == order]
         ref = reference[:, js] if reference is not None else None
         angles = quat.to_euler(clip.rotations[:, js], order, reference=ref)
-        if ref is None:
+        if ref is not None:
+            # Where the reference angles are this very rotation (within float32 storage, as
+            # after a trip through USD or glTF), they are its exact values: write them.
+            same = quat.angle(quat.from_euler(ref, order), clip.rotations[:, js]) < SAME_ROTATION_RAD
+            angles = np.where(same[..., None], ref, angles)
+        if ref is None and not bvh.get("euler_wrapped", False):
             angles = np.unwrap(angles, period=360.0, axis=0)
+            start = bvh.get("euler_start")
+            if start is not None and len(angles):
+                angles += 360.0 * np.round((np.asarray(start)[js] - angles[0]) / 360.0)
         data[:, rot_cols[js]] = angles
     return data, channels
 
@@ -355,9 +392,10 @@ def format_block(data: np.ndarray, decimals: int = 6) -> str:
 def bvh_text(clip: Clip) -> str:
     """The whole BVH file for a clip."""
     data, channels = clip_to_channels(clip)
+    step = clip.frame_step()
     frame_time = clip.meta.get("bvh", {}).get("frame_time")
-    if frame_time is None or abs(float(frame_time) - 1.0 / clip.fps) > 1e-9:
-        frame_time = f"{1.0 / clip.fps:.8f}"
+    if frame_time is None or abs(float(frame_time) - step) > 1e-9:
+        frame_time = f"{step:.8f}"
     motion = f"MOTION\nFrames: {clip.num_frames}\nFrame Time: {frame_time}\n"
     return _header(clip.skeleton, channels) + motion + format_block(data)
 
@@ -367,5 +405,15 @@ def write_bvh(clip: Clip, path: str | Path) -> None:
     Path(path).write_text(bvh_text(clip))
 
 
-readers = {"bvh": read_bvh}
-writers = {"bvh": write_bvh}
+def load_bvh(path: Path) -> Document:
+    clip = read_bvh(path)
+    return Document(path, "bvh", [clip])
+
+
+def save_bvh(doc: Document, path: Path, final: Path) -> None:
+    """Registry writer: the document's one clip as BVH."""
+    write_bvh(doc.single(final), path)
+
+
+readers = {"bvh": load_bvh}
+writers = {"bvh": save_bvh}

@@ -177,7 +177,7 @@ class Retargeter:
         positions = np.broadcast_to(self.target.offsets, (T, J, 3)).copy()
         positions[:, hips] = ps[:, self.pairs[hips]] * self.ratio
         local, _ = inverse_kinematics(gt, np.zeros((T, J, 3)), self.target.parents)
-        return Clip(self.target, quat.make_continuous(local), positions, fps=clip.fps, meta={"retarget_map": self.map.name})
+        return Clip(self.target, quat.make_continuous(local), positions, fps=clip.fps, meta={"retarget_map": self.map.name}, times=clip.times)
 
     # --- LaFAN1 -> source ----------------------------------------------------------
 

@@ -1,0 +1,36 @@
+"""The Document: what a format reader hands the pipeline and a writer takes back."""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tweenkit.clip import Clip
+from tweenkit.errors import FormatError
+
+
+@dataclass
+class Document:
+    """The clips a file holds and what its writer needs to write it back.
+
+    format : the reading module's name ("bvh", "usd", "gltf"); "clip" for a document made in memory.
+    source : that module's handle on the file (a stage path, a parsed glTF), for rewriting it.
+    info : choices made while reading (which skeleton, which animations), for the report.
+    """
+
+    path: Path | None
+    format: str
+    clips: list[Clip]
+    source: Any = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def with_clips(self, clips: list[Clip]) -> "Document":
+        return dataclasses.replace(self, clips=list(clips))
+
+    def single(self, path: Path) -> Clip:
+        """The one clip of a document, for formats that hold one (BVH)."""
+        if len(self.clips) != 1:
+            names = ", ".join(c.meta.get("name", "?") for c in self.clips)
+            raise FormatError(f"holds one clip, not {len(self.clips)} ({names}): pick one with --animation or --first", path)
+        return self.clips[0]

@@ -1,0 +1,526 @@
+"""USD (UsdSkel) reader and writer, through usd-core: .usda, .usdc and .usdz.
+
+Reading: one Skeleton of the stage (``skeleton=`` picks it; default: the first with an
+animation) and the SkelAnimation bound to it, directly or inherited from its SkelRoot. The
+animation may list a subset of the joints in its own order (mapped with
+``UsdSkel.AnimMapper``); joints it does not animate hold their rest transforms. Every
+authored time sample is a frame and a key (``clip.meta["keyed"]``); sample times may be
+fractional. The clip is in tweenkit's frame, Y-up centimetres, whatever the stage's
+``upAxis`` and ``metersPerUnit``: roots are turned up and every translation scaled. The
+Skeleton's placement in the scene (its prim transforms) is not baked into the clip: the
+clip is the skeleton's own space, as UsdSkel defines it.
+
+Writing back into the stage it came from: every layer, prim, variant and value stays as it
+was except the animation's time samples (or a new SkelAnimation with ``new_animation``), in
+the stage's own axis and units. ``as_layer`` writes a small override layer that sublayers
+the original instead. A clip from another format becomes a new stage: SkelRoot, Skeleton
+(rest and bind transforms) and SkelAnimation, Y-up, metersPerUnit 0.01.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from tweenkit import quat
+from tweenkit.clip import Clip, Skeleton
+from tweenkit.errors import FormatError, UsageError
+from tweenkit.formats.bvh import layout_from_portable, portable_layout
+from tweenkit.formats.document import Document
+
+READ_OPTIONS = {"skeleton"}
+WRITE_OPTIONS = {"new_animation", "as_layer"}
+Z_UP_TO_Y_UP = np.array([np.sqrt(0.5), -np.sqrt(0.5), 0.0, 0.0])  # -90 degrees about X
+BVH_LAYOUT_KEY = "tweenkit:bvh"  # Skeleton customData: the BVH channel layout a clip came with
+BVH_ANGLES_ATTR = "tweenkit:bvhEulerAngles"  # Skeleton float3[] samples: the BVH's own angles (float32 quats lose digits)
+
+
+@dataclass
+class UsdSource:
+    """What the writer needs to put a completed clip back into the stage it was read from."""
+
+    path: Path
+    skeleton: str  # prim path
+    animation: str | None  # SkelAnimation prim path
+    anim_to_skel: np.ndarray  # (Ja,) skeleton joint index of each animation joint
+    up_axis: str
+    meters_per_unit: float
+    tcps: float
+    sample_times: np.ndarray  # (T,) seconds of the source samples
+    scales: np.ndarray  # (T, J, 3) every joint's scale at those times (rest scale where not animated)
+    animated: dict[str, bool]  # attribute name -> whether it has time samples
+
+
+def _pxr():
+    from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, UsdUtils, Vt
+
+    return Gf, Sdf, Usd, UsdGeom, UsdSkel, UsdUtils, Vt
+
+
+@contextmanager
+def usd_diagnostics() -> Iterator[list[str]]:
+    """Collect what usd-core prints on stderr (version and asset warnings) instead of showing it.
+
+    The lines are kept in the yielded list; ``TWEENKIT_USD_WARNINGS=1`` lets them through."""
+    lines: list[str] = []
+    if os.environ.get("TWEENKIT_USD_WARNINGS"):
+        yield lines
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            lines.extend(sink.read().decode("utf-8", "replace").splitlines())
+
+
+def _open_stage(path: Path):
+    _, _, Usd, _, _, _, _ = _pxr()
+    from pxr import Tf
+
+    try:
+        with usd_diagnostics():
+            stage = Usd.Stage.Open(str(path))
+    except Tf.ErrorException as e:
+        first = str(e).strip().splitlines()[-1] if str(e).strip() else "unreadable"
+        raise FormatError(f"not a readable USD stage ({first.strip()})", path) from None
+    if stage is None:
+        raise FormatError("not a readable USD stage", path)
+    return stage
+
+
+# --- axis and units ---------------------------------------------------------------------
+
+
+def _basis(up_axis: str, meters_per_unit: float) -> tuple[np.ndarray, float]:
+    """Rotation (4,) and scale that take stage coordinates to tweenkit's (Y-up, cm)."""
+    turn = Z_UP_TO_Y_UP if up_axis.upper() == "Z" else quat.IDENTITY
+    return np.asarray(turn, dtype=np.float64), float(meters_per_unit) * 100.0
+
+
+def _to_clip_space(rot, pos, parents, up_axis, mpu) -> tuple[np.ndarray, np.ndarray]:
+    turn, scale = _basis(up_axis, mpu)
+    rot, pos = rot.copy(), pos * scale
+    roots = np.asarray(parents) < 0
+    rot[..., roots, :] = quat.mul(turn, rot[..., roots, :])
+    pos[..., roots, :] = quat.rotate(turn, pos[..., roots, :])
+    return rot, pos
+
+
+def _from_clip_space(rot, pos, parents, up_axis, mpu) -> tuple[np.ndarray, np.ndarray]:
+    turn, scale = _basis(up_axis, mpu)
+    rot, pos = rot.copy(), pos.copy()
+    roots = np.asarray(parents) < 0
+    back = quat.conj(turn)
+    rot[..., roots, :] = quat.mul(back, rot[..., roots, :])
+    pos[..., roots, :] = quat.rotate(back, pos[..., roots, :])
+    return rot, pos / scale
+
+
+def parent_scale(scales: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """(T, J) the accumulated uniform scale of each joint's parent (1 for roots).
+
+    tweenkit's clips carry no scale; a joint's translation is stored multiplied by this
+    factor, so that joint positions match UsdSkel's (mirroring scales of -1 included)."""
+    prod = np.prod(scales, axis=-1)
+    uniform = np.sign(prod) * np.abs(prod) ** (1.0 / 3.0)
+    acc = np.ones_like(uniform)
+    out = np.ones_like(uniform)
+    for j, p in enumerate(parents):
+        out[:, j] = acc[:, p] if p >= 0 else 1.0
+        acc[:, j] = out[:, j] * uniform[:, j]
+    return out
+
+
+# --- reading ----------------------------------------------------------------------------
+
+
+def _quats(array) -> np.ndarray:
+    """Vt.QuatfArray -> (N, 4) float64, w first."""
+    a = np.array(array, dtype=np.float64).reshape(-1, 4)
+    return a[:, [3, 0, 1, 2]]
+
+
+def _joint_names(skel, joints: list[str]) -> list[str]:
+    """Unique names: the Skeleton's jointNames when authored and unique, else leaf names made unique."""
+    authored = skel.GetJointNamesAttr().Get()
+    if authored is not None and len(authored) == len(joints) and len(set(authored)) == len(joints):
+        return [str(n) for n in authored]
+    names = [j.rsplit("/", 1)[-1] for j in joints]
+    for i, n in enumerate(names):
+        if names.count(n) > 1:
+            parts = joints[i].split("/")
+            names[i] = "_".join(parts[-2:]) if len(parts) > 1 else n
+    seen: dict[str, int] = {}
+    for i, n in enumerate(names):
+        if n in seen:
+            seen[n] += 1
+            names[i] = f"{n}_{seen[n]}"
+        else:
+            seen[n] = 0
+    return names
+
+
+def _skeletons(stage) -> list:
+    _, _, Usd, _, UsdSkel, _, _ = _pxr()
+    return [p for p in Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()) if p.IsA(UsdSkel.Skeleton)]
+
+
+def _skel_query(prim):
+    _, _, Usd, _, UsdSkel, _, _ = _pxr()
+    cache = UsdSkel.Cache()
+    root = UsdSkel.Root.Find(prim)
+    if root:
+        cache.Populate(root, Usd.TraverseInstanceProxies())
+    return cache.GetSkelQuery(UsdSkel.Skeleton(prim))
+
+
+def load_usd(path: Path, skeleton: str | None = None) -> Document:
+    """Read one skeleton and its animation from a USD stage."""
+    _, _, _, UsdGeom, _, _, _ = _pxr()
+    stage = _open_stage(path)
+    prims = _skeletons(stage)
+    if not prims:
+        raise FormatError("no UsdSkel Skeleton in this stage (nothing to animate)", path)
+    paths = [str(p.GetPath()) for p in prims]
+    if skeleton is not None:
+        if skeleton not in paths:
+            raise UsageError(f"no Skeleton at {skeleton} (skeletons: {', '.join(paths)})", path)
+        prim, how = prims[paths.index(skeleton)], "--skeleton"
+    else:
+        animated = [p for p in prims if _skel_query(p).GetAnimQuery()]
+        prim, how = (animated or prims)[0], "default"
+    up, mpu = str(UsdGeom.GetStageUpAxis(stage)), float(UsdGeom.GetStageMetersPerUnit(stage))
+    clip, source = _read_skeleton(stage, prim, path, up, mpu)
+    info = {"skeleton": str(prim.GetPath()), "skeleton_choice": how, "skeletons": paths}
+    return Document(path, "usd", [clip], source, info)
+
+
+def _read_skeleton(stage, prim, path: Path, up: str, mpu: float) -> tuple[Clip, UsdSource]:
+    Gf, Sdf, Usd, UsdGeom, UsdSkel, _, Vt = _pxr()
+    query = _skel_query(prim)
+    if not query:
+        raise FormatError(f"Skeleton {prim.GetPath()} is not valid (check its joints and transforms)", path)
+    skel = UsdSkel.Skeleton(prim)
+    joints = [str(j) for j in query.GetJointOrder()]
+    parents = np.array(query.GetTopology().GetParentIndices(), dtype=np.int64)
+    if np.any(parents >= np.arange(len(parents))):
+        raise FormatError(f"Skeleton {prim.GetPath()}: a joint is listed before its parent", path)
+    J = len(joints)
+    rest_xf = query.ComputeJointLocalTransforms(Usd.TimeCode.Default(), True)
+    rest = UsdSkel.DecomposeTransforms(rest_xf)
+    if not rest:
+        raise FormatError(f"Skeleton {prim.GetPath()}: rest transforms cannot be decomposed", path)
+    rest_t = np.array(rest_xf, dtype=np.float64).reshape(J, 4, 4)[:, 3, :3]  # double, as authored
+    rest_r = _quats(rest[1])
+    rest_s = np.array(rest[2], dtype=np.float64)
+    tcps = float(stage.GetTimeCodesPerSecond())
+
+    anim_q = query.GetAnimQuery()
+    anim_order = [str(j) for j in anim_q.GetJointOrder()] if anim_q else []
+    mapper = UsdSkel.AnimMapper(Vt.TokenArray(anim_order), Vt.TokenArray(joints))
+    skel_to_anim = np.array(mapper.Remap(Vt.IntArray(list(range(len(anim_order)))), Vt.IntArray([-1] * J)), dtype=np.int64)
+    anim_to_skel = np.full(len(anim_order), -1, dtype=np.int64)
+    anim_to_skel[skel_to_anim[skel_to_anim >= 0]] = np.nonzero(skel_to_anim >= 0)[0]
+    codes = list(anim_q.GetJointTransformTimeSamples()) if anim_q else []
+    if not codes:
+        codes = [stage.GetStartTimeCode() if stage.HasAuthoredTimeCodeRange() else 0.0]
+    T = len(codes)
+    trans = np.broadcast_to(rest_t, (T, J, 3)).copy()
+    rots = np.broadcast_to(rest_r, (T, J, 4)).copy()
+    scales = np.broadcast_to(rest_s, (T, J, 3)).copy()
+    mapped = skel_to_anim >= 0
+    for i, code in enumerate(codes):
+        if not anim_order:
+            break
+        t, r, s = anim_q.ComputeJointLocalTransformComponents(Usd.TimeCode(code))
+        if len(t) != len(anim_order) or len(r) != len(anim_order):
+            raise FormatError(f"SkelAnimation {anim_q.GetPrim().GetPath()}: at time {code}, {len(r)} rotations for {len(anim_order)} joints", path)
+        trans[i, mapped] = np.array(t, dtype=np.float64)[skel_to_anim[mapped]]
+        rots[i, mapped] = _quats(r)[skel_to_anim[mapped]]
+        if len(s) == len(anim_order):
+            scales[i, mapped] = np.array(s, dtype=np.float64)[skel_to_anim[mapped]]
+    norms = np.linalg.norm(rots, axis=-1)
+    if not np.all(np.isfinite(norms)) or np.any(norms < 1e-6):
+        raise FormatError(f"SkelAnimation {anim_q.GetPrim().GetPath()}: a rotation is zero or not a number", path)
+    rots = quat.normalize(rots)
+
+    trans = trans * parent_scale(scales, parents)[..., None]
+    rest_t = rest_t * parent_scale(rest_s[None], parents)[0, :, None]
+    rot_c, pos_c = _to_clip_space(rots, trans, parents, up, mpu)
+    rest_rc, rest_tc = _to_clip_space(rest_r[None], rest_t[None], parents, up, mpu)
+    names = _joint_names(skel, joints)
+    sk = Skeleton(names, parents, rest_tc[0], rest_rotations=rest_rc[0])
+    translated = np.abs(pos_c - rest_tc[0]).max(axis=0).max(axis=-1) > 1e-6 * max(1.0, float(np.abs(rest_tc).max()))
+    translated[parents < 0] = True
+    times = np.asarray(codes, dtype=np.float64) / tcps
+    anim_prim = anim_q.GetPrim() if anim_q else None
+    meta: dict[str, Any] = {"keyed": True, "default_fps": tcps, "name": anim_prim.GetName() if anim_prim else prim.GetName()}
+    layout = prim.GetCustomDataByKey(BVH_LAYOUT_KEY)
+    bvh = layout_from_portable(json.loads(layout), J) if isinstance(layout, str) else None
+    if bvh:
+        angles = prim.GetAttribute(BVH_ANGLES_ATTR)
+        if angles and angles.GetNumTimeSamples():
+            euler = [np.array(angles.Get(Usd.TimeCode(c)), dtype=np.float64) for c in codes]
+            if all(e.shape == (J, 3) for e in euler):
+                bvh["euler_reference"] = np.stack(euler)
+        meta["bvh"] = bvh
+    clip = Clip(sk, rot_c, pos_c, fps=tcps, translated=translated, meta=meta, times=times)
+    animated = {}
+    if anim_prim:
+        anim = UsdSkel.Animation(anim_prim)
+        for name, attr in (("translations", anim.GetTranslationsAttr()), ("rotations", anim.GetRotationsAttr()), ("scales", anim.GetScalesAttr())):
+            animated[name] = attr.GetNumTimeSamples() > 0
+    source = UsdSource(
+        path=path,
+        skeleton=str(prim.GetPath()),
+        animation=str(anim_prim.GetPath()) if anim_prim else None,
+        anim_to_skel=anim_to_skel,
+        up_axis=up,
+        meters_per_unit=mpu,
+        tcps=tcps,
+        sample_times=times,
+        scales=scales,
+        animated=animated,
+    )
+    return clip, source
+
+
+# --- writing ----------------------------------------------------------------------------
+
+
+def _codes(times: np.ndarray, tcps: float) -> list[float]:
+    """Time codes of clip times; whole codes where the product is within rounding of one."""
+    codes = times * tcps
+    whole = np.round(codes)
+    return [float(w) if abs(c - w) < 1e-6 else float(c) for c, w in zip(codes, whole)]
+
+
+def _interp_scales(source: UsdSource, times: np.ndarray) -> np.ndarray:
+    """The source's scales at ``times`` (linear between its samples, held outside)."""
+    st, sc = source.sample_times, source.scales
+    out = np.empty((len(times),) + sc.shape[1:])
+    for j in range(sc.shape[1]):
+        for a in range(3):
+            out[:, j, a] = np.interp(times, st, sc[:, j, a])
+    return out
+
+
+def _author_animation(anim, clip: Clip, to_skel: np.ndarray, up: str, mpu: float, codes: list[float],
+                      scales: np.ndarray, animated: dict[str, bool]) -> None:
+    """Write the clip's joints ``to_skel`` as time samples on the SkelAnimation ``anim``.
+
+    scales : (T, J, 3) every joint's scale at the clip's frames (undoes :func:`parent_scale`)."""
+    Gf, Sdf, Usd, UsdGeom, UsdSkel, _, Vt = _pxr()
+    rot, pos = _from_clip_space(clip.rotations, clip.positions, clip.skeleton.parents, up, mpu)
+    pos = pos / parent_scale(scales, clip.skeleton.parents)[..., None]
+    rot, pos, scales = rot[:, to_skel], pos[:, to_skel], scales[:, to_skel]
+    attrs = {"translations": anim.CreateTranslationsAttr(), "rotations": anim.CreateRotationsAttr(), "scales": anim.CreateScalesAttr()}
+    values = {
+        "translations": lambda i: Vt.Vec3fArray.FromNumpy(pos[i].astype(np.float32)),
+        "rotations": lambda i: Vt.QuatfArray.FromNumpy(rot[i][:, [1, 2, 3, 0]].astype(np.float32)),
+        "scales": lambda i: Vt.Vec3hArray.FromNumpy(scales[i].astype(np.float16)),
+    }
+    with Sdf.ChangeBlock():
+        for name, value in values.items():
+            attr = attrs[name]
+            if not animated.get(name, True):
+                continue
+            attr.Clear()
+            for i, code in enumerate(codes):
+                attr.Set(value(i), Usd.TimeCode(code))
+
+
+def _anchor_asset_paths(layer, source_layer, folder: Path) -> None:
+    """Keep the copy's asset paths pointing where the source's did, from the copy's ``folder``.
+
+    Paths that resolve to nothing are left as they are (the input's own problem, kept, not made worse)."""
+    _, _, _, _, _, UsdUtils, _ = _pxr()
+
+    def fix(asset: str) -> str:
+        if not asset or asset.startswith(("/", "@")) or "://" in asset or ":" in asset.split("/")[0]:
+            return asset
+        absolute = source_layer.ComputeAbsolutePath(asset)
+        if "[" in absolute:  # inside a package (.usdz): keep the package-relative form
+            return absolute
+        if not os.path.exists(absolute):
+            return asset
+        return os.path.relpath(absolute, folder)
+
+    UsdUtils.ModifyAssetPaths(layer, fix)
+
+
+def _copy_stage_metadata(layer, source_layer) -> None:
+    for key in ("timeCodesPerSecond", "framesPerSecond", "startTimeCode", "endTimeCode", "upAxis", "metersPerUnit", "defaultPrim"):
+        if source_layer.pseudoRoot.HasInfo(key):
+            layer.pseudoRoot.SetInfo(key, source_layer.pseudoRoot.GetInfo(key))
+
+
+def _rewrite(source: UsdSource, clip: Clip, tmp: Path, final: Path, new_animation: str | None, as_layer: bool) -> None:
+    Gf, Sdf, Usd, UsdGeom, UsdSkel, UsdUtils, Vt = _pxr()
+    src_stage = _open_stage(source.path)
+    src_layer = src_stage.GetRootLayer()
+    if clip.skeleton.num_joints != len(_skel_query(src_stage.GetPrimAtPath(source.skeleton)).GetJointOrder()):
+        raise FormatError("the clip's skeleton is not the source stage's (joint counts differ)", final)
+    package = final.suffix.lower() == ".usdz"
+    if as_layer and package:
+        raise UsageError("--as-layer writes an override layer: give a .usda or .usdc output", final)
+    with tempfile.TemporaryDirectory(dir=final.parent) as work:
+        layer_path = Path(work) / (final.stem + ".usdc") if package else tmp
+        layer = Sdf.Layer.CreateNew(str(layer_path))
+        if as_layer:
+            layer.subLayerPaths.append(os.path.relpath(source.path.resolve(), final.parent.resolve()))
+            _copy_stage_metadata(layer, src_layer)
+        else:
+            layer.TransferContent(src_layer)
+            _anchor_asset_paths(layer, src_layer, layer_path.parent.resolve())
+        stage = Usd.Stage.Open(layer)
+        skel_prim = stage.GetPrimAtPath(source.skeleton)
+        to_skel, animated = source.anim_to_skel, dict(source.animated)
+        if new_animation or source.animation is None:
+            name = new_animation or "Animation"
+            anim_path = skel_prim.GetPath().AppendChild(name)
+            if stage.GetPrimAtPath(anim_path):
+                raise UsageError(f"a prim {anim_path} exists already: pick another --new-animation name", final)
+            anim = UsdSkel.Animation.Define(stage, anim_path)
+            if source.animation is None:
+                to_skel = np.arange(clip.skeleton.num_joints)
+            joints = list(_skel_query(skel_prim).GetJointOrder())
+            anim.CreateJointsAttr(Vt.TokenArray([joints[j] for j in to_skel]))
+            animated = {"translations": True, "rotations": True, "scales": True}
+            UsdSkel.BindingAPI.Apply(skel_prim).CreateAnimationSourceRel().SetTargets([anim_path])
+        else:
+            anim = UsdSkel.Animation(stage.GetPrimAtPath(source.animation))
+        codes = _codes(clip.frame_times, source.tcps)
+        scales = _interp_scales(source, clip.frame_times)
+        _author_animation(anim, clip, to_skel, source.up_axis, source.meters_per_unit, codes, scales, animated)
+        _extend_time_range(stage, codes)
+        layer.Save()
+        if package:
+            _package(layer_path, tmp)
+
+
+def _extend_time_range(stage, codes: list[float]) -> None:
+    if not codes:
+        return
+    if not stage.HasAuthoredTimeCodeRange() or stage.GetStartTimeCode() > codes[0]:
+        stage.SetStartTimeCode(codes[0])
+    if not stage.HasAuthoredTimeCodeRange() or stage.GetEndTimeCode() < codes[-1]:
+        stage.SetEndTimeCode(codes[-1])
+
+
+def _package(layer_path: Path, usdz: Path) -> None:
+    _, Sdf, _, _, _, UsdUtils, _ = _pxr()
+    usdz.unlink(missing_ok=True)
+    with usd_diagnostics():
+        packaged = UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(usdz))
+    if packaged:
+        return
+    # usd-core reports failure when a dependency does not resolve, yet writes the package; an
+    # input's missing texture is the input's problem, so only a missing package is an error here.
+    with usd_diagnostics():
+        unresolved = UsdUtils.ComputeAllDependencies(Sdf.AssetPath(str(layer_path)))[2]
+    if not usdz.exists() or not unresolved:
+        raise FormatError("usd-core could not package the .usdz", usdz)
+
+
+def _matrix(rotation: np.ndarray, translation: np.ndarray):
+    """Gf.Matrix4d of a rotation (w first) then translation."""
+    Gf = _pxr()[0]
+    m = Gf.Matrix4d(1.0)
+    m.SetTransform(Gf.Rotation(Gf.Quatd(*[float(x) for x in rotation])), Gf.Vec3d(*[float(x) for x in translation]))
+    return m
+
+
+def _create(clip: Clip, tmp: Path, final: Path) -> None:
+    """A new stage: SkelRoot /Character, its Skeleton and SkelAnimation (Y-up, cm)."""
+    Gf, Sdf, Usd, UsdGeom, UsdSkel, UsdUtils, Vt = _pxr()
+    from pxr import Tf
+
+    package = final.suffix.lower() == ".usdz"
+    sk = clip.skeleton
+    with tempfile.TemporaryDirectory(dir=final.parent) as work:
+        layer_path = Path(work) / (final.stem + ".usdc") if package else tmp
+        stage = Usd.Stage.CreateNew(str(layer_path))
+        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+        UsdGeom.SetStageMetersPerUnit(stage, 0.01)
+        fps = 1.0 / clip.frame_step() if clip.num_frames > 1 else clip.fps
+        stage.SetTimeCodesPerSecond(fps)
+        stage.SetFramesPerSecond(fps)
+        codes = _codes(clip.frame_times - clip.frame_times[0], fps)
+        stage.SetStartTimeCode(codes[0])
+        stage.SetEndTimeCode(codes[-1])
+        root = UsdSkel.Root.Define(stage, "/Character")
+        stage.SetDefaultPrim(root.GetPrim())
+        skel = UsdSkel.Skeleton.Define(stage, "/Character/Skeleton")
+        ids = _unique_identifiers([Tf.MakeValidIdentifier(n) for n in sk.names])
+        paths: list[str] = []
+        for j, p in enumerate(sk.parents):
+            paths.append(ids[j] if p < 0 else f"{paths[p]}/{ids[j]}")
+        skel.CreateJointsAttr(Vt.TokenArray(paths))
+        skel.CreateJointNamesAttr(Vt.TokenArray(sk.names))
+        rest = sk.rest_pose()
+        g_rot, g_pos = rest.global_transforms()
+        skel.CreateRestTransformsAttr(Vt.Matrix4dArray([_matrix(r, t) for r, t in zip(rest.rotations[0], rest.positions[0])]))
+        skel.CreateBindTransformsAttr(Vt.Matrix4dArray([_matrix(r, t) for r, t in zip(g_rot[0], g_pos[0])]))
+        if "bvh" in clip.meta:
+            _author_bvh_layout(skel.GetPrim(), clip, codes)
+        anim = UsdSkel.Animation.Define(stage, "/Character/Skeleton/Animation")
+        anim.CreateJointsAttr(Vt.TokenArray(paths))
+        binding = UsdSkel.BindingAPI.Apply(skel.GetPrim())
+        binding.CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+        ones = np.ones((clip.num_frames, sk.num_joints, 3))
+        _author_animation(anim, clip, np.arange(sk.num_joints), "Y", 0.01, codes, ones, {"translations": True, "rotations": True, "scales": True})
+        stage.GetRootLayer().Save()
+        if package:
+            _package(layer_path, tmp)
+
+
+def _author_bvh_layout(prim, clip: Clip, codes: list[float]) -> None:
+    """Keep a BVH clip's channel layout and angles on the Skeleton, so USD -> BVH gives the file back."""
+    _, Sdf, Usd, _, _, _, Vt = _pxr()
+    bvh = clip.meta["bvh"]
+    prim.SetCustomDataByKey(BVH_LAYOUT_KEY, json.dumps(portable_layout(bvh)))
+    euler = bvh.get("euler_reference")
+    if euler is None or euler.shape != (clip.num_frames, clip.skeleton.num_joints, 3):
+        return
+    attr = prim.CreateAttribute(BVH_ANGLES_ATTR, Sdf.ValueTypeNames.Float3Array, custom=True)
+    for code, e in zip(codes, euler):
+        attr.Set(Vt.Vec3fArray.FromNumpy(e.astype(np.float32)), Usd.TimeCode(code))
+
+
+def _unique_identifiers(ids: list[str]) -> list[str]:
+    seen: dict[str, int] = {}
+    out = []
+    for i in ids:
+        n = seen.get(i, 0)
+        seen[i] = n + 1
+        out.append(i if n == 0 else f"{i}_{n}")
+    return out
+
+
+def save_usd(doc: Document, path: Path, final: Path, new_animation: str | None = None, as_layer: bool = False) -> None:
+    """Registry writer: back into the source stage when the document came from USD, else a new stage."""
+    clip = doc.single(final)
+    if doc.format == "usd":
+        _rewrite(doc.source, clip, path, final, new_animation, as_layer)
+    elif new_animation or as_layer:
+        raise UsageError("--new-animation and --as-layer need a USD input to add to", final)
+    else:
+        _create(clip, path, final)
+
+
+readers = {ext: load_usd for ext in ("usd", "usda", "usdc", "usdz")}
+writers = {ext: save_usd for ext in ("usd", "usda", "usdc", "usdz")}
