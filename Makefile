@@ -13,14 +13,19 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[test]'
 	touch $(STAMP)
 
+# The Khronos glTF validator the tests run (npm); skipped where there is no npm.
+NODE_STAMP := node_modules/.installed
+$(NODE_STAMP): package.json
+	if command -v npm >/dev/null 2>&1; then npm install --no-audit --no-fund --loglevel=error && touch $(NODE_STAMP); fi
+
 demo: $(STAMP)
 	bash examples/complete_keys.sh
 
-test: $(STAMP)
+test: $(STAMP) $(NODE_STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
 	$(BIN)/python bench/bvh_io.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build *.egg-info node_modules

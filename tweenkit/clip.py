@@ -111,7 +111,7 @@ class Clip:
         if self.times is None or self.num_frames < 2:
             return 1.0 / self.fps
         steps = np.diff(self.times)
-        if np.ptp(steps) > 1e-6 * max(steps.mean(), 1e-9):
+        if np.ptp(steps) > 1e-3 * steps.mean():  # within 0.1%: times stored as float32 wobble
             from tweenkit.errors import FormatError
 
             raise FormatError("frames are not evenly spaced in time (use `complete --fps` to resample)")

@@ -21,6 +21,9 @@ from tweenkit.methods import Keyframes, Method, get_method
 from tweenkit.methods.base import segments
 
 
+KEY_SNAP_S = 1e-4  # seconds: closer than this to a key, a new frame would be a duplicate of it
+
+
 @dataclass
 class Completion:
     """A completed clip and what is known about it."""
@@ -48,8 +51,11 @@ def _output_times(clip: Clip, key_idx: np.ndarray, fps: float | None, exact_key_
     if not exact_key_times:
         return t0 + np.arange(int(round((t1 - t0) * fps)) + 1) / fps, fps
     grid = t0 + np.arange(int(np.floor((t1 - t0) * fps + 1e-6)) + 1) / fps
-    near = np.abs(grid[key_output_frames(key_times, grid)] - key_times) < 1e-6
-    return np.union1d(grid, key_times[~near]), fps
+    # A grid frame within KEY_SNAP_S of a key gives way to the key itself (files store times as float32).
+    nearest = key_times[np.clip(np.searchsorted(key_times, grid), 0, len(key_times) - 1)]
+    before = key_times[np.clip(np.searchsorted(key_times, grid) - 1, 0, len(key_times) - 1)]
+    free = (np.abs(grid - nearest) > KEY_SNAP_S) & (np.abs(grid - before) > KEY_SNAP_S)
+    return np.union1d(grid[free], key_times), fps
 
 
 def fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

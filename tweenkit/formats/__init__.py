@@ -17,17 +17,17 @@ from typing import Any, Callable, Iterator
 
 from tweenkit.clip import Clip
 from tweenkit.errors import FormatError, TweenkitError, UsageError
-from tweenkit.formats import bvh, usd
+from tweenkit.formats import bvh, gltf, usd
 from tweenkit.formats.document import Document
 
 
 Reader = Callable[..., Document]
 Writer = Callable[..., None]
-READERS: dict[str, Reader] = {**bvh.readers, **usd.readers}
-WRITERS: dict[str, Writer] = {**bvh.writers, **usd.writers}
+READERS: dict[str, Reader] = {**bvh.readers, **usd.readers, **gltf.readers}
+WRITERS: dict[str, Writer] = {**bvh.writers, **usd.writers, **gltf.writers}
 # Options a format understands, for reading and for writing; any other given option is a usage error.
-READ_OPTIONS = {e: usd.READ_OPTIONS for e in usd.readers}
-WRITE_OPTIONS = {e: usd.WRITE_OPTIONS for e in usd.writers}
+READ_OPTIONS = {**{e: usd.READ_OPTIONS for e in usd.readers}, **{e: gltf.READ_OPTIONS for e in gltf.readers}}
+WRITE_OPTIONS = {**{e: usd.WRITE_OPTIONS for e in usd.writers}, **{e: gltf.WRITE_OPTIONS for e in gltf.writers}}
 
 
 def publish(tmp: str | Path, path: Path) -> None:

@@ -394,7 +394,7 @@ def bvh_text(clip: Clip) -> str:
     data, channels = clip_to_channels(clip)
     step = clip.frame_step()
     frame_time = clip.meta.get("bvh", {}).get("frame_time")
-    if frame_time is None or abs(float(frame_time) - step) > 1e-9:
+    if frame_time is None or abs(float(frame_time) - step) > 1e-6:
         frame_time = f"{step:.8f}"
     motion = f"MOTION\nFrames: {clip.num_frames}\nFrame Time: {frame_time}\n"
     return _header(clip.skeleton, channels) + motion + format_block(data)

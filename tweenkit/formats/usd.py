@@ -34,6 +34,7 @@ from tweenkit.clip import Clip, Skeleton
 from tweenkit.errors import FormatError, UsageError
 from tweenkit.formats.bvh import layout_from_portable, portable_layout
 from tweenkit.formats.document import Document
+from tweenkit.formats.transforms import Placement, interp_samples, parent_scale
 
 READ_OPTIONS = {"skeleton"}
 WRITE_OPTIONS = {"new_animation", "as_layer"}
@@ -104,44 +105,17 @@ def _open_stage(path: Path):
 # --- axis and units ---------------------------------------------------------------------
 
 
-def _basis(up_axis: str, meters_per_unit: float) -> tuple[np.ndarray, float]:
-    """Rotation (4,) and scale that take stage coordinates to tweenkit's (Y-up, cm)."""
-    turn = Z_UP_TO_Y_UP if up_axis.upper() == "Z" else quat.IDENTITY
-    return np.asarray(turn, dtype=np.float64), float(meters_per_unit) * 100.0
+def _stage_frame(up_axis: str) -> Placement:
+    """The turn that takes a stage's up axis to tweenkit's Y-up."""
+    return Placement(np.array(Z_UP_TO_Y_UP if up_axis.upper() == "Z" else quat.IDENTITY, dtype=np.float64), 1.0, np.zeros(3))
 
 
 def _to_clip_space(rot, pos, parents, up_axis, mpu) -> tuple[np.ndarray, np.ndarray]:
-    turn, scale = _basis(up_axis, mpu)
-    rot, pos = rot.copy(), pos * scale
-    roots = np.asarray(parents) < 0
-    rot[..., roots, :] = quat.mul(turn, rot[..., roots, :])
-    pos[..., roots, :] = quat.rotate(turn, pos[..., roots, :])
-    return rot, pos
+    return _stage_frame(up_axis).fold(rot, pos, np.asarray(parents) < 0, float(mpu) * 100.0)
 
 
 def _from_clip_space(rot, pos, parents, up_axis, mpu) -> tuple[np.ndarray, np.ndarray]:
-    turn, scale = _basis(up_axis, mpu)
-    rot, pos = rot.copy(), pos.copy()
-    roots = np.asarray(parents) < 0
-    back = quat.conj(turn)
-    rot[..., roots, :] = quat.mul(back, rot[..., roots, :])
-    pos[..., roots, :] = quat.rotate(back, pos[..., roots, :])
-    return rot, pos / scale
-
-
-def parent_scale(scales: np.ndarray, parents: np.ndarray) -> np.ndarray:
-    """(T, J) the accumulated uniform scale of each joint's parent (1 for roots).
-
-    tweenkit's clips carry no scale; a joint's translation is stored multiplied by this
-    factor, so that joint positions match UsdSkel's (mirroring scales of -1 included)."""
-    prod = np.prod(scales, axis=-1)
-    uniform = np.sign(prod) * np.abs(prod) ** (1.0 / 3.0)
-    acc = np.ones_like(uniform)
-    out = np.ones_like(uniform)
-    for j, p in enumerate(parents):
-        out[:, j] = acc[:, p] if p >= 0 else 1.0
-        acc[:, j] = out[:, j] * uniform[:, j]
-    return out
+    return _stage_frame(up_axis).unfold(rot, pos, np.asarray(parents) < 0, float(mpu) * 100.0)
 
 
 # --- reading ----------------------------------------------------------------------------
@@ -308,16 +282,6 @@ def _codes(times: np.ndarray, tcps: float) -> list[float]:
     return [float(w) if abs(c - w) < 1e-6 else float(c) for c, w in zip(codes, whole)]
 
 
-def _interp_scales(source: UsdSource, times: np.ndarray) -> np.ndarray:
-    """The source's scales at ``times`` (linear between its samples, held outside)."""
-    st, sc = source.sample_times, source.scales
-    out = np.empty((len(times),) + sc.shape[1:])
-    for j in range(sc.shape[1]):
-        for a in range(3):
-            out[:, j, a] = np.interp(times, st, sc[:, j, a])
-    return out
-
-
 def _author_animation(anim, clip: Clip, to_skel: np.ndarray, up: str, mpu: float, codes: list[float],
                       scales: np.ndarray, animated: dict[str, bool]) -> None:
     """Write the clip's joints ``to_skel`` as time samples on the SkelAnimation ``anim``.
@@ -404,7 +368,7 @@ def _rewrite(source: UsdSource, clip: Clip, tmp: Path, final: Path, new_animatio
         else:
             anim = UsdSkel.Animation(stage.GetPrimAtPath(source.animation))
         codes = _codes(clip.frame_times, source.tcps)
-        scales = _interp_scales(source, clip.frame_times)
+        scales = interp_samples(source.sample_times, source.scales, clip.frame_times)
         _author_animation(anim, clip, to_skel, source.up_axis, source.meters_per_unit, codes, scales, animated)
         _extend_time_range(stage, codes)
         layer.Save()
