@@ -266,3 +266,40 @@ def test_slightly_non_unit_rotations_are_normalised(tmp_path):
     src = _glb(tmp_path / "fox.glb", doc, bytes(bad))
     clip = formats.read(src)
     assert np.allclose(np.linalg.norm(clip.rotations, axis=-1), 1.0)
+
+
+def test_second_skin(tmp_path):
+    src = ASSETS / "gltf" / "RobotExpressive.glb"
+    out = tmp_path / "robot.glb"
+    rep = complete(src, out, read_options={"skin": 1, "animation": "Wave"}).report
+    assert rep["source"]["skin"] == 1 and rep["source"]["skins"] == 2
+    a_doc, _ = document(src)
+    assert_keys_kept(src, out, [(a_doc["animations"].index(next(a for a in a_doc["animations"] if a["name"] == "Wave")),) * 2])
+
+
+@pytest.mark.parametrize("src,via", [("gltf/Xbot.glb", "usda"), ("gltf/CesiumMan_embedded.gltf", "bvh"), ("usd/CesiumMan_usdwg.usdz", "glb"),
+                                     ("bvh/bvhpython_test_mocapbank.bvh", "gltf")])
+def test_convert_between_formats(cli, src, via, tmp_path):
+    """convert keeps every frame: the joints' world positions match, whatever the format pair."""
+    src = ASSETS / src
+    out = tmp_path / f"out.{via}"
+    res = cli("convert", src, "-o", out, "--json")
+    assert res.exit_code == 0, res.output
+    a, b = formats.read(src), formats.read(out)
+    assert a.skeleton.num_joints == b.skeleton.num_joints and a.num_frames == b.num_frames
+    pa, pb = a.global_transforms()[1], b.global_transforms()[1]
+    size = np.ptp(pa[0], axis=0).max()
+    assert np.abs(pa - pb).max() < 1e-4 * size  # the same pose in the same place, frame for frame
+
+
+def test_complete_any_pair(cli, bandai_clips, tmp_path):
+    src = bandai_clips[0]
+    for ext in ("usdz", "glb"):
+        out = tmp_path / f"done.{ext}"
+        res = cli("complete", src, "-o", out, "--every", "10")
+        assert res.exit_code == 0, res.output
+        done = formats.read(out)
+        a = formats.read(src)
+        keys = np.arange(0, a.num_frames, 10)
+        assert done.num_frames == a.num_frames
+        assert np.degrees(quat.angle(done.rotations[keys], a.rotations[keys])).max() < 1e-3

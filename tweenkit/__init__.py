@@ -6,12 +6,14 @@ Python API (the CLI is a thin layer over it)::
     clip = read("walk.bvh")
     done = complete_clip(clip, KeySpec(every=10), method="slerp")
     write(done.clip, "walk_done.bvh")
+    complete("robot.glb", "robot_done.glb")   # whole files, any format pair
 """
 from tweenkit.clip import Clip, Skeleton, forward_kinematics
 from tweenkit.errors import FormatError, TweenkitError, UsageError
-from tweenkit.formats import read, write
+from tweenkit import formats
+from tweenkit.formats import Document, load, read, save, write
 from tweenkit.keys import KeySpec
-from tweenkit.pipeline import Completion, complete, complete_clip
+from tweenkit.pipeline import Completion, FileResult, complete, complete_clip, convert
 
 __version__ = "0.1.0"
 
@@ -19,11 +21,17 @@ __all__ = [
     "Clip",
     "Skeleton",
     "forward_kinematics",
+    "formats",
+    "Document",
+    "load",
+    "save",
     "read",
     "write",
     "complete",
     "complete_clip",
+    "convert",
     "Completion",
+    "FileResult",
     "KeySpec",
     "TweenkitError",
     "FormatError",

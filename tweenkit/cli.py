@@ -165,7 +165,7 @@ def convert(
 
 def _done_line(input: Path, output: Path) -> None:
     if not State.quiet:
-        err_console().print(f"{input} ({_size(input)}) -> {output} ({_size(output)})", markup=False)
+        err_console().print(f"{input} ({_size(input)}) -> {output} ({_size(output)})", markup=False, soft_wrap=True)
 
 
 def _print_report(rep: dict, as_json: bool) -> None:

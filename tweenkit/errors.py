@@ -1,7 +1,9 @@
 """Typed exceptions; the CLI maps each to one line on stderr and an exit code."""
 from __future__ import annotations
 
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 
 class TweenkitError(Exception):
@@ -40,3 +42,14 @@ class UsageError(TweenkitError):
     """Options that do not make sense together or for this input (exit 2)."""
 
     exit_code = 2
+
+
+@contextmanager
+def about(path: str | Path) -> Iterator[None]:
+    """Errors raised inside without a file name get ``path``'s."""
+    try:
+        yield
+    except TweenkitError as e:
+        if e.path is None:
+            e.path = str(path)
+        raise

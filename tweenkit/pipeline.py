@@ -15,7 +15,7 @@ import numpy as np
 
 from tweenkit import formats, metrics, quat
 from tweenkit.clip import Clip
-from tweenkit.errors import FormatError, UsageError
+from tweenkit.errors import FormatError, UsageError, about
 from tweenkit.keys import KeySpec
 from tweenkit.methods import Keyframes, Method, get_method
 from tweenkit.methods.base import segments
@@ -247,7 +247,8 @@ def complete(
     doc = formats.load(input, **(read_options or {}))
     exact = formats.extension(output) != "bvh"  # BVH frames are evenly spaced; other formats keep off-grid keys
     spec = keys or KeySpec()
-    done = [complete_clip(c, spec, method, fps, smooth, stats, checkpoint, exact) for c in doc.clips]
+    with about(input):
+        done = [complete_clip(c, spec, method, fps, smooth, stats, checkpoint, exact) for c in doc.clips]
     formats.save(doc.with_clips([d.clip for d in done]), output, **(write_options or {}))
     head = {"input": str(input), "output": str(output), "key_spec": spec.describe(), "source": doc.info}
     if len(done) == 1:

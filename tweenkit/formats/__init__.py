@@ -12,11 +12,10 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
-from contextlib import contextmanager
-from typing import Any, Callable, Iterator
+from typing import Any, Callable
 
 from tweenkit.clip import Clip
-from tweenkit.errors import FormatError, TweenkitError, UsageError
+from tweenkit.errors import FormatError, UsageError, about
 from tweenkit.formats import bvh, gltf, usd
 from tweenkit.formats.document import Document
 
@@ -51,17 +50,6 @@ def _check_options(table: dict[str, set[str]], ext: str, options: dict[str, Any]
     return given
 
 
-@contextmanager
-def _naming(path: Path) -> Iterator[None]:
-    """Errors raised without a file name get ``path``'s."""
-    try:
-        yield
-    except TweenkitError as e:
-        if e.path is None:
-            e.path = str(path)
-        raise
-
-
 def load(path: str | Path, **options: Any) -> Document:
     """Read any supported file. ``options`` are the format's reading choices (e.g. ``skeleton=`` for USD)."""
     path = Path(path)
@@ -72,7 +60,7 @@ def load(path: str | Path, **options: Any) -> Document:
         raise FormatError("no such file", path)
     if path.is_dir():
         raise FormatError("is a folder, not a file", path)
-    with _naming(path):
+    with about(path):
         return READERS[ext](path, **_check_options(READ_OPTIONS, ext, options, path))
 
 
@@ -94,7 +82,7 @@ def save(doc: Document, path: str | Path, force: bool = True, **options: Any) ->
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp.{ext}", dir=path.parent)
     os.close(fd)
     try:
-        with _naming(path):
+        with about(path):
             WRITERS[ext](doc, Path(tmp), final=path, **given)
         publish(tmp, path)
     except BaseException:

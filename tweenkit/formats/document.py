@@ -29,8 +29,8 @@ class Document:
         return dataclasses.replace(self, clips=list(clips))
 
     def single(self, path: Path) -> Clip:
-        """The one clip of a document, for formats that hold one (BVH)."""
+        """The one clip of a document, for writing a format that holds one (``path``: the output)."""
         if len(self.clips) != 1:
             names = ", ".join(c.meta.get("name", "?") for c in self.clips)
-            raise FormatError(f"holds one clip, not {len(self.clips)} ({names}): pick one with --animation or --first", path)
+            raise FormatError(f"{self.path or 'the input'} holds {len(self.clips)} clips ({names}) and {path.suffix} holds one: pick one with --animation or --first", path)
         return self.clips[0]

@@ -132,11 +132,8 @@ def _joint_names(skel, joints: list[str]) -> list[str]:
     authored = skel.GetJointNamesAttr().Get()
     if authored is not None and len(authored) == len(joints) and len(set(authored)) == len(joints):
         return [str(n) for n in authored]
-    names = [j.rsplit("/", 1)[-1] for j in joints]
-    for i, n in enumerate(names):
-        if names.count(n) > 1:
-            parts = joints[i].split("/")
-            names[i] = "_".join(parts[-2:]) if len(parts) > 1 else n
+    leaves = [j.rsplit("/", 1)[-1] for j in joints]
+    names = ["_".join(j.split("/")[-2:]) if leaves.count(leaf) > 1 else leaf for j, leaf in zip(joints, leaves)]
     seen: dict[str, int] = {}
     for i, n in enumerate(names):
         if n in seen:
@@ -420,7 +417,8 @@ def _create(clip: Clip, tmp: Path, final: Path) -> None:
         stage = Usd.Stage.CreateNew(str(layer_path))
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(stage, 0.01)
-        fps = 1.0 / clip.frame_step() if clip.num_frames > 1 else clip.fps
+        uneven = clip.times is not None and clip.num_frames > 2 and np.ptp(np.diff(clip.times)) > 1e-3 * np.diff(clip.times).mean()
+        fps = clip.fps if uneven or clip.num_frames < 2 else 1.0 / clip.frame_step()
         stage.SetTimeCodesPerSecond(fps)
         stage.SetFramesPerSecond(fps)
         codes = _codes(clip.frame_times - clip.frame_times[0], fps)
