@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from conftest import ASSETS, SPLIT, ZIP, need_shared, split_names
-from tweenkit import metrics, quat
+from tweenkit import formats, metrics, quat
 from tweenkit.clip import Clip, Skeleton, forward_kinematics
 from tweenkit.errors import RetargetError
 from tweenkit.formats.bvh import parse_bvh, read_bvh
@@ -94,19 +94,22 @@ def test_bandai_round_trip_rotations_and_end_effectors(bandai_test_clips):
 
 REAL_FILES = {
     "bandai-namco": None,
-    "mixamo": "ganimator_Joe_Walk-In-Circle.bvh",
-    "mixamo-short-spine": "pymo_AV_8Walk_Meredith_HVHA_Rep1.bvh",
-    "cmu": "cmu_01_01_assimp.bvh",
-    "cmu-3dsmax": "cmu_131_01_3dsmax.bvh",
-    "cmu-daz": "cmu_08_01_trimmed_ganimator.bvh",
-    "biovision": "Boxing_Toes_assimp.bvh",
-    "biovision-chest2": "bvhpython_test_mocapbank.bvh",
+    "mixamo": "bvh/ganimator_Joe_Walk-In-Circle.bvh",
+    "mixamo-short-spine": "bvh/pymo_AV_8Walk_Meredith_HVHA_Rep1.bvh",
+    "cmu": "bvh/cmu_01_01_assimp.bvh",
+    "cmu-3dsmax": "bvh/cmu_131_01_3dsmax.bvh",
+    "cmu-daz": "bvh/cmu_08_01_trimmed_ganimator.bvh",
+    "biovision": "bvh/Boxing_Toes_assimp.bvh",
+    "biovision-chest2": "bvh/bvhpython_test_mocapbank.bvh",
+    "khronos-figure": "usd/RiggedFigure_usdwg.usdz",
+    "khronos-figure-reality-converter": "usd/CesiumMan_usdwg.usdz",
+    "pixar-usdskel": "usd/pixar_testUsdImagingGLSkeleton_skeleton.usda",
 }
 
 
 @pytest.mark.parametrize("map_name, file", [(m, f) for m, f in REAL_FILES.items() if f])
 def test_shipped_maps_on_real_files(map_name, file):
-    clip = read_bvh(ASSETS / "bvh" / file)
+    clip = formats.read(ASSETS / file)
     rt = retargeter_for(clip)
     assert rt.map.name == map_name
     cos, lafan, _, pt = bone_cosines(rt, clip.frames(slice(0, 300)))

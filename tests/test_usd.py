@@ -13,6 +13,7 @@ from conftest import ASSETS, ZIP, need_shared, split_names  # noqa: E402
 from helpers import raw_block  # noqa: E402
 from tweenkit import formats, quat  # noqa: E402
 from tweenkit.formats.usd import usd_diagnostics  # noqa: E402
+from tweenkit.keys import KeySpec  # noqa: E402
 from tweenkit.pipeline import complete  # noqa: E402
 
 USD_ASSETS = sorted((ASSETS / "usd").glob("*.usd*"))
@@ -261,3 +262,20 @@ def test_as_layer_and_new_animation(tmp_path):
     assert query.GetAnimQuery().GetPrim().GetName() == "Tweened"
     old = UsdSkel.Animation(stage.GetPrimAtPath("/RiggedFigure/Animations/skelAnim_0"))
     assert old.GetRotationsAttr().GetNumTimeSamples() == 2  # the source animation is left as it was
+
+
+def test_twtr_on_a_usd_character(tmp_path):
+    """TWTR retargets a USD rig (the Khronos figure map), fills, and comes back onto the stage."""
+    path = ASSETS / "usd" / "CesiumMan_usdwg.usdz"
+    out = tmp_path / "man.usdc"
+    rep = complete(path, out, method="twtr", keys=KeySpec(every=6)).report
+    assert rep["method"] == "twtr" and rep["checks"]["keyframe_error_deg"] < 1e-9
+    assert validation_errors(out) <= validation_errors(path)
+    sa, sb = open_stage(path), open_stage(out)  # the stages must outlive their queries
+    qa, qb = skeleton_of(sa), skeleton_of(sb)
+    codes = qa.GetAnimQuery().GetJointTransformTimeSamples()
+    keys = KeySpec(every=6).resolve(len(codes))
+    assert qb.GetAnimQuery().GetJointTransformTimeSamples() == codes  # a dense clip: every sample filled
+    for code in np.asarray(codes)[keys]:
+        a, b = local_transforms(qa, code), local_transforms(qb, code)
+        assert np.abs(a - b).max() <= 1e-5 * max(1.0, np.abs(a).max())
