@@ -33,3 +33,15 @@ def raw_block(text: str) -> np.ndarray:
 
 def header(text: str) -> list[str]:
     return [" ".join(line.split()) for line in text.split("MOTION")[0].splitlines() if line.strip()]
+
+
+def hierarchy(bvh_path) -> list:
+    """The HIERARCHY section of a BVH file as tokens, numbers as numbers."""
+
+    def token(t: str):
+        try:
+            return round(float(t), 6)
+        except ValueError:
+            return t
+
+    return [token(t) for t in bvh_path.read_text().split("MOTION")[0].split()]

@@ -3,7 +3,6 @@ import json
 import shutil
 import struct
 import subprocess
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -11,8 +10,8 @@ import pygltflib
 import pytest
 import trimesh
 
-from conftest import ASSETS, ROOT, ZIP, need_shared, split_names
-from helpers import raw_block
+from conftest import ASSETS, ROOT
+from helpers import hierarchy, raw_block
 from tweenkit import formats, quat
 from tweenkit.pipeline import complete
 
@@ -183,21 +182,17 @@ def test_gltf_with_external_bin_gives_gltf_with_bin(tmp_path):
     assert_keys_kept(folder / "fox.gltf", out, [(0, 0)])
 
 
-def test_bvh_to_gltf_valid_and_round_trips(tmp_path):
-    need_shared()
-    names = split_names("test")[3:40:9]
+def test_bvh_to_gltf_valid_and_round_trips(bandai_clips, tmp_path):
     made = []
-    with zipfile.ZipFile(ZIP) as z:
-        for n in names:
-            src = tmp_path / f"{n}.bvh"
-            src.write_bytes(z.read(f"Bandai-Namco-Research-Motiondataset-2/data/{n}.bvh"))
-            for ext in ("glb", "gltf"):
-                out, back = tmp_path / f"{n}.{ext}", tmp_path / f"{n}.{ext}.bvh"
-                formats.save(formats.load(src), out)
-                made.append(out)
-                formats.save(formats.load(out), back)
-                a, b = raw_block(src.read_text()), raw_block(back.read_text())
-                assert a.shape == b.shape and np.abs(a - b).max() <= 1e-4, (n, ext)
+    for src in bandai_clips:
+        for ext in ("glb", "gltf"):
+            out, back = tmp_path / f"{src.stem}.{ext}", tmp_path / f"{src.stem}.{ext}.bvh"
+            formats.save(formats.load(src), out)
+            made.append(out)
+            formats.save(formats.load(out), back)
+            a, b = raw_block(src.read_text()), raw_block(back.read_text())
+            assert a.shape == b.shape and np.abs(a - b).max() <= 1e-4, (src.name, ext)
+            assert hierarchy(src) == hierarchy(back)
     for name, errors in validate(*made).items():
         assert errors == set(), name  # made from scratch: zero errors
     for path in made:
@@ -303,3 +298,39 @@ def test_complete_any_pair(cli, bandai_clips, tmp_path):
         keys = np.arange(0, a.num_frames, 10)
         assert done.num_frames == a.num_frames
         assert np.degrees(quat.angle(done.rotations[keys], a.rotations[keys])).max() < 1e-3
+
+
+def test_a_joint_keyed_less_often_is_interpolated_on_its_own_keys(bandai_clips, tmp_path):
+    """One joint keyed at 2 times (STEP, as a blocking pass exports), the others at every frame."""
+    made = tmp_path / "made.glb"
+    formats.save(formats.load(bandai_clips[0]), made)
+    doc, data = document(made)
+    anim = doc["animations"][0]
+    channel = next(c for c in anim["channels"] if c["target"]["path"] == "rotation" and c["target"]["node"] == 5)
+    sampler = anim["samplers"][channel["sampler"]]
+    times = floats(doc, data, sampler["input"])[:, 0]
+    values = floats(doc, data, sampler["output"])
+    ends = [0, len(times) // 2]
+    blob = bytearray(data)
+    for array, kind in ((times[ends].reshape(-1, 1), "SCALAR"), (values[ends], "VEC4")):
+        raw = array.astype(np.float32).tobytes()
+        doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(raw)})
+        blob.extend(raw)
+        acc = {"bufferView": len(doc["bufferViews"]) - 1, "componentType": 5126, "count": 2, "type": kind}
+        if kind == "SCALAR":
+            acc.update(min=[float(array.min())], max=[float(array.max())])
+        doc["accessors"].append(acc)
+    sampler.update(input=len(doc["accessors"]) - 2, output=len(doc["accessors"]) - 1, interpolation="STEP")
+    doc["buffers"][0]["byteLength"] = len(blob)
+    src = _glb(tmp_path / "step.glb", doc, bytes(blob))
+    out = tmp_path / "step_done.glb"
+    complete(src, out)
+    clip = formats.read(out)
+    j = formats.read(src).skeleton.names.index(doc["nodes"][5]["name"])
+    t0, t1 = times[ends]
+    inside = (clip.frame_times > t0 + 1e-6) & (clip.frame_times < t1 - 1e-6)
+    q0, q1 = values[ends][:, [3, 0, 1, 2]]
+    a = (clip.frame_times[inside] - t0) / (t1 - t0)
+    expected = quat.slerp(np.repeat(q0[None], inside.sum(), 0), np.repeat(q1[None], inside.sum(), 0), a)
+    assert np.degrees(quat.angle(clip.rotations[inside, j], expected)).max() < 1e-3  # SLERP between its own two keys
+    assert_keys_kept(src, out, [(0, 0)])

@@ -1,7 +1,6 @@
 """USD (UsdSkel): every real stage read, completed, written three ways, validated and compared with its input."""
 import hashlib
 import json
-import zipfile
 
 import numpy as np
 import pytest
@@ -9,8 +8,8 @@ import pytest
 pxr = pytest.importorskip("pxr")
 from pxr import Ar, Sdf, Usd, UsdGeom, UsdSkel, UsdValidation  # noqa: E402
 
-from conftest import ASSETS, ZIP, need_shared, split_names  # noqa: E402
-from helpers import raw_block  # noqa: E402
+from conftest import ASSETS  # noqa: E402
+from helpers import hierarchy, raw_block  # noqa: E402
 from tweenkit import formats, quat  # noqa: E402
 from tweenkit.formats.usd import usd_diagnostics  # noqa: E402
 from tweenkit.keys import KeySpec  # noqa: E402
@@ -133,39 +132,21 @@ def test_rigged_figure_two_samples_become_a_smooth_dense_clip(tmp_path):
     assert np.allclose(step[:, moving], step[:1, moving], atol=1e-3)
 
 
-def hierarchy(bvh_path) -> list:
-    """The HIERARCHY section as tokens, numbers as numbers."""
-
-    def token(t: str):
-        try:
-            return round(float(t), 6)
-        except ValueError:
-            return t
-
-    return [token(t) for t in bvh_path.read_text().split("MOTION")[0].split()]
-
-
-def test_bvh_to_usd_is_valid_and_round_trips(tmp_path):
-    need_shared()
-    names = split_names("test")[5:45:8]
-    with zipfile.ZipFile(ZIP) as z:
-        for n in names:
-            src = tmp_path / f"{n}.bvh"
-            src.write_bytes(z.read(f"Bandai-Namco-Research-Motiondataset-2/data/{n}.bvh"))
-            for ext in ("usda", "usdz"):
-                usd, back = tmp_path / f"{n}.{ext}", tmp_path / f"{n}.{ext}.bvh"
-                formats.save(formats.load(src), usd)
-                assert validation_errors(usd) == set(), ext  # a stage made from scratch has no error at all
-                stage = open_stage(usd)
-                assert UsdGeom.GetStageUpAxis(stage) == "Y" and UsdGeom.GetStageMetersPerUnit(stage) == 0.01
-                clip = formats.read(src)
-                assert stage.GetTimeCodesPerSecond() == pytest.approx(clip.fps)
-                kinds = {p.GetTypeName() for p in stage.Traverse()}
-                assert {"SkelRoot", "Skeleton", "SkelAnimation"} <= kinds
-                formats.save(formats.load(usd), back)
-                a, b = raw_block(src.read_text()), raw_block(back.read_text())
-                assert a.shape == b.shape and np.abs(a - b).max() <= 1e-4, (n, ext)
-                assert hierarchy(src) == hierarchy(back)  # names, offsets, channel layout, Euler orders
+def test_bvh_to_usd_is_valid_and_round_trips(bandai_clips, tmp_path):
+    for src in bandai_clips:
+        for ext in ("usda", "usdz"):
+            usd, back = tmp_path / f"{src.stem}.{ext}", tmp_path / f"{src.stem}.{ext}.bvh"
+            formats.save(formats.load(src), usd)
+            assert validation_errors(usd) == set(), ext  # a stage made from scratch has no error at all
+            stage = open_stage(usd)
+            assert UsdGeom.GetStageUpAxis(stage) == "Y" and UsdGeom.GetStageMetersPerUnit(stage) == 0.01
+            assert stage.GetTimeCodesPerSecond() == pytest.approx(formats.read(src).fps)
+            kinds = {p.GetTypeName() for p in stage.Traverse()}
+            assert {"SkelRoot", "Skeleton", "SkelAnimation"} <= kinds
+            formats.save(formats.load(usd), back)
+            a, b = raw_block(src.read_text()), raw_block(back.read_text())
+            assert a.shape == b.shape and np.abs(a - b).max() <= 1e-4, (src.name, ext)
+            assert hierarchy(src) == hierarchy(back)  # names, offsets, channel layout, Euler orders
 
 
 def test_usd_to_bvh_to_usd_keeps_cesium_man(tmp_path):

@@ -18,7 +18,7 @@ from tweenkit.clip import Clip
 from tweenkit.errors import FormatError, UsageError, about
 from tweenkit.keys import KeySpec
 from tweenkit.methods import Keyframes, Method, get_method
-from tweenkit.methods.base import segments
+from tweenkit.methods.base import key_output_frames, segments
 
 
 KEY_SNAP_S = 1e-4  # seconds: closer than this to a key, a new frame would be a duplicate of it
@@ -61,22 +61,30 @@ def _output_times(clip: Clip, key_idx: np.ndarray, fps: float | None, exact_key_
 def fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Run ``method`` on the keys of ``clip`` at ``times``; keys land exactly. Returns rot, pos, key output indices."""
     rotations = quat.make_continuous(clip.rotations)
-    keys = Keyframes(clip.skeleton, clip.frame_times[key_idx], rotations[key_idx], clip.positions[key_idx])
+    keys = Keyframes(clip.skeleton, clip.frame_times[key_idx], rotations[key_idx], clip.positions[key_idx],
+                     _own_keys(clip, "rotation", key_idx), _own_keys(clip, "translation", key_idx))
     rot, pos = method.fill(keys, times)
     # Keys are sacred: output frames at key times take the input values bit for bit.
     out_idx = key_output_frames(keys.times, times)
     on_grid = np.abs(times[out_idx] - keys.times) < 1e-6
     out_idx, src = out_idx[on_grid], key_idx[on_grid]
-    rot[out_idx] = clip.rotations[src]
-    pos[out_idx] = clip.positions[src]
+    every = np.ones((len(keys.times), clip.skeleton.num_joints), dtype=bool)
+    own_rot = (every if keys.mask is None else keys.mask)[on_grid][..., None]
+    own_pos = (every if keys.position_mask is None else keys.position_mask)[on_grid][..., None]
+    rot[out_idx] = np.where(own_rot, clip.rotations[src], rot[out_idx])  # each channel's own keys, as they were
+    pos[out_idx] = np.where(own_pos, clip.positions[src], pos[out_idx])
     return rot, pos, out_idx
 
 
-def key_output_frames(key_times: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Nearest output frame of each key time (``times`` sorted)."""
-    right = np.clip(np.searchsorted(times, key_times), 0, len(times) - 1)
-    left = np.clip(right - 1, 0, len(times) - 1)
-    return np.where(np.abs(times[left] - key_times) <= np.abs(times[right] - key_times), left, right)
+def _own_keys(clip: Clip, channel: str, key_idx: np.ndarray) -> np.ndarray | None:
+    """Each joint's own ``channel`` keys among ``key_idx`` (``clip.meta["key_mask"][channel]``, (T, J));
+    a joint with none among them counts every key as its own."""
+    mask = clip.meta.get("key_mask", {}).get(channel)
+    if mask is None or mask.shape != (clip.num_frames, clip.skeleton.num_joints):
+        return None
+    own = mask[key_idx].copy()
+    own[:, ~own.any(axis=0)] = True
+    return own
 
 
 def complete_clip(
@@ -111,7 +119,7 @@ def complete_clip(
         rot, pos, out_keys = retargeted_fill(clip, key_idx, m, times)
     else:
         rot, pos, out_keys = fill(clip, key_idx, m, times)
-    meta = {k: v for k, v in clip.meta.items() if k != "keyed"}
+    meta = {k: v for k, v in clip.meta.items() if k not in ("keyed", "key_mask")}
     if "bvh" in meta:
         meta["bvh"] = _bvh_reference(meta["bvh"], key_idx, clip.frame_times[key_idx], times)
     uniform = len(times) < 3 or np.ptp(np.diff(times)) < 1e-9

@@ -72,7 +72,7 @@ def _read_glb(raw: bytes, path: Path) -> tuple[dict, bytes | None]:
         if at + 8 + size > length:
             raise FormatError(f"truncated GLB: a chunk of {size} bytes runs past the end of the file", path)
         chunks.append((kind, raw[at + 8 : at + 8 + size]))
-        at += 8 + size + (-size % 4 if at + 8 + size + (-size % 4) <= length else 0)
+        at += 8 + size  # chunk lengths include their padding
     if not chunks or chunks[0][0] != JSON_CHUNK:
         raise FormatError("GLB without a JSON chunk", path)
     bin_chunk = next((data for kind, data in chunks[1:] if kind == BIN_CHUNK), None)
@@ -320,6 +320,12 @@ def _clip_for_animation(src: GltfSource, a_index: int, names: list[str], parents
     trans = np.broadcast_to(rest_t, (T, J, 3)).copy()
     rots = np.broadcast_to(rest_r, (T, J, 4)).copy()
     scales = np.broadcast_to(rest_s, (T, J, 3)).copy()
+    own = {"rotation": np.zeros((T, J), dtype=bool), "translation": np.zeros((T, J), dtype=bool)}  # own key times
+    for j, target, sampler in channels:
+        if target in own:
+            own[target][np.isin(times, inputs[sampler["input"]]), j] = True
+    for mask in own.values():
+        mask[:, ~mask.any(axis=0)] = True
     for j, target, sampler in channels:
         interp = sampler.get("interpolation", "LINEAR")
         if interp not in ("LINEAR", "STEP", "CUBICSPLINE"):
@@ -349,7 +355,7 @@ def _clip_for_animation(src: GltfSource, a_index: int, names: list[str], parents
     translated = np.abs(pos_c - rest_pc[0]).max(axis=0).max(axis=-1) > 1e-6 * max(1.0, float(np.abs(rest_pc).max()))
     translated[parents < 0] = True
     name = anim.get("name") or f"animation{a_index}"
-    meta: dict[str, Any] = {"keyed": True, "default_fps": DEFAULT_FPS, "name": name}
+    meta: dict[str, Any] = {"keyed": True, "default_fps": DEFAULT_FPS, "name": name, "key_mask": own}
     layout = (anim.get("extras") or {}).get(BVH_EXTRAS_KEY)
     bvh = layout_from_portable(layout.get("layout"), J) if isinstance(layout, dict) else None
     if bvh:

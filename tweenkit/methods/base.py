@@ -1,6 +1,7 @@
 """The interface every in-betweening method implements."""
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -15,12 +16,49 @@ class Keyframes:
 
     times : (K,) float64 seconds, strictly increasing.
     rotations : (K, J, 4) local quaternions; positions : (K, J, 3) local translations.
+    mask, position_mask : (K, J) bool or None: which keys are each joint's own, for its
+        rotation and for its translation (formats such as glTF key joints and channels at
+        different times; a value at another channel's key is sampled from its own curve).
+        None: every key is every joint's.
     """
 
     skeleton: Skeleton
     times: np.ndarray
     rotations: np.ndarray
     positions: np.ndarray
+    mask: np.ndarray | None = None
+    position_mask: np.ndarray | None = None
+
+    def joint_groups(self, mask: np.ndarray | None) -> list[tuple[list[int], "Keyframes"]]:
+        """Joints grouped by their own key times in ``mask``, each with the keyframes of just those joints and times."""
+        if mask is None or mask.all():
+            return [(list(range(self.rotations.shape[1])), self)]
+        groups: dict[bytes, list[int]] = {}
+        for j in range(mask.shape[1]):
+            groups.setdefault(mask[:, j].tobytes(), []).append(j)
+        out = []
+        for js in groups.values():
+            own = mask[:, js[0]]
+            out.append((js, Keyframes(self.skeleton, self.times[own], self.rotations[own][:, js], self.positions[own][:, js])))
+        return out
+
+
+def on_own_keys(fill):
+    """Decorates a baseline's ``fill``: each joint's rotation and translation are filled from their own keys only."""
+
+    @functools.wraps(fill)
+    def wrapped(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if (keys.mask is None or keys.mask.all()) and (keys.position_mask is None or keys.position_mask.all()):
+            return fill(self, keys, times)
+        J = keys.rotations.shape[1]
+        rot, pos = np.empty((len(times), J, 4)), np.empty((len(times), J, 3))
+        for js, own in keys.joint_groups(keys.mask):
+            rot[:, js] = fill(self, own, times)[0]
+        for js, own in keys.joint_groups(keys.position_mask):
+            pos[:, js] = fill(self, own, times)[1]
+        return rot, pos
+
+    return wrapped
 
 
 class Method(Protocol):
@@ -47,3 +85,10 @@ def segments(key_times: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.n
     i = np.clip(np.searchsorted(key_times, times, side="right") - 1, 0, K - 2)
     t0, t1 = key_times[i], key_times[i + 1]
     return i, np.clip((times - t0) / (t1 - t0), 0.0, 1.0)
+
+
+def key_output_frames(key_times: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Nearest output frame of each key time (``times`` sorted)."""
+    right = np.clip(np.searchsorted(times, key_times), 0, len(times) - 1)
+    left = np.clip(right - 1, 0, len(times) - 1)
+    return np.where(np.abs(times[left] - key_times) <= np.abs(times[right] - key_times), left, right)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tweenkit import quat
-from tweenkit.methods.base import Keyframes, segments
+from tweenkit.methods.base import Keyframes, on_own_keys, segments
 
 
 def _lerp_positions(keys: Keyframes, i: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -23,6 +23,7 @@ class ZeroVelocity:
     name: str = "zerovel"
     needs_lafan1: bool = False
 
+    @on_own_keys
     def fill(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         last = np.clip(np.searchsorted(keys.times, times + 1e-9, side="right") - 1, 0, len(keys.times) - 1)
         return keys.rotations[last].copy(), keys.positions[last].copy()
@@ -34,6 +35,7 @@ class _Blending:
     def blend(self, q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:  # (T, J, 4), (T, J)
         raise NotImplementedError
 
+    @on_own_keys
     def fill(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         i, a = segments(keys.times, times)
         if len(keys.times) < 2:

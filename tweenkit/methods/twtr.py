@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tweenkit.methods.base import Keyframes
+from tweenkit.methods.base import Keyframes, key_output_frames
 from tweenkit.model.features import make_window, uncanonicalize
 
 CONTEXT = 10
@@ -63,8 +63,7 @@ class TwtrMethod:
         return q[:, trans_idx], out_pos
 
     def fill(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        step = times[1] - times[0] if len(times) > 1 else 1.0 / 30
-        kf = np.clip(np.round((keys.times - times[0]) / step).astype(int), 0, len(times) - 1)
+        kf = key_output_frames(keys.times, times)  # frames, as the network sees them (a key between grid frames is one)
         T, J = len(times), keys.rotations.shape[1]
         from tweenkit.methods.baselines import Slerp
 
