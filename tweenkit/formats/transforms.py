@@ -49,10 +49,6 @@ class Placement:
     translation: np.ndarray  # (3,)
 
     @classmethod
-    def identity(cls) -> "Placement":
-        return cls(quat.IDENTITY.copy(), 1.0, np.zeros(3))
-
-    @classmethod
     def from_matrix(cls, m: np.ndarray) -> "Placement":
         """From a 4x4 column-vector matrix; shear and non-uniform scale are approximated."""
         linear = np.asarray(m, dtype=np.float64)[:3, :3]
