@@ -260,3 +260,42 @@ def test_twtr_on_a_usd_character(tmp_path):
     for code in np.asarray(codes)[keys]:
         a, b = local_transforms(qa, code), local_transforms(qb, code)
         assert np.abs(a - b).max() <= 1e-5 * max(1.0, np.abs(a).max())
+
+
+FRACTIONAL = """#usda 1.0
+(
+    defaultPrim = "Skel"
+    metersPerUnit = 0.01
+    timeCodesPerSecond = 24
+    upAxis = "Y"
+)
+
+def Skeleton "Skel" (prepend apiSchemas = ["SkelBindingAPI"])
+{
+    uniform token[] joints = ["A", "A/B"]
+    uniform matrix4d[] bindTransforms = [((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,0,1)), ((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,10,0,1))]
+    uniform matrix4d[] restTransforms = [((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,0,1)), ((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,10,0,1))]
+    rel skel:animationSource = </Skel/Anim>
+
+    def SkelAnimation "Anim"
+    {
+        uniform token[] joints = ["A/B"]
+        quatf[] rotations.timeSamples = { 1.5: [(1, 0, 0, 0)], 4.25: [(0.70710677, 0.70710677, 0, 0)] }
+        float3[] translations = [(0, 10, 0)]
+    }
+}
+"""
+
+
+def test_fractional_sample_times_and_a_skeleton_without_skelroot(tmp_path):
+    src = tmp_path / "frac.usda"
+    src.write_text(FRACTIONAL)
+    out = tmp_path / "frac_out.usda"
+    complete(src, out)
+    stage = open_stage(out)
+    anim = UsdSkel.Animation(stage.GetPrimAtPath("/Skel/Anim"))
+    codes = anim.GetRotationsAttr().GetTimeSamples()
+    assert codes == [1.5, 2.5, 3.5, 4.25]  # the grid at the stage's rate, and the off-grid key as itself
+    last = np.array(anim.GetRotationsAttr().Get(4.25))[0]
+    assert np.allclose(last, [0.70710677, 0, 0, 0.70710677], atol=1e-7)  # (x, y, z, w): the key, exactly
+    assert anim.GetTranslationsAttr().GetNumTimeSamples() == 0  # a default-only attribute stays one

@@ -273,10 +273,10 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float) -> tuple[Clip, 
 
 
 def _codes(times: np.ndarray, tcps: float) -> list[float]:
-    """Time codes of clip times; whole codes where the product is within rounding of one."""
+    """Time codes of clip times; whole codes where the product is within rounding of one, else 9 decimals."""
     codes = times * tcps
     whole = np.round(codes)
-    return [float(w) if abs(c - w) < 1e-6 else float(c) for c, w in zip(codes, whole)]
+    return [float(w) if abs(c - w) < 1e-6 else round(float(c), 9) for c, w in zip(codes, whole)]
 
 
 def _author_animation(anim, clip: Clip, to_skel: np.ndarray, up: str, mpu: float, codes: list[float],
