@@ -13,10 +13,13 @@ from tweenkit.retarget import find_map, load_maps, retargeter_for
 
 LAFAN = Skeleton.lafan1()
 LIMBS = {"LeftForeArm", "LeftHand", "RightForeArm", "RightHand", "LeftLeg", "LeftFoot", "RightLeg", "RightFoot"}  # child end of upper/lower arm and leg
-# Bones from a joint to a child that is not on its main chain: rigid offsets inside the pelvis
-# and the rib cage. Their direction is fixed in the parent's frame, so only the rest geometry of
-# the two rigs decides their angle; the test checks that this angle does not change over time.
-BRANCH = {t for t in ("LeftUpLeg", "RightUpLeg", "LeftShoulder", "RightShoulder")}
+# Bones from a joint to a child off its main chain: rigid offsets inside the pelvis and the rib
+# cage. Their direction is fixed in the parent's frame, so only the rest geometry of the two rigs
+# decides their angle; the tests check that this angle does not change over time. On Bandai the
+# hips -> thigh branches sit at 0.949, the same left and right, so no pelvis rotation removes it;
+# its chest -> shoulder branches meet the 0.99 and are held to it.
+PELVIS_BRANCH = {"LeftUpLeg", "RightUpLeg"}
+BRANCH = PELVIS_BRANCH | {"LeftShoulder", "RightShoulder"}
 
 
 def bone_cosines(rt, clip):
@@ -59,7 +62,7 @@ def test_bandai_test_split_bone_directions_and_foot_sliding(bandai_test_clips):
         cos, lafan, ps, pt = bone_cosines(rt, clip)
         assert {"Spine", "Neck", "Head", "LeftArm", "LeftForeArm", "LeftHand", "LeftLeg", "LeftFoot", "LeftToe"} <= set(cos)
         for bone, c in cos.items():
-            if bone in BRANCH:
+            if bone in PELVIS_BRANCH:
                 assert np.ptp(c) < 1e-6, (clip.meta, bone)  # rigid: the parent's rotation is carried exactly
                 continue
             worst_mean = min(worst_mean, c.mean())
