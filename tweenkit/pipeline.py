@@ -52,9 +52,10 @@ def _output_times(clip: Clip, key_idx: np.ndarray, fps: float | None, exact_key_
         return t0 + np.arange(int(round((t1 - t0) * fps)) + 1) / fps, fps
     grid = t0 + np.arange(int(np.floor((t1 - t0) * fps + 1e-6)) + 1) / fps
     # A grid frame within KEY_SNAP_S of a key gives way to the key itself (files store times as float32).
-    nearest = key_times[np.clip(np.searchsorted(key_times, grid), 0, len(key_times) - 1)]
-    before = key_times[np.clip(np.searchsorted(key_times, grid) - 1, 0, len(key_times) - 1)]
-    free = (np.abs(grid - nearest) > KEY_SNAP_S) & (np.abs(grid - before) > KEY_SNAP_S)
+    at = np.searchsorted(key_times, grid)
+    after = key_times[np.clip(at, 0, len(key_times) - 1)]
+    before = key_times[np.clip(at - 1, 0, len(key_times) - 1)]
+    free = (np.abs(grid - after) > KEY_SNAP_S) & (np.abs(grid - before) > KEY_SNAP_S)
     return np.union1d(grid[free], key_times), fps
 
 
