@@ -3,6 +3,7 @@ import json
 import shutil
 import struct
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -203,10 +204,15 @@ def test_bvh_to_gltf_valid_and_round_trips(bandai_clips, tmp_path):
 
 
 def test_draco_brainstem_needs_no_decoder(completed):
-    doc, _ = document(completed["BrainStem.glb"])
-    assert "KHR_draco_mesh_compression" in doc["extensionsRequired"]
-    with pytest.raises(ModuleNotFoundError):
-        __import__("DracoPy")  # nothing here can decode Draco: the data was carried, not decoded
+    """The compressed meshes are carried as they were: same extension objects, same bytes, no decoder loaded."""
+    a_doc, a_data = document(ASSETS / "gltf" / "BrainStem.glb")
+    b_doc, b_data = document(completed["BrainStem.glb"])
+    assert "KHR_draco_mesh_compression" in b_doc["extensionsRequired"]
+    draco = [p["extensions"]["KHR_draco_mesh_compression"] for m in a_doc["meshes"] for p in m["primitives"]]
+    assert draco and draco == [p["extensions"]["KHR_draco_mesh_compression"] for m in b_doc["meshes"] for p in m["primitives"]]
+    for d in draco:
+        assert view_bytes(a_doc, a_data, d["bufferView"]) == view_bytes(b_doc, b_data, d["bufferView"])
+    assert not [m for m in sys.modules if "draco" in m.lower()]  # nothing decoded them
 
 
 def broken_files(tmp_path: Path) -> dict[str, Path]:

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from tweenkit import quat
+from tweenkit.errors import FormatError
 
 LAFAN1_JSON = Path(__file__).parent / "data" / "lafan1_skeleton.json"
 
@@ -106,16 +107,20 @@ class Clip:
         """(T,) seconds of each frame."""
         return self.times if self.times is not None else np.arange(self.num_frames) / self.fps
 
+    def evenly_spaced(self) -> bool:
+        """Whether the frames are evenly spaced in time (within 0.1%: times stored as float32 wobble)."""
+        if self.times is None or self.num_frames < 3:
+            return True
+        steps = np.diff(self.times)
+        return bool(np.ptp(steps) <= 1e-3 * steps.mean())
+
     def frame_step(self) -> float:
         """The spacing of evenly spaced frames in seconds; a FormatError when they are not evenly spaced."""
+        if not self.evenly_spaced():
+            raise FormatError("frames are not evenly spaced in time (use `complete --fps` to resample)")
         if self.times is None or self.num_frames < 2:
             return 1.0 / self.fps
-        steps = np.diff(self.times)
-        if np.ptp(steps) > 1e-3 * steps.mean():  # within 0.1%: times stored as float32 wobble
-            from tweenkit.errors import FormatError
-
-            raise FormatError("frames are not evenly spaced in time (use `complete --fps` to resample)")
-        return float(steps.mean())
+        return float(np.diff(self.times).mean())
 
     def replace(self, **changes: Any) -> "Clip":
         return dataclasses.replace(self, **changes)

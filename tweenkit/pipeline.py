@@ -123,8 +123,7 @@ def complete_clip(
     meta = {k: v for k, v in clip.meta.items() if k not in ("keyed", "key_mask")}
     if "bvh" in meta:
         meta["bvh"] = _bvh_reference(meta["bvh"], key_idx, clip.frame_times[key_idx], times)
-    uniform = len(times) < 3 or np.ptp(np.diff(times)) < 1e-9
-    out = clip.replace(rotations=rot, positions=pos, fps=out_fps, meta=meta, times=None if uniform and times[0] == 0 else times)
+    out = clip.replace(rotations=rot, positions=pos, fps=out_fps, meta=meta, times=times)
     if smooth:
         from tweenkit.methods.smoothing import smooth_clip
 

@@ -35,11 +35,12 @@ from typing import Any
 import numpy as np
 
 from tweenkit import quat
-from tweenkit.clip import Clip, Skeleton
+from tweenkit.clip import Clip
 from tweenkit.errors import FormatError, UsageError
 from tweenkit.formats.bvh import layout_from_portable, portable_layout
 from tweenkit.formats.document import Document
-from tweenkit.formats.transforms import Placement, interp_samples, parent_scale
+from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, trs_from_clip
+from tweenkit.methods.base import segments
 
 READ_OPTIONS = {"animation", "first", "skin"}
 WRITE_OPTIONS = {"keep_original"}
@@ -251,13 +252,9 @@ def _world_matrix(doc: dict, node: int | None) -> np.ndarray:
 
 
 def _unique_names(doc: dict, order: list[int]) -> list[str]:
+    """Node names; an unnamed node is ``node{index}``, a repeated name gets ``_node{index}``: stable either way."""
     names = [doc["nodes"][n].get("name") or f"node{n}" for n in order]
-    seen: dict[str, int] = {}
-    for i, n in enumerate(names):
-        if names.count(n) > 1:
-            seen[n] = seen.get(n, 0) + 1
-            names[i] = f"{n}_node{order[i]}"
-    return names
+    return [f"{n}_node{node}" if names.count(n) > 1 else n for n, node in zip(names, order)]
 
 
 # --- animation sampling ----------------------------------------------------------------
@@ -273,9 +270,8 @@ def _sample(times_in: np.ndarray, values: np.ndarray, interpolation: str, times:
         points = values
     if K == 1:
         return np.repeat(points[:1], len(times), axis=0)
-    i = np.clip(np.searchsorted(times_in, times, side="right") - 1, 0, K - 2)
+    i, s = segments(times_in, times)
     dt = times_in[i + 1] - times_in[i]
-    s = np.clip((times - times_in[i]) / np.where(dt > 0, dt, 1.0), 0.0, 1.0)
     if interpolation == "STEP":
         out = points[np.where(times >= times_in[-1], K - 1, i)]
     elif interpolation == "CUBICSPLINE":
@@ -348,12 +344,7 @@ def _clip_for_animation(src: GltfSource, a_index: int, names: list[str], parents
             trans[:, j] = _sample(t_in, values, interp, times, False)
         else:
             scales[:, j] = _sample(t_in, values, interp, times, False)
-    trans = trans * parent_scale(scales, parents)[..., None]
-    rot_c, pos_c = _placed(src, rots, trans, parents)
-    rest_rc, rest_pc = _placed(src, rest_r[None], (rest_t * parent_scale(rest_s[None], parents)[0, :, None])[None], parents)
-    skeleton = Skeleton(names, parents, rest_pc[0], rest_rotations=rest_rc[0])
-    translated = np.abs(pos_c - rest_pc[0]).max(axis=0).max(axis=-1) > 1e-6 * max(1.0, float(np.abs(rest_pc).max()))
-    translated[parents < 0] = True
+    skeleton, rot_c, pos_c, translated = clip_from_trs(names, parents, rots, trans, scales, rest, lambda r, p: _placed(src, r, p, parents))
     name = anim.get("name") or f"animation{a_index}"
     meta: dict[str, Any] = {"keyed": True, "default_fps": DEFAULT_FPS, "name": name, "key_mask": own}
     layout = (anim.get("extras") or {}).get(BVH_EXTRAS_KEY)
@@ -445,34 +436,39 @@ def load_gltf(path: Path, animation: str | None = None, first: bool = False, ski
 
 
 class _Blob:
-    """New binary data appended after buffer 0's bytes, with views and accessors for it."""
+    """Binary data appended after buffer 0's bytes, with a buffer view and an accessor for each array.
+
+    ``doc`` is a glTF document as plain data; its ``bufferViews`` and ``accessors`` grow."""
 
     def __init__(self, doc: dict, base: bytes):
         self.doc, self.data = doc, bytearray(base)
-        self.data.extend(b"\0" * (-len(self.data) % 4))
 
-    def accessor(self, values: np.ndarray, kind: str, with_bounds: bool = False) -> int:
-        values = np.ascontiguousarray(values, dtype=np.float32)
-        offset = len(self.data)
-        self.data.extend(values.tobytes())
+    def accessor(self, values: np.ndarray, kind: str, ctype: int = 5126, target: int | None = None, bounds: bool = False) -> int:
+        """Store ``values`` (count, width) as components of ``ctype``; returns the accessor index."""
+        values = np.ascontiguousarray(values, dtype=COMPONENTS[ctype])
         self.data.extend(b"\0" * (-len(self.data) % 4))
         views = self.doc.setdefault("bufferViews", [])
-        views.append({"buffer": 0, "byteOffset": offset, "byteLength": values.nbytes})
-        acc = {"bufferView": len(views) - 1, "componentType": 5126, "count": int(values.shape[0]), "type": kind}
-        if with_bounds:
-            flat = values.reshape(values.shape[0], -1)
+        view = {"buffer": 0, "byteOffset": len(self.data), "byteLength": values.nbytes}
+        if target is not None:
+            view["target"] = target
+        views.append(view)
+        self.data.extend(values.tobytes())
+        acc = {"bufferView": len(views) - 1, "componentType": ctype, "count": int(values.shape[0]), "type": kind}
+        if bounds:
+            flat = values.reshape(values.shape[0], -1).astype(np.float64)
             acc["min"], acc["max"] = flat.min(axis=0).tolist(), flat.max(axis=0).tolist()
         accessors = self.doc.setdefault("accessors", [])
         accessors.append(acc)
         return len(accessors) - 1
 
+    def padded(self) -> bytes:
+        return bytes(self.data + b"\0" * (-len(self.data) % 4))
+
 
 def _joint_channels(src: GltfSource, clip: Clip, scales: np.ndarray, blob: _Blob, animated: set[tuple[int, str]]) -> tuple[list, list]:
     """Samplers and channels (sampler indices from 0) for the clip's joints."""
-    parents = clip.skeleton.parents
-    rot, pos = _placed(src, clip.rotations, clip.positions, parents, undo=True)
-    pos = pos / parent_scale(scales, parents)[..., None]
-    times = blob.accessor(clip.frame_times[:, None], "SCALAR", with_bounds=True)
+    rot, pos = trs_from_clip(clip, scales, lambda r, p: _placed(src, r, p, clip.skeleton.parents, undo=True))
+    times = blob.accessor(clip.frame_times[:, None], "SCALAR", bounds=True)
     samplers, channels = [], []
     for j, node in enumerate(src.joints):
         for target in TRS:
@@ -525,8 +521,9 @@ def _rewrite(doc_in: Document, tmp: Path, final: Path, keep_original: bool) -> N
             doc["animations"].append(new)
         else:
             doc["animations"][a_index] = new
-    doc["buffers"][0]["byteLength"] = len(blob.data)
-    _store(doc, bytes(blob.data), src, tmp, final)
+    data = blob.padded()
+    doc["buffers"][0]["byteLength"] = len(data)
+    _store(doc, data, src, tmp, final)
 
 
 def _store(doc: dict, buffer0: bytes, src: GltfSource | None, tmp: Path, final: Path) -> None:
@@ -609,21 +606,8 @@ def _create(clip: Clip, tmp: Path, final: Path) -> None:
     rest = sk.rest_pose()
     g_rot, g_pos = rest.global_transforms()
     doc = gl.GLTF2(asset=gl.Asset(version="2.0", generator="tweenkit"))
-    blob = bytearray()
-    views: list = []
-    accessors: list = []
-
-    def add(values: np.ndarray, kind: str, ctype: int = gl.FLOAT, target: int | None = None, bounds: bool = False) -> int:
-        values = np.ascontiguousarray(values)
-        blob.extend(b"\0" * (-len(blob) % 4))
-        views.append(gl.BufferView(buffer=0, byteOffset=len(blob), byteLength=values.nbytes, target=target))
-        blob.extend(values.tobytes())
-        acc = gl.Accessor(bufferView=len(views) - 1, componentType=ctype, count=int(values.shape[0]), type=kind)
-        if bounds:
-            flat = values.reshape(values.shape[0], -1).astype(np.float64)
-            acc.min, acc.max = flat.min(axis=0).tolist(), flat.max(axis=0).tolist()
-        accessors.append(acc)
-        return len(accessors) - 1
+    blob = _Blob({}, b"")
+    add = blob.accessor
 
     nodes = []
     for j in range(J):
@@ -671,11 +655,10 @@ def _create(clip: Clip, tmp: Path, final: Path) -> None:
             entry["angles"] = add(euler.reshape(-1, 3).astype(np.float32), gl.VEC3)
         extras[BVH_EXTRAS_KEY] = entry
     doc.animations = [gl.Animation(name=clip.meta.get("name") or "animation", samplers=samplers, channels=channels, extras=extras)]
-    doc.bufferViews, doc.accessors = views, accessors
-    blob.extend(b"\0" * (-len(blob) % 4))
-    doc.buffers = [gl.Buffer(byteLength=len(blob))]
-    plain = json.loads(doc.to_json())
-    _store(plain, bytes(blob), None, tmp, final)
+    data = blob.padded()
+    doc.buffers = [gl.Buffer(byteLength=len(data))]
+    plain = {**json.loads(doc.to_json()), "bufferViews": blob.doc["bufferViews"], "accessors": blob.doc["accessors"]}
+    _store(plain, data, None, tmp, final)
 
 
 def save_gltf(doc: Document, path: Path, final: Path, keep_original: bool = False) -> None:

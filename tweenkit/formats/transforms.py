@@ -7,10 +7,13 @@ reading and take them out again on writing, exactly inverse to each other.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
 from tweenkit import quat
+from tweenkit.clip import Clip, Skeleton
+from tweenkit.methods.base import segments
 
 
 def parent_scale(scales: np.ndarray, parents: np.ndarray) -> np.ndarray:
@@ -30,11 +33,39 @@ def parent_scale(scales: np.ndarray, parents: np.ndarray) -> np.ndarray:
 
 def interp_samples(sample_times: np.ndarray, values: np.ndarray, times: np.ndarray) -> np.ndarray:
     """Linear interpolation of (T, ...) ``values`` at ``times``, held outside the samples."""
-    flat = values.reshape(len(sample_times), -1)
-    out = np.empty((len(times), flat.shape[1]))
-    for c in range(flat.shape[1]):
-        out[:, c] = np.interp(times, sample_times, flat[:, c])
-    return out.reshape((len(times),) + values.shape[1:])
+    if len(sample_times) < 2:
+        return np.repeat(values[:1], len(times), axis=0)
+    i, a = segments(sample_times, times)
+    a = a.reshape((-1,) + (1,) * (values.ndim - 1))
+    return values[i] + a * (values[i + 1] - values[i])
+
+
+Place = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def clip_from_trs(names: list[str], parents: np.ndarray, rotations: np.ndarray, translations: np.ndarray,
+                  scales: np.ndarray, rest: tuple[np.ndarray, np.ndarray, np.ndarray], place: Place):
+    """A format's local joint TRS as a tweenkit skeleton and clip arrays.
+
+    rotations (T, J, 4) w first, translations and scales (T, J, 3); rest: (J, 3), (J, 4), (J, 3)
+    translations, rotations, scales. ``place(rot, pos)`` turns local rotations/translations
+    into tweenkit's frame (axis, units, placement). Scales are folded into the translations
+    below them. Returns (skeleton, rotations, positions, translated (J,) bool)."""
+    rest_t, rest_r, rest_s = rest
+    rot, pos = place(rotations, translations * parent_scale(scales, parents)[..., None])
+    rest_rot, rest_pos = place(rest_r[None], (rest_t * parent_scale(rest_s[None], parents)[0, :, None])[None])
+    skeleton = Skeleton(names, parents, rest_pos[0], rest_rotations=rest_rot[0])
+    translated = np.abs(pos - rest_pos[0]).max(axis=0).max(axis=-1) > 1e-6 * max(1.0, float(np.abs(rest_pos).max()))
+    translated[np.asarray(parents) < 0] = True
+    return skeleton, rot, pos, translated
+
+
+def trs_from_clip(clip: Clip, scales: np.ndarray, unplace: Place) -> tuple[np.ndarray, np.ndarray]:
+    """The inverse of :func:`clip_from_trs` for a clip's frames: local rotations and translations.
+
+    scales : (T, J, 3) the joints' scales at the clip's frames."""
+    rot, pos = unplace(clip.rotations, clip.positions)
+    return rot, pos / parent_scale(scales, clip.skeleton.parents)[..., None]
 
 
 @dataclass

@@ -30,11 +30,11 @@ from typing import Any, Iterator
 import numpy as np
 
 from tweenkit import quat
-from tweenkit.clip import Clip, Skeleton
+from tweenkit.clip import Clip
 from tweenkit.errors import FormatError, UsageError
 from tweenkit.formats.bvh import layout_from_portable, portable_layout
 from tweenkit.formats.document import Document
-from tweenkit.formats.transforms import Placement, interp_samples, parent_scale
+from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, trs_from_clip
 
 READ_OPTIONS = {"skeleton"}
 WRITE_OPTIONS = {"new_animation", "as_layer"}
@@ -57,12 +57,6 @@ class UsdSource:
     sample_times: np.ndarray  # (T,) seconds of the source samples
     scales: np.ndarray  # (T, J, 3) every joint's scale at those times (rest scale where not animated)
     animated: dict[str, bool]  # attribute name -> whether it has time samples
-
-
-def _pxr():
-    from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, UsdUtils, Vt
-
-    return Gf, Sdf, Usd, UsdGeom, UsdSkel, UsdUtils, Vt
 
 
 @contextmanager
@@ -88,8 +82,7 @@ def usd_diagnostics() -> Iterator[list[str]]:
 
 
 def _open_stage(path: Path):
-    _, _, Usd, _, _, _, _ = _pxr()
-    from pxr import Tf
+    from pxr import Tf, Usd
 
     try:
         with usd_diagnostics():
@@ -133,24 +126,16 @@ def _joint_names(skel, joints: list[str]) -> list[str]:
     if authored is not None and len(authored) == len(joints) and len(set(authored)) == len(joints):
         return [str(n) for n in authored]
     leaves = [j.rsplit("/", 1)[-1] for j in joints]
-    names = ["_".join(j.split("/")[-2:]) if leaves.count(leaf) > 1 else leaf for j, leaf in zip(joints, leaves)]
-    seen: dict[str, int] = {}
-    for i, n in enumerate(names):
-        if n in seen:
-            seen[n] += 1
-            names[i] = f"{n}_{seen[n]}"
-        else:
-            seen[n] = 0
-    return names
+    return _unique(["_".join(j.split("/")[-2:]) if leaves.count(leaf) > 1 else leaf for j, leaf in zip(joints, leaves)])
 
 
 def _skeletons(stage) -> list:
-    _, _, Usd, _, UsdSkel, _, _ = _pxr()
+    from pxr import Usd, UsdSkel
     return [p for p in Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()) if p.IsA(UsdSkel.Skeleton)]
 
 
 def _skel_query(prim):
-    _, _, Usd, _, UsdSkel, _, _ = _pxr()
+    from pxr import Usd, UsdSkel
     cache = UsdSkel.Cache()
     root = UsdSkel.Root.Find(prim)
     if root:
@@ -160,7 +145,7 @@ def _skel_query(prim):
 
 def load_usd(path: Path, skeleton: str | None = None) -> Document:
     """Read one skeleton and its animation from a USD stage."""
-    _, _, _, UsdGeom, _, _, _ = _pxr()
+    from pxr import UsdGeom
     stage = _open_stage(path)
     prims = _skeletons(stage)
     if not prims:
@@ -180,7 +165,7 @@ def load_usd(path: Path, skeleton: str | None = None) -> Document:
 
 
 def _read_skeleton(stage, prim, path: Path, up: str, mpu: float) -> tuple[Clip, UsdSource]:
-    Gf, Sdf, Usd, UsdGeom, UsdSkel, _, Vt = _pxr()
+    from pxr import Usd, UsdSkel, Vt
     query = _skel_query(prim)
     if not query:
         raise FormatError(f"Skeleton {prim.GetPath()} is not valid (check its joints and transforms)", path)
@@ -228,14 +213,8 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float) -> tuple[Clip, 
         raise FormatError(f"SkelAnimation {anim_q.GetPrim().GetPath()}: a rotation is zero or not a number", path)
     rots = quat.normalize(rots)
 
-    trans = trans * parent_scale(scales, parents)[..., None]
-    rest_t = rest_t * parent_scale(rest_s[None], parents)[0, :, None]
-    rot_c, pos_c = _to_clip_space(rots, trans, parents, up, mpu)
-    rest_rc, rest_tc = _to_clip_space(rest_r[None], rest_t[None], parents, up, mpu)
-    names = _joint_names(skel, joints)
-    sk = Skeleton(names, parents, rest_tc[0], rest_rotations=rest_rc[0])
-    translated = np.abs(pos_c - rest_tc[0]).max(axis=0).max(axis=-1) > 1e-6 * max(1.0, float(np.abs(rest_tc).max()))
-    translated[parents < 0] = True
+    sk, rot_c, pos_c, translated = clip_from_trs(_joint_names(skel, joints), parents, rots, trans, scales, (rest_t, rest_r, rest_s),
+                                                 lambda r, p: _to_clip_space(r, p, parents, up, mpu))
     times = np.asarray(codes, dtype=np.float64) / tcps
     anim_prim = anim_q.GetPrim() if anim_q else None
     meta: dict[str, Any] = {"keyed": True, "default_fps": tcps, "name": anim_prim.GetName() if anim_prim else prim.GetName()}
@@ -283,10 +262,9 @@ def _author_animation(anim, clip: Clip, to_skel: np.ndarray, up: str, mpu: float
                       scales: np.ndarray, animated: dict[str, bool]) -> None:
     """Write the clip's joints ``to_skel`` as time samples on the SkelAnimation ``anim``.
 
-    scales : (T, J, 3) every joint's scale at the clip's frames (undoes :func:`parent_scale`)."""
-    Gf, Sdf, Usd, UsdGeom, UsdSkel, _, Vt = _pxr()
-    rot, pos = _from_clip_space(clip.rotations, clip.positions, clip.skeleton.parents, up, mpu)
-    pos = pos / parent_scale(scales, clip.skeleton.parents)[..., None]
+    scales : (T, J, 3) every joint's scale at the clip's frames."""
+    from pxr import Sdf, Usd, Vt
+    rot, pos = trs_from_clip(clip, scales, lambda r, p: _from_clip_space(r, p, clip.skeleton.parents, up, mpu))
     rot, pos, scales = rot[:, to_skel], pos[:, to_skel], scales[:, to_skel]
     attrs = {"translations": anim.CreateTranslationsAttr(), "rotations": anim.CreateRotationsAttr(), "scales": anim.CreateScalesAttr()}
     values = {
@@ -308,7 +286,7 @@ def _anchor_asset_paths(layer, source_layer, folder: Path) -> None:
     """Keep the copy's asset paths pointing where the source's did, from the copy's ``folder``.
 
     Paths that resolve to nothing are left as they are (the input's own problem, kept, not made worse)."""
-    _, _, _, _, _, UsdUtils, _ = _pxr()
+    from pxr import UsdUtils
 
     def fix(asset: str) -> str:
         if not asset or asset.startswith(("/", "@")) or "://" in asset or ":" in asset.split("/")[0]:
@@ -330,7 +308,7 @@ def _copy_stage_metadata(layer, source_layer) -> None:
 
 
 def _rewrite(source: UsdSource, clip: Clip, tmp: Path, final: Path, new_animation: str | None, as_layer: bool) -> None:
-    Gf, Sdf, Usd, UsdGeom, UsdSkel, UsdUtils, Vt = _pxr()
+    from pxr import Sdf, Usd, UsdSkel, Vt
     src_stage = _open_stage(source.path)
     src_layer = src_stage.GetRootLayer()
     if clip.skeleton.num_joints != len(_skel_query(src_stage.GetPrimAtPath(source.skeleton)).GetJointOrder()):
@@ -383,7 +361,7 @@ def _extend_time_range(stage, codes: list[float]) -> None:
 
 
 def _package(layer_path: Path, usdz: Path) -> None:
-    _, Sdf, _, _, _, UsdUtils, _ = _pxr()
+    from pxr import Sdf, UsdUtils
     usdz.unlink(missing_ok=True)
     with usd_diagnostics():
         packaged = UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(usdz))
@@ -399,7 +377,7 @@ def _package(layer_path: Path, usdz: Path) -> None:
 
 def _matrix(rotation: np.ndarray, translation: np.ndarray):
     """Gf.Matrix4d of a rotation (w first) then translation."""
-    Gf = _pxr()[0]
+    from pxr import Gf
     m = Gf.Matrix4d(1.0)
     m.SetTransform(Gf.Rotation(Gf.Quatd(*[float(x) for x in rotation])), Gf.Vec3d(*[float(x) for x in translation]))
     return m
@@ -407,8 +385,7 @@ def _matrix(rotation: np.ndarray, translation: np.ndarray):
 
 def _create(clip: Clip, tmp: Path, final: Path) -> None:
     """A new stage: SkelRoot /Character, its Skeleton and SkelAnimation (Y-up, cm)."""
-    Gf, Sdf, Usd, UsdGeom, UsdSkel, UsdUtils, Vt = _pxr()
-    from pxr import Tf
+    from pxr import Tf, Usd, UsdGeom, UsdSkel, Vt
 
     package = final.suffix.lower() == ".usdz"
     sk = clip.skeleton
@@ -417,8 +394,7 @@ def _create(clip: Clip, tmp: Path, final: Path) -> None:
         stage = Usd.Stage.CreateNew(str(layer_path))
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(stage, 0.01)
-        uneven = clip.times is not None and clip.num_frames > 2 and np.ptp(np.diff(clip.times)) > 1e-3 * np.diff(clip.times).mean()
-        fps = clip.fps if uneven or clip.num_frames < 2 else 1.0 / clip.frame_step()
+        fps = 1.0 / clip.frame_step() if clip.evenly_spaced() and clip.num_frames > 1 else clip.fps
         stage.SetTimeCodesPerSecond(fps)
         stage.SetFramesPerSecond(fps)
         codes = _codes(clip.frame_times - clip.frame_times[0], fps)
@@ -427,7 +403,7 @@ def _create(clip: Clip, tmp: Path, final: Path) -> None:
         root = UsdSkel.Root.Define(stage, "/Character")
         stage.SetDefaultPrim(root.GetPrim())
         skel = UsdSkel.Skeleton.Define(stage, "/Character/Skeleton")
-        ids = _unique_identifiers([Tf.MakeValidIdentifier(n) for n in sk.names])
+        ids = _unique([Tf.MakeValidIdentifier(n) for n in sk.names])
         paths: list[str] = []
         for j, p in enumerate(sk.parents):
             paths.append(ids[j] if p < 0 else f"{paths[p]}/{ids[j]}")
@@ -452,7 +428,7 @@ def _create(clip: Clip, tmp: Path, final: Path) -> None:
 
 def _author_bvh_layout(prim, clip: Clip, codes: list[float]) -> None:
     """Keep a BVH clip's channel layout and angles on the Skeleton, so USD -> BVH gives the file back."""
-    _, Sdf, Usd, _, _, _, Vt = _pxr()
+    from pxr import Sdf, Usd, Vt
     bvh = clip.meta["bvh"]
     prim.SetCustomDataByKey(BVH_LAYOUT_KEY, json.dumps(portable_layout(bvh)))
     euler = bvh.get("euler_reference")
@@ -463,7 +439,8 @@ def _author_bvh_layout(prim, clip: Clip, codes: list[float]) -> None:
         attr.Set(Vt.Vec3fArray.FromNumpy(e.astype(np.float32)), Usd.TimeCode(code))
 
 
-def _unique_identifiers(ids: list[str]) -> list[str]:
+def _unique(ids: list[str]) -> list[str]:
+    """The names with repeats numbered: a, a_1, a_2."""
     seen: dict[str, int] = {}
     out = []
     for i in ids:
