@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench train lint clean
+.PHONY: demo test lint bench train clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -21,11 +21,19 @@ $(NODE_STAMP): package.json
 demo: $(STAMP)
 	bash examples/complete_keys.sh
 
-test: $(STAMP) $(NODE_STAMP)
-	$(BIN)/python -m pytest -q
+# The layer contract in pyproject.toml ([tool.importlinter]), then every test, slowest listed.
+lint: $(STAMP)
+	$(BIN)/lint-imports
+
+test: $(STAMP) $(NODE_STAMP) lint
+	$(BIN)/python -m pytest -q --durations=15
 
 bench: $(STAMP)
 	$(BIN)/python bench/bvh_io.py
+
+train: $(STAMP)
+	$(BIN)/tweenkit train --data ../shared/data/bandai-namco-motion-2.zip --split ../shared/data/bandai-namco-motion-2.split.json \
+		-o runs/twtr --config configs/twtr_cpu.toml
 
 clean:
 	rm -rf $(VENV) build *.egg-info node_modules

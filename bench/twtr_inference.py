@@ -29,16 +29,17 @@ sys.path.insert(0, str(ROOT))
 def frames_per_second(checkpoint) -> tuple[float, float]:
     import torch
 
-    from tweenkit.datasets import open_dataset
-    from tweenkit.lafan1_data import center_and_face, load_split, windows
     from tweenkit.methods.baselines import Slerp
     from tweenkit.methods.twtr import TwtrMethod
-    from tweenkit.benchmark import fill_windows
+    from tweenkit.tasks.benchmark import fill_windows
+    from tweenkit.tasks.datasets import open_dataset
+    from tweenkit.tasks.lafan1_cache import load_split
+    from tweenkit.tasks.protocol import evaluation_windows
 
     torch.set_num_threads(2)
     ds = open_dataset(SHARED / "data" / "bandai-namco-motion-2.zip", SHARED / "data" / "bandai-namco-motion-2.split.json")
     test = load_split(ds, "test")
-    rot, pos = center_and_face(*windows(test, 65, 40), test.skeleton.parents)
+    rot, pos = evaluation_windows(test)
     rot, pos = rot[:512], pos[:512]
     known, trans = np.r_[np.arange(10), [40]], np.arange(10, 40)
     out = []
@@ -55,7 +56,6 @@ def whole_command(checkpoint) -> tuple[float, float]:
 
     clip = read_bvh(SHARED / "assets" / "bvh" / "ganimator_Joe_Salsa-Dancing-6.bvh")
     sub = clip.frames(slice(0, 1000))
-    sub.meta["bvh"] = {**sub.meta["bvh"], "euler_reference": sub.meta["bvh"]["euler_reference"][:1000]}
     exe = str(Path(sys.executable).with_name("tweenkit"))
     times = []
     with tempfile.TemporaryDirectory() as tmp:

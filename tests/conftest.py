@@ -1,27 +1,12 @@
 """Shared fixtures: the real data in ../shared, extracted clips, a CLI runner."""
 from __future__ import annotations
 
-import json
 import zipfile
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared"
-ZIP = SHARED / "data" / "bandai-namco-motion-2.zip"
-SPLIT = SHARED / "data" / "bandai-namco-motion-2.split.json"
-ASSETS = SHARED / "assets"
-BVH_ASSETS = sorted((ASSETS / "bvh").glob("*.bvh"))
-
-
-def need_shared() -> None:
-    if not ZIP.exists():
-        pytest.skip("../shared data is not here")
-
-
-def split_names(part: str) -> list[str]:
-    return json.loads(SPLIT.read_text())["clips"][part]
+from helpers import ZIP, need_shared, split_names
 
 
 @pytest.fixture(scope="session")

@@ -1,5 +1,25 @@
-"""Helpers shared by the tests: a tiny BVH, and the obvious slow parsers to compare with."""
+"""Helpers shared by the tests: where the real data is, a tiny BVH, and the obvious slow parsers to compare with."""
+import json
+from pathlib import Path
+
 import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+ZIP = SHARED / "data" / "bandai-namco-motion-2.zip"
+SPLIT = SHARED / "data" / "bandai-namco-motion-2.split.json"
+ASSETS = SHARED / "assets"
+BVH_ASSETS = sorted((ASSETS / "bvh").glob("*.bvh"))
+
+
+def need_shared() -> None:
+    if not ZIP.exists():
+        pytest.skip("../shared data is not here")
+
+
+def split_names(part: str) -> list[str]:
+    return json.loads(SPLIT.read_text())["clips"][part]
 
 TINY = """HIERARCHY
 ROOT Hips

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from conftest import ZIP, need_shared, split_names
+from helpers import ZIP, need_shared, split_names
 from test_metrics import reference_npss
-from tweenkit.export import export_lafan1_layout
+from tweenkit.tasks.lafan1_layout import export_lafan1_layout
 
 
 # --- reference implementation (LaFAN1 benchmark code) ------------------------------------
@@ -183,7 +183,7 @@ def lafan_layout(tmp_path_factory):
 
 def test_baselines_match_the_lafan1_benchmark_code(lafan_layout, cli, tmp_path):
     out = tmp_path / "bench.json"
-    res = cli("benchmark", "--data", lafan_layout, "--json", out)
+    res = cli("benchmark", "--data", lafan_layout, "--report", out)
     assert res.exit_code == 0, res.output
     ours = json.loads(out.read_text())
     assert ours["split"].startswith("LaFAN1 subjects")
@@ -197,7 +197,7 @@ def test_baselines_match_the_lafan1_benchmark_code(lafan_layout, cli, tmp_path):
 
 def test_bad_benchmark_inputs(cli, tmp_path, lafan_layout):
     out = tmp_path / "b.json"
-    res = cli("benchmark", "--data", lafan_layout, "--methods", "slerp,nope", "--json", out)
+    res = cli("benchmark", "--data", lafan_layout, "--methods", "slerp,nope", "--report", out)
     assert res.exit_code == 2 and "unknown method 'nope'" in res.output and not out.exists()
     short = tmp_path / "short"
     short.mkdir()
@@ -206,10 +206,10 @@ def test_bad_benchmark_inputs(cli, tmp_path, lafan_layout):
     rows = motion.splitlines()[2:][:30]
     for name in ("walk_subject1.bvh", "walk_subject5.bvh"):
         (short / name).write_text(head + "MOTION\nFrames: 30\nFrame Time: 0.033333\n" + "\n".join(rows) + "\n")
-    res = cli("benchmark", "--data", short, "--json", out)
+    res = cli("benchmark", "--data", short, "--report", out)
     assert res.exit_code == 2 and "no test clip is longer than 65 frames" in res.output and not out.exists()
     split = tmp_path / "split.json"
     split.write_text(json.dumps({"clips": {"train": ["walk_subject1"], "test": ["missing_clip"]}}))
-    res = cli("benchmark", "--data", short, "--split", split, "--json", out)
+    res = cli("benchmark", "--data", short, "--split", split, "--report", out)
     assert res.exit_code == 1 and "the split names 1 clips that are not in" in res.output and not out.exists()
     assert len(res.output.strip().splitlines()) == 1

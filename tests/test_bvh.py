@@ -4,8 +4,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from conftest import BVH_ASSETS, ZIP, need_shared, split_names
-from helpers import TINY, header, raw_block
+from helpers import BVH_ASSETS, TINY, ZIP, header, need_shared, raw_block, split_names
 from tweenkit.errors import FormatError
 from tweenkit.formats.bvh import bvh_text, clip_to_channels, parse_bvh, read_bvh
 

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
-from conftest import ASSETS
-from helpers import TINY, header, raw_block
+from helpers import ASSETS, TINY, header, raw_block
 from tweenkit import quat
 from tweenkit.formats.bvh import read_bvh
 
@@ -70,8 +69,11 @@ def test_every_method_keeps_keys_exact(method, cli, bandai_clips, tmp_path):
     assert cli("complete", src, "-o", out, "-m", method, "--keys", ",".join(map(str, keys))).exit_code == 0
     b = raw_block(out.read_text())
     assert np.abs(b[keys] - a[keys]).max() < 1e-4
+    assert np.abs(b[8:40] - a[8:40]).max() > 1e-2  # the in-betweens were generated, not copied from the input
     if method == "zerovel":
         assert np.abs(b[8:40] - b[7]).max() < 1e-4
+    else:  # both interpolate the root's translation linearly between its keys
+        assert np.abs(b[23, :3] - (a[7, :3] + (23 - 7) / (40 - 7) * (a[40, :3] - a[7, :3]))).max() < 1e-4
 
 
 def write(tmp_path, text, name="bad.bvh"):
@@ -140,5 +142,13 @@ def test_python_api(bandai_clips, tmp_path):
 
     clip = tweenkit.read(bandai_clips[1])
     done = tweenkit.complete_clip(clip, tweenkit.KeySpec(every=15), method="slerp")
+    keys = done.key_frames
+    assert list(keys) == sorted(set(range(0, clip.num_frames, 15)) | {clip.num_frames - 1})
+    assert np.degrees(quat.angle(done.clip.rotations[keys], clip.rotations[keys])).max() < 1e-6
     tweenkit.write(done.clip, tmp_path / "api.bvh")
-    assert done.report["l2p"] > 0 and tweenkit.read(tmp_path / "api.bvh").num_frames == clip.num_frames
+    back = tweenkit.read(tmp_path / "api.bvh")
+    assert back.num_frames == clip.num_frames
+    assert np.degrees(quat.angle(back.rotations, done.clip.rotations)).max() < 1e-3
+    # The file API and the clip API agree, and the figure is a plausible L2P (SLERP on a 15-frame gap).
+    file_report = tweenkit.complete(bandai_clips[1], tmp_path / "f.bvh", keys=tweenkit.KeySpec(every=15)).report
+    assert file_report["l2p"] == pytest.approx(done.report["l2p"]) and 0.05 < done.report["l2p"] < 10

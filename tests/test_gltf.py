@@ -11,9 +11,9 @@ import pygltflib
 import pytest
 import trimesh
 
-from conftest import ASSETS, ROOT
-from helpers import hierarchy, raw_block
+from helpers import ASSETS, ROOT, hierarchy, raw_block
 from tweenkit import formats, quat
+from tweenkit.formats import ReadOptions, WriteOptions
 from tweenkit.pipeline import complete
 
 GLTF_ASSETS = sorted((ASSETS / "gltf").glob("*.gl*"))
@@ -157,7 +157,7 @@ def test_robot_expressive_clips_skins_and_morph_weights(completed):
 def test_keep_original_and_one_animation(tmp_path):
     src = ASSETS / "gltf" / "Fox.glb"
     out = tmp_path / "fox.glb"
-    rep = complete(src, out, read_options={"animation": "Walk"}, write_options={"keep_original": True}).report
+    rep = complete(src, out, read_options=ReadOptions(animation="Walk"), write_options=WriteOptions(keep_original=True)).report
     assert rep["source"]["animations"] == ["Walk"]
     a_doc, _ = document(src)
     b_doc, _ = document(out)
@@ -176,7 +176,7 @@ def test_gltf_with_external_bin_gives_gltf_with_bin(tmp_path):
     (folder / "fox data.bin").write_bytes(data)
     (folder / "fox.gltf").write_text(json.dumps(a_doc))
     out = tmp_path / "out" / "fox_done.gltf"
-    complete(folder / "fox.gltf", out, read_options={"first": True})
+    complete(folder / "fox.gltf", out, read_options=ReadOptions(first=True))
     b_doc = json.loads(out.read_text())
     assert b_doc["buffers"][0]["uri"] == "fox_done.bin" and (out.parent / "fox_done.bin").exists()
     assert validate(out)["fox_done.gltf"] == set()
@@ -272,7 +272,7 @@ def test_slightly_non_unit_rotations_are_normalised(tmp_path):
 def test_second_skin(tmp_path):
     src = ASSETS / "gltf" / "RobotExpressive.glb"
     out = tmp_path / "robot.glb"
-    rep = complete(src, out, read_options={"skin": 1, "animation": "Wave"}).report
+    rep = complete(src, out, read_options=ReadOptions(skin=1, animation="Wave")).report
     assert rep["source"]["skin"] == 1 and rep["source"]["skins"] == 2
     a_doc, _ = document(src)
     assert_keys_kept(src, out, [(a_doc["animations"].index(next(a for a in a_doc["animations"] if a["name"] == "Wave")),) * 2])

@@ -4,7 +4,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from conftest import ASSETS, SPLIT, ZIP, need_shared, split_names
+from helpers import ASSETS, SPLIT, ZIP, need_shared, split_names
 from tweenkit import formats, metrics, quat
 from tweenkit.clip import Clip, Skeleton, forward_kinematics
 from tweenkit.errors import RetargetError
@@ -192,9 +192,10 @@ def test_retarget_cli_writes_lafan1(cli, tmp_path):
     assert find_map(clip.skeleton).name == "lafan1"
 
 
+@pytest.mark.slow
 def test_lafan1_layout_export_of_the_whole_dataset(tmp_path):
     need_shared()
-    from tweenkit.export import export_lafan1_layout
+    from tweenkit.tasks.lafan1_layout import export_lafan1_layout
 
     out = tmp_path / "lafan1"
     summary = export_lafan1_layout(ZIP, out, SPLIT, workers=2)

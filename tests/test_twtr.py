@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import ZIP, need_shared, split_names
-from helpers import raw_block
+from helpers import SPLIT, ZIP, need_shared, raw_block, split_names
 from tweenkit.errors import CheckpointError
 from tweenkit.model import checkpoint
 from tweenkit.model.network import Twtr, TwtrConfig
@@ -36,7 +35,7 @@ dropout = 0.0
 def lafan_small(tmp_path_factory):
     """A few real Bandai-Namco clips retargeted and written in LaFAN1's layout."""
     need_shared()
-    from tweenkit.export import export_lafan1_layout
+    from tweenkit.tasks.lafan1_layout import export_lafan1_layout
 
     root = tmp_path_factory.mktemp("lafan_small")
     split = root / "split.json"
@@ -47,13 +46,14 @@ def lafan_small(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def real_windows(lafan_small):
-    from tweenkit.datasets import open_dataset
-    from tweenkit.lafan1_data import load_split
+    from tweenkit.tasks.datasets import open_dataset
+    from tweenkit.tasks.lafan1_cache import load_split
 
     os.environ.setdefault("TWEENKIT_CACHE", str(lafan_small.parent / "cache"))
     return load_split(open_dataset(lafan_small), "train", workers=1)
 
 
+@pytest.mark.slow
 def test_tiny_model_overfits_one_real_window(real_windows):
     from tweenkit.model.data import WindowSampler
     from tweenkit.model.losses import twtr_loss
@@ -125,13 +125,14 @@ def test_cli_reports_a_bad_checkpoint(cli, tmp_path, bandai_clips):
     assert res.exit_code == 1 and "no such checkpoint" in res.output and not (tmp_path / "o.bvh").exists()
 
 
+@pytest.mark.slow
 def test_torchrun_two_processes_train_one_step(lafan_small, tmp_path):
     cfg = tmp_path / "tiny.toml"
     cfg.write_text(TINY_TOML)
     torchrun = Path(sys.executable).with_name("torchrun")
     env = {**os.environ, "TWEENKIT_CACHE": str(lafan_small.parent / "cache"), "OMP_NUM_THREADS": "1"}
     run = subprocess.run(
-        [torchrun, "--nproc_per_node=2", "--master_port=29531", "-m", "tweenkit.cli", "-q", "train", "--data", lafan_small, "--out", tmp_path / "ddp", "--config", cfg, "--workers", "1"],
+        [torchrun, "--nproc_per_node=2", "--master_port=29531", "-m", "tweenkit.cli", "-q", "train", "--data", lafan_small, "-o", tmp_path / "ddp", "--config", cfg, "--workers", "1"],
         capture_output=True, text=True, env=env, timeout=600,
     )
     assert run.returncode == 0, run.stderr[-2000:]
@@ -144,18 +145,18 @@ def test_torchrun_two_processes_train_one_step(lafan_small, tmp_path):
 def test_packaged_model_beats_slerp_on_real_test_windows():
     """The default checkpoint, on benchmark windows from test clips it never saw."""
     need_shared()
-    from tweenkit.benchmark import evaluate
-    from tweenkit.datasets import open_dataset
-    from tweenkit.lafan1_data import center_and_face, load_split, position_stats, windows
+    from tweenkit.tasks.benchmark import evaluate
+    from tweenkit.tasks.datasets import open_dataset
     from tweenkit.methods.baselines import Slerp
     from tweenkit.methods.twtr import TwtrMethod
-    from conftest import SPLIT
+    from tweenkit.tasks.lafan1_cache import load_split
+    from tweenkit.tasks.protocol import evaluation_windows, position_stats
 
     model = TwtrMethod.load()
     ds = open_dataset(ZIP, SPLIT)
     ds.splits = {"test": split_names("test")[::8]}
     test = load_split(ds, "test", workers=1)
-    rot, pos = center_and_face(*windows(test, 65, 40), test.skeleton.parents)
+    rot, pos = evaluation_windows(test)
     mean, std = position_stats(rot, pos, test.skeleton.parents)
     for n in (5, 15, 30):
         ours = evaluate(model, rot, pos, n, mean, std, test.skeleton.parents)
@@ -174,7 +175,7 @@ def test_twtr_complete_keeps_keys_exact(cli, bandai_clips, tmp_path):
 
 
 def test_training_resumes_from_its_checkpoint(lafan_small, tmp_path, monkeypatch):
-    from tweenkit.model.train import TrainConfig, train
+    from tweenkit.tasks.train import TrainConfig, train
 
     monkeypatch.setenv("TWEENKIT_CACHE", str(lafan_small.parent / "cache"))
     cfg_path = tmp_path / "tiny.toml"

@@ -8,11 +8,11 @@ import pytest
 pxr = pytest.importorskip("pxr")
 from pxr import Ar, Sdf, Usd, UsdGeom, UsdSkel, UsdValidation  # noqa: E402
 
-from conftest import ASSETS  # noqa: E402
-from helpers import hierarchy, raw_block  # noqa: E402
+from helpers import ASSETS, hierarchy, raw_block
 from tweenkit import formats, quat  # noqa: E402
 from tweenkit.formats.usd import usd_diagnostics  # noqa: E402
 from tweenkit.keys import KeySpec  # noqa: E402
+from tweenkit.formats import ReadOptions, WriteOptions  # noqa: E402
 from tweenkit.pipeline import complete  # noqa: E402
 
 USD_ASSETS = sorted((ASSETS / "usd").glob("*.usd*"))
@@ -88,7 +88,7 @@ def test_every_skeleton_is_read():
         query = skeleton_of(open_stage(path), doc.info["skeleton"])
         assert clip.skeleton.num_joints == len(query.GetJointOrder()), path
         assert len(set(clip.skeleton.names)) == clip.skeleton.num_joints  # unique even where leaf names repeat
-        assert clip.meta["keyed"] and np.all(np.diff(clip.frame_times) > 0)
+        assert clip.meta.keyed and np.all(np.diff(clip.frame_times) > 0)
 
 
 @pytest.mark.parametrize("path", SKELETAL, ids=lambda p: p.name)
@@ -230,14 +230,14 @@ def test_several_skeletons_choice_is_reported(tmp_path, cli):
 def test_as_layer_and_new_animation(tmp_path):
     path = ASSETS / "usd" / "RiggedFigure_usdwg.usdz"
     layer = tmp_path / "over.usda"
-    complete(path, layer, write_options={"as_layer": True})
+    complete(path, layer, write_options=WriteOptions(as_layer=True))
     text = layer.read_text()
     assert "subLayers" in text and "Mesh" not in text  # a small override layer
     stage = open_stage(layer)
     assert len(skeleton_of(stage).GetAnimQuery().GetJointTransformTimeSamples()) == 31
     assert validation_errors(layer) <= validation_errors(path)
     new = tmp_path / "new.usda"
-    complete(path, new, write_options={"new_animation": "Tweened"})
+    complete(path, new, write_options=WriteOptions(new_animation="Tweened"))
     stage = open_stage(new)
     query = skeleton_of(stage)
     assert query.GetAnimQuery().GetPrim().GetName() == "Tweened"

@@ -11,11 +11,11 @@ Python API (the CLI is a thin layer over it)::
 from tweenkit.clip import Clip, Skeleton, forward_kinematics
 from tweenkit.errors import FormatError, TweenkitError, UsageError
 from tweenkit import formats
-from tweenkit.formats import Document, load, read, save, write
+from tweenkit.formats import Document, ReadOptions, WriteOptions, load, read, save, write
 from tweenkit.keys import KeySpec
-from tweenkit.pipeline import Completion, FileResult, complete, complete_clip, convert
-
-__version__ = "0.1.0"
+from tweenkit.meta import BvhLayout, ClipMeta
+from tweenkit.pipeline import Completion, FileResult, complete, complete_clip, convert, retarget_file
+from tweenkit.version import __version__
 
 __all__ = [
     "Clip",
@@ -30,6 +30,11 @@ __all__ = [
     "complete",
     "complete_clip",
     "convert",
+    "retarget_file",
+    "ReadOptions",
+    "WriteOptions",
+    "ClipMeta",
+    "BvhLayout",
     "Completion",
     "FileResult",
     "KeySpec",

@@ -3,14 +3,18 @@
 Exit codes (decided here, in :func:`run`): 0 success, 1 bad input file (or a failed
 file in a batch), 2 bad usage, 130 interrupted. Data goes to stdout, status and errors
 to stderr; an error is one line, ``error: FILE: message``, with a traceback only under
-``--verbose``.
+``--verbose``. The same flag means the same thing in every command: ``-o/--output``,
+``-f/--force``, ``--json`` (the report on stdout), ``--report FILE`` (the report as a file).
 """
 from __future__ import annotations
 
+import functools
+import inspect
+import json
 import os
 import sys
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Annotated, Callable, Optional
 
 import typer
 from rich.console import Console
@@ -42,6 +46,12 @@ def out_console() -> Console:
     return Console(no_color=not State.color or "NO_COLOR" in os.environ, highlight=False)
 
 
+def say(message: str) -> None:
+    """A status line on stderr (not under --quiet)."""
+    if not State.quiet:
+        err_console().print(message, markup=False, soft_wrap=True)
+
+
 def run(action: Callable[[], None]) -> None:
     """Run a command body; map library errors to one line and the documented exit code."""
     try:
@@ -60,57 +70,78 @@ def run(action: Callable[[], None]) -> None:
 
 @app.callback()
 def main_options(
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="Print only errors."),
-    verbose: bool = typer.Option(False, "--verbose", "-v", help="More detail; tracebacks on errors."),
-    no_color: bool = typer.Option(False, "--no-color", help="No colours (NO_COLOR is honoured too)."),
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print only errors.")] = False,
+    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="More detail; tracebacks on errors.")] = False,
+    no_color: Annotated[bool, typer.Option("--no-color", help="No colours (NO_COLOR is honoured too).")] = False,
 ) -> None:
     State.quiet, State.verbose, State.color = quiet, verbose, not no_color
 
 
-def _size(path: Path) -> str:
-    n = path.stat().st_size
-    return f"{n / 1e6:.2f} MB" if n >= 1e5 else f"{n / 1e3:.1f} kB"
+# --- options shared between commands -------------------------------------------------------
+
+InputFile = Annotated[Path, typer.Argument(help="Input clip (.bvh, .usd/.usda/.usdc/.usdz, .gltf/.glb).")]
+Output = Annotated[Path, typer.Option("--output", "-o", help="Output file; its extension picks the format.")]
+Force = Annotated[bool, typer.Option("--force", "-f", help="Overwrite existing outputs.")]
+JsonOut = Annotated[bool, typer.Option("--json", help="Print the report as JSON on stdout.")]
+ReportFile = Annotated[Optional[Path], typer.Option("--report", help="Write the JSON report here.")]
+MapChoice = Annotated[Optional[str], typer.Option("--map", help="Retarget map name or TOML path (default: detected from the joint names).")]
+Checkpoint = Annotated[Optional[Path], typer.Option("--checkpoint", help="TWTR weights (default: the packaged model).")]
+Data = Annotated[Path, typer.Option("--data", help="Folder or zip of BVH clips (LaFAN1 layout, or any with --split).")]
+Split = Annotated[Optional[Path], typer.Option("--split", help="Split JSON (not needed for LaFAN1's own layout).")]
+Workers = Annotated[int, typer.Option("--workers", help="Processes for loading and retargeting.")]
+
+_FORMAT_OPTIONS = {  # name -> (annotation, default, read or write)
+    "skeleton": (Annotated[Optional[str], typer.Option("--skeleton", help="USD: the Skeleton prim path to read (default: the first with an animation).")], None, "read"),
+    "animation": (Annotated[Optional[str], typer.Option("--animation", help="glTF: the animation to read, by name or index (default: all).")], None, "read"),
+    "first": (Annotated[bool, typer.Option("--first", help="glTF: read only the first animation.")], False, "read"),
+    "skin": (Annotated[Optional[int], typer.Option("--skin", help="glTF: the skin (index) whose joints are animated (default: 0).")], None, "read"),
+    "new_animation": (Annotated[Optional[str], typer.Option("--new-animation", help="USD out: author a new SkelAnimation NAME instead of replacing the source's.")], None, "write"),
+    "as_layer": (Annotated[bool, typer.Option("--as-layer", help="USD out: write an override layer that sublayers the input instead of a whole stage.")], False, "write"),
+    "keep_original": (Annotated[bool, typer.Option("--keep-original", help="glTF out: keep the source animation and add the result as NAME-tweened.")], False, "write"),
+}
 
 
-# Options of the file formats, shared by `complete` and `convert`.
-SkeletonOpt = typer.Option(None, "--skeleton", help="USD: the Skeleton prim path to read (default: the first with an animation).")
-AnimationOpt = typer.Option(None, "--animation", help="glTF: the animation to read, by name or index (default: all).")
-FirstOpt = typer.Option(False, "--first", help="glTF: read only the first animation.")
-SkinOpt = typer.Option(None, "--skin", help="glTF: the skin (index) whose joints are animated (default: 0).")
-NewAnimationOpt = typer.Option(None, "--new-animation", help="USD out: author a new SkelAnimation NAME instead of replacing the source's.")
-AsLayerOpt = typer.Option(False, "--as-layer", help="USD out: write an override layer that sublayers the input instead of a whole stage.")
-KeepOriginalOpt = typer.Option(False, "--keep-original", help="glTF out: keep the source animation and add the result as NAME-tweened.")
+def format_options(command: Callable) -> Callable:
+    """Give a command the formats' options (``--skeleton``, ``--animation``, ... ``--keep-original``);
+    it receives them as ``read_options`` (:class:`ReadOptions`) and ``write_options`` (:class:`WriteOptions`)."""
+    from tweenkit.formats.options import ReadOptions, WriteOptions
+
+    @functools.wraps(command)
+    def wrapper(**kwargs):
+        chosen = {name: kwargs.pop(name) for name in _FORMAT_OPTIONS}
+        read = ReadOptions(**{k: v for k, v in chosen.items() if _FORMAT_OPTIONS[k][2] == "read"})
+        write = WriteOptions(**{k: v for k, v in chosen.items() if _FORMAT_OPTIONS[k][2] == "write"})
+        return command(**kwargs, read_options=read, write_options=write)
+
+    own = [p for p in inspect.signature(command, eval_str=True).parameters.values() if p.name not in ("read_options", "write_options")]
+    added = [inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY, default=d, annotation=a) for n, (a, d, _) in _FORMAT_OPTIONS.items()]
+    wrapper.__signature__ = inspect.Signature(own + added)
+    return wrapper
 
 
-def _format_options(skeleton, animation, first, skin, new_animation, as_layer, keep_original) -> tuple[dict, dict]:
-    read = {"skeleton": skeleton, "animation": animation, "first": first, "skin": skin}
-    write = {"new_animation": new_animation, "as_layer": as_layer, "keep_original": keep_original}
-    return read, write
+# --- commands ------------------------------------------------------------------------------
 
 
 @app.command()
+@format_options
 def complete(
-    input: Path = typer.Argument(..., help="Input clip (.bvh, .usd/.usda/.usdc/.usdz, .gltf/.glb)."),
-    output: Path = typer.Option(..., "--output", "-o", help="Output file; its extension picks the format."),
-    method: str = typer.Option("slerp", "--method", "-m", help="zerovel, lerp, slerp or twtr."),
-    keys: Optional[str] = typer.Option(None, "--keys", help="Key frame indices, e.g. 0,15,30 (USD/glTF: every sample is a key unless this says otherwise)."),
-    every: Optional[int] = typer.Option(None, "--every", help="Every Nth frame is a key, plus the last."),
-    context: Optional[int] = typer.Option(None, "--context", help="Benchmark style: K context keys ..."),
-    gap: Optional[int] = typer.Option(None, "--gap", help="... then G unknown frames and one target key, repeated."),
-    fps: Optional[float] = typer.Option(None, "--fps", help="Resample: output at F frames per second over the key range; with no key option every input frame is a key (USD default: the stage's rate; glTF: 30)."),
-    smooth: int = typer.Option(0, "--smooth", help="Moving-average window (frames) applied to generated frames; keys stay exact."),
-    report: Optional[Path] = typer.Option(None, "--report", help="Write the JSON report here."),
-    stats: Optional[Path] = typer.Option(None, "--stats", help="JSON with position mean/std for L2P (default: the clip's own)."),
-    checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", help="TWTR weights (default: the packaged model)."),
-    force: bool = typer.Option(False, "--force", "-f", help="Overwrite an existing output."),
-    json_out: bool = typer.Option(False, "--json", help="Print the report as JSON on stdout."),
-    skeleton: Optional[str] = SkeletonOpt,
-    animation: Optional[str] = AnimationOpt,
-    first: bool = FirstOpt,
-    skin: Optional[int] = SkinOpt,
-    new_animation: Optional[str] = NewAnimationOpt,
-    as_layer: bool = AsLayerOpt,
-    keep_original: bool = KeepOriginalOpt,
+    input: InputFile,
+    output: Output,
+    method: Annotated[str, typer.Option("--method", "-m", help="zerovel, lerp, slerp or twtr.")] = "slerp",
+    keys: Annotated[Optional[str], typer.Option("--keys", help="Key frame indices, e.g. 0,15,30 (USD/glTF: every sample is a key unless this says otherwise).")] = None,
+    every: Annotated[Optional[int], typer.Option("--every", help="Every Nth frame is a key, plus the last.")] = None,
+    context: Annotated[Optional[int], typer.Option("--context", help="Benchmark style: K context keys ...")] = None,
+    gap: Annotated[Optional[int], typer.Option("--gap", help="... then G unknown frames and one target key, repeated.")] = None,
+    fps: Annotated[Optional[float], typer.Option("--fps", help="Resample: output at F frames per second over the key range; with no key option every input frame is a key (USD default: the stage's rate; glTF: 30).")] = None,
+    smooth: Annotated[int, typer.Option("--smooth", help="Moving-average window (frames) applied to generated frames; keys stay exact.")] = 0,
+    map_choice: MapChoice = None,
+    report: ReportFile = None,
+    stats: Annotated[Optional[Path], typer.Option("--stats", help="JSON with position mean/std for L2P (default: the clip's own).")] = None,
+    checkpoint: Checkpoint = None,
+    force: Force = False,
+    json_out: JsonOut = False,
+    read_options=None,
+    write_options=None,
 ) -> None:
     """Complete a clip from its key frames and write it with a metrics report.
 
@@ -122,8 +153,9 @@ def complete(
         from tweenkit.pipeline import complete as do_complete
 
         spec = KeySpec(parse_keys(keys) if keys is not None else None, every, context, gap)
-        read, write = _format_options(skeleton, animation, first, skin, new_animation, as_layer, keep_original)
-        result = do_complete(input, output, spec, method, fps, smooth, report, stats, checkpoint, force, read, write)
+        result = do_complete(input, output, keys=spec, method=method, map_choice=map_choice, fps=fps, smooth=smooth,
+                             report_path=report, stats_path=stats, checkpoint=checkpoint, force=force,
+                             read_options=read_options, write_options=write_options)
         _print_report(result.report, json_out)
         _done_line(input, output)
 
@@ -131,18 +163,14 @@ def complete(
 
 
 @app.command()
+@format_options
 def convert(
-    input: Path = typer.Argument(..., help="Input file (.bvh, .usd/.usda/.usdc/.usdz, .gltf/.glb)."),
-    output: Path = typer.Option(..., "--output", "-o", help="Output file; its extension picks the format."),
-    force: bool = typer.Option(False, "--force", "-f", help="Overwrite an existing output."),
-    json_out: bool = typer.Option(False, "--json", help="Print what was converted as JSON on stdout."),
-    skeleton: Optional[str] = SkeletonOpt,
-    animation: Optional[str] = AnimationOpt,
-    first: bool = FirstOpt,
-    skin: Optional[int] = SkinOpt,
-    new_animation: Optional[str] = NewAnimationOpt,
-    as_layer: bool = AsLayerOpt,
-    keep_original: bool = KeepOriginalOpt,
+    input: InputFile,
+    output: Output,
+    force: Force = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print what was converted as JSON on stdout.")] = False,
+    read_options=None,
+    write_options=None,
 ) -> None:
     """Convert between BVH, USD and glTF, frame for frame (no in-betweening).
 
@@ -152,33 +180,32 @@ def convert(
     def body() -> None:
         from tweenkit.pipeline import convert as do_convert
 
-        read, write = _format_options(skeleton, animation, first, skin, new_animation, as_layer, keep_original)
-        result = do_convert(input, output, force, read, write)
+        result = do_convert(input, output, force=force, read_options=read_options, write_options=write_options)
         if json_out:
-            import json
-
             print(json.dumps(result.report, indent=2))
         _done_line(input, output)
 
     run(body)
 
 
+def _size(path: Path) -> str:
+    n = path.stat().st_size
+    return f"{n / 1e6:.2f} MB" if n >= 1e5 else f"{n / 1e3:.1f} kB"
+
+
 def _done_line(input: Path, output: Path) -> None:
-    if not State.quiet:
-        err_console().print(f"{input} ({_size(input)}) -> {output} ({_size(output)})", markup=False, soft_wrap=True)
+    say(f"{input} ({_size(input)}) -> {output} ({_size(output)})")
 
 
 def _print_report(rep: dict, as_json: bool) -> None:
     if as_json:
-        import json
-
         print(json.dumps(rep, indent=2))
         return
     if State.quiet:
         return
     source = rep.get("source", {})
     if "skeleton" in source and len(source.get("skeletons", [])) > 1:
-        err_console().print(f"skeleton {source['skeleton']} ({source['skeleton_choice']}; the stage has {len(source['skeletons'])})", markup=False)
+        say(f"skeleton {source['skeleton']} ({source['skeleton_choice']}; the stage has {len(source['skeletons'])})")
     for clip in rep.get("clips", [rep]):
         name = f"{clip['name']}: " if clip.get("name") and "clips" in rep else ""
         table = Table(title=f"{name}{clip['method']}: {clip['frames_generated']} of {clip['frames']} frames generated")
@@ -195,29 +222,34 @@ def _print_report(rep: dict, as_json: bool) -> None:
 
 @app.command()
 def benchmark(
-    data: Path = typer.Option(..., "--data", help="Folder or zip of BVH clips (LaFAN1 layout, or any with --split)."),
-    split: Optional[Path] = typer.Option(None, "--split", help="Split JSON (not needed for LaFAN1's own layout)."),
-    methods: str = typer.Option("zerovel,slerp", "--methods", help="Comma-separated methods, any that complete accepts."),
-    lengths: str = typer.Option("5,15,30,45", "--lengths", help="Transition lengths."),
-    checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", help="TWTR weights (default: the packaged model)."),
-    json_path: Optional[Path] = typer.Option(None, "--json", help="Write every number here."),
-    workers: int = typer.Option(2, "--workers", help="Processes for loading and retargeting."),
+    data: Data,
+    split: Split = None,
+    methods: Annotated[str, typer.Option("--methods", help="Comma-separated methods, any that complete accepts.")] = "zerovel,slerp",
+    lengths: Annotated[str, typer.Option("--lengths", help="Transition lengths.")] = "5,15,30,45",
+    checkpoint: Checkpoint = None,
+    report: ReportFile = None,
+    json_out: JsonOut = False,
+    workers: Workers = 2,
 ) -> None:
     """The LaFAN1 benchmark (the paper's Table 1): L2Q, L2P and NPSS per method and transition length.
 
-    Example: tweenkit benchmark --data bandai-namco-motion-2.zip --split bandai-namco-motion-2.split.json --json bench.json
+    Example: tweenkit benchmark --data bandai-namco-motion-2.zip --split bandai-namco-motion-2.split.json --report bench.json
     """
 
     def body() -> None:
-        from tweenkit.benchmark import run_benchmark
+        from tweenkit.atomic import write_json
         from tweenkit.keys import parse_keys
-        from tweenkit.pipeline import write_json
+        from tweenkit.tasks.benchmark import run_benchmark
 
         with _progress() as update:
-            result = run_benchmark(data, split, [m.strip() for m in methods.split(",") if m.strip()], parse_keys(lengths), checkpoint, update, workers)
-        if json_path:
-            write_json(result.to_json(), json_path)
-        _print_table(result)
+            result = run_benchmark(data, split, [m.strip() for m in methods.split(",") if m.strip()], parse_keys(lengths),
+                                   checkpoint=checkpoint, progress=update, workers=workers)
+        if report:
+            write_json(result.to_json(), report)
+        if json_out:
+            print(json.dumps(result.to_json(), indent=2))
+        else:
+            _print_table(result)
 
     run(body)
 
@@ -254,8 +286,8 @@ class _progress:
             if stage not in self.tasks:
                 self.tasks[stage] = self.bar.add_task(stage, total=total)
             self.bar.update(self.tasks[stage], completed=done)
-        elif done == total and not State.quiet:
-            err_console().print(f"{stage}: {total} done", markup=False)
+        elif done == total:
+            say(f"{stage}: {total} done")
 
     def __exit__(self, *exc) -> None:
         if self.bar:
@@ -264,13 +296,13 @@ class _progress:
 
 @app.command()
 def retarget(
-    input: Path = typer.Argument(..., help="A clip, or a folder/zip of clips with --layout lafan1."),
-    output: Path = typer.Option(..., "--output", "-o", help="Output BVH (or folder with --layout lafan1)."),
-    map_choice: Optional[str] = typer.Option(None, "--map", help="Retarget map name or TOML path (default: detected)."),
-    layout: Optional[str] = typer.Option(None, "--layout", help="'lafan1': write a whole dataset as {action}_{subject}.bvh."),
-    split: Optional[Path] = typer.Option(None, "--split", help="Split JSON for --layout lafan1 (train -> subject1-4, test -> subject5)."),
-    force: bool = typer.Option(False, "--force", "-f", help="Overwrite existing outputs."),
-    workers: int = typer.Option(2, "--workers", help="Processes for a dataset."),
+    input: Annotated[Path, typer.Argument(help="A clip, or a folder/zip of clips with --layout lafan1.")],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Output clip (its extension picks the format), or a folder with --layout lafan1.")],
+    map_choice: MapChoice = None,
+    layout: Annotated[Optional[str], typer.Option("--layout", help="'lafan1': write a whole dataset as {action}_{subject}.bvh.")] = None,
+    split: Annotated[Optional[Path], typer.Option("--split", help="Split JSON for --layout lafan1 (train -> subject1-4, test -> subject5).")] = None,
+    force: Force = False,
+    workers: Annotated[int, typer.Option("--workers", help="Processes for a dataset.")] = 2,
 ) -> None:
     """Retarget a clip (or a dataset) onto the 22-joint LaFAN1 skeleton.
 
@@ -278,26 +310,19 @@ def retarget(
     """
 
     def body() -> None:
-        from tweenkit import formats
-        from tweenkit.retarget import retargeter_for
-
         if layout is None:
-            if output.exists() and not force:
-                raise UsageError("output exists (use --force to overwrite)", output)
-            clip = formats.read(input)
-            rt = retargeter_for(clip, map_choice, input)
-            formats.write(rt.to_lafan1(clip), output)
-            if not State.quiet:
-                err_console().print(f"{input} ({rt.map.name} map) -> {output} (LaFAN1, {clip.num_frames} frames)", markup=False)
+            from tweenkit.pipeline import retarget_file
+
+            rep = retarget_file(input, output, map_choice=map_choice, force=force).report
+            say(f"{input} ({rep['map']} map) -> {output} (LaFAN1, {rep['frames']} frames)")
             return
-        from tweenkit.export import export_lafan1_layout
+        from tweenkit.tasks.lafan1_layout import export_lafan1_layout
 
         if layout != "lafan1":
             raise UsageError(f"unknown layout {layout!r} (only 'lafan1')")
         with _progress() as update:
             summary = export_lafan1_layout(input, output, split, map_choice, workers, force, update)
-        if not State.quiet:
-            err_console().print(f"{summary['written']} clips written to {output}, {summary['failed']} failed", markup=False)
+        say(f"{summary['written']} clips written to {output}, {summary['failed']} failed")
         if summary["failed"]:
             raise typer.Exit(1)
 
@@ -306,36 +331,53 @@ def retarget(
 
 @app.command()
 def train(
-    data: Path = typer.Option(..., "--data", help="Folder or zip of BVH clips (retargeted to LaFAN1 with the maps)."),
-    split: Optional[Path] = typer.Option(None, "--split", help="Split JSON (not needed for LaFAN1's own layout)."),
-    out: Path = typer.Option(..., "--out", help="Checkpoint folder; an existing one is resumed."),
-    config: Optional[Path] = typer.Option(None, "--config", help="TOML with [train], [model], [mix] settings."),
-    steps: Optional[int] = typer.Option(None, "--steps", help="Override the number of training steps."),
-    workers: int = typer.Option(2, "--workers", help="Processes for loading and retargeting."),
+    data: Data,
+    output: Annotated[Path, typer.Option("--output", "-o", help="Checkpoint folder; an existing one is resumed.")],
+    split: Split = None,
+    config: Annotated[Optional[Path], typer.Option("--config", help="TOML with [train], [model], [mix] and [augment] settings.")] = None,
+    steps: Annotated[Optional[int], typer.Option("--steps", help="Override the number of training steps.")] = None,
+    workers: Workers = 2,
 ) -> None:
     """Train TWTR (resumable; CUDA when present; DDP under torchrun).
 
-    Example: tweenkit train --data bandai-namco-motion-2.zip --split bandai-namco-motion-2.split.json --out runs/twtr
+    Example: tweenkit train --data bandai-namco-motion-2.zip --split bandai-namco-motion-2.split.json -o runs/twtr
     """
 
     def body() -> None:
-        from tweenkit.model.train import TrainConfig, train as do_train
+        from tweenkit.tasks.train import TrainConfig, train as do_train
 
         cfg = TrainConfig.from_file(config)
         if steps is not None:
             cfg.steps = steps
         with _progress() as update:
-            last = do_train(data, split, out, cfg, lambda s, n, rec: update("training", s, n))
-        if not State.quiet:
-            shown = ", ".join(f"{k} {v:.4g}" for k, v in last.items() if isinstance(v, float))
-            err_console().print(f"{out}: step {last.get('step')}: {shown}", markup=False)
+            last = do_train(data, split, output, cfg, lambda s, n, rec: update("training", s, n), workers=workers)
+        shown = ", ".join(f"{k} {v:.4g}" for k, v in last.items() if isinstance(v, float))
+        say(f"{output}: step {last.get('step')}: {shown}")
 
     run(body)
 
 
+# Old spellings still accepted: (command, old flag) -> new flag. A value after benchmark's old
+# `--json FILE` is a file name, which is what `--report` now takes.
+DEPRECATED = {("train", "--out"): "--output", ("benchmark", "--json"): "--report"}
+
+
+def _modernise(argv: list[str]) -> list[str]:
+    """Rewrite deprecated flags in ``argv`` (with a note on stderr)."""
+    command = next((a for a in argv if a in {c.name or c.callback.__name__ for c in app.registered_commands}), None)
+    out = list(argv)
+    for i, a in enumerate(argv):
+        new = DEPRECATED.get((command, a))
+        if new is None or (a == "--json" and (i + 1 >= len(argv) or argv[i + 1].startswith("-"))):
+            continue
+        out[i] = new
+        print(f"note: {command} {a} is now {new}", file=sys.stderr)
+    return out
+
+
 def main() -> None:
     """Console-script entry point."""
-    app()
+    app(args=_modernise(sys.argv[1:]), prog_name="tweenkit")
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ import numpy as np
 
 from tweenkit import quat
 from tweenkit.errors import FormatError
+from tweenkit.meta import ClipMeta
 
 LAFAN1_JSON = Path(__file__).parent / "data" / "lafan1_skeleton.json"
 
@@ -75,8 +76,8 @@ class Clip:
         translation holds its rest offset. ``positions[:, 0]`` is the root trajectory.
     fps : frames per second (nominal, when ``times`` is given).
     translated : (J,) bool, which joints carry animated translation (BVH position channels).
-    meta : format-specific data a writer needs to reproduce the source file; ``meta["keyed"]``
-        marks a clip whose every frame is a key (USD time samples, glTF sampler keys).
+    meta : what the clip carries besides its poses (:class:`tweenkit.meta.ClipMeta`): its name,
+        whether every frame is a key, the BVH layout a writer reproduces, ...
     times : (T,) float64 seconds of each frame, for formats whose samples need not be evenly
         spaced (USD, glTF); None means ``arange(T) / fps``.
     """
@@ -86,7 +87,7 @@ class Clip:
     positions: np.ndarray
     fps: float = 30.0
     translated: np.ndarray | None = None
-    meta: dict[str, Any] = field(default_factory=dict)
+    meta: ClipMeta = field(default_factory=ClipMeta)
     times: np.ndarray | None = None
 
     def __post_init__(self) -> None:
@@ -128,7 +129,7 @@ class Clip:
     def frames(self, index: np.ndarray | slice) -> "Clip":
         """A clip made of the selected frames."""
         times = None if self.times is None else self.times[index]
-        return self.replace(rotations=self.rotations[index], positions=self.positions[index], times=times)
+        return self.replace(rotations=self.rotations[index], positions=self.positions[index], times=times, meta=self.meta.frames(index))
 
     def global_transforms(self) -> tuple[np.ndarray, np.ndarray]:
         """Global rotations (T, J, 4) and positions (T, J, 3)."""

@@ -1,7 +1,8 @@
 """``complete()``: read -> (retarget) -> fill -> (smooth) -> (retarget back) -> write + report.
 
-The CLI's ``complete`` command is a thin wrapper over :func:`complete`; scripts call it
-directly or use :func:`complete_clip` on a clip they already hold.
+The CLI's ``complete``, ``convert`` and ``retarget`` commands are thin wrappers over
+:func:`complete`, :func:`convert` and :func:`retarget_file`; scripts call them directly or use
+:func:`complete_clip` on a clip they already hold.
 """
 from __future__ import annotations
 
@@ -14,11 +15,16 @@ from typing import Any
 import numpy as np
 
 from tweenkit import formats, metrics, quat
-from tweenkit.clip import Clip
+from tweenkit.atomic import write_json
+from tweenkit.clip import Clip, forward_kinematics
 from tweenkit.errors import FormatError, UsageError, about
+from tweenkit.formats import ReadOptions, WriteOptions
 from tweenkit.keys import KeySpec
+from tweenkit.meta import BvhLayout
 from tweenkit.methods import Keyframes, Method, get_method
-from tweenkit.methods.base import key_output_frames, segments
+from tweenkit.methods.baselines import Slerp
+from tweenkit.retarget import retargeter_for
+from tweenkit.timeline import key_output_frames, segments
 
 
 KEY_SNAP_S = 1e-4  # seconds: closer than this to a key, a new frame would be a duplicate of it
@@ -77,11 +83,31 @@ def fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.ndarray) -> 
     return rot, pos, out_idx
 
 
+def retargeted_fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.ndarray,
+                    map_choice: str | Path | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fill on LaFAN1 with ``method`` and bring the result back onto the clip's skeleton.
+
+    Source joints without a LaFAN1 counterpart are SLERPed between their own keys; the
+    output at every key is the user's own key pose.
+    """
+    rt = retargeter_for(clip, map_choice)
+    lafan = rt.to_lafan1(clip)
+    l_rot, l_pos, _ = fill(lafan, key_idx, method, times)
+    fb_rot, fb_pos, out_keys = fill(clip, key_idx, Slerp(), times)
+    rot, pos = rt.from_lafan1(l_rot, l_pos, fb_rot, fb_pos)
+    # fill() put the user's key poses, bit for bit, at out_keys of the fallback: keep those.
+    rot[out_keys] = fb_rot[out_keys]
+    pos[out_keys] = fb_pos[out_keys]
+    return rot, pos, out_keys
+
+
 def _own_keys(clip: Clip, channel: str, key_idx: np.ndarray) -> np.ndarray | None:
-    """Each joint's own ``channel`` keys among ``key_idx`` (``clip.meta["key_mask"][channel]``, (T, J));
+    """Each joint's own ``channel`` keys among ``key_idx`` (from ``clip.meta.key_mask``, (T, J));
     a joint with none among them counts every key as its own."""
-    mask = clip.meta.get("key_mask", {}).get(channel)
-    if mask is None or mask.shape != (clip.num_frames, clip.skeleton.num_joints):
+    if clip.meta.key_mask is None:
+        return None
+    mask = clip.meta.key_mask.of(channel)
+    if mask.shape != (clip.num_frames, clip.skeleton.num_joints):
         return None
     own = mask[key_idx].copy()
     own[:, ~own.any(axis=0)] = True
@@ -92,6 +118,8 @@ def complete_clip(
     clip: Clip,
     keys: KeySpec | np.ndarray,
     method: str | Method = "slerp",
+    *,
+    map_choice: str | Path | None = None,
     fps: float | None = None,
     smooth: int = 0,
     stats: metrics.PositionStats | None = None,
@@ -100,29 +128,27 @@ def complete_clip(
 ) -> Completion:
     """Complete ``clip`` from its key frames. ``keys`` is a KeySpec or an index array.
 
-    A clip whose every frame is a key (``clip.meta["keyed"]``: USD samples, glTF keys) needs no
-    key option; its output is sampled at ``fps``, by default the file's own rate."""
+    A clip whose every frame is a key (``clip.meta.keyed``: USD samples, glTF keys) needs no
+    key option; its output is sampled at ``fps``, by default the file's own rate.
+    ``map_choice`` names the retarget map for methods on LaFAN1 (default: detected)."""
     start = time.perf_counter()
-    keyed = bool(clip.meta.get("keyed"))
+    keyed = clip.meta.keyed
     if isinstance(keys, KeySpec):
         if keys.is_empty() and fps is None and not keyed:
             raise UsageError("say which frames are keys: --keys, --every or --context/--gap (or --fps to resample a key-only file)")
         key_idx = keys.resolve(clip.num_frames)
         if keys.is_empty() and keyed and fps is None:
-            fps = float(clip.meta.get("default_fps", clip.fps))
+            fps = float(clip.meta.default_fps or clip.fps)
     else:
         key_idx = np.asarray(keys, dtype=np.int64)
     m = get_method(method, checkpoint) if isinstance(method, str) else method
     times, out_fps = _output_times(clip, key_idx, fps, exact_key_times)
     if m.needs_lafan1:
-        from tweenkit.retarget import retargeted_fill
-
-        rot, pos, out_keys = retargeted_fill(clip, key_idx, m, times)
+        rot, pos, out_keys = retargeted_fill(clip, key_idx, m, times, map_choice)
     else:
         rot, pos, out_keys = fill(clip, key_idx, m, times)
-    meta = {k: v for k, v in clip.meta.items() if k not in ("keyed", "key_mask")}
-    if "bvh" in meta:
-        meta["bvh"] = _bvh_reference(meta["bvh"], key_idx, clip.frame_times[key_idx], times)
+    bvh = _bvh_reference(clip.meta.bvh, key_idx, clip.frame_times[key_idx], times) if clip.meta.bvh else None
+    meta = clip.meta.replace(keyed=False, key_mask=None, bvh=bvh)
     out = clip.replace(rotations=rot, positions=pos, fps=out_fps, meta=meta, times=times)
     if smooth:
         from tweenkit.methods.smoothing import smooth_clip
@@ -135,15 +161,15 @@ def complete_clip(
     return result
 
 
-def _bvh_reference(bvh_meta: dict, key_idx: np.ndarray, key_times: np.ndarray, times: np.ndarray) -> dict:
+def _bvh_reference(layout: BvhLayout, key_idx: np.ndarray, key_times: np.ndarray, times: np.ndarray) -> BvhLayout:
     """Euler angles the BVH writer should stay near: the keys' own values, interpolated between keys."""
-    ref = bvh_meta.get("euler_reference")
+    ref = layout.euler_reference
     if ref is None:
-        return bvh_meta
+        return layout
     ref_k = ref[key_idx]
     i, a = segments(key_times, times)
     interp = ref_k[i] + a[:, None, None] * (ref_k[np.minimum(i + 1, len(ref_k) - 1)] - ref_k[i])
-    return {**bvh_meta, "euler_reference": interp}
+    return layout.replace(euler_reference=interp)
 
 
 def report(result: Completion, stats: metrics.PositionStats | None = None) -> dict[str, Any]:
@@ -189,8 +215,6 @@ def report(result: Completion, stats: metrics.PositionStats | None = None) -> di
 
 def forward_global(rotations: np.ndarray, positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Global rotations (sign-continuous over time) and positions."""
-    from tweenkit.clip import forward_kinematics
-
     grot, gpos = forward_kinematics(rotations, positions, parents)
     return quat.make_continuous(grot), gpos
 
@@ -225,70 +249,69 @@ class FileResult:
 
 
 def _check_paths(input: Path, output: Path, force: bool) -> None:
-    if output.exists() and not force:
-        raise UsageError("output exists (use --force to overwrite)", output)
     if output.exists() and output.resolve() == input.resolve():
         raise UsageError("output would overwrite the input", output)
+    if output.exists() and not force:
+        raise UsageError("output exists (use --force to overwrite)", output)
 
 
 def complete(
     input: str | Path,
     output: str | Path,
+    *,
     keys: KeySpec | None = None,
     method: str = "slerp",
+    map_choice: str | Path | None = None,
     fps: float | None = None,
     smooth: int = 0,
     report_path: str | Path | None = None,
     stats_path: str | Path | None = None,
     checkpoint: str | Path | None = None,
     force: bool = False,
-    read_options: dict[str, Any] | None = None,
-    write_options: dict[str, Any] | None = None,
+    read_options: ReadOptions | None = None,
+    write_options: WriteOptions | None = None,
 ) -> FileResult:
-    """Read ``input``, complete each clip in it, write ``output`` (format from its extension) and the JSON report.
-
-    ``read_options``/``write_options`` are the formats' choices (``skeleton``, ``animation``,
-    ``first``, ``skin``; ``new_animation``, ``as_layer``, ``keep_original``)."""
+    """Read ``input``, complete each clip in it, write ``output`` (format from its extension) and the JSON report."""
     input, output = Path(input), Path(output)
     _check_paths(input, output, force)
     stats = load_stats(stats_path) if stats_path else None
-    doc = formats.load(input, **(read_options or {}))
+    doc = formats.load(input, read_options)
     exact = formats.extension(output) != "bvh"  # BVH frames are evenly spaced; other formats keep off-grid keys
     spec = keys or KeySpec()
     with about(input):
-        done = [complete_clip(c, spec, method, fps, smooth, stats, checkpoint, exact) for c in doc.clips]
-    formats.save(doc.with_clips([d.clip for d in done]), output, **(write_options or {}))
+        done = [complete_clip(c, spec, method, map_choice=map_choice, fps=fps, smooth=smooth, stats=stats,
+                              checkpoint=checkpoint, exact_key_times=exact) for c in doc.clips]
+    formats.save(doc.with_clips([d.clip for d in done]), output, write_options)
     head = {"input": str(input), "output": str(output), "key_spec": spec.describe(), "source": doc.info}
     if len(done) == 1:
         report = {**head, **done[0].report}
     else:
-        report = {**head, "clips": [{"name": c.meta.get("name"), **d.report} for c, d in zip(doc.clips, done)]}
+        report = {**head, "clips": [{"name": c.meta.name, **d.report} for c, d in zip(doc.clips, done)]}
     if report_path:
         write_json(report, report_path)
     return FileResult(input, output, done, report)
 
 
-def convert(input: str | Path, output: str | Path, force: bool = False,
-            read_options: dict[str, Any] | None = None, write_options: dict[str, Any] | None = None) -> FileResult:
+def convert(input: str | Path, output: str | Path, *, force: bool = False,
+            read_options: ReadOptions | None = None, write_options: WriteOptions | None = None) -> FileResult:
     """Write ``input``'s clips in ``output``'s format, frame for frame, with no in-betweening."""
     input, output = Path(input), Path(output)
     _check_paths(input, output, force)
-    doc = formats.load(input, **(read_options or {}))
-    formats.save(doc, output, **(write_options or {}))
-    clips = [{"name": c.meta.get("name"), "frames": c.num_frames, "joints": c.skeleton.num_joints} for c in doc.clips]
+    doc = formats.load(input, read_options)
+    formats.save(doc, output, write_options)
+    clips = [{"name": c.meta.name, "frames": c.num_frames, "joints": c.skeleton.num_joints} for c in doc.clips]
     return FileResult(input, output, [], {"input": str(input), "output": str(output), "source": doc.info, "clips": clips})
 
 
-def write_json(data: dict, path: str | Path) -> None:
-    """Write JSON atomically."""
-    import os
-    import tempfile
-
-    from tweenkit.formats import publish
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=2)
-    publish(tmp, path)
+def retarget_file(input: str | Path, output: str | Path, *, map_choice: str | Path | None = None, force: bool = False,
+             read_options: ReadOptions | None = None) -> FileResult:
+    """Write ``input``'s (first) clip retargeted onto the LaFAN1 skeleton, in ``output``'s format."""
+    input, output = Path(input), Path(output)
+    _check_paths(input, output, force)
+    clip = formats.read(input, read_options)
+    with about(input):
+        rt = retargeter_for(clip, map_choice, input)
+        lafan = rt.to_lafan1(clip)
+    formats.write(lafan, output)
+    report = {"input": str(input), "output": str(output), "map": rt.map.name, "frames": clip.num_frames}
+    return FileResult(input, output, [], report)

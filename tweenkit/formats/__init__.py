@@ -9,15 +9,15 @@ half-written output. ``read``/``write`` are the one-clip shorthands.
 """
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Any, Callable
 
+from tweenkit.atomic import atomic_path
 from tweenkit.clip import Clip
 from tweenkit.errors import FormatError, UsageError, about
 from tweenkit.formats import bvh, gltf, usd
 from tweenkit.formats.document import Document
+from tweenkit.formats.options import ReadOptions, WriteOptions
 
 
 Reader = Callable[..., Document]
@@ -29,20 +29,12 @@ READ_OPTIONS = {**{e: usd.READ_OPTIONS for e in usd.readers}, **{e: gltf.READ_OP
 WRITE_OPTIONS = {**{e: usd.WRITE_OPTIONS for e in usd.writers}, **{e: gltf.WRITE_OPTIONS for e in gltf.writers}}
 
 
-def publish(tmp: str | Path, path: Path) -> None:
-    """Give a finished temporary file the usual permissions (umask) and move it into place."""
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(tmp, 0o666 & ~mask)
-    os.replace(tmp, path)
-
-
 def extension(path: str | Path) -> str:
     return Path(path).suffix.lower().lstrip(".")
 
 
-def _check_options(table: dict[str, set[str]], ext: str, options: dict[str, Any], path: Path) -> dict[str, Any]:
-    given = {k: v for k, v in options.items() if v not in (None, False)}
+def _check_options(table: dict[str, set[str]], ext: str, options: ReadOptions | WriteOptions, path: Path) -> dict[str, Any]:
+    given = options.given()
     unknown = sorted(set(given) - table.get(ext, set()))
     if unknown:
         flags = ", ".join("--" + k.replace("_", "-") for k in unknown)
@@ -50,8 +42,9 @@ def _check_options(table: dict[str, set[str]], ext: str, options: dict[str, Any]
     return given
 
 
-def load(path: str | Path, **options: Any) -> Document:
-    """Read any supported file. ``options`` are the format's reading choices (e.g. ``skeleton=`` for USD)."""
+def load(path: str | Path, options: ReadOptions | None = None, **choices: Any) -> Document:
+    """Read any supported file with the format's reading choices (``ReadOptions``, or as keywords: ``skeleton=`` for USD)."""
+    options = options or ReadOptions(**choices)
     path = Path(path)
     ext = extension(path)
     if ext not in READERS:
@@ -64,13 +57,14 @@ def load(path: str | Path, **options: Any) -> Document:
         return READERS[ext](path, **_check_options(READ_OPTIONS, ext, options, path))
 
 
-def read(path: str | Path, **options: Any) -> Clip:
+def read(path: str | Path, options: ReadOptions | None = None, **choices: Any) -> Clip:
     """Read the (first) clip of any supported file."""
-    return load(path, **options).clips[0]
+    return load(path, options, **choices).clips[0]
 
 
-def save(doc: Document, path: str | Path, force: bool = True, **options: Any) -> None:
-    """Write ``doc`` in the format named by ``path``'s extension, atomically."""
+def save(doc: Document, path: str | Path, options: WriteOptions | None = None, *, force: bool = True, **choices: Any) -> None:
+    """Write ``doc`` in the format named by ``path``'s extension, atomically (``WriteOptions``, or as keywords)."""
+    options = options or WriteOptions(**choices)
     path = Path(path)
     ext = extension(path)
     if ext not in WRITERS:
@@ -78,18 +72,10 @@ def save(doc: Document, path: str | Path, force: bool = True, **options: Any) ->
     if path.exists() and not force:
         raise UsageError("output exists (use --force to overwrite)", path)
     given = _check_options(WRITE_OPTIONS, ext, options, path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp.{ext}", dir=path.parent)
-    os.close(fd)
-    try:
-        with about(path):
-            WRITERS[ext](doc, Path(tmp), final=path, **given)
-        publish(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with about(path), atomic_path(path, suffix=f".{ext}") as tmp:
+        WRITERS[ext](doc, tmp, final=path, **given)
 
 
-def write(clip: Clip, path: str | Path, force: bool = True) -> None:
+def write(clip: Clip, path: str | Path, *, force: bool = True) -> None:
     """Write one clip (from scratch, or back into its source file's document when it has one)."""
-    save(Document(None, "clip", [clip]), path, force)
+    save(Document(None, "clip", [clip]), path, force=force)

@@ -5,8 +5,9 @@ per joint, any Euler order per joint as its CHANNELS line lists it. The MOTION b
 parsed and written whole with numpy, not value by value.
 
 A channel ``Xposition`` replaces the joint's OFFSET x while animated (the LaFAN1
-convention). A read clip keeps in ``clip.meta["bvh"]`` the channel layout, the frame
-time string and the Euler angles as read, so that writing it back reproduces every value.
+convention). A read clip keeps in ``clip.meta.bvh`` (a :class:`~tweenkit.meta.BvhLayout`) the
+channel layout, the frame time string and the Euler angles as read, so that writing it back
+reproduces every value.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ from tweenkit import quat
 from tweenkit.clip import Clip, Skeleton
 from tweenkit.errors import FormatError
 from tweenkit.formats.document import Document
+from tweenkit.meta import BvhLayout, ClipMeta
 
 POSITION_CHANNELS = {"xposition": 0, "yposition": 1, "zposition": 2}
 ROTATION_CHANNELS = {"xrotation": "X", "yrotation": "Y", "zrotation": "Z"}
@@ -241,33 +243,6 @@ def _layout(channels: list[list[str]]):
     return pos_cols, rot_cols, orders
 
 
-def euler_style(euler: np.ndarray) -> dict:
-    """How the file writes its angles, for writing them the same way without the angles at hand:
-    ``euler_wrapped`` (every angle in [-180, 180]) and ``euler_start`` (the first frame's)."""
-    return {"euler_wrapped": bool(np.all(np.abs(euler) <= 180.0 + 1e-9)), "euler_start": euler[0] if len(euler) else None}
-
-
-def portable_layout(bvh_meta: dict) -> dict:
-    """The BVH layout of a clip as plain JSON data, for formats that carry it along (USD, glTF)."""
-    start = bvh_meta.get("euler_start")
-    return {
-        "channels": bvh_meta["channels"],
-        "frame_time": bvh_meta.get("frame_time"),
-        "euler_wrapped": bool(bvh_meta.get("euler_wrapped", False)),
-        "euler_start": None if start is None else np.asarray(start).tolist(),
-    }
-
-
-def layout_from_portable(data: dict, num_joints: int) -> dict | None:
-    """``clip.meta["bvh"]`` from :func:`portable_layout`'s data, or None when it does not fit the skeleton."""
-    if not isinstance(data, dict) or len(data.get("channels") or []) != num_joints:
-        return None
-    start = data.get("euler_start")
-    if start is not None and np.shape(start) != (num_joints, 3):
-        start = None
-    return {**data, "euler_start": None if start is None else np.asarray(start, dtype=np.float64)}
-
-
 def _clip_from_channels(skeleton: Skeleton, channels, data: np.ndarray, frame_time: str) -> Clip:
     T, J = data.shape[0], skeleton.num_joints
     pos_cols, rot_cols, orders = _layout(channels)
@@ -286,8 +261,8 @@ def _clip_from_channels(skeleton: Skeleton, channels, data: np.ndarray, frame_ti
         angles = data[:, rot_cols[js]]  # (T, n, 3) in channel order
         euler[:, js] = angles
         rotations[:, js] = quat.from_euler(angles, order)
-    meta = {"bvh": {"channels": channels, "frame_time": frame_time, "euler_reference": euler, **euler_style(euler)}}
-    return Clip(skeleton, rotations, positions, fps=1.0 / float(frame_time), translated=has_pos.any(axis=1), meta=meta)
+    layout = BvhLayout(channels, frame_time, euler, bool(np.all(np.abs(euler) <= 180.0 + 1e-9)), euler[0] if len(euler) else None)
+    return Clip(skeleton, rotations, positions, fps=1.0 / float(frame_time), translated=has_pos.any(axis=1), meta=ClipMeta(bvh=layout))
 
 
 # --- writing ---------------------------------------------------------------------------
@@ -304,17 +279,15 @@ def default_channels(clip: Clip) -> list[list[str]]:
 
 def clip_to_channels(clip: Clip) -> tuple[np.ndarray, list[list[str]]]:
     """The (T, C) channel block of a clip in its BVH layout (the source's, or ZXY)."""
-    bvh = clip.meta.get("bvh", {})
-    channels = bvh.get("channels") or default_channels(clip)
+    bvh = clip.meta.bvh
+    channels = bvh.channels if bvh else default_channels(clip)
     T, J = clip.num_frames, clip.skeleton.num_joints
     pos_cols, rot_cols, orders = _layout(channels)
     C = sum(len(c) for c in channels)
     data = np.zeros((T, C))
     jj, aa = np.nonzero(pos_cols >= 0)
     data[:, pos_cols[jj, aa]] = clip.positions[:, jj, aa]
-    reference = bvh.get("euler_reference")
-    if reference is not None and reference.shape != (T, J, 3):
-        reference = None
+    reference = bvh.reference(T, J) if bvh else None
     for order in set(orders):
         if not order:
             continue
@@ -332,9 +305,9 @@ def clip_to_channels(clip: Clip) -> tuple[np.ndarray, list[list[str]]]:
                 same = quat.angle(quat.from_euler(ref[idx], order), clip.rotations[:, js][idx]) < SAME_ROTATION_RAD
                 hit = tuple(i[same] for i in idx)
                 angles[hit] = ref[hit]
-        if ref is None and not bvh.get("euler_wrapped", False):
+        if ref is None and not (bvh and bvh.euler_wrapped):
             angles = np.unwrap(angles, period=360.0, axis=0)
-            start = bvh.get("euler_start")
+            start = bvh.euler_start if bvh else None
             if start is not None and len(angles):
                 angles += 360.0 * np.round((np.asarray(start)[js] - angles[0]) / 360.0)
         data[:, rot_cols[js]] = angles
@@ -416,7 +389,7 @@ def bvh_text(clip: Clip) -> str:
     """The whole BVH file for a clip."""
     data, channels = clip_to_channels(clip)
     step = clip.frame_step()
-    frame_time = clip.meta.get("bvh", {}).get("frame_time")
+    frame_time = clip.meta.bvh.frame_time if clip.meta.bvh else None
     if frame_time is None or abs(float(frame_time) - step) > 1e-6:
         frame_time = f"{step:.8f}"
     motion = f"MOTION\nFrames: {clip.num_frames}\nFrame Time: {frame_time}\n"

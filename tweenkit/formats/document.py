@@ -31,6 +31,6 @@ class Document:
     def single(self, path: Path) -> Clip:
         """The one clip of a document, for writing a format that holds one (``path``: the output)."""
         if len(self.clips) != 1:
-            names = ", ".join(c.meta.get("name", "?") for c in self.clips)
+            names = ", ".join(c.meta.name or "?" for c in self.clips)
             raise FormatError(f"{self.path or 'the input'} holds {len(self.clips)} clips ({names}) and {path.suffix} holds one: pick one with --animation or --first", path)
         return self.clips[0]

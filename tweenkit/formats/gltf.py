@@ -26,7 +26,6 @@ import copy
 import json
 import os
 import struct
-import tempfile
 import urllib.parse
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,10 +36,11 @@ import numpy as np
 from tweenkit import quat
 from tweenkit.clip import Clip
 from tweenkit.errors import FormatError, UsageError
-from tweenkit.formats.bvh import layout_from_portable, portable_layout
+from tweenkit.atomic import atomic_path
 from tweenkit.formats.document import Document
 from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, trs_from_clip
-from tweenkit.methods.base import segments
+from tweenkit.meta import BvhLayout, ClipMeta, KeyMask
+from tweenkit.timeline import segments
 
 READ_OPTIONS = {"animation", "first", "skin"}
 WRITE_OPTIONS = {"keep_original"}
@@ -346,16 +346,12 @@ def _clip_for_animation(src: GltfSource, a_index: int, names: list[str], parents
             scales[:, j] = _sample(t_in, values, interp, times, False)
     skeleton, rot_c, pos_c, translated = clip_from_trs(names, parents, rots, trans, scales, rest, lambda r, p: _placed(src, r, p, parents))
     name = anim.get("name") or f"animation{a_index}"
-    meta: dict[str, Any] = {"keyed": True, "default_fps": DEFAULT_FPS, "name": name, "key_mask": own}
-    layout = (anim.get("extras") or {}).get(BVH_EXTRAS_KEY)
-    bvh = layout_from_portable(layout.get("layout"), J) if isinstance(layout, dict) else None
-    if bvh:
-        angles = layout.get("angles")
-        if isinstance(angles, int):
-            euler = src.accessor(angles)
-            if euler.shape == (T * J, 3):
-                bvh["euler_reference"] = euler.reshape(T, J, 3)
-        meta["bvh"] = bvh
+    carried = (anim.get("extras") or {}).get(BVH_EXTRAS_KEY)
+    bvh = None
+    if isinstance(carried, dict):
+        angles = src.accessor(carried["angles"]) if isinstance(carried.get("angles"), int) else None
+        bvh = BvhLayout.from_json(carried.get("layout"), J, angles.reshape(T, J, 3) if angles is not None and angles.shape == (T * J, 3) else None)
+    meta = ClipMeta(name=name, keyed=True, default_fps=DEFAULT_FPS, key_mask=KeyMask(**own), bvh=bvh)
     step = np.diff(times)
     fps = 1.0 / float(np.median(step)) if T > 1 else DEFAULT_FPS
     return Clip(skeleton, rot_c, pos_c, fps=fps, translated=translated, meta=meta, times=times), scales
@@ -428,7 +424,7 @@ def load_gltf(path: Path, animation: str | None = None, first: bool = False, ski
         src.scales.append((clip.frame_times, scales))
     if not clips:
         raise FormatError(f"no animation moves the joints of skin {src.skin}", path)
-    info = {"skin": src.skin, "skins": len(skins), "animations": [c.meta["name"] for c in clips]}
+    info = {"skin": src.skin, "skins": len(skins), "animations": [c.meta.name for c in clips]}
     return Document(path, "gltf", clips, src, info)
 
 
@@ -517,7 +513,7 @@ def _rewrite(doc_in: Document, tmp: Path, final: Path, keep_original: bool) -> N
         new["channels"] = channels + [{**c, "sampler": remap[c["sampler"]]} for c in kept]
         new["samplers"] = samplers
         if keep_original:
-            new["name"] = f"{clip.meta.get('name')}-tweened"
+            new["name"] = f"{clip.meta.name}-tweened"
             doc["animations"].append(new)
         else:
             doc["animations"][a_index] = new
@@ -544,12 +540,8 @@ def _store(doc: dict, buffer0: bytes, src: GltfSource | None, tmp: Path, final: 
     else:
         bin_name = final.stem + ".bin"
         buffer["uri"] = urllib.parse.quote(bin_name)
-        fd, bin_tmp = tempfile.mkstemp(prefix=f".{bin_name}.", dir=final.parent)
-        with os.fdopen(fd, "wb") as f:
-            f.write(buffer0)
-        from tweenkit.formats import publish
-
-        publish(bin_tmp, final.parent / bin_name)
+        with atomic_path(final.parent / bin_name) as bin_tmp:
+            bin_tmp.write_bytes(buffer0)
     tmp.write_text(json.dumps(doc, indent=1))
 
 
@@ -648,13 +640,13 @@ def _create(clip: Clip, tmp: Path, final: Path) -> None:
             samplers.append(gl.AnimationSampler(input=t_acc, output=add(values.astype(np.float32), kind), interpolation="LINEAR"))
             channels.append(gl.AnimationChannel(sampler=len(samplers) - 1, target=gl.AnimationChannelTarget(node=j, path=target)))
     extras = {}
-    if "bvh" in clip.meta:
-        entry: dict[str, Any] = {"layout": portable_layout(clip.meta["bvh"])}
-        euler = clip.meta["bvh"].get("euler_reference")
-        if euler is not None and euler.shape == (clip.num_frames, J, 3):
+    if clip.meta.bvh:
+        entry: dict[str, Any] = {"layout": clip.meta.bvh.to_json()}
+        euler = clip.meta.bvh.reference(clip.num_frames, J)
+        if euler is not None:
             entry["angles"] = add(euler.reshape(-1, 3).astype(np.float32), gl.VEC3)
         extras[BVH_EXTRAS_KEY] = entry
-    doc.animations = [gl.Animation(name=clip.meta.get("name") or "animation", samplers=samplers, channels=channels, extras=extras)]
+    doc.animations = [gl.Animation(name=clip.meta.name or "animation", samplers=samplers, channels=channels, extras=extras)]
     data = blob.padded()
     doc.buffers = [gl.Buffer(byteLength=len(data))]
     plain = {**json.loads(doc.to_json()), "bufferViews": blob.doc["bufferViews"], "accessors": blob.doc["accessors"]}

@@ -13,7 +13,7 @@ import numpy as np
 
 from tweenkit import quat
 from tweenkit.clip import Clip, Skeleton
-from tweenkit.methods.base import segments
+from tweenkit.timeline import segments
 
 
 def parent_scale(scales: np.ndarray, parents: np.ndarray) -> np.ndarray:

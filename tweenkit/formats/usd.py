@@ -32,9 +32,9 @@ import numpy as np
 from tweenkit import quat
 from tweenkit.clip import Clip
 from tweenkit.errors import FormatError, UsageError
-from tweenkit.formats.bvh import layout_from_portable, portable_layout
 from tweenkit.formats.document import Document
 from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, trs_from_clip
+from tweenkit.meta import BvhLayout, ClipMeta
 
 READ_OPTIONS = {"skeleton"}
 WRITE_OPTIONS = {"new_animation", "as_layer"}
@@ -217,16 +217,8 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float) -> tuple[Clip, 
                                                  lambda r, p: _to_clip_space(r, p, parents, up, mpu))
     times = np.asarray(codes, dtype=np.float64) / tcps
     anim_prim = anim_q.GetPrim() if anim_q else None
-    meta: dict[str, Any] = {"keyed": True, "default_fps": tcps, "name": anim_prim.GetName() if anim_prim else prim.GetName()}
-    layout = prim.GetCustomDataByKey(BVH_LAYOUT_KEY)
-    bvh = layout_from_portable(json.loads(layout), J) if isinstance(layout, str) else None
-    if bvh:
-        angles = prim.GetAttribute(BVH_ANGLES_ATTR)
-        if angles and angles.GetNumTimeSamples():
-            euler = [np.array(angles.Get(Usd.TimeCode(c)), dtype=np.float64) for c in codes]
-            if all(e.shape == (J, 3) for e in euler):
-                bvh["euler_reference"] = np.stack(euler)
-        meta["bvh"] = bvh
+    meta = ClipMeta(name=anim_prim.GetName() if anim_prim else prim.GetName(), keyed=True, default_fps=tcps,
+                    bvh=_read_bvh_layout(prim, codes, J))
     clip = Clip(sk, rot_c, pos_c, fps=tcps, translated=translated, meta=meta, times=times)
     animated = {}
     if anim_prim:
@@ -413,7 +405,7 @@ def _create(clip: Clip, tmp: Path, final: Path) -> None:
         g_rot, g_pos = rest.global_transforms()
         skel.CreateRestTransformsAttr(Vt.Matrix4dArray([_matrix(r, t) for r, t in zip(rest.rotations[0], rest.positions[0])]))
         skel.CreateBindTransformsAttr(Vt.Matrix4dArray([_matrix(r, t) for r, t in zip(g_rot[0], g_pos[0])]))
-        if "bvh" in clip.meta:
+        if clip.meta.bvh:
             _author_bvh_layout(skel.GetPrim(), clip, codes)
         anim = UsdSkel.Animation.Define(stage, "/Character/Skeleton/Animation")
         anim.CreateJointsAttr(Vt.TokenArray(paths))
@@ -426,13 +418,32 @@ def _create(clip: Clip, tmp: Path, final: Path) -> None:
             _package(layer_path, tmp)
 
 
+def _read_bvh_layout(prim, codes: list[float], joints: int) -> BvhLayout | None:
+    """The BVH layout and angles a Skeleton carries (written by :func:`_author_bvh_layout`), if any."""
+    from pxr import Usd
+
+    layout = prim.GetCustomDataByKey(BVH_LAYOUT_KEY)
+    if not isinstance(layout, str):
+        return None
+    attr = prim.GetAttribute(BVH_ANGLES_ATTR)
+    angles = None
+    if attr and attr.GetNumTimeSamples():
+        euler = [np.array(attr.Get(Usd.TimeCode(c)), dtype=np.float64) for c in codes]
+        if all(e.shape == (joints, 3) for e in euler):
+            angles = np.stack(euler)
+    try:
+        return BvhLayout.from_json(json.loads(layout), joints, angles)
+    except ValueError:
+        return None
+
+
 def _author_bvh_layout(prim, clip: Clip, codes: list[float]) -> None:
     """Keep a BVH clip's channel layout and angles on the Skeleton, so USD -> BVH gives the file back."""
     from pxr import Sdf, Usd, Vt
-    bvh = clip.meta["bvh"]
-    prim.SetCustomDataByKey(BVH_LAYOUT_KEY, json.dumps(portable_layout(bvh)))
-    euler = bvh.get("euler_reference")
-    if euler is None or euler.shape != (clip.num_frames, clip.skeleton.num_joints, 3):
+    bvh = clip.meta.bvh
+    prim.SetCustomDataByKey(BVH_LAYOUT_KEY, json.dumps(bvh.to_json()))
+    euler = bvh.reference(clip.num_frames, clip.skeleton.num_joints)
+    if euler is None:
         return
     attr = prim.CreateAttribute(BVH_ANGLES_ATTR, Sdf.ValueTypeNames.Float3Array, custom=True)
     for code, e in zip(codes, euler):

@@ -6,7 +6,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tweenkit import quat
-from tweenkit.methods.base import Keyframes, on_own_keys, segments
+from tweenkit.methods.base import Keyframes, on_own_keys
+from tweenkit.timeline import segments
 
 
 def _lerp_positions(keys: Keyframes, i: np.ndarray, a: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ import numpy as np
 from tweenkit import quat
 from tweenkit.clip import Clip
 from tweenkit.errors import UsageError
-from tweenkit.methods.base import segments
+from tweenkit.timeline import segments
 
 
 def moving_average(x: np.ndarray, window: int) -> np.ndarray:

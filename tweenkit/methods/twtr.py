@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tweenkit.methods.base import Keyframes, key_output_frames
+from tweenkit.methods.base import Keyframes
+from tweenkit.timeline import key_output_frames
 from tweenkit.model.features import make_window, uncanonicalize
 
 CONTEXT = 10

@@ -7,13 +7,13 @@ the ``.safetensors`` file works too (the JSON lies beside it).
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
+from tweenkit.atomic import atomic_path, write_json
 from tweenkit.errors import CheckpointError
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "data" / "twtr_default"
-WEIGHTS, CONFIG = "model.safetensors", "config.json"
+WEIGHTS, CONFIG, OPTIMIZER = "model.safetensors", "config.json", "optimizer.safetensors"
 
 
 def resolve(path: str | Path | None) -> tuple[Path, Path]:
@@ -24,21 +24,20 @@ def resolve(path: str | Path | None) -> tuple[Path, Path]:
     return p, p.with_name(CONFIG)
 
 
-def save(model, info: dict, folder: str | Path, extra_tensors: dict | None = None) -> None:
-    """Write weights and config atomically into ``folder``."""
+def save(model, info: dict, folder: str | Path, optimizer_tensors: dict | None = None) -> None:
+    """Write weights, config (and the optimizer's state) into ``folder``, each file atomically."""
     from safetensors.torch import save_file
 
+    def tensors(d: dict) -> dict:
+        return {k: v.detach().cpu().contiguous() for k, v in d.items()}
+
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
-    tmp_w = folder / f".{WEIGHTS}.tmp"
-    save_file(state, str(tmp_w), metadata={"format": "tweenkit-twtr"})
-    tmp_c = folder / f".{CONFIG}.tmp"
-    tmp_c.write_text(json.dumps(info, indent=2))
-    if extra_tensors:
-        save_file({k: v.detach().cpu().contiguous() for k, v in extra_tensors.items()}, str(folder / "optimizer.safetensors"))
-    os.replace(tmp_w, folder / WEIGHTS)
-    os.replace(tmp_c, folder / CONFIG)
+    if optimizer_tensors:
+        with atomic_path(folder / OPTIMIZER) as tmp:
+            save_file(tensors(optimizer_tensors), str(tmp))
+    with atomic_path(folder / WEIGHTS) as tmp:
+        save_file(tensors(model.state_dict()), str(tmp), metadata={"format": "tweenkit-twtr"})
+    write_json(info, folder / CONFIG)
 
 
 def load(path: str | Path | None = None):

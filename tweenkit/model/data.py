@@ -1,4 +1,4 @@
-"""Training windows sampled from clips on the LaFAN1 skeleton (section 3.3, extended).
+"""Clips on the LaFAN1 skeleton, and the training windows sampled from them (section 3.3, extended).
 
 Each batch has one layout, so no batch needs padding:
 
@@ -14,10 +14,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tweenkit.lafan1_data import LafanSet
+from tweenkit.clip import Skeleton
 from tweenkit.model.features import Window, make_window
 
 N_CONTEXT = 10
+
+
+@dataclass
+class LafanSet:
+    """Clips on the LaFAN1 skeleton: lists of (T_i, 22, 4) rotations and (T_i, 22, 3) positions."""
+
+    names: list[str]
+    rotations: list[np.ndarray]
+    positions: list[np.ndarray]
+    skeleton: Skeleton
 
 
 @dataclass

@@ -1,4 +1,8 @@
-"""Retarget maps: one TOML file per source skeleton family, in ``retarget_maps/``.
+"""Retarget maps: one TOML file per source skeleton family.
+
+The shipped maps are the package data ``tweenkit.retarget_maps`` (the repository's
+``retarget_maps/``); ``$TWEENKIT_MAPS`` names folders of your own (separated by the path
+separator, ``:`` on POSIX), searched first: a map of yours with a shipped map's name replaces it.
 
 A map names the family, lists the joints that recognise it (``require``), gives the
 LaFAN1 joint -> source joint correspondence (``[joints]``; a LaFAN1 joint left out takes
@@ -20,10 +24,17 @@ from tweenkit.errors import RetargetError
 LAFAN1_JOINTS = Skeleton.lafan1().names
 
 
-def maps_dir() -> Path:
-    """``$TWEENKIT_MAPS`` or the repository's ``retarget_maps/``."""
-    env = os.environ.get("TWEENKIT_MAPS")
-    return Path(env) if env else Path(__file__).resolve().parents[2] / "retarget_maps"
+def maps_dirs() -> list[Path]:
+    """Where maps are looked for: the folders of ``$TWEENKIT_MAPS``, then the shipped maps."""
+    from importlib.resources import files
+
+    user = [Path(p) for p in os.environ.get("TWEENKIT_MAPS", "").split(os.pathsep) if p]
+    return user + [Path(str(files("tweenkit.retarget_maps")))]
+
+
+def map_files() -> list[Path]:
+    """Every map file in :func:`maps_dirs`, in search order."""
+    return [p for d in maps_dirs() for p in sorted(d.glob("*.toml"))]
 
 
 def plain_name(name: str) -> str:
@@ -72,8 +83,13 @@ class RetargetMap:
         return {t: index[plain_name(s)] for t, s in self.joints.items() if plain_name(s) in index}
 
 
-def load_maps(directory: Path | None = None) -> list[RetargetMap]:
-    return [RetargetMap.load(p) for p in sorted((directory or maps_dir()).glob("*.toml"))]
+def load_maps() -> list[RetargetMap]:
+    """Every map, the first of each name in search order (so a map of yours replaces a shipped one)."""
+    seen: dict[str, RetargetMap] = {}
+    for p in map_files():
+        m = RetargetMap.load(p)
+        seen.setdefault(m.name, m)
+    return list(seen.values())
 
 
 def find_map(skeleton: Skeleton, choice: str | Path | None = None, path: str | Path | None = None) -> RetargetMap:

@@ -17,6 +17,7 @@ import numpy as np
 
 from tweenkit import quat
 from tweenkit.clip import Clip, Skeleton, forward_kinematics, inverse_kinematics
+from tweenkit.meta import ClipMeta
 from tweenkit.retarget.maps import RetargetMap
 
 UP, DOWN = np.array([0.0, 1.0, 0.0]), np.array([0.0, -1.0, 0.0])
@@ -177,7 +178,7 @@ class Retargeter:
         positions = np.broadcast_to(self.target.offsets, (T, J, 3)).copy()
         positions[:, hips] = ps[:, self.pairs[hips]] * self.ratio
         local, _ = inverse_kinematics(gt, np.zeros((T, J, 3)), self.target.parents)
-        return Clip(self.target, quat.make_continuous(local), positions, fps=clip.fps, meta={"retarget_map": self.map.name}, times=clip.times)
+        return Clip(self.target, quat.make_continuous(local), positions, fps=clip.fps, meta=ClipMeta(retarget_map=self.map.name), times=clip.times)
 
     # --- LaFAN1 -> source ----------------------------------------------------------
 

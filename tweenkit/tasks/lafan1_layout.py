@@ -5,9 +5,12 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Callable
 
+from tweenkit import formats
 from tweenkit.clip import Clip
-from tweenkit.datasets import open_dataset
 from tweenkit.errors import TweenkitError, UsageError
+from tweenkit.meta import BvhLayout
+from tweenkit.retarget import retargeter_for
+from tweenkit.tasks.datasets import open_dataset
 
 # LaFAN1's files: 6 channels on every joint, rotations Z Y X.
 LAFAN1_CHANNELS = ["Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation"]
@@ -23,14 +26,11 @@ def lafan1_file_name(clip_name: str, split: str, index: int) -> str:
 def as_lafan1_file(clip: Clip) -> Clip:
     """A LaFAN1 clip laid out as LaFAN1's BVH files are."""
     J = clip.skeleton.num_joints
-    meta = {"bvh": {"channels": [list(LAFAN1_CHANNELS) for _ in range(J)], "frame_time": f"{1.0 / clip.fps:.6f}"}}
-    return clip.replace(meta=meta)
+    layout = BvhLayout([list(LAFAN1_CHANNELS) for _ in range(J)], f"{1.0 / clip.fps:.6f}")
+    return clip.replace(meta=clip.meta.replace(bvh=layout))
 
 
 def _export_one(job: tuple) -> tuple[str, str | None]:
-    from tweenkit import formats
-    from tweenkit.retarget import retargeter_for
-
     dataset, name, target, map_choice = job
     try:
         clip = dataset.read(name)

@@ -1,9 +1,7 @@
 """The LaFAN1 benchmark (Harvey et al. 2020), as the paper's Table 1 reports it, on any dataset.
 
-Protocol: test windows of 65 frames every 40; position statistics from training windows of
-50 frames every 20; each window centred on XZ = 0 and turned to face a fixed direction at
-the last context frame; 10 context frames, a transition of n frames, then the target
-(the first of 10 future frames); metrics over the transition frames only.
+The protocol's windows and constants are in :mod:`tweenkit.tasks.protocol`; metrics are
+taken over the transition frames only.
 """
 from __future__ import annotations
 
@@ -15,14 +13,13 @@ import numpy as np
 
 from tweenkit import metrics
 from tweenkit.clip import forward_kinematics
-from tweenkit.datasets import open_dataset
 from tweenkit.errors import UsageError
-from tweenkit.lafan1_data import center_and_face, load_split, position_stats, windows
 from tweenkit.methods import get_method
-
-N_PAST, N_FUTURE = 10, 10
-TEST_WINDOW, TEST_STEP = 65, 40
-TRAIN_WINDOW, TRAIN_STEP = 50, 20
+from tweenkit.methods.base import Keyframes
+from tweenkit.tasks.datasets import open_dataset
+from tweenkit.tasks.lafan1_cache import load_split
+from tweenkit.tasks.protocol import N_FUTURE, N_PAST, TEST_STEP, TEST_WINDOW, TRAIN_STEP, TRAIN_WINDOW, evaluation_windows, training_stats
+from tweenkit.version import __version__
 
 
 @dataclass
@@ -36,8 +33,6 @@ class BenchmarkResult:
     clips: dict[str, int] = field(default_factory=dict)
 
     def to_json(self) -> dict:
-        from tweenkit import __version__
-
         return {
             "tweenkit_version": __version__,
             "dataset": self.dataset,
@@ -71,8 +66,6 @@ def fill_windows(method, rot: np.ndarray, pos: np.ndarray, known: np.ndarray, tr
     """Frames ``trans`` of each window filled from frames ``known`` (30 fps)."""
     if hasattr(method, "fill_batch"):
         return method.fill_batch(rot, pos, known, trans)
-    from tweenkit.methods.base import Keyframes
-
     N, W, J = rot.shape[:3]
     # Per-joint methods treat windows as extra joints: one vectorised call for all windows.
     k_rot = np.moveaxis(rot[:, known], 0, 1).reshape(len(known), N * J, 4)
@@ -100,14 +93,12 @@ def run_benchmark(
     train = load_split(ds, "train", workers, (lambda d, t: progress("train clips", d, t)) if progress else None)
     test = load_split(ds, "test", workers, (lambda d, t: progress("test clips", d, t)) if progress else None)
     parents = train.skeleton.parents
-    tr_rot, tr_pos = windows(train, TRAIN_WINDOW, TRAIN_STEP)
-    te_rot, te_pos = windows(test, TEST_WINDOW, TEST_STEP)
+    te_rot, te_pos = evaluation_windows(test)
     if len(te_rot) == 0:
         raise UsageError(f"no test clip is longer than {TEST_WINDOW} frames: nothing to benchmark", data)
-    if len(tr_rot) == 0:
+    if not any(len(r) > TRAIN_WINDOW for r in train.rotations):
         raise UsageError(f"no training clip is longer than {TRAIN_WINDOW} frames: no statistics", data)
-    mean, std = position_stats(*center_and_face(tr_rot, tr_pos, parents, N_PAST), parents)
-    te_rot, te_pos = center_and_face(te_rot, te_pos, parents, N_PAST)
+    mean, std, n_train = training_stats(train)
     table: dict[str, dict[int, dict[str, float]]] = {}
     total = len(ms) * len(lengths)
     for i, m in enumerate(ms):
@@ -118,6 +109,6 @@ def run_benchmark(
                 progress("evaluating", i * len(lengths) + j + 1, total)
     return BenchmarkResult(
         str(data), ds.split_source, list(lengths), [m.name for m in ms], table,
-        windows={"train": int(len(tr_rot)), "test": int(len(te_rot))},
+        windows={"train": n_train, "test": int(len(te_rot))},
         clips={"train": len(train.names), "test": len(test.names)},
     )

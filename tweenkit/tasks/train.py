@@ -21,8 +21,13 @@ from typing import Callable
 import numpy as np
 
 from tweenkit.errors import UsageError
-from tweenkit.model.data import LayoutMix
+from tweenkit.model import checkpoint
+from tweenkit.model.data import LafanSet, LayoutMix
 from tweenkit.model.network import TwtrConfig
+from tweenkit.tasks.benchmark import evaluate
+from tweenkit.tasks.datasets import open_dataset
+from tweenkit.tasks.lafan1_cache import load_split
+from tweenkit.tasks.protocol import VALIDATION_LENGTHS, evaluation_windows, training_stats
 
 
 @dataclass
@@ -91,7 +96,7 @@ def _optimizer_tensors(opt) -> tuple[dict, dict]:
 def _load_optimizer(opt, folder: Path) -> None:
     from safetensors.torch import load_file
 
-    path = folder / "optimizer.safetensors"
+    path = folder / checkpoint.OPTIMIZER
     if not path.exists():
         return
     flat = load_file(str(path))
@@ -104,15 +109,13 @@ def _load_optimizer(opt, folder: Path) -> None:
     opt.load_state_dict(sd)
 
 
-def validation_set(val, n_windows: int, seed: int):
-    """Benchmark-protocol validation windows (65 frames every 40), a fixed subset."""
-    from tweenkit.lafan1_data import center_and_face, windows
-
-    rot, pos = windows(val, 65, 40)
+def validation_set(val: LafanSet, n_windows: int, seed: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Benchmark-protocol validation windows, a fixed subset."""
+    rot, pos = evaluation_windows(val)
     if len(rot) == 0:
         return None
     pick = np.random.default_rng(seed).permutation(len(rot))[:n_windows]
-    return center_and_face(rot[pick], pos[pick], val.skeleton.parents)
+    return rot[pick], pos[pick]
 
 
 def train(
@@ -126,12 +129,8 @@ def train(
     """Train (or resume) into ``out``; returns the last validation record."""
     import torch
 
-    from tweenkit.benchmark import evaluate
-    from tweenkit.datasets import open_dataset
-    from tweenkit.lafan1_data import center_and_face, load_split, position_stats, windows
     from tweenkit.methods.baselines import Slerp
     from tweenkit.methods.twtr import TwtrMethod
-    from tweenkit.model import checkpoint
     from tweenkit.model.data import WindowSampler
     from tweenkit.model.losses import twtr_loss
     from tweenkit.model.network import Twtr
@@ -147,7 +146,7 @@ def train(
     val_set = load_split(ds, "val", workers) if "val" in ds.splits else None
     parents = train_set.skeleton.parents
     offsets = torch.as_tensor(train_set.skeleton.offsets, dtype=torch.float32, device=device)
-    mean, std = position_stats(*center_and_face(*windows(train_set, 50, 20), parents), parents)
+    mean, std, _ = training_stats(train_set)
     val = validation_set(val_set, cfg.val_windows, cfg.seed) if val_set else None
 
     torch.manual_seed(cfg.seed)
@@ -165,7 +164,7 @@ def train(
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
     sampler = WindowSampler(train_set, seed=cfg.seed * 1000 + rank + step, mix=cfg.mix, interpolation=cfg.model.interpolation)
-    slerp_val = {n: evaluate(Slerp(), *val, n, mean, std, parents)["l2p"] for n in (15, 30)} if val else {}
+    slerp_val = {n: evaluate(Slerp(), *val, n, mean, std, parents)["l2p"] for n in VALIDATION_LENGTHS} if val else {}
     started = time.time()
     last: dict = {}
 
@@ -198,7 +197,7 @@ def train(
             if val:
                 model.eval()
                 method = TwtrMethod(model)
-                for n in (15, 30):
+                for n in VALIDATION_LENGTHS:
                     record[f"val_l2p_{n}"] = evaluate(method, *val, n, mean, std, parents)["l2p"]
                     record[f"val_l2p_{n}_slerp"] = slerp_val[n]
             history.append(record)

@@ -1,0 +1,45 @@
+"""The installed package is what users run: a built wheel, installed outside the source tree."""
+import os
+import subprocess
+import sys
+import sysconfig
+import venv
+from pathlib import Path
+
+import pytest
+
+from helpers import ASSETS, ROOT, need_shared
+
+
+@pytest.mark.slow
+def test_wheel_installed_elsewhere_completes_a_mixamo_clip_with_twtr(tmp_path):
+    need_shared()
+    dist = tmp_path / "dist"
+    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", dist, ROOT],
+                           capture_output=True, text=True, timeout=300)
+    assert build.returncode == 0, build.stderr[-2000:]
+    wheel = next(dist.glob("tweenkit-*.whl"))
+    # A fresh environment that sees this one's dependencies (torch, usd-core, ...) but not its
+    # editable tweenkit: a .pth naming the site-packages folder adds it as a plain path entry.
+    env_dir = tmp_path / "env"
+    venv.create(env_dir, with_pip=True)
+    python = env_dir / "bin" / "python"
+    site = Path(subprocess.run([python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                               capture_output=True, text=True, check=True).stdout.strip())
+    (site / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    install = subprocess.run([python, "-m", "pip", "install", "--no-deps", "-q", wheel], capture_output=True, text=True, timeout=300)
+    assert install.returncode == 0, install.stderr[-2000:]
+
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    out = elsewhere / "joe_twtr.bvh"
+    clean_env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "TWEENKIT_MAPS")}
+    run = subprocess.run([env_dir / "bin" / "tweenkit", "complete", ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh",
+                          "-o", out, "--method", "twtr", "--every", "20", "--json"],
+                         capture_output=True, text=True, cwd=elsewhere, env=clean_env, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert out.stat().st_size > 10000
+    where = subprocess.run([python, "-c", "import tweenkit, tweenkit.retarget_maps as m; print(tweenkit.__file__); print(m.__file__)"],
+                           capture_output=True, text=True, cwd=elsewhere, env=clean_env, check=True).stdout.split()
+    assert all(str(site) in w for w in where), where  # the wheel's files, not the source tree's
+    assert '"method": "twtr"' in run.stdout

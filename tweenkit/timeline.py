@@ -1,0 +1,24 @@
+"""Where output times fall among key times: the one segment search every module shares."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def segments(key_times: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each time, the index ``i`` of the key segment [i, i+1] it falls in and the blend weight in [0, 1].
+
+    Times before the first key get (0, 0.0); after the last, (K-2, 1.0).
+    """
+    K = len(key_times)
+    if K < 2:
+        return np.zeros(len(times), dtype=np.int64), np.zeros(len(times))
+    i = np.clip(np.searchsorted(key_times, times, side="right") - 1, 0, K - 2)
+    t0, t1 = key_times[i], key_times[i + 1]
+    return i, np.clip((times - t0) / (t1 - t0), 0.0, 1.0)
+
+
+def key_output_frames(key_times: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Nearest output frame of each key time (``times`` sorted)."""
+    right = np.clip(np.searchsorted(times, key_times), 0, len(times) - 1)
+    left = np.clip(right - 1, 0, len(times) - 1)
+    return np.where(np.abs(times[left] - key_times) <= np.abs(times[right] - key_times), left, right)
