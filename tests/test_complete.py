@@ -47,7 +47,7 @@ def test_complete_bandai_every_10(cli, bandai_clips, tmp_path):
 def test_sparse_keyframes_file_resampled_to_30_fps(cli, tmp_path):
     src = ASSETS / "bvh" / "ganimator_Joe_Baseball-Milling-Idle-edited-keyframes.bvh"
     out = tmp_path / "joe.bvh"
-    res = cli("complete", src, "-o", out, "--fps", "30")
+    res = cli("complete", src, "-o", out, "--fps", "30", "--method", "slerp")
     assert res.exit_code == 0, res.output
     keys_in, dense = read_bvh(src), read_bvh(out)
     assert dense.num_frames == 601 and dense.fps == pytest.approx(30.0)
@@ -150,5 +150,5 @@ def test_python_api(bandai_clips, tmp_path):
     assert back.num_frames == clip.num_frames
     assert np.degrees(quat.angle(back.rotations, done.clip.rotations)).max() < 1e-3
     # The file API and the clip API agree, and the figure is a plausible L2P (SLERP on a 15-frame gap).
-    file_report = tweenkit.complete(bandai_clips[1], tmp_path / "f.bvh", keys=tweenkit.KeySpec(every=15)).report
+    file_report = tweenkit.complete(bandai_clips[1], tmp_path / "f.bvh", keys=tweenkit.KeySpec(every=15), method="slerp").report
     assert file_report["l2p"] == pytest.approx(done.report["l2p"]) and 0.05 < done.report["l2p"] < 10

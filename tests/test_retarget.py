@@ -9,7 +9,7 @@ from tweenkit import formats, metrics, quat
 from tweenkit.clip import Clip, Skeleton, forward_kinematics
 from tweenkit.errors import RetargetError
 from tweenkit.formats.bvh import parse_bvh, read_bvh
-from tweenkit.retarget import find_map, load_maps, retargeter_for
+from tweenkit.retarget import find_map, load_maps, onto_skeleton, retargeter_for, skeleton_retargeter
 
 LAFAN = Skeleton.lafan1()
 LIMBS = {"LeftForeArm", "LeftHand", "RightForeArm", "RightHand", "LeftLeg", "LeftFoot", "RightLeg", "RightFoot"}  # child end of upper/lower arm and leg
@@ -209,3 +209,79 @@ def test_lafan1_layout_export_of_the_whole_dataset(tmp_path):
     for f in files:
         clip = read_bvh(f)
         assert clip.skeleton.names == LAFAN.names
+
+
+# --- twist calibration: the same motion reaches LaFAN1 the same way from every rig (issue #10) ---------------
+
+
+def reframed(clip: Clip, seed: int) -> Clip:
+    """The same motion on a rig whose every joint frame is turned by a random rotation (another
+    rig's conventions: the zero pose, the twist of every bone and the offsets change; the motion does not)."""
+    sk = clip.skeleton
+    rng = np.random.default_rng(seed)
+    x = quat.normalize(rng.normal(size=(sk.num_joints, 4)))
+    x[0] = quat.IDENTITY
+    par = np.where(sk.parents >= 0, sk.parents, 0)
+    x_par = np.where((sk.parents >= 0)[:, None], x[par], quat.IDENTITY)
+    rot = quat.mul(quat.conj(x_par), quat.mul(clip.rotations, x))
+    pos = quat.rotate(quat.conj(x_par), clip.positions)
+    offsets = quat.rotate(quat.conj(x_par), sk.offsets)
+    new = Skeleton(list(sk.names), sk.parents, offsets)
+    return Clip(new, rot, pos, fps=clip.fps, translated=clip.translated)
+
+
+def test_twist_calibration_makes_the_lafan1_clip_independent_of_the_rigs_joint_frames(bandai_test_clips):
+    for i, clip in enumerate(bandai_test_clips[::60]):
+        other = reframed(clip, seed=i)
+        _, p0 = clip.global_transforms()
+        _, p1 = other.global_transforms()
+        assert np.abs(p0 - p1).max() < 1e-6  # the very same motion
+        a, b = retargeter_for(clip).to_lafan1(clip), retargeter_for(other).to_lafan1(other)
+        assert np.degrees(quat.angle(a.rotations, b.rotations)).max() < 0.5
+        # Without calibration the two rigs' T-poses disagree about how each bone is turned.
+        raw = skeleton_retargeter(other.skeleton).to_lafan1(other)
+        assert np.degrees(quat.angle(a.rotations, raw.rotations)).max() > 20.0
+
+
+def test_calibrated_knees_and_elbows_bend_about_the_canonical_axes(bandai_test_clips):
+    """Knees bend about +X, the left elbow about -Y, the right about +Y (T-pose facing +Z), on Bandai-Namco
+    (whose right leg came out turned 180 degrees and its arms 90 before calibration) and on a CMU and a Mixamo rig."""
+    clips = [bandai_test_clips[0], formats.read(ASSETS / "bvh" / "cmu_01_01_assimp.bvh").frames(slice(0, 600)),
+             formats.read(ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh")]
+    hinge = {"LeftLeg": [1, 0, 0], "RightLeg": [1, 0, 0], "LeftForeArm": [0, -1, 0], "RightForeArm": [0, 1, 0]}
+    for clip in clips:
+        rt = retargeter_for(clip)
+        lafan = rt.to_lafan1(clip)
+        g, _ = lafan.global_transforms()
+        d = quat.mul(g, quat.conj(rt.t_rot))
+        for name, axis in hinge.items():
+            j = LAFAN.index(name)
+            e = quat.mul(quat.conj(d[:, LAFAN.parents[j]]), d[:, j])
+            e = e * np.sign(e[:, :1])
+            bent = 2 * np.arccos(np.clip(e[:, 0], -1, 1)) > np.radians(20)
+            mean_axis = (e[bent, 1:] / np.linalg.norm(e[bent, 1:], axis=-1, keepdims=True)).mean(axis=0)
+            assert np.dot(mean_axis, axis) > 0.85, (clip.skeleton.names[0], name, mean_axis)
+
+
+RIG_FILES = {m: f for m, f in REAL_FILES.items() if f}
+
+
+@pytest.mark.parametrize("map_name", sorted(RIG_FILES))
+def test_bandai_to_lafan1_to_rig_to_lafan1_gives_the_lafan1_clip_back(map_name, bandai_test_clips):
+    """A rig with all 22 LaFAN1 joints gives every local rotation back. A rig with fewer (one spine joint,
+    no clavicles) cannot carry the joints it lacks; the joints it has keep their global rotation within
+    5 degrees (their calibration is judged against parents that had to be reconstructed)."""
+    rig = formats.read(ASSETS / RIG_FILES[map_name]).skeleton
+    for clip in bandai_test_clips[::90]:
+        lafan = retargeter_for(clip).to_lafan1(clip)
+        on_rig = onto_skeleton(lafan, rig, map_name)
+        rt = retargeter_for(on_rig)
+        assert rt.map.name == map_name
+        back = rt.to_lafan1(on_rig)
+        mapped = sorted(rt.pairs)
+        if len(mapped) == 22:
+            assert np.degrees(quat.angle(lafan.rotations, back.rotations)).max() < 1.0
+            continue
+        g0, _ = lafan.global_transforms()
+        g1, _ = back.global_transforms()
+        assert np.degrees(quat.angle(g0[:, mapped], g1[:, mapped])).max() < 5.0

@@ -122,7 +122,7 @@ def test_rigged_figure_two_samples_become_a_smooth_dense_clip(tmp_path):
     path = ASSETS / "usd" / "RiggedFigure_usdwg.usdz"
     out = tmp_path / "figure.usda"
 
-    rep = complete(path, out).report
+    rep = complete(path, out, method="slerp").report
     assert rep["keys"] == 2 and rep["frames"] == 31  # t = 0 and 30 at 24 codes/s: every code
     clip = formats.read(out)
     step = np.degrees(quat.angle(clip.rotations[1:], clip.rotations[:-1]))  # (30, J)

@@ -127,7 +127,7 @@ def format_options(command: Callable) -> Callable:
 def complete(
     input: InputFile,
     output: Output,
-    method: Annotated[str, typer.Option("--method", "-m", help="zerovel, lerp, slerp or twtr.")] = "slerp",
+    method: Annotated[Optional[str], typer.Option("--method", "-m", help="zerovel, lerp, slerp or twtr (default: twtr; slerp for a skeleton no retarget map fits, said on stderr).")] = None,
     keys: Annotated[Optional[str], typer.Option("--keys", help="Key frame indices, e.g. 0,15,30 (USD/glTF: every sample is a key unless this says otherwise).")] = None,
     every: Annotated[Optional[int], typer.Option("--every", help="Every Nth frame is a key, plus the last.")] = None,
     context: Annotated[Optional[int], typer.Option("--context", help="Benchmark style: K context keys ...")] = None,
@@ -157,6 +157,8 @@ def complete(
                              report_path=report, stats_path=stats, checkpoint=checkpoint, force=force,
                              read_options=read_options, write_options=write_options)
         _print_report(result.report, json_out)
+        for note in (n for c in result.completions for n in c.notes):
+            say(f"note: {input}: {note}")
         _done_line(input, output)
 
     run(body)

@@ -127,8 +127,8 @@ class Clip:
         return dataclasses.replace(self, **changes)
 
     def frames(self, index: np.ndarray | slice) -> "Clip":
-        """A clip made of the selected frames."""
-        times = None if self.times is None else self.times[index]
+        """A clip made of the selected frames (at their own times)."""
+        times = self.frame_times[index]
         return self.replace(rotations=self.rotations[index], positions=self.positions[index], times=times, meta=self.meta.frames(index))
 
     def global_transforms(self) -> tuple[np.ndarray, np.ndarray]:

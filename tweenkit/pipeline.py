@@ -28,6 +28,8 @@ from tweenkit.timeline import key_output_frames, segments
 
 
 KEY_SNAP_S = 1e-4  # seconds: closer than this to a key, a new frame would be a duplicate of it
+DEFAULT_METHOD = "twtr"  # what `complete` uses unless told; a skeleton no retarget map fits gets SLERP
+CHECK_KEYS = 16  # held-out keys the self-check of a method on LaFAN1 fills at most
 
 
 @dataclass
@@ -41,6 +43,7 @@ class Completion:
     method: str
     seconds: float = 0.0
     report: dict[str, Any] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)  # what the user should know: fallbacks, a failed self-check
 
 
 def _output_times(clip: Clip, key_idx: np.ndarray, fps: float | None, exact_key_times: bool) -> tuple[np.ndarray, float]:
@@ -90,9 +93,9 @@ def retargeted_fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.n
     Source joints without a LaFAN1 counterpart are SLERPed between their own keys; the
     output at every key is the user's own key pose.
     """
-    rt = retargeter_for(clip, map_choice)
-    lafan = rt.to_lafan1(clip)
-    l_rot, l_pos, _ = fill(lafan, key_idx, method, times)
+    rt = retargeter_for(clip, map_choice, frames=key_idx)
+    lafan_keys = rt.to_lafan1(clip.frames(key_idx))  # only the keys: the method sees nothing else
+    l_rot, l_pos, _ = fill(lafan_keys, np.arange(len(key_idx)), method, times)
     fb_rot, fb_pos, out_keys = fill(clip, key_idx, Slerp(), times)
     rot, pos = rt.from_lafan1(l_rot, l_pos, fb_rot, fb_pos)
     # fill() put the user's key poses, bit for bit, at out_keys of the fallback: keep those.
@@ -114,10 +117,49 @@ def _own_keys(clip: Clip, channel: str, key_idx: np.ndarray) -> np.ndarray | Non
     return own
 
 
+def heldout_check(clip: Clip, key_idx: np.ndarray, method: Method, map_choice: str | Path | None = None) -> dict[str, Any] | None:
+    """How ``method`` does against SLERP on this very clip, with no ground truth: every other key (up to
+    CHECK_KEYS of them) is left out, filled from the keys around it by both, and compared with the
+    real key pose (mean joint position error, the clip's units). None with fewer than 3 keys."""
+    keys = key_idx[: 2 * CHECK_KEYS + 1]
+    if len(keys) < 3:
+        return None
+    kept, held = keys[::2], keys[1::2]
+    if kept[-1] != keys[-1]:
+        kept = np.r_[kept, keys[-1]]
+        held = held[held != keys[-1]]
+    times = clip.frame_times[held]
+    _, truth = clip.frames(held).global_transforms()
+    error = {}
+    for name, m in ((method.name, method), ("slerp", Slerp())):
+        rot, pos, _ = retargeted_fill(clip, kept, m, times, map_choice) if m.needs_lafan1 else fill(clip, kept, m, times)
+        _, got = forward_kinematics(rot, pos, clip.skeleton.parents)
+        error[name] = float(np.linalg.norm(got - truth, axis=-1).mean())
+    ratio = error[method.name] / max(error["slerp"], 1e-12)
+    return {"held_out_keys": int(len(held)), "position_error": error, "ratio": round(ratio, 4)}
+
+
+def _choose_method(clip: Clip, method: str | Method | None, checkpoint: str | Path | None,
+                   map_choice: str | Path | None, notes: list[str]) -> Method:
+    """The method asked for, or the default; the default falls back to SLERP for a skeleton no map fits."""
+    if method is not None:
+        return get_method(method, checkpoint) if isinstance(method, str) else method
+    m = get_method(DEFAULT_METHOD, checkpoint)
+    if m.needs_lafan1:
+        from tweenkit.errors import RetargetError
+
+        try:
+            retargeter_for(clip.frames(slice(0, 1)), map_choice)
+        except RetargetError as e:
+            notes.append(f"{DEFAULT_METHOD} needs a retarget map and {e.message}: used slerp")
+            return Slerp()
+    return m
+
+
 def complete_clip(
     clip: Clip,
     keys: KeySpec | np.ndarray,
-    method: str | Method = "slerp",
+    method: str | Method | None = None,
     *,
     map_choice: str | Path | None = None,
     fps: float | None = None,
@@ -130,7 +172,9 @@ def complete_clip(
 
     A clip whose every frame is a key (``clip.meta.keyed``: USD samples, glTF keys) needs no
     key option; its output is sampled at ``fps``, by default the file's own rate.
-    ``map_choice`` names the retarget map for methods on LaFAN1 (default: detected)."""
+    ``method`` None is DEFAULT_METHOD (SLERP where no retarget map fits, said in ``notes``).
+    ``map_choice`` names the retarget map for methods on LaFAN1 (default: detected). A method on
+    LaFAN1 is checked against SLERP on held-out keys (:func:`heldout_check`); a loss is in ``notes``."""
     start = time.perf_counter()
     keyed = clip.meta.keyed
     if isinstance(keys, KeySpec):
@@ -141,10 +185,18 @@ def complete_clip(
             fps = float(clip.meta.default_fps or clip.fps)
     else:
         key_idx = np.asarray(keys, dtype=np.int64)
-    m = get_method(method, checkpoint) if isinstance(method, str) else method
+    notes: list[str] = []
+    m = _choose_method(clip, method, checkpoint, map_choice, notes)
     times, out_fps = _output_times(clip, key_idx, fps, exact_key_times)
+    check = None
     if m.needs_lafan1:
         rot, pos, out_keys = retargeted_fill(clip, key_idx, m, times, map_choice)
+        check = heldout_check(clip, key_idx, m, map_choice)
+        if check and check["ratio"] > 1.0:
+            e = check["position_error"]
+            notes.append(f"{m.name} did worse than slerp on {check['held_out_keys']} held-out keys of this clip "
+                         f"(joint position error {e[m.name]:.3g} vs {e['slerp']:.3g}): the retarget map may not suit "
+                         f"this character; --method slerp may be better")
     else:
         rot, pos, out_keys = fill(clip, key_idx, m, times)
     bvh = _bvh_reference(clip.meta.bvh, key_idx, clip.frame_times[key_idx], times) if clip.meta.bvh else None
@@ -156,8 +208,12 @@ def complete_clip(
         out = smooth_clip(out, out_keys, smooth)
     generated = np.setdiff1d(np.arange(out.num_frames), out_keys)
     dense = fps is None and len(key_idx) < clip.num_frames
-    result = Completion(out, out_keys, generated, clip if dense else None, m.name, time.perf_counter() - start)
+    result = Completion(out, out_keys, generated, clip if dense else None, m.name, time.perf_counter() - start, notes=notes)
     result.report = report(result, stats)
+    if check:
+        result.report["heldout_check"] = check
+    if notes:
+        result.report["notes"] = notes
     return result
 
 
@@ -260,7 +316,7 @@ def complete(
     output: str | Path,
     *,
     keys: KeySpec | None = None,
-    method: str = "slerp",
+    method: str | None = None,
     map_choice: str | Path | None = None,
     fps: float | None = None,
     smooth: int = 0,

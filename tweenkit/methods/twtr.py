@@ -4,7 +4,10 @@ Every gap between two consecutive keys becomes one window: with sparse keys it s
 key before and the key after the gap as well (as training's ``sparse`` layout), with a
 run of contiguous keys before the gap it takes up to 10 of them as context (as the
 ``transition`` layout). All windows of a clip run as one padded batch. Keys are exact.
-The network runs at the frame rate of the output grid (it was trained at 30 fps).
+The network runs at the rate it was trained at (30 fps), whatever the output's: each gap
+between keys is cut into round(seconds x 30) network frames (so the keys land on network
+frames exactly), and the result is resampled onto the output times (SLERP between network
+frames). On a 30 fps output with keys on its frames the two grids are the same.
 """
 from __future__ import annotations
 
@@ -13,12 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
+from tweenkit import quat
 from tweenkit.methods.base import Keyframes
-from tweenkit.timeline import key_output_frames
+from tweenkit.methods.baselines import Slerp
 from tweenkit.model.features import make_window, uncanonicalize
+from tweenkit.timeline import key_output_frames, segments
 
 CONTEXT = 10
 MAX_WINDOW = 100
+NETWORK_FPS = 30.0  # the training data's rate
 
 
 @dataclass
@@ -64,11 +70,22 @@ class TwtrMethod:
         return q[:, trans_idx], out_pos
 
     def fill(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        kf = key_output_frames(keys.times, times)  # frames, as the network sees them (a key between grid frames is one)
-        T, J = len(times), keys.rotations.shape[1]
-        from tweenkit.methods.baselines import Slerp
+        if len(keys.times) < 2:
+            return Slerp().fill(keys, times)
+        grid = network_times(keys.times)
+        rot, pos = self._fill_on(keys, grid)
+        if len(grid) == len(times) and np.allclose(grid, times, atol=1e-6):
+            return rot, pos
+        i, a = segments(grid, times)  # holds the first and last key outside the key range
+        j = np.minimum(i + 1, len(grid) - 1)
+        w = np.broadcast_to(a[:, None], (len(times), rot.shape[1]))
+        return quat.slerp(rot[i], rot[j], w), pos[i] + a[:, None, None] * (pos[j] - pos[i])
 
-        rot, pos = Slerp().fill(keys, times)  # outside the key range, and the starting point for every gap
+    def _fill_on(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The network's frames at ``times``, a grid at its own rate with the keys on it."""
+        kf = key_output_frames(keys.times, times)
+        T, J = len(times), keys.rotations.shape[1]
+        rot, pos = Slerp().fill(keys, times)  # the starting point for every gap
         known = np.zeros(T, dtype=bool)
         known[kf] = True
         rot[kf], pos[kf] = keys.rotations, keys.positions
@@ -90,6 +107,15 @@ class TwtrMethod:
             rot[a + 1 : b] = q[i, a + 1 - s : b - s]
             pos[a + 1 : b, 0] = p[i, a + 1 - s : b - s]
         return rot, pos
+
+
+def network_times(key_times: np.ndarray, fps: float = NETWORK_FPS) -> np.ndarray:
+    """Times of the network's frames: each gap between keys cut into round(seconds x fps) equal steps (at least 1)."""
+    steps = np.maximum(1, np.round(np.diff(key_times) * fps).astype(np.int64))
+    seg = np.repeat(np.arange(len(steps)), steps)
+    local = np.arange(len(seg)) - np.repeat(np.r_[0, np.cumsum(steps)[:-1]], steps)
+    t = key_times[seg] + (key_times[seg + 1] - key_times[seg]) * local / steps[seg]
+    return np.r_[t, key_times[-1]]
 
 
 def gap_windows(key_frames: np.ndarray) -> list[tuple[int, int, int, int]]:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tweenkit.clip import Skeleton
+from tweenkit.model import augment
 from tweenkit.model.features import Window, make_window
 
 N_CONTEXT = 10
@@ -47,7 +48,14 @@ class LayoutMix:
 
 
 class WindowSampler:
-    def __init__(self, data: LafanSet, seed: int = 0, mix: LayoutMix | None = None, interpolation: str = "slerp"):
+    """Batches of windows from ``data``; with ``aug`` (and the skeleton's canonical ``tpose (J, 4)``
+    global rotations, for mirroring) each batch may be mirrored, retimed and its root path scaled."""
+
+    def __init__(self, data: LafanSet, seed: int = 0, mix: LayoutMix | None = None, interpolation: str = "slerp",
+                 aug: augment.Augment | None = None, tpose: np.ndarray | None = None):
+        self.skeleton = data.skeleton
+        self.aug = aug
+        self.tpose = tpose
         self.rot = np.concatenate(data.rotations)
         self.root = np.concatenate([p[:, 0] for p in data.positions])
         self.lengths = np.array([len(r) for r in data.rotations])
@@ -77,14 +85,26 @@ class WindowSampler:
 
     def sample(self, batch: int) -> Batch:
         T, known_1 = self.layout()
-        counts = np.maximum(self.lengths - T + 1, 0)
+        aug = self.aug
+        speed = float(self.rng.uniform(*aug.speeds)) if aug and self.rng.random() < aug.retime else 1.0
+        span = int(np.ceil((T - 1) * speed)) + 1
+        counts = np.maximum(self.lengths - span + 1, 0)
         if counts.sum() == 0:
-            T, known_1 = N_CONTEXT + 6, np.r_[np.ones(N_CONTEXT, bool), np.zeros(5, bool), [True]]
+            T, known_1, speed = N_CONTEXT + 6, np.r_[np.ones(N_CONTEXT, bool), np.zeros(5, bool), [True]], 1.0
+            span = T
             counts = np.maximum(self.lengths - T + 1, 0)
         clip = self.rng.choice(len(counts), size=batch, p=counts / counts.sum())
         offset = (self.rng.random(batch) * counts[clip]).astype(np.int64)
-        idx = (self.starts[clip] + offset)[:, None] + np.arange(T)[None]
-        rot, root = self.rot[idx], self.root[idx]
+        start = self.starts[clip] + offset
+        if speed == 1.0:
+            idx = start[:, None] + np.arange(T)[None]
+            rot, root = self.rot[idx], self.root[idx]
+        else:
+            rot, root = augment.retime(self.rot, self.root, start, speed, T)
+        if aug and self.tpose is not None and self.rng.random() < aug.mirror:
+            rot, root = augment.mirror(rot, root, self.skeleton, self.tpose)
+        if aug and self.rng.random() < aug.scale_root:
+            root = augment.scale_root(root, self.rng.uniform(*aug.scales, batch))
         known = np.broadcast_to(known_1, (batch, T)).copy()
         valid = np.ones((batch, T), dtype=bool)
         window = make_window(rot, root, known, valid, self.interpolation)

@@ -19,6 +19,7 @@ from tweenkit import quat
 from tweenkit.clip import Clip, Skeleton, forward_kinematics, inverse_kinematics
 from tweenkit.meta import ClipMeta
 from tweenkit.retarget.maps import RetargetMap
+from tweenkit.retarget.twist import calibrate
 
 UP, DOWN = np.array([0.0, 1.0, 0.0]), np.array([0.0, -1.0, 0.0])
 LEFT, RIGHT, FORWARD = np.array([1.0, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
@@ -43,11 +44,15 @@ CHAIN = {
     "RightArm": ("RightForeArm", RIGHT),
     "RightForeArm": ("RightHand", RIGHT),
 }
+# Unmapped, these move with their parent instead of taking a share of the limb's swing: a rig
+# without clavicles swings its arms at the shoulder joint, and the clavicle should stay put.
+RIGID_IF_UNMAPPED = {"LeftShoulder", "RightShoulder"}
 # joints whose twist is fixed by a left-right line
 TWIST = {"Hips": ("LeftUpLeg", "RightUpLeg"), "Spine2": ("LeftShoulder", "RightShoulder")}
 LEG = ("LeftUpLeg", "LeftLeg", "LeftFoot")
 FEET = ("LeftFoot", "LeftToe", "RightFoot", "RightToe")
 
+CALIBRATION_PASSES = 3
 Z_UP_TO_Y_UP = quat.from_euler(np.array([-90.0, 0.0, 0.0]), "XYZ")
 
 
@@ -109,6 +114,8 @@ class Retargeter:
         feet = [tnames.index(n) for n in FEET if tnames.index(n) in self.pairs]
         self.ratio = _hip_height(self.t_pos, hips, feet) / max(_hip_height(s_pos, self.pairs[hips], [self.pairs[f] for f in feet]) * self.scale, 1e-9)
         self.offset = {t: quat.mul(quat.conj(self.s_rot[s]), self.t_rot[t]) for t, s in self.pairs.items()}
+        self.turn: dict[int, np.ndarray] = {}  # unmapped LaFAN1 joint -> twist calibration (local)
+        self.twist_deg: dict[str, float] = {}
         self._plan_unmapped()
 
     def _twist(self, name: str, index) -> tuple[int, int] | None:
@@ -149,7 +156,7 @@ class Retargeter:
             d = None
             name = self.target.names[t]
             dist_d = 0.0
-            while name in CHAIN:
+            while name in CHAIN and name not in RIGID_IF_UNMAPPED:
                 name = CHAIN[name][0]
                 j = self.target.index(name)
                 dist_d += lengths[j]
@@ -161,8 +168,38 @@ class Retargeter:
 
     # --- source -> LaFAN1 ----------------------------------------------------------
 
-    def to_lafan1(self, clip: Clip) -> Clip:
-        """The clip on the LaFAN1 skeleton (Y up, cm)."""
+    def bone_directions(self) -> np.ndarray:
+        """(22, 3) each LaFAN1 joint's bone direction in the T-pose; NaN for a leaf (toes, head, hands)."""
+        return np.array([CHAIN[n][1] if n in CHAIN else [np.nan] * 3 for n in self.target.names])
+
+    def calibrated(self, clip: Clip) -> "Retargeter":
+        """A copy whose offsets also bring each joint's twist to the canonical one, judged from ``clip``'s motion.
+
+        See :mod:`tweenkit.retarget.twist`. Interpolated (unmapped) LaFAN1 joints are turned too, so a
+        clip that comes out of this is already canonical: retargeting it again changes nothing.
+        ``twist_deg`` records the turn given to each LaFAN1 joint."""
+        import copy
+
+        rt = copy.copy(self)
+        rt.offset, rt.turn = dict(self.offset), dict(self.turn)
+        bones = self.bone_directions()
+        total = np.tile(quat.IDENTITY, (self.target.num_joints, 1))
+        for _ in range(CALIBRATION_PASSES):  # later passes settle joints interpolated from corrected ones
+            d = quat.mul(rt._lafan1_globals(clip)[0], quat.conj(self.t_rot))
+            world = calibrate(d, self.target.parents, self.target.names, bones)
+            total = quat.mul(total, world)
+            for t in range(1, self.target.num_joints):  # every joint but the root, whatever the rig maps
+                local = quat.mul(quat.conj(self.t_rot[t]), quat.mul(world[t], self.t_rot[t]))
+                if t in rt.offset:
+                    rt.offset[t] = quat.mul(rt.offset[t], local)
+                else:
+                    rt.turn[t] = quat.mul(rt.turn.get(t, quat.IDENTITY), local)
+        angles = np.degrees(quat.angle(total, quat.IDENTITY))
+        rt.twist_deg = {n: round(float(a), 2) for n, a in zip(self.target.names[1:], angles[1:])}
+        return rt
+
+    def _lafan1_globals(self, clip: Clip) -> tuple[np.ndarray, np.ndarray]:
+        """LaFAN1 global rotations (T, 22, 4) of the clip, and the source's global positions in Y-up cm."""
         gs, ps = clip.global_transforms()
         gs = quat.mul(self.axis, gs)
         ps = quat.rotate(self.axis, ps) * self.scale
@@ -173,7 +210,13 @@ class Retargeter:
         for t, a, d, frac in self.unmapped:
             delta_a = quat.mul(gt[:, a], quat.conj(self.t_rot[a]))
             delta = delta_a if d is None else quat.slerp(delta_a, quat.mul(gt[:, d], quat.conj(self.t_rot[d])), np.full(T, frac))
-            gt[:, t] = quat.mul(delta, self.t_rot[t])
+            gt[:, t] = quat.mul(delta, self.t_rot[t] if t not in self.turn else quat.mul(self.t_rot[t], self.turn[t]))
+        return gt, ps
+
+    def to_lafan1(self, clip: Clip) -> Clip:
+        """The clip on the LaFAN1 skeleton (Y up, cm)."""
+        gt, ps = self._lafan1_globals(clip)
+        T, J = clip.num_frames, self.target.num_joints
         hips = self.target.index("Hips")
         positions = np.broadcast_to(self.target.offsets, (T, J, 3)).copy()
         positions[:, hips] = ps[:, self.pairs[hips]] * self.ratio

@@ -3,8 +3,8 @@
 Every clip is retargeted onto LaFAN1 (an identity map for LaFAN1 itself), its local
 quaternions made sign-continuous over time. Converted splits are cached as ``.npz`` under
 ``$TWEENKIT_CACHE`` (default ``~/.cache/tweenkit``), keyed by the files, the retarget maps
-in use (the user's too) and the code version, so a second benchmark or training run starts
-at once.
+in use (the user's too) and the retargeting code itself, so a second benchmark or training
+run starts at once and a change to either converts again.
 """
 from __future__ import annotations
 
@@ -19,11 +19,12 @@ import numpy as np
 from tweenkit.atomic import atomic_path
 from tweenkit.clip import Skeleton
 from tweenkit.model.data import LafanSet
+from tweenkit import retarget
 from tweenkit.retarget import map_files, retargeter_for
 from tweenkit.tasks.datasets import Dataset
 from tweenkit.version import __version__
 
-CACHE_VERSION = "2"
+CACHE_VERSION = "4"
 
 
 def _convert(args: tuple[Dataset, str]) -> tuple[str, np.ndarray, np.ndarray]:
@@ -37,7 +38,8 @@ def _cache_path(dataset: Dataset, split: str) -> Path:
     root = Path(os.environ.get("TWEENKIT_CACHE", Path.home() / ".cache" / "tweenkit"))
     st = dataset.root.stat()
     maps = [f"{m.resolve()}:{m.stat().st_mtime_ns}" for m in map_files()]
-    key = "|".join([str(dataset.root.resolve()), str(st.st_size), str(st.st_mtime_ns), dataset.split_source, split, CACHE_VERSION, __version__]
+    code = hashlib.sha1(b"".join(p.read_bytes() for p in sorted(Path(retarget.__file__).parent.glob("*.py")))).hexdigest()
+    key = "|".join([str(dataset.root.resolve()), str(st.st_size), str(st.st_mtime_ns), dataset.split_source, split, CACHE_VERSION, __version__, code]
                    + maps + dataset.names(split))
     return root / f"lafan1-{split}-{hashlib.sha1(key.encode()).hexdigest()[:16]}.npz"
 

@@ -22,8 +22,10 @@ import numpy as np
 
 from tweenkit.errors import UsageError
 from tweenkit.model import checkpoint
+from tweenkit.model.augment import Augment
 from tweenkit.model.data import LafanSet, LayoutMix
 from tweenkit.model.network import TwtrConfig
+from tweenkit.retarget import skeleton_retargeter
 from tweenkit.tasks.benchmark import evaluate
 from tweenkit.tasks.datasets import open_dataset
 from tweenkit.tasks.lafan1_cache import load_split
@@ -43,6 +45,7 @@ class TrainConfig:
     threads: int = 0
     model: TwtrConfig = field(default_factory=TwtrConfig)
     mix: LayoutMix = field(default_factory=LayoutMix)
+    augment: Augment | None = None  # None: no augmentation (the first packaged model's setting)
 
     @classmethod
     def from_file(cls, path: str | Path | None) -> "TrainConfig":
@@ -55,12 +58,16 @@ class TrainConfig:
         except tomllib.TOMLDecodeError as e:
             raise UsageError(f"not valid TOML ({e})", path) from None
         try:
-            return cls(**data.get("train", {}), model=TwtrConfig.from_dict(data.get("model", {})), mix=LayoutMix(**data.get("mix", {})))
+            aug = Augment(**data["augment"]) if "augment" in data else None
+            return cls(**data.get("train", {}), model=TwtrConfig.from_dict(data.get("model", {})), mix=LayoutMix(**data.get("mix", {})), augment=aug)
         except (TypeError, ValueError) as e:
             raise UsageError(f"bad setting ({e})", path) from None
 
     def to_dict(self) -> dict:
-        return {"train": {k: v for k, v in asdict(self).items() if k not in ("model", "mix")}, "model": self.model.to_dict(), "mix": asdict(self.mix)}
+        out = {"train": {k: v for k, v in asdict(self).items() if k not in ("model", "mix", "augment")}, "model": self.model.to_dict(), "mix": asdict(self.mix)}
+        if self.augment:
+            out["augment"] = asdict(self.augment)
+        return out
 
 
 def learning_rate(cfg: TrainConfig, step: int) -> float:
@@ -163,7 +170,9 @@ def train(
     net = model
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
-    sampler = WindowSampler(train_set, seed=cfg.seed * 1000 + rank + step, mix=cfg.mix, interpolation=cfg.model.interpolation)
+    tpose = skeleton_retargeter(train_set.skeleton, "lafan1").t_rot
+    sampler = WindowSampler(train_set, seed=cfg.seed * 1000 + rank + step, mix=cfg.mix, interpolation=cfg.model.interpolation,
+                            aug=cfg.augment, tpose=tpose)
     slerp_val = {n: evaluate(Slerp(), *val, n, mean, std, parents)["l2p"] for n in VALIDATION_LENGTHS} if val else {}
     started = time.time()
     last: dict = {}

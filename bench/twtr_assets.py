@@ -1,0 +1,85 @@
+"""TWTR against SLERP on other people's characters: every shared humanoid BVH asset a map fits.
+
+Each clip is first resampled to 30 fps (SLERP through every frame, as `complete --method slerp
+--fps 30` does), kept when it has at least 60 frames, then completed from keys every 5, 10,
+15 and 30 frames by both methods on its own skeleton (TWTR retargets to LaFAN1 and back).
+Figures are the report's: ``position_error`` (mean joint position error over the generated
+frames, the clip's units) and ``checks.foot_sliding``. None of these files is used in training.
+
+    .venv/bin/python bench/twtr_assets.py [--checkpoint DIR] [--json out.json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+sys.path.insert(0, str(ROOT))
+
+from tweenkit import formats  # noqa: E402
+from tweenkit.errors import RetargetError  # noqa: E402
+from tweenkit.keys import KeySpec  # noqa: E402
+from tweenkit.methods import get_method  # noqa: E402
+from tweenkit.pipeline import complete_clip  # noqa: E402
+from tweenkit.retarget import skeleton_retargeter  # noqa: E402
+
+SPACINGS = (5, 10, 15, 30)
+MIN_FRAMES = 60
+
+
+def clips_at_30_fps(folder: Path):
+    """(name, map, clip at 30 fps) for every BVH file a map fits, long enough."""
+    for path in sorted(folder.glob("*.bvh")):
+        clip = formats.read(path)
+        try:
+            rmap = skeleton_retargeter(clip.skeleton).map.name
+        except RetargetError:
+            continue
+        if abs(clip.fps - 30.0) > 1e-3:
+            clip = complete_clip(clip, KeySpec(), "slerp", fps=30.0, exact_key_times=False).clip
+        if clip.num_frames >= MIN_FRAMES:
+            yield path.stem, rmap, clip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--checkpoint", default=None)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    methods = {"twtr": get_method("twtr", args.checkpoint), "slerp": get_method("slerp")}
+    rows = []
+    for name, rmap, clip in clips_at_30_fps(SHARED / "assets" / "bvh"):
+        for every in SPACINGS:
+            reps = {m: complete_clip(clip, KeySpec(every=every), method).report for m, method in methods.items()}
+            rows.append({"clip": name, "map": rmap, "frames": clip.num_frames, "every": every,
+                         **{f"error_{m}": r["position_error"] for m, r in reps.items()},
+                         **{f"sliding_{m}": r["checks"]["foot_sliding"] for m, r in reps.items()}})
+    table = Table(title=f"TWTR vs SLERP on the shared BVH characters at 30 fps ({platform.machine()}, {len(rows)} runs)")
+    for col in ("clip", "map", "frames", "every", "error twtr", "error slerp", "ratio", "sliding twtr", "sliding slerp"):
+        table.add_column(col, justify="right")
+    rows = [r for r in rows if r["error_slerp"] > 1e-9]  # SLERP exact: the frames between keys are already a SLERP (nothing to judge)
+    for r in rows:
+        r["ratio"] = r["error_twtr"] / r["error_slerp"]
+        table.add_row(r["clip"][:34], r["map"], str(r["frames"]), str(r["every"]), f"{r['error_twtr']:.3g}", f"{r['error_slerp']:.3g}",
+                      f"{r['ratio']:.2f}", f"{r['sliding_twtr']:.3g}", f"{r['sliding_slerp']:.3g}")
+    Console(width=160).print(table)
+    ratios = np.array([r["ratio"] for r in rows])
+    summary = {"runs": len(rows), "clips": len({r["clip"] for r in rows}), "geomean_ratio": float(np.exp(np.log(ratios).mean())),
+               "twtr_better": int((ratios < 1).sum()),
+               "sliding_no_worse": int(sum(r["sliding_twtr"] <= r["sliding_slerp"] for r in rows)),
+               "geomean_by_spacing": {e: float(np.exp(np.log([r["ratio"] for r in rows if r["every"] == e]).mean())) for e in SPACINGS}}
+    Console().print(summary)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"rows": rows, "summary": summary}, indent=2))
+
+
+if __name__ == "__main__":
+    main()

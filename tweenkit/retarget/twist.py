@@ -1,0 +1,105 @@
+"""Twist calibration: every rig's joints brought to the same canonical twist, from the clip's own motion.
+
+A T-pose built from bone directions fixes where each bone points, not how it is turned
+about itself: a straight leg looks the same with its knee facing forward or backward, and
+a BVH rig's zero pose (bones along local X on Maya-style rigs) says nothing about it. So
+the same motion on two rigs reached LaFAN1 with different local rotations (a Bandai-Namco
+right leg turned 180 degrees and its arms 90 degrees against the CMU and Mixamo rigs),
+and a network trained on one rig saw another rig's clips as unknown motion.
+
+The physical cues are in the motion itself. Work in T-pose-relative terms: ``D = G Rt^-1``
+per joint (the world rotation away from the canonical T-pose) and ``E = D_parent^-1 D``
+(a joint's own motion, in T-pose coordinates, the same on every rig for the same motion).
+Turning joint j's reference about its bone by ``theta`` changes ``D_j`` to ``D_j Tw(theta)``.
+The twists are chosen, root outwards, so that
+
+* the knees and elbows bend about their canonical hinge axes (knees about +X, the left
+  elbow about -Y and the right about +Y in the T-pose facing +Z): this turns the thighs
+  and upper arms;
+* every other joint's motion has no mean twist about its own bone (a clip's average pose
+  does not stand with a twisted shin, spine or foot);
+* a joint with no bone to point (LaFAN1's leaves: toes, head, hands) has no mean rotation at
+  all against its parent: the T-pose says nothing about how it is turned, so its average
+  pose in the clip is taken as neutral.
+
+The root keeps its rotation (the hip line fixes it). A hinge without enough evidence (fewer
+than 3 frames bent by 15 degrees) falls back to the zero-twist rule.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from tweenkit import quat
+
+HINGES = {  # upper joint -> (hinge child, canonical bend axis in T-pose coordinates)
+    "LeftUpLeg": ("LeftLeg", np.array([1.0, 0.0, 0.0])),
+    "RightUpLeg": ("RightLeg", np.array([1.0, 0.0, 0.0])),
+    "LeftArm": ("LeftForeArm", np.array([0.0, -1.0, 0.0])),
+    "RightArm": ("RightForeArm", np.array([0.0, 1.0, 0.0])),
+}
+MIN_BEND = np.radians(15.0)
+MIN_EVIDENCE = 3
+
+
+def twist_quat(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rotation by ``angle`` (radians) about unit ``axis`` (3,)."""
+    return np.r_[np.cos(angle / 2), np.sin(angle / 2) * axis]
+
+
+def twist_angles(q: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """Angle (radians) of the twist part of ``q (..., 4)`` about unit ``axis`` (swing-twist)."""
+    return 2.0 * np.arctan2(q[..., 1:] @ axis, q[..., 0])
+
+
+def circular_mean(angles: np.ndarray) -> float:
+    s, c = np.sin(angles).mean(), np.cos(angles).mean()
+    return float(np.arctan2(s, c)) if np.hypot(s, c) > 1e-6 else 0.0
+
+
+def hinge_twist(e_child: np.ndarray, bone: np.ndarray, canonical: np.ndarray) -> float | None:
+    """Twist about ``bone`` that turns the child's mean bend axis onto ``canonical`` (None: too little bend)."""
+    q = e_child * np.where(e_child[..., :1] < 0, -1.0, 1.0)
+    bend = 2.0 * np.arccos(np.clip(q[..., 0], -1.0, 1.0))
+    axis = q[..., 1:] / np.maximum(np.linalg.norm(q[..., 1:], axis=-1, keepdims=True), 1e-12)
+    bent = bend > MIN_BEND
+    if bent.sum() < MIN_EVIDENCE:
+        return None
+    a = (axis[bent] * np.sin(bend[bent])[:, None]).sum(axis=0)
+    a -= (a @ bone) * bone
+    if np.linalg.norm(a) < 1e-6:
+        return None
+    a /= np.linalg.norm(a)
+    return float(np.arctan2(bone @ np.cross(canonical, a), canonical @ a))
+
+
+def mean_rotation(q: np.ndarray) -> np.ndarray:
+    """The average of unit quaternions ``q (T, 4)`` (principal eigenvector, sign-independent), w >= 0."""
+    w, v = np.linalg.eigh(q.T @ q)
+    m = v[:, -1]
+    return m if m[0] >= 0 else -m
+
+
+def calibrate(d: np.ndarray, parents: np.ndarray, names: list[str], bones: np.ndarray | None) -> np.ndarray:
+    """Per joint, the turn ``(J, 4)`` (T-pose coordinates) to right-multiply its ``D`` by, from the
+    T-pose-relative rotations ``d (T, J, 4)``. ``bones (J, 3)``: each joint's bone direction in the
+    T-pose, NaN for a joint with none (a leaf). The root's turn is the identity."""
+    J = len(names)
+    turn = np.tile(quat.IDENTITY, (J, 1))
+    index = {n: i for i, n in enumerate(names)}
+    conj_d = quat.conj(d)
+    for j in range(J):
+        p = parents[j]
+        if p < 0:
+            continue
+        e = quat.mul(quat.conj(turn[p]), quat.mul(conj_d[:, p], d[:, j]))  # after the parent's turn, already chosen
+        if np.isnan(bones[j]).any():
+            turn[j] = quat.conj(mean_rotation(e))
+            continue
+        hinge = HINGES.get(names[j])
+        theta = None
+        if hinge and hinge[0] in index:
+            theta = hinge_twist(quat.mul(conj_d[:, j], d[:, index[hinge[0]]]), bones[j], hinge[1])
+        if theta is None:
+            theta = -circular_mean(twist_angles(e, bones[j]))
+        turn[j] = twist_quat(bones[j], theta)
+    return turn
