@@ -185,6 +185,8 @@ def test_baselines_match_the_lafan1_benchmark_code(lafan_layout, cli, tmp_path):
     out = tmp_path / "bench.json"
     res = cli("benchmark", "--data", lafan_layout, "--report", out)
     assert res.exit_code == 0, res.output
+    # Without a terminal the table is printed whole, as Markdown (CI logs cut rich tables to 80 columns).
+    assert "…" not in res.output and "| method | L2Q 5 |" in res.output and "| zerovel |" in res.output
     ours = json.loads(out.read_text())
     assert ours["split"].startswith("LaFAN1 subjects")
     files = sorted(lafan_layout.glob("*.bvh"))

@@ -79,8 +79,8 @@ def main_options(
 
 # --- options shared between commands -------------------------------------------------------
 
-InputFile = Annotated[Path, typer.Argument(help="Input clip (.bvh, .usd/.usda/.usdc/.usdz, .gltf/.glb).")]
-Output = Annotated[Path, typer.Option("--output", "-o", help="Output file; its extension picks the format.")]
+Inputs = Annotated[list[Path], typer.Argument(help="Input clips (.bvh, .usd/.usda/.usdc/.usdz, .gltf/.glb), folders (searched recursively) or quoted glob patterns.", show_default=False)]
+Output = Annotated[Path, typer.Option("--output", "-o", help="Output file, its extension picks the format; with several inputs, a folder that mirrors the input tree.")]
 Force = Annotated[bool, typer.Option("--force", "-f", help="Overwrite existing outputs.")]
 JsonOut = Annotated[bool, typer.Option("--json", help="Print the report as JSON on stdout.")]
 ReportFile = Annotated[Optional[Path], typer.Option("--report", help="Write the JSON report here.")]
@@ -119,13 +119,87 @@ def format_options(command: Callable) -> Callable:
     return wrapper
 
 
+_BATCH_OPTIONS = {  # name -> (annotation, default)
+    "to": (Annotated[Optional[str], typer.Option("--to", help="Batch: output format (bvh, usda, usdc, usdz, gltf, glb; default: each input's own).")], None),
+    "jobs": (Annotated[Optional[int], typer.Option("--jobs", "-j", help="Batch: worker processes (default: the CPU count).")], None),
+    "summary": (Annotated[Optional[Path], typer.Option("--summary", help="Write one JSON record per file (input, output, status, error, report, seconds).")], None),
+    "junit": (Annotated[Optional[Path], typer.Option("--junit", help="Write JUnit XML, one test case per file (for GitLab, Jenkins, GitHub Actions).")], None),
+    "shard": (Annotated[Optional[str], typer.Option("--shard", help="Only shard I/N of the inputs (the same files on every machine), for a CI matrix.")], None),
+    "skip_existing": (Annotated[bool, typer.Option("--skip-existing", help="Batch: skip outputs up to date with their input and options.")], False),
+}
+
+
+def batch_options(command: Callable) -> Callable:
+    """Give a command the batch options (``--to``, ``--jobs``, ``--summary``, ``--junit``, ``--shard``,
+    ``--skip-existing``); it receives them as one dict, ``batch``."""
+
+    @functools.wraps(command)
+    def wrapper(**kwargs):
+        batch = {name: kwargs.pop(name) for name in _BATCH_OPTIONS}
+        return command(**kwargs, batch=batch)
+
+    own = [p for p in inspect.signature(command, eval_str=True).parameters.values() if p.name != "batch"]
+    added = [inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY, default=d, annotation=a) for n, (a, d) in _BATCH_OPTIONS.items()]
+    wrapper.__signature__ = inspect.Signature(own + added)
+    return wrapper
+
+
+def _single_file(inputs: list[Path], output: Path | None, batch: dict) -> bool:
+    """One input file to one output file, with no batch option: the plain path (no pool, the full report)."""
+    from tweenkit.batch import _MAGIC
+
+    plain = len(inputs) == 1 and not inputs[0].is_dir() and not _MAGIC.search(str(inputs[0]))
+    return plain and (output is None or not output.is_dir()) and not any(batch.values())
+
+
+def run_batch(task: str, inputs: list[Path], output: Path | None, batch: dict, options: dict, gates: list[str] = (),
+              json_out: bool = False) -> None:
+    """Many files: the pool, progress on stderr, a summary line, --summary/--junit, exit 1 when any failed."""
+    from tweenkit import batch as b
+
+    if task == "check" and (batch.get("to") or batch.get("skip_existing")):
+        raise UsageError("check writes nothing: --to and --skip-existing do not apply")
+    parsed_gates = [b.Gate.parse(g) for g in gates]
+    found = b.shard(b.find_inputs(inputs), batch.get("shard"))
+    if task == "check":
+        jobs, out_dir = b.plan(task, found, None), None
+    elif len(found) == 1 and output is not None and not output.is_dir() and not str(output).endswith(os.sep) and not inputs[0].is_dir():
+        jobs = [b.Job(0, found[0][0], output, str(found[0][1]))]  # one file, a file name given: that is the output
+        out_dir = output.parent
+    else:
+        jobs = b.plan(task, found, output, batch.get("to"))
+        out_dir = output
+    tty = sys.stderr.isatty() and not State.quiet
+    with _progress() as update:
+        def progress(record, done: int, total: int) -> None:
+            if record.status == "failed":
+                err_console().print(f"error: {record.error}", markup=False, soft_wrap=True)
+            elif not tty:
+                say(f"{'ok' if record.status == 'completed' else record.status}: {record.input}" + (f" -> {record.output}" if record.output else ""))
+            if tty:
+                update("files", done, total)
+
+        result = b.run(task, jobs, options=options, gates=parsed_gates, workers=batch.get("jobs"),
+                       skip_existing=bool(batch.get("skip_existing")), out_dir=out_dir, progress=progress)
+    if batch.get("summary"):
+        result.write_summary(batch["summary"])
+    if batch.get("junit"):
+        result.write_junit(batch["junit"])
+    if json_out:
+        print(json.dumps(result.to_json(), indent=2))
+    say(result.summary_line())
+    if result.failed:
+        raise typer.Exit(1)
+
+
 # --- commands ------------------------------------------------------------------------------
 
 
 @app.command()
 @format_options
+@batch_options
 def complete(
-    input: InputFile,
+    inputs: Inputs,
     output: Output,
     method: Annotated[Optional[str], typer.Option("--method", "-m", help="zerovel, lerp, slerp or twtr (default: twtr; slerp for a skeleton no retarget map fits, said on stderr).")] = None,
     keys: Annotated[Optional[str], typer.Option("--keys", help="Key frame indices, e.g. 0,15,30 (USD/glTF: every sample is a key unless this says otherwise).")] = None,
@@ -138,14 +212,18 @@ def complete(
     report: ReportFile = None,
     stats: Annotated[Optional[Path], typer.Option("--stats", help="JSON with position mean/std for L2P (default: the clip's own).")] = None,
     checkpoint: Checkpoint = None,
+    fail_on: Annotated[Optional[list[str]], typer.Option("--fail-on", help="A quality gate, e.g. 'foot_sliding>2.0' (any report figure; repeatable): a file whose report breaks it fails.")] = None,
     force: Force = False,
     json_out: JsonOut = False,
     read_options=None,
     write_options=None,
+    batch=None,
 ) -> None:
-    """Complete a clip from its key frames and write it with a metrics report.
+    """Complete clips from their key frames and write them with a metrics report.
 
     Example: tweenkit complete walk.bvh -o walk_done.bvh --method slerp --every 10 --report r.json
+
+    Batch: tweenkit complete mocap/ -o done/ --every 10 --jobs 4 --summary s.json --junit j.xml --fail-on 'foot_sliding>2'
     """
 
     def body() -> None:
@@ -153,39 +231,46 @@ def complete(
         from tweenkit.pipeline import complete as do_complete
 
         spec = KeySpec(parse_keys(keys) if keys is not None else None, every, context, gap)
-        result = do_complete(input, output, keys=spec, method=method, map_choice=map_choice, fps=fps, smooth=smooth,
-                             report_path=report, stats_path=stats, checkpoint=checkpoint, force=force,
-                             read_options=read_options, write_options=write_options)
+        options = dict(keys=spec, method=method, map_choice=map_choice, fps=fps, smooth=smooth, stats_path=stats,
+                       checkpoint=checkpoint, force=force, read_options=read_options, write_options=write_options)
+        if not _single_file(inputs, output, batch) or fail_on:
+            return run_batch("complete", inputs, output, batch, options, fail_on or [])
+        result = do_complete(inputs[0], output, report_path=report, **options)
         _print_report(result.report, json_out)
         for note in (n for c in result.completions for n in c.notes):
-            say(f"note: {input}: {note}")
-        _done_line(input, output)
+            say(f"note: {inputs[0]}: {note}")
+        _done_line(inputs[0], output)
 
     run(body)
 
 
 @app.command()
 @format_options
+@batch_options
 def convert(
-    input: InputFile,
+    inputs: Inputs,
     output: Output,
     force: Force = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print what was converted as JSON on stdout.")] = False,
     read_options=None,
     write_options=None,
+    batch=None,
 ) -> None:
     """Convert between BVH, USD and glTF, frame for frame (no in-betweening).
 
-    Example: tweenkit convert walk.bvh -o walk.usdz
+    Example: tweenkit convert walk.bvh -o walk.usdz    (batch: tweenkit convert mocap/ -o glb/ --to glb)
     """
 
     def body() -> None:
         from tweenkit.pipeline import convert as do_convert
 
-        result = do_convert(input, output, force=force, read_options=read_options, write_options=write_options)
+        options = dict(force=force, read_options=read_options, write_options=write_options)
+        if not _single_file(inputs, output, batch):
+            return run_batch("convert", inputs, output, batch, options)
+        result = do_convert(inputs[0], output, **options)
         if json_out:
             print(json.dumps(result.report, indent=2))
-        _done_line(input, output)
+        _done_line(inputs[0], output)
 
     run(body)
 
@@ -223,6 +308,21 @@ def _print_report(rep: dict, as_json: bool) -> None:
 
 
 @app.command()
+@batch_options
+def check(
+    inputs: Inputs,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout.")] = False,
+    batch=None,
+) -> None:
+    """Report what is wrong with files (unreadable, non-finite values, jumps, uneven sampling), writing nothing.
+
+    Example: tweenkit check assets/ --junit preflight.xml
+    """
+
+    run(lambda: run_batch("check", inputs, None, batch, {}, json_out=json_out))
+
+
+@app.command()
 def benchmark(
     data: Data,
     split: Split = None,
@@ -257,15 +357,20 @@ def benchmark(
 
 
 def _print_table(result) -> None:
-    table = Table(title=f"LaFAN1 benchmark on {Path(result.dataset).name} ({result.windows['test']} test windows)")
-    table.add_column("Length")
-    for metric in ("L2Q", "L2P", "NPSS"):
-        for n in result.lengths:
-            table.add_column(f"{metric} {n}", justify="right")
-    for m, by_len in result.table.items():
-        row = [m]
-        for metric, fmt in (("l2q", "{:.2f}"), ("l2p", "{:.2f}"), ("npss", "{:.4f}")):
-            row += [fmt.format(by_len[n][metric]) for n in result.lengths]
+    """The benchmark table: drawn on a terminal, as a whole Markdown table otherwise (CI logs, files)."""
+    title = f"LaFAN1 benchmark on {Path(result.dataset).name} ({result.windows['test']} test windows)"
+    header = ["method"] + [f"{metric} {n}" for metric in ("L2Q", "L2P", "NPSS") for n in result.lengths]
+    rows = [[m] + [fmt.format(by_len[n][metric]) for metric, fmt in (("l2q", "{:.3f}"), ("l2p", "{:.3f}"), ("npss", "{:.4f}"))
+                   for n in result.lengths] for m, by_len in result.table.items()]
+    if not sys.stdout.isatty():
+        print(f"{title}\n")
+        for line in [header, ["---"] * len(header)] + rows:
+            print("| " + " | ".join(line) + " |")
+        return
+    table = Table(title=title)
+    for i, col in enumerate(header):
+        table.add_column(col, justify="left" if i == 0 else "right")
+    for row in rows:
         table.add_row(*row)
     out_console().print(table)
 
@@ -297,16 +402,18 @@ class _progress:
 
 
 @app.command()
+@batch_options
 def retarget(
-    input: Annotated[Path, typer.Argument(help="A clip, or a folder/zip of clips with --layout lafan1.")],
-    output: Annotated[Path, typer.Option("--output", "-o", help="Output clip (its extension picks the format), or a folder with --layout lafan1.")],
+    inputs: Annotated[list[Path], typer.Argument(help="Clips, folders or glob patterns; or one folder/zip of clips with --layout lafan1.", show_default=False)],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Output clip (its extension picks the format), or a folder (several inputs, --layout lafan1).")],
     map_choice: MapChoice = None,
     layout: Annotated[Optional[str], typer.Option("--layout", help="'lafan1': write a whole dataset as {action}_{subject}.bvh.")] = None,
     split: Annotated[Optional[Path], typer.Option("--split", help="Split JSON for --layout lafan1 (train -> subject1-4, test -> subject5).")] = None,
     force: Force = False,
     workers: Annotated[int, typer.Option("--workers", help="Processes for a dataset.")] = 2,
+    batch=None,
 ) -> None:
-    """Retarget a clip (or a dataset) onto the 22-joint LaFAN1 skeleton.
+    """Retarget clips (or a dataset) onto the 22-joint LaFAN1 skeleton.
 
     Example: tweenkit retarget mixamo_walk.bvh -o walk_lafan1.bvh
     """
@@ -315,15 +422,19 @@ def retarget(
         if layout is None:
             from tweenkit.pipeline import retarget_file
 
-            rep = retarget_file(input, output, map_choice=map_choice, force=force).report
-            say(f"{input} ({rep['map']} map) -> {output} (LaFAN1, {rep['frames']} frames)")
+            if not _single_file(inputs, output, batch):
+                return run_batch("retarget", inputs, output, batch, dict(map_choice=map_choice, force=force))
+            rep = retarget_file(inputs[0], output, map_choice=map_choice, force=force).report
+            say(f"{inputs[0]} ({rep['map']} map) -> {output} (LaFAN1, {rep['frames']} frames)")
             return
         from tweenkit.tasks.lafan1_layout import export_lafan1_layout
 
         if layout != "lafan1":
             raise UsageError(f"unknown layout {layout!r} (only 'lafan1')")
+        if len(inputs) != 1:
+            raise UsageError("--layout lafan1 takes one dataset (a folder or zip of clips)")
         with _progress() as update:
-            summary = export_lafan1_layout(input, output, split, map_choice, workers, force, update)
+            summary = export_lafan1_layout(inputs[0], output, split, map_choice, workers, force, update)
         say(f"{summary['written']} clips written to {output}, {summary['failed']} failed")
         if summary["failed"]:
             raise typer.Exit(1)

@@ -252,7 +252,9 @@ def report(result: Completion, stats: metrics.PositionStats | None = None) -> di
     if gt is not None:
         gt_rot = quat.make_continuous(gt.rotations)
         key = result.key_frames
-        checks["keyframe_error_deg"] = float(np.degrees(quat.angle(out.rotations[key], gt_rot[key])).max()) if len(key) else 0.0
+        a, b = out.rotations[key], gt_rot[key]
+        same = np.all(a == b, axis=-1) | np.all(a == -b, axis=-1)  # bit for bit (the angle of equal quaternions carries float dust)
+        checks["keyframe_error_deg"] = float(np.where(same, 0.0, np.degrees(quat.angle(a, b))).max()) if len(key) else 0.0
         if len(result.generated):
             gt_grot, gt_gpos = forward_global(gt_rot, gt.positions, sk.parents)
             p_grot, _ = forward_global(quat.make_continuous(out.rotations), out.positions, sk.parents)

@@ -12,6 +12,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable
 
+import numpy as np
+
 from tweenkit.atomic import atomic_path
 from tweenkit.clip import Clip
 from tweenkit.errors import FormatError, UsageError, about
@@ -54,7 +56,19 @@ def load(path: str | Path, options: ReadOptions | None = None, **choices: Any) -
     if path.is_dir():
         raise FormatError("is a folder, not a file", path)
     with about(path):
-        return READERS[ext](path, **_check_options(READ_OPTIONS, ext, options, path))
+        doc = READERS[ext](path, **_check_options(READ_OPTIONS, ext, options, path))
+        for clip in doc.clips:
+            _check_finite(clip)
+    return doc
+
+
+def _check_finite(clip: Clip) -> None:
+    """Every number that becomes a pose, a rest pose or a time must be finite (no NaN, no inf)."""
+    for what, values in (("rotations", clip.rotations), ("translations", clip.positions),
+                         ("rest offsets", clip.skeleton.offsets), ("sample times", clip.frame_times)):
+        if not np.all(np.isfinite(values)):
+            where = f" ({clip.meta.name})" if clip.meta.name else ""
+            raise FormatError(f"{what}{where} hold values that are not finite numbers (NaN or infinity)")
 
 
 def read(path: str | Path, options: ReadOptions | None = None, **choices: Any) -> Clip:

@@ -308,7 +308,7 @@ def _rewrite(source: UsdSource, clip: Clip, tmp: Path, final: Path, new_animatio
     package = final.suffix.lower() == ".usdz"
     if as_layer and package:
         raise UsageError("--as-layer writes an override layer: give a .usda or .usdc output", final)
-    with tempfile.TemporaryDirectory(dir=final.parent) as work:
+    with tempfile.TemporaryDirectory(dir=final.parent, prefix=f".{final.name}.") as work:
         layer_path = Path(work) / (final.stem + ".usdc") if package else tmp
         layer = Sdf.Layer.CreateNew(str(layer_path))
         if as_layer:
@@ -381,7 +381,7 @@ def _create(clip: Clip, tmp: Path, final: Path) -> None:
 
     package = final.suffix.lower() == ".usdz"
     sk = clip.skeleton
-    with tempfile.TemporaryDirectory(dir=final.parent) as work:
+    with tempfile.TemporaryDirectory(dir=final.parent, prefix=f".{final.name}.") as work:
         layer_path = Path(work) / (final.stem + ".usdc") if package else tmp
         stage = Usd.Stage.CreateNew(str(layer_path))
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)

@@ -1,6 +1,7 @@
 """In-betweening methods behind one interface (:class:`tweenkit.methods.base.Method`)."""
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 from tweenkit.errors import UsageError
@@ -16,10 +17,16 @@ def get_method(name: str, checkpoint: str | Path | None = None) -> Method:
     if name in BASELINES:
         return BASELINES[name]()
     if name == "twtr":
-        from tweenkit.methods.twtr import TwtrMethod
-
-        return TwtrMethod.load(checkpoint)
+        return _twtr(str(Path(checkpoint).resolve()) if checkpoint else None)
     raise UsageError(f"unknown method {name!r} (choose from {', '.join(METHOD_NAMES)})")
+
+
+@functools.lru_cache(maxsize=4)
+def _twtr(checkpoint: str | None) -> Method:
+    """TWTR weights are loaded once per process and checkpoint (a batch worker reuses them file after file)."""
+    from tweenkit.methods.twtr import TwtrMethod
+
+    return TwtrMethod.load(checkpoint)
 
 
 __all__ = ["Keyframes", "Method", "get_method", "METHOD_NAMES", "BASELINES"]

@@ -1,0 +1,104 @@
+"""Batch mode on the whole Bandai-Namco set, next to one process per file (examples/batch_complete.sh).
+
+Extracts the 2,902 clips to a temporary folder, then times, in one run:
+  * ``tweenkit complete FOLDER -o OUT --method slerp --every 10 --jobs 2`` (and ``--method twtr``),
+    with the peak resident memory of the whole process tree (sampled from /proc every 0.2 s);
+  * the shell loop of ``examples/batch_complete.sh`` on a sample of the same files, per file.
+
+    .venv/bin/python bench/batch.py [--sample 30] [--jobs 2]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+TWEENKIT = Path(sys.executable).with_name("tweenkit")
+
+
+def tree_rss_kb(pid: int) -> int:
+    """Resident memory (kB) of a process and all its descendants, from /proc."""
+    children: dict[int, list[int]] = {}
+    rss: dict[int, int] = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            status = (entry / "status").read_text()
+        except OSError:
+            continue
+        fields = dict(line.split(":", 1) for line in status.splitlines() if ":" in line)
+        p = int(entry.name)
+        children.setdefault(int(fields.get("PPid", "0").strip() or 0), []).append(p)
+        rss[p] = int(fields.get("VmRSS", "0 kB").split()[0]) if "VmRSS" in fields else 0
+    total, todo = 0, [pid]
+    while todo:
+        p = todo.pop()
+        total += rss.get(p, 0)
+        todo += children.get(p, [])
+    return total
+
+
+def timed(cmd: list[str]) -> tuple[float, int, int]:
+    """Wall seconds, peak tree RSS (MB) and exit code of a command."""
+    start = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    peak = 0
+    while proc.poll() is None:
+        peak = max(peak, tree_rss_kb(proc.pid))
+        time.sleep(0.2)
+    return time.perf_counter() - start, peak // 1024, proc.returncode
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sample", type=int, default=30, help="files for the one-process-per-file loop")
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        data = Path(tmp) / "bandai"
+        with zipfile.ZipFile(SHARED / "data" / "bandai-namco-motion-2.zip") as z:
+            members = [m for m in z.namelist() if m.endswith(".bvh")]
+            for m in members:
+                (data / Path(m).name).parent.mkdir(parents=True, exist_ok=True)
+                (data / Path(m).name).write_bytes(z.read(m))
+        rows = []
+        for method in ("slerp", "twtr"):
+            out = Path(tmp) / f"out_{method}"
+            secs, peak, rc = timed([str(TWEENKIT), "-q", "complete", str(data), "-o", str(out), "--method", method, "--every", "10",
+                                    "--jobs", str(args.jobs), "--summary", str(Path(tmp) / f"{method}.json")])
+            rows.append((f"tweenkit complete FOLDER --method {method} --jobs {args.jobs}", len(members), secs, peak, rc))
+        sample = Path(tmp) / "sample"
+        sample.mkdir()
+        for f in sorted(data.glob("*.bvh"))[:: max(1, len(members) // args.sample)][: args.sample]:
+            shutil.copy(f, sample / f.name)
+        n = len(list(sample.glob("*.bvh")))
+        env = {**os.environ, "TWEENKIT": str(TWEENKIT)}
+        start = time.perf_counter()
+        subprocess.run(["bash", str(ROOT / "examples" / "batch_complete.sh"), str(sample), str(Path(tmp) / "loop"), "10", "slerp"],
+                       env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        loop = (time.perf_counter() - start) / n
+    table = Table(title=f"Batch mode, Bandai-Namco ({len(members)} files), {os.cpu_count()} cores, {platform.machine()}")
+    for col in ("run", "files", "seconds", "files/s", "peak RSS MB", "exit", "x the shell loop"):
+        table.add_column(col, justify="right")
+    for name, files, secs, peak, rc in rows:
+        table.add_row(name, str(files), f"{secs:.1f}", f"{files / secs:.1f}", str(peak), str(rc), f"{loop * files / secs:.1f}x")
+    table.add_row(f"examples/batch_complete.sh (slerp, {n} files, one process each)", str(n), f"{loop * n:.1f}", f"{1 / loop:.2f}", "-", "0",
+                  f"1x ({loop:.2f} s/file; {loop * len(members):.0f} s for all)")
+    Console(width=160).print(table)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,368 @@
+"""Many files in one run: what ``complete``, ``convert``, ``retarget`` and ``check`` do with folders and globs.
+
+Inputs are files, folders (searched recursively for every format tweenkit reads) and glob
+patterns; the outputs mirror the input tree under one output folder. Files are processed by
+a pool of worker processes, each loading the model once; a file's failure (a bad file, a
+broken quality gate, even a worker killed by a crash in a native library) fails that file
+only. Every file gets a :class:`Record`; the run ends with a :class:`BatchResult`, which writes
+the summary JSON and JUnit XML that CI systems read.
+
+    from tweenkit import batch
+    jobs = batch.plan("complete", batch.find_inputs(["mocap/"]), "done/", to="glb")
+    result = batch.run("complete", jobs, options={"keys": KeySpec(every=10), "method": "slerp"})
+    print(result.summary_line())
+"""
+from __future__ import annotations
+
+import glob
+import hashlib
+import json
+import multiprocessing
+import operator
+import os
+import queue
+import re
+import signal
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from tweenkit import formats
+from tweenkit.atomic import write_json, write_text
+from tweenkit.errors import TweenkitError, UsageError
+
+TASKS = ("complete", "convert", "retarget", "check")
+MANIFEST = ".tweenkit-batch.json"  # in the output folder: what --skip-existing compares with
+_MAGIC = re.compile(r"[*?\[]")
+
+
+# --- inputs and outputs ----------------------------------------------------------------------
+
+
+def find_inputs(patterns: list[str | Path]) -> list[tuple[Path, Path]]:
+    """(file, path relative to where it was found) for every readable file the patterns name:
+    files as given, folders searched recursively, glob patterns expanded (``**`` included).
+    Sorted, each file once."""
+    found: dict[Path, Path] = {}
+    for pattern in map(str, patterns):
+        if _MAGIC.search(pattern):
+            parts = Path(pattern).parts
+            base = Path(*parts[: next(i for i, part in enumerate(parts) if _MAGIC.search(part))] or ["."])
+            matches = [Path(m) for m in sorted(glob.glob(pattern, recursive=True)) if Path(m).is_file()]
+            if not matches:
+                raise UsageError(f"no file matches {pattern!r}")
+            for m in matches:
+                found.setdefault(m.resolve(), m.relative_to(base) if m.is_relative_to(base) else Path(m.name))
+        elif Path(pattern).is_dir():
+            root = Path(pattern)
+            files = sorted(p for p in root.rglob("*") if p.is_file() and formats.extension(p) in formats.READERS
+                           and not any(part.startswith(".") for part in p.relative_to(root).parts))
+            for p in files:
+                found.setdefault(p.resolve(), p.relative_to(root))
+        else:
+            p = Path(pattern)
+            found.setdefault(p.resolve() if p.exists() else p, Path(p.name))
+    return sorted(found.items(), key=lambda kv: str(kv[1]))
+
+
+def shard(inputs: list[tuple[Path, Path]], spec: str | None) -> list[tuple[Path, Path]]:
+    """The inputs of shard ``I/N`` (1-based): each file belongs to one shard, chosen by a hash of its
+    relative path, so the same file lands in the same shard on every machine and in every run."""
+    if not spec:
+        return inputs
+    m = re.fullmatch(r"\s*(\d+)\s*/\s*(\d+)\s*", spec)
+    if not m or not 1 <= int(m[1]) <= int(m[2]):
+        raise UsageError(f"--shard takes I/N with 1 <= I <= N, not {spec!r}")
+    i, n = int(m[1]), int(m[2])
+    return [(p, rel) for p, rel in inputs if int(hashlib.sha1(str(rel).encode()).hexdigest(), 16) % n == i - 1]
+
+
+@dataclass
+class Job:
+    index: int
+    input: Path
+    output: Path | None  # None for check
+    rel: str
+
+
+def plan(task: str, inputs: list[tuple[Path, Path]], out_dir: str | Path | None, to: str | None = None) -> list[Job]:
+    """One job per input; outputs under ``out_dir`` mirror the inputs' relative paths, in format ``to``
+    (default: each input's own extension)."""
+    if task not in TASKS:
+        raise UsageError(f"unknown task {task!r}")
+    if task != "check" and out_dir is None:
+        raise UsageError("several inputs need -o/--output to name a folder")
+    if to is not None and to.lower().lstrip(".") not in formats.WRITERS:
+        raise UsageError(f"--to {to!r} is not a format tweenkit writes ({', '.join(sorted(formats.WRITERS))})")
+    jobs, seen = [], {}
+    for k, (path, rel) in enumerate(inputs):
+        out = None
+        if task != "check":
+            ext = to.lower().lstrip(".") if to else formats.extension(path)
+            out = Path(out_dir) / rel.with_suffix("." + ext)
+            if out.resolve() == path.resolve():
+                raise UsageError("output would overwrite the input", out)
+            if out in seen:
+                raise UsageError(f"{seen[out]} and {path} would both write {out}")
+            seen[out] = path
+        jobs.append(Job(k, path, out, str(rel)))
+    return jobs
+
+
+# --- quality gates -----------------------------------------------------------------------------
+
+_OPS = {">=": operator.ge, "<=": operator.le, "==": operator.eq, "!=": operator.ne, ">": operator.gt, "<": operator.lt}
+_GATE = re.compile(r"^\s*([A-Za-z_][\w.]*)\s*(>=|<=|==|!=|>|<)\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?inf)\s*$")
+
+
+@dataclass(frozen=True)
+class Gate:
+    """``--fail-on "foot_sliding>2.0"``: a file whose report has ``figure op value`` fails."""
+
+    figure: str
+    op: str
+    value: float
+
+    @classmethod
+    def parse(cls, text: str) -> "Gate":
+        m = _GATE.match(text)
+        if not m:
+            raise UsageError(f"--fail-on {text!r}: expected FIGURE OP NUMBER, e.g. 'foot_sliding>2.0' (OP: {' '.join(_OPS)})")
+        return cls(m[1], m[2], float(m[3]))
+
+    def broken(self, report: dict) -> str | None:
+        """A message when any clip of ``report`` breaks the gate, else None (a figure a report lacks passes)."""
+        for clip in report.get("clips", [report]):
+            value = figure(clip, self.figure)
+            if value is not None and _OPS[self.op](value, self.value):
+                name = f" ({clip['name']})" if clip.get("name") and "clips" in report else ""
+                return f"quality gate {self.figure}{self.op}{self.value:g} broken{name}: {self.figure} = {value:.4g}"
+        return None
+
+
+def figure(report: dict, name: str) -> float | None:
+    """A number in a report by name (``foot_sliding`` is found under ``checks`` too; dots go deeper)."""
+    for root in (report, report.get("checks", {})):
+        node: Any = root
+        for part in name.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, (int, float)) and not isinstance(node, bool):
+            return float(node)
+    return None
+
+
+# --- one file ------------------------------------------------------------------------------------
+
+
+@dataclass
+class Record:
+    """What happened to one file."""
+
+    input: str
+    output: str | None
+    status: str  # completed, failed, skipped
+    error: str | None = None
+    seconds: float = 0.0
+    report: dict = field(default_factory=dict)
+
+
+def _process(task: str, job: Job, options: dict, gates: list[Gate]) -> Record:
+    from tweenkit import checks, pipeline
+
+    start = time.perf_counter()
+    try:
+        if task == "check":
+            report = checks.check_file(job.input, options.get("read_options"))
+            problems = report["problems"]
+            error = f"{job.input}: {'; '.join(problems)}" if problems else None
+        else:
+            run = {"complete": pipeline.complete, "convert": pipeline.convert, "retarget": pipeline.retarget_file}[task]
+            report = run(job.input, job.output, **options).report
+            broken = next((m for m in (g.broken(report) for g in gates) if m), None)
+            error = f"{job.input}: {broken}" if broken else None
+        status = "failed" if error else "completed"
+    except TweenkitError as e:
+        report, status, error = {}, "failed", str(e)
+    return Record(str(job.input), str(job.output) if job.output else None, status, error, round(time.perf_counter() - start, 4), report)
+
+
+def _worker(task: str, options: dict, gates: list[Gate], inbox, outbox) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    os.environ.setdefault("OMP_NUM_THREADS", "1")  # one process per core: no thread pools fighting over them
+    while (job := inbox.get()) is not None:
+        outbox.put((job.index, _process(task, job, options, gates)))
+
+
+# --- the run -----------------------------------------------------------------------------------
+
+
+def _fingerprint(task: str, options: dict, path: Path) -> dict:
+    """What makes an output up to date: its input's size and time, and the options (but --force)."""
+    st = path.stat()
+    opts = hashlib.sha1(json.dumps([task, {k: repr(v) for k, v in sorted(options.items()) if k != "force"}]).encode()).hexdigest()[:16]
+    return {"size": st.st_size, "mtime_ns": st.st_mtime_ns, "options": opts}
+
+
+def _manifest(out_dir: Path) -> dict:
+    try:
+        return json.loads((out_dir / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+@dataclass
+class BatchResult:
+    task: str
+    records: list[Record]
+    seconds: float
+
+    def count(self, status: str) -> int:
+        return sum(r.status == status for r in self.records)
+
+    @property
+    def failed(self) -> int:
+        return self.count("failed")
+
+    def summary_line(self) -> str:
+        verb = "checked" if self.task == "check" else "completed"
+        return f"{self.count('completed'):,} {verb}, {self.failed:,} failed, {self.count('skipped'):,} skipped in {self.seconds:.0f} s"
+
+    def to_json(self) -> dict:
+        return {"task": self.task, "seconds": round(self.seconds, 3), "completed": self.count("completed"), "failed": self.failed,
+                "skipped": self.count("skipped"), "files": [asdict(r) for r in self.records]}
+
+    def write_summary(self, path: str | Path) -> None:
+        write_json(self.to_json(), path)
+
+    def write_junit(self, path: str | Path) -> None:
+        """One test case per file (failures with their message), as GitLab, Jenkins and GitHub Actions read it."""
+        from xml.etree import ElementTree as ET
+
+        suite = ET.Element("testsuite", name=f"tweenkit {self.task}", tests=str(len(self.records)), failures=str(self.failed),
+                           skipped=str(self.count("skipped")), time=f"{self.seconds:.3f}")
+        for r in self.records:
+            case = ET.SubElement(suite, "testcase", classname=f"tweenkit.{self.task}", name=r.input, time=f"{r.seconds:.3f}")
+            if r.status == "failed":
+                ET.SubElement(case, "failure", message=r.error or "failed").text = r.error
+            elif r.status == "skipped":
+                ET.SubElement(case, "skipped", message="up to date")
+        write_text(ET.tostring(ET.ElementTree(suite).getroot(), encoding="unicode", xml_declaration=True) + "\n", path)
+
+
+def run(task: str, jobs: list[Job], *, options: dict | None = None, gates: list[Gate] = (), workers: int | None = None,
+        skip_existing: bool = False, out_dir: str | Path | None = None,
+        progress: Callable[[Record, int, int], None] | None = None) -> BatchResult:
+    """Process ``jobs`` with ``workers`` processes (default: the CPU count). ``options`` are the keyword
+    arguments of the task's pipeline function (``keys=``, ``method=``, ``force=`` ...). ``progress`` is
+    called after each file with its record, the files done and the total. Ctrl-C stops the workers,
+    removes what they had half written and raises KeyboardInterrupt."""
+    options = dict(options or {})
+    if workers is not None and workers < 1:
+        raise UsageError("--jobs must be at least 1")
+    start = time.perf_counter()
+    records: dict[int, Record] = {}
+    manifest = _manifest(Path(out_dir)) if out_dir and task != "check" else {}
+    todo = []
+    for job in jobs:
+        key = str(Path(job.output).relative_to(out_dir)) if job.output and out_dir else None
+        if skip_existing and key and job.output.exists() and job.input.exists() and manifest.get(key) == _fingerprint(task, options, job.input):
+            records[job.index] = Record(str(job.input), str(job.output), "skipped")
+        else:
+            todo.append(job)
+    if skip_existing:
+        options["force"] = True  # what is not up to date is done again
+    done = len(records)
+
+    def finish(index: int, record: Record) -> None:
+        nonlocal done
+        records[index] = record
+        done += 1
+        if progress:
+            progress(record, done, len(jobs))
+
+    try:
+        _pool(task, todo, options, list(gates), workers or os.cpu_count() or 1, finish)
+    finally:
+        if out_dir and task != "check":
+            _update_manifest(Path(out_dir), task, options, [j for j in jobs if j.index in records], records)
+    return BatchResult(task, [records[j.index] for j in jobs], time.perf_counter() - start)
+
+
+def _update_manifest(out_dir: Path, task: str, options: dict, jobs: list[Job], records: dict[int, Record]) -> None:
+    manifest = _manifest(out_dir)
+    for job in jobs:
+        key = str(job.output.relative_to(out_dir))
+        if records[job.index].status == "completed" and job.input.exists():
+            manifest[key] = _fingerprint(task, options, job.input)
+        elif records[job.index].status == "failed":
+            manifest.pop(key, None)
+    if manifest and out_dir.exists():
+        write_json(manifest, out_dir / MANIFEST)
+
+
+def _pool(task: str, jobs: list[Job], options: dict, gates: list[Gate], workers: int, finish: Callable[[int, Record], None]) -> None:
+    """Run ``jobs`` on ``workers`` processes, each fed one job at a time, so a worker that dies fails
+    only the file it had; a replacement takes its place."""
+    if not jobs:
+        return
+    # fork starts workers at once; a process that already runs torch's thread pools is not safe to fork.
+    forkable = "fork" in multiprocessing.get_all_start_methods() and "torch" not in sys.modules
+    ctx = multiprocessing.get_context("fork" if forkable else "spawn")
+    outbox = ctx.Queue()
+    waiting = list(reversed(jobs))
+    slots: dict[int, tuple[Any, Any, Job | None]] = {}  # worker id -> (process, inbox, its job)
+
+    def start(wid: int) -> None:
+        inbox = ctx.Queue()
+        proc = ctx.Process(target=_worker, args=(task, options, gates, inbox, outbox), daemon=True)
+        proc.start()
+        slots[wid] = (proc, inbox, None)
+
+    def feed(wid: int) -> None:
+        proc, inbox, _ = slots[wid]
+        job = waiting.pop() if waiting else None
+        inbox.put(job)
+        slots[wid] = (proc, inbox, job)
+
+    for wid in range(min(workers, len(jobs))):
+        start(wid)
+        feed(wid)
+    try:
+        while any(job is not None for _, _, job in slots.values()):
+            try:
+                index, record = outbox.get(timeout=0.2)
+            except queue.Empty:
+                for wid, (proc, _, job) in list(slots.items()):
+                    if job is not None and not proc.is_alive():  # killed: a crash in native code, or the OOM killer
+                        finish(job.index, Record(str(job.input), str(job.output) if job.output else None, "failed",
+                                                 f"{job.input}: the worker processing it died (exit code {proc.exitcode})"))
+                        start(wid)
+                        feed(wid)
+                continue
+            wid = next(w for w, (_, _, job) in slots.items() if job is not None and job.index == index)
+            finish(index, record)
+            feed(wid)
+    except BaseException:
+        for proc, _, job in slots.values():
+            proc.terminate()
+        for proc, _, job in slots.values():
+            proc.join(5)
+            if job is not None and job.output is not None:
+                _remove_partial(job.output)
+        raise
+    for proc, _, _ in slots.values():
+        proc.join(5)
+
+
+def _remove_partial(output: Path) -> None:
+    """What a killed worker may have left beside ``output``: its temporary files and folders."""
+    import shutil
+
+    for leftover in output.parent.glob(f".{glob.escape(output.name)}.*"):
+        shutil.rmtree(leftover, ignore_errors=True) if leftover.is_dir() else leftover.unlink(missing_ok=True)
+    for leftover in output.parent.glob(f".{glob.escape(output.stem)}.bin.*"):
+        leftover.unlink(missing_ok=True)
+
+
