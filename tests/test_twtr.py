@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from helpers import SPLIT, ZIP, need_shared, raw_block, split_names
+from helpers import ASSETS, SPLIT, ZIP, need_shared, raw_block, split_names
 from tweenkit.errors import CheckpointError
 from tweenkit.model import checkpoint
 from tweenkit.model.network import Twtr, TwtrConfig
@@ -191,3 +191,59 @@ def test_training_resumes_from_its_checkpoint(lafan_small, tmp_path, monkeypatch
     info = json.loads((out / "config.json").read_text())
     assert [h["step"] for h in info["history"]] == [1, 2, 3]
     assert (out / "model.safetensors").read_bytes() != weights
+
+
+def test_a_120_fps_clip_gives_the_same_twtr_result_as_its_30_fps_version():
+    """The network runs at its 30 fps training rate whatever the file's: keys every 40 frames at 120 fps
+    are the same 10-frame gaps to it as keys every 10 at 30 fps."""
+    from tweenkit import formats, quat
+    from tweenkit.keys import KeySpec
+    from tweenkit.pipeline import complete_clip
+
+    need_shared()
+    clip = formats.read(ASSETS / "bvh" / "xia_neutral_01_000.bvh")
+    assert abs(clip.fps - 120) < 0.01
+    at30 = complete_clip(clip, KeySpec(), "slerp", fps=30, exact_key_times=False).clip
+    at120 = clip.frames(slice(0, (at30.num_frames - 1) * 4 + 1))
+    fast = complete_clip(at120, KeySpec(every=40), "twtr").clip
+    slow = complete_clip(at30, KeySpec(every=10), "twtr").clip
+    assert np.degrees(quat.angle(fast.rotations[::4], slow.rotations)).max() < 0.5
+    assert np.abs(fast.global_transforms()[1][::4] - slow.global_transforms()[1]).max() < 0.1  # cm
+    # ... and between the 30 fps frames the 120 fps output is a smooth resampling, not a held pose.
+    step = np.degrees(quat.angle(fast.rotations[1:], fast.rotations[:-1])).max()
+    assert step < np.degrees(quat.angle(slow.rotations[1:], slow.rotations[:-1])).max() / 2
+
+
+def test_the_report_says_when_a_method_on_lafan1_does_worse_than_slerp(bandai_clips):
+    from dataclasses import dataclass
+
+    from tweenkit.keys import KeySpec
+    from tweenkit.methods.baselines import ZeroVelocity
+    from tweenkit.pipeline import complete_clip
+    from tweenkit import read
+
+    @dataclass
+    class HoldOnLafan1(ZeroVelocity):  # a poor method: holds each key, through retargeting like TWTR
+        name: str = "hold"
+        needs_lafan1: bool = True
+
+    clip = read(bandai_clips[2])
+    done = complete_clip(clip, KeySpec(every=10), HoldOnLafan1())
+    check = done.report["heldout_check"]
+    assert check["held_out_keys"] >= 3 and check["ratio"] > 1.0
+    assert any("did worse than slerp" in n for n in done.report["notes"]) and done.notes
+    good = complete_clip(clip, KeySpec(every=10), "twtr").report
+    assert good["heldout_check"]["ratio"] < 1.0 and "notes" not in good
+
+
+def test_twtr_is_the_default_and_slerp_takes_over_where_no_map_fits(cli, bandai_clips, tmp_path):
+    res = cli("complete", bandai_clips[0], "-o", tmp_path / "a.bvh", "--every", "10", "--json")
+    assert res.exit_code == 0 and json.loads(res.stdout)["method"] == "twtr"
+    crab = ASSETS / "bvh" / "ganimator_Crabnew_Crab-dance-long.bvh"
+    res = cli("complete", crab, "-o", tmp_path / "crab.bvh", "--every", "10", "--json")
+    assert res.exit_code == 0, res.output
+    report = json.loads(res.stdout)
+    assert report["method"] == "slerp" and "no retarget map fits" in report["notes"][0]
+    assert "note:" in res.stderr and "used slerp" in res.stderr
+    res = cli("complete", crab, "-o", tmp_path / "crab2.bvh", "--every", "10", "--method", "twtr")
+    assert res.exit_code == 1 and "no retarget map fits" in res.output and not (tmp_path / "crab2.bvh").exists()

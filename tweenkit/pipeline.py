@@ -23,7 +23,7 @@ from tweenkit.keys import KeySpec
 from tweenkit.meta import BvhLayout
 from tweenkit.methods import Keyframes, Method, get_method
 from tweenkit.methods.baselines import Slerp
-from tweenkit.retarget import retargeter_for
+from tweenkit.retarget import Retargeter, retargeter_for, skeleton_retargeter
 from tweenkit.timeline import key_output_frames, segments
 
 
@@ -87,13 +87,13 @@ def fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.ndarray) -> 
 
 
 def retargeted_fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.ndarray,
-                    map_choice: str | Path | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Fill on LaFAN1 with ``method`` and bring the result back onto the clip's skeleton.
+                    rt: Retargeter) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fill on LaFAN1 with ``method`` and bring the result back onto the clip's skeleton with ``rt``
+    (:func:`tweenkit.retarget.retargeter_for` the clip and its keys).
 
     Source joints without a LaFAN1 counterpart are SLERPed between their own keys; the
     output at every key is the user's own key pose.
     """
-    rt = retargeter_for(clip, map_choice, frames=key_idx)
     lafan_keys = rt.to_lafan1(clip.frames(key_idx))  # only the keys: the method sees nothing else
     l_rot, l_pos, _ = fill(lafan_keys, np.arange(len(key_idx)), method, times)
     fb_rot, fb_pos, out_keys = fill(clip, key_idx, Slerp(), times)
@@ -117,7 +117,7 @@ def _own_keys(clip: Clip, channel: str, key_idx: np.ndarray) -> np.ndarray | Non
     return own
 
 
-def heldout_check(clip: Clip, key_idx: np.ndarray, method: Method, map_choice: str | Path | None = None) -> dict[str, Any] | None:
+def heldout_check(clip: Clip, key_idx: np.ndarray, method: Method, rt: Retargeter) -> dict[str, Any] | None:
     """How ``method`` does against SLERP on this very clip, with no ground truth: every other key (up to
     CHECK_KEYS of them) is left out, filled from the keys around it by both, and compared with the
     real key pose (mean joint position error, the clip's units). None with fewer than 3 keys."""
@@ -132,7 +132,7 @@ def heldout_check(clip: Clip, key_idx: np.ndarray, method: Method, map_choice: s
     _, truth = clip.frames(held).global_transforms()
     error = {}
     for name, m in ((method.name, method), ("slerp", Slerp())):
-        rot, pos, _ = retargeted_fill(clip, kept, m, times, map_choice) if m.needs_lafan1 else fill(clip, kept, m, times)
+        rot, pos, _ = retargeted_fill(clip, kept, m, times, rt) if m.needs_lafan1 else fill(clip, kept, m, times)
         _, got = forward_kinematics(rot, pos, clip.skeleton.parents)
         error[name] = float(np.linalg.norm(got - truth, axis=-1).mean())
     ratio = error[method.name] / max(error["slerp"], 1e-12)
@@ -149,7 +149,7 @@ def _choose_method(clip: Clip, method: str | Method | None, checkpoint: str | Pa
         from tweenkit.errors import RetargetError
 
         try:
-            retargeter_for(clip.frames(slice(0, 1)), map_choice)
+            skeleton_retargeter(clip.skeleton, map_choice)
         except RetargetError as e:
             notes.append(f"{DEFAULT_METHOD} needs a retarget map and {e.message}: used slerp")
             return Slerp()
@@ -190,8 +190,9 @@ def complete_clip(
     times, out_fps = _output_times(clip, key_idx, fps, exact_key_times)
     check = None
     if m.needs_lafan1:
-        rot, pos, out_keys = retargeted_fill(clip, key_idx, m, times, map_choice)
-        check = heldout_check(clip, key_idx, m, map_choice)
+        rt = retargeter_for(clip, map_choice, frames=key_idx)
+        rot, pos, out_keys = retargeted_fill(clip, key_idx, m, times, rt)
+        check = heldout_check(clip, key_idx, m, rt)
         if check and check["ratio"] > 1.0:
             e = check["position_error"]
             notes.append(f"{m.name} did worse than slerp on {check['held_out_keys']} held-out keys of this clip "

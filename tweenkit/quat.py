@@ -26,11 +26,14 @@ IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 
 def _stack(parts: list, like: Array) -> Array:
-    if type(like).__module__.startswith("torch"):
-        import torch
+    if isinstance(like, np.ndarray) or np.isscalar(like):
+        out = np.empty(np.broadcast_shapes(*(np.shape(p) for p in parts)) + (len(parts),))
+        for i, p in enumerate(parts):
+            out[..., i] = p
+        return out
+    import torch
 
-        return torch.stack(parts, dim=-1)
-    return np.stack(parts, axis=-1)
+    return torch.stack(parts, dim=-1)
 
 
 def mul(a: Array, b: Array) -> Array:

@@ -184,8 +184,9 @@ class Retargeter:
         rt.offset, rt.turn = dict(self.offset), dict(self.turn)
         bones = self.bone_directions()
         total = np.tile(quat.IDENTITY, (self.target.num_joints, 1))
+        gs, _ = self._source_globals(clip)
         for _ in range(CALIBRATION_PASSES):  # later passes settle joints interpolated from corrected ones
-            d = quat.mul(rt._lafan1_globals(clip)[0], quat.conj(self.t_rot))
+            d = quat.mul(rt._lafan1_globals(gs), quat.conj(self.t_rot))
             world = calibrate(d, self.target.parents, self.target.names, bones)
             total = quat.mul(total, world)
             for t in range(1, self.target.num_joints):  # every joint but the root, whatever the rig maps
@@ -198,12 +199,14 @@ class Retargeter:
         rt.twist_deg = {n: round(float(a), 2) for n, a in zip(self.target.names[1:], angles[1:])}
         return rt
 
-    def _lafan1_globals(self, clip: Clip) -> tuple[np.ndarray, np.ndarray]:
-        """LaFAN1 global rotations (T, 22, 4) of the clip, and the source's global positions in Y-up cm."""
+    def _source_globals(self, clip: Clip) -> tuple[np.ndarray, np.ndarray]:
+        """The source's global rotations and positions, Y up, in cm."""
         gs, ps = clip.global_transforms()
-        gs = quat.mul(self.axis, gs)
-        ps = quat.rotate(self.axis, ps) * self.scale
-        T, J = clip.num_frames, self.target.num_joints
+        return quat.mul(self.axis, gs), quat.rotate(self.axis, ps) * self.scale
+
+    def _lafan1_globals(self, gs: np.ndarray) -> np.ndarray:
+        """LaFAN1 global rotations (T, 22, 4) from the source's (Y up)."""
+        T, J = gs.shape[0], self.target.num_joints
         gt = np.zeros((T, J, 4))
         for t, s in self.pairs.items():
             gt[:, t] = quat.mul(gs[:, s], self.offset[t])
@@ -211,11 +214,12 @@ class Retargeter:
             delta_a = quat.mul(gt[:, a], quat.conj(self.t_rot[a]))
             delta = delta_a if d is None else quat.slerp(delta_a, quat.mul(gt[:, d], quat.conj(self.t_rot[d])), np.full(T, frac))
             gt[:, t] = quat.mul(delta, self.t_rot[t] if t not in self.turn else quat.mul(self.t_rot[t], self.turn[t]))
-        return gt, ps
+        return gt
 
     def to_lafan1(self, clip: Clip) -> Clip:
         """The clip on the LaFAN1 skeleton (Y up, cm)."""
-        gt, ps = self._lafan1_globals(clip)
+        gs, ps = self._source_globals(clip)
+        gt = self._lafan1_globals(gs)
         T, J = clip.num_frames, self.target.num_joints
         hips = self.target.index("Hips")
         positions = np.broadcast_to(self.target.offsets, (T, J, 3)).copy()
