@@ -1,5 +1,7 @@
 """Helpers shared by the tests: where the real data is, a tiny BVH, and the obvious slow parsers to compare with."""
 import json
+import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +13,19 @@ ZIP = SHARED / "data" / "bandai-namco-motion-2.zip"
 SPLIT = SHARED / "data" / "bandai-namco-motion-2.split.json"
 ASSETS = SHARED / "assets"
 BVH_ASSETS = sorted((ASSETS / "bvh").glob("*.bvh"))
+
+
+VALIDATOR = ROOT / "node_modules" / "gltf-validator"
+
+
+def validate(*paths: Path) -> dict[str, set[tuple[str, str]]]:
+    """Errors the Khronos glTF-Validator reports per file, as (code, JSON pointer)."""
+    if shutil.which("node") is None:
+        pytest.skip("node is not installed")
+    assert VALIDATOR.exists(), "run `make test` (it installs the npm package gltf-validator)"
+    out = subprocess.run(["node", str(ROOT / "tests" / "gltf_validate.mjs"), *map(str, paths)], capture_output=True, text=True, check=True)
+    issues = json.loads(out.stdout)
+    return {Path(f).name: {(i["code"], i["pointer"]) for i in found if i["severity"] == 0} for f, found in issues.items()}
 
 
 def need_shared() -> None:

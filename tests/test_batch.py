@@ -1,6 +1,5 @@
 """Batch and CI mode: folders of real files with broken ones among them, shards, re-runs, gates, Ctrl-C."""
 import json
-import os
 import shutil
 import signal
 import subprocess

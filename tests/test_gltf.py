@@ -1,8 +1,6 @@
 """glTF/GLB: every real file completed, validated by the Khronos validator, compared with its input."""
 import json
-import shutil
 import struct
-import subprocess
 import sys
 from pathlib import Path
 
@@ -11,24 +9,13 @@ import pygltflib
 import pytest
 import trimesh
 
-from helpers import ASSETS, ROOT, hierarchy, raw_block
+from helpers import ASSETS, hierarchy, raw_block, validate
 from tweenkit import formats, quat
 from tweenkit.formats import ReadOptions, WriteOptions
 from tweenkit.pipeline import complete
 
 GLTF_ASSETS = sorted((ASSETS / "gltf").glob("*.gl*"))
-VALIDATOR = ROOT / "node_modules" / "gltf-validator"
 KEPT = ("meshes", "materials", "textures", "images", "samplers", "skins", "extensionsUsed", "extensionsRequired", "extras", "asset", "cameras")
-
-
-def validate(*paths: Path) -> dict[str, set[tuple[str, str]]]:
-    """Errors the Khronos glTF-Validator reports per file, as (code, JSON pointer)."""
-    if shutil.which("node") is None:
-        pytest.skip("node is not installed")
-    assert VALIDATOR.exists(), "run `make test` (it installs the npm package gltf-validator)"
-    out = subprocess.run(["node", str(ROOT / "tests" / "gltf_validate.mjs"), *map(str, paths)], capture_output=True, text=True, check=True)
-    issues = json.loads(out.stdout)
-    return {Path(f).name: {(i["code"], i["pointer"]) for i in found if i["severity"] == 0} for f, found in issues.items()}
 
 
 def document(path: Path) -> tuple[dict, bytes]:

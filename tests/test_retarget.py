@@ -178,7 +178,8 @@ def test_no_map_fits_a_quadruped(file, cli, tmp_path):
     out = tmp_path / "o.bvh"
     res = cli("retarget", ASSETS / "bvh" / file, "-o", out)
     assert res.exit_code == 1 and not out.exists()
-    assert "no retarget map fits this skeleton" in res.output and "closest:" in res.output and "lacks" in res.output
+    assert "no retarget map fits this skeleton" in res.output and "closest maps:" in res.output and "lacks" in res.output
+    assert "not recognised as a humanoid by its shape" in res.output
     with pytest.raises(RetargetError):
         find_map(read_bvh(ASSETS / "bvh" / file).skeleton)
 

@@ -12,7 +12,7 @@ from helpers import ASSETS, hierarchy, raw_block
 from tweenkit import formats, quat  # noqa: E402
 from tweenkit.formats.usd import usd_diagnostics  # noqa: E402
 from tweenkit.keys import KeySpec  # noqa: E402
-from tweenkit.formats import ReadOptions, WriteOptions  # noqa: E402
+from tweenkit.formats import WriteOptions  # noqa: E402
 from tweenkit.pipeline import complete  # noqa: E402
 
 USD_ASSETS = sorted((ASSETS / "usd").glob("*.usd*"))
@@ -299,3 +299,21 @@ def test_fractional_sample_times_and_a_skeleton_without_skelroot(tmp_path):
     last = np.array(anim.GetRotationsAttr().Get(4.25))[0]
     assert np.allclose(last, [0.70710677, 0, 0, 0.70710677], atol=1e-7)  # (x, y, z, w): the key, exactly
     assert anim.GetTranslationsAttr().GetNumTimeSamples() == 0  # a default-only attribute stays one
+
+
+def test_world_space_reading_bakes_the_placement_in_and_writing_takes_it_out(tmp_path):
+    from tweenkit.formats import ReadOptions
+
+    src = ASSETS / "usd" / "CesiumMan_usdwg.usdz"  # its Skeleton sits under a Z_UP xform in a Y-up stage
+    own, world = formats.read(src), formats.read(src, ReadOptions(world=True))
+    _, p_own = own.global_transforms()
+    _, p_world = world.global_transforms()
+    assert np.ptp(p_own[0], axis=0).argmax() == 2 and np.ptp(p_world[0], axis=0).argmax() == 1  # lying down, then standing
+    assert np.allclose(np.sort(np.ptp(p_own[0], axis=0)), np.sort(np.ptp(p_world[0], axis=0)), atol=1e-3)
+    out = tmp_path / "world.usda"
+    rep = complete(src, out, keys=KeySpec(every=4), method="slerp", read_options=ReadOptions(world=True)).report
+    assert rep["source"]["space"] == "world"
+    back = formats.read(out)  # the stage keeps the skeleton-space animation
+    keys = np.searchsorted(back.frame_times, own.frame_times[::4] - 1e-6)
+    assert np.degrees(quat.angle(back.rotations[keys], own.rotations[::4])).max() < 1e-4
+    assert np.abs(back.positions[keys] - own.positions[::4]).max() < 1e-4

@@ -92,6 +92,7 @@ Workers = Annotated[int, typer.Option("--workers", help="Processes for loading a
 
 _FORMAT_OPTIONS = {  # name -> (annotation, default, read or write)
     "skeleton": (Annotated[Optional[str], typer.Option("--skeleton", help="USD: the Skeleton prim path to read (default: the first with an animation).")], None, "read"),
+    "world": (Annotated[bool, typer.Option("--world", help="USD: read the Skeleton in world space, its prims' placement baked in (default: skeleton space); written back, the placement is taken out again.")], False, "read"),
     "animation": (Annotated[Optional[str], typer.Option("--animation", help="glTF: the animation to read, by name or index (default: all).")], None, "read"),
     "first": (Annotated[bool, typer.Option("--first", help="glTF: read only the first animation.")], False, "read"),
     "skin": (Annotated[Optional[int], typer.Option("--skin", help="glTF: the skin (index) whose joints are animated (default: 0).")], None, "read"),
@@ -239,6 +240,9 @@ def complete(
         _print_report(result.report, json_out)
         for note in (n for c in result.completions for n in c.notes):
             say(f"note: {inputs[0]}: {note}")
+        if State.verbose:
+            for rt in (c.report["retarget"] for c in result.completions if "retarget" in c.report):
+                say(f"retarget map: {rt['map']} ({rt['found']})")
         _done_line(inputs[0], output)
 
     run(body)
@@ -405,7 +409,8 @@ class _progress:
 @batch_options
 def retarget(
     inputs: Annotated[list[Path], typer.Argument(help="Clips, folders or glob patterns; or one folder/zip of clips with --layout lafan1.", show_default=False)],
-    output: Annotated[Path, typer.Option("--output", "-o", help="Output clip (its extension picks the format), or a folder (several inputs, --layout lafan1).")],
+    output: Annotated[Optional[Path], typer.Option("--output", "-o", help="Output clip (its extension picks the format), or a folder (several inputs, --layout lafan1).")] = None,
+    suggest_map: Annotated[bool, typer.Option("--suggest-map", help="Print a retarget map for the input's skeleton, found from its shape, as TOML on stdout (to review, edit and pass back with --map).")] = False,
     map_choice: MapChoice = None,
     layout: Annotated[Optional[str], typer.Option("--layout", help="'lafan1': write a whole dataset as {action}_{subject}.bvh.")] = None,
     split: Annotated[Optional[Path], typer.Option("--split", help="Split JSON for --layout lafan1 (train -> subject1-4, test -> subject5).")] = None,
@@ -415,17 +420,26 @@ def retarget(
 ) -> None:
     """Retarget clips (or a dataset) onto the 22-joint LaFAN1 skeleton.
 
-    Example: tweenkit retarget mixamo_walk.bvh -o walk_lafan1.bvh
+    Example: tweenkit retarget mixamo_walk.bvh -o walk_lafan1.bvh    (a map to edit: tweenkit retarget rig.glb --suggest-map > my_rig.toml)
     """
 
     def body() -> None:
+        if suggest_map:
+            from tweenkit.pipeline import suggest_map as suggest
+
+            if len(inputs) != 1 or output is not None:
+                raise UsageError("--suggest-map takes one input and prints the map (no -o)")
+            print(suggest(inputs[0]), end="")
+            return
+        if output is None:
+            raise UsageError("say where to write: -o/--output")
         if layout is None:
             from tweenkit.pipeline import retarget_file
 
             if not _single_file(inputs, output, batch):
                 return run_batch("retarget", inputs, output, batch, dict(map_choice=map_choice, force=force))
             rep = retarget_file(inputs[0], output, map_choice=map_choice, force=force).report
-            say(f"{inputs[0]} ({rep['map']} map) -> {output} (LaFAN1, {rep['frames']} frames)")
+            say(f"{inputs[0]} ({rep['map']} map, {rep['found']}) -> {output} (LaFAN1, {rep['frames']} frames)")
             return
         from tweenkit.tasks.lafan1_layout import export_lafan1_layout
 

@@ -109,19 +109,19 @@ def foot_joints(names: list[str]) -> list[int]:
     return [j for j, n in enumerate(names) if any(k in n.lower() for k in keys) and "end" not in n.lower()]
 
 
-def foot_sliding(global_pos: np.ndarray, feet: list[int], height: float, frames: np.ndarray | None = None) -> float:
+def foot_sliding(global_pos: np.ndarray, feet: list[int], height: float, frames: np.ndarray | None = None, up: int = 1) -> float:
     """Mean horizontal foot speed (units per frame) while a foot is in ground contact.
 
     A foot is in contact when it is within ``0.03 * height`` of its lowest point in the clip
-    (Y up). ``height`` is the character's size (e.g. leg length). ``frames`` limits the
-    average to those frame indices (the generated ones).
+    along axis ``up`` (1: Y, 2: Z). ``height`` is the character's size (e.g. leg length).
+    ``frames`` limits the average to those frame indices (the generated ones).
     """
     if not feet or global_pos.shape[0] < 2:
         return 0.0
     f = global_pos[:, feet]  # (T, F, 3)
-    y = f[..., 1]
+    y = f[..., up]
     contact = (y - y.min(axis=0, keepdims=True)) < 0.03 * height
-    step = np.linalg.norm(np.diff(f[..., [0, 2]], axis=0), axis=-1)  # (T-1, F)
+    step = np.linalg.norm(np.diff(f[..., [a for a in range(3) if a != up]], axis=0), axis=-1)  # (T-1, F)
     both = contact[1:] & contact[:-1]
     if frames is not None:
         sel = np.zeros(len(step), dtype=bool)

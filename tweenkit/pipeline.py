@@ -149,7 +149,7 @@ def _choose_method(clip: Clip, method: str | Method | None, checkpoint: str | Pa
         from tweenkit.errors import RetargetError
 
         try:
-            skeleton_retargeter(clip.skeleton, map_choice)
+            skeleton_retargeter(clip.skeleton, map_choice, clip=clip)
         except RetargetError as e:
             notes.append(f"{DEFAULT_METHOD} needs a retarget map and {e.message}: used slerp")
             return Slerp()
@@ -211,6 +211,8 @@ def complete_clip(
     dense = fps is None and len(key_idx) < clip.num_frames
     result = Completion(out, out_keys, generated, clip if dense else None, m.name, time.perf_counter() - start, notes=notes)
     result.report = report(result, stats)
+    if m.needs_lafan1:
+        result.report["retarget"] = {"map": rt.map.name, "found": rt.map.found}
     if check:
         result.report["heldout_check"] = check
     if notes:
@@ -234,7 +236,8 @@ def report(result: Completion, stats: metrics.PositionStats | None = None) -> di
     out = result.clip
     g_rot, g_pos = out.global_transforms()
     sk = out.skeleton
-    height = _character_size(g_pos)
+    feet, up = _feet_and_up(out)
+    height = _character_size(g_pos, up)
     rep: dict[str, Any] = {
         "method": result.method,
         "frames": int(out.num_frames),
@@ -246,7 +249,7 @@ def report(result: Completion, stats: metrics.PositionStats | None = None) -> di
     checks = {
         "keyframe_error_deg": 0.0,
         "bone_length_drift": metrics.bone_length_drift(g_pos, sk.parents, result.key_frames, result.generated),
-        "foot_sliding": metrics.foot_sliding(g_pos, metrics.foot_joints(sk.names), height, result.generated),
+        "foot_sliding": metrics.foot_sliding(g_pos, feet, height, result.generated, up),
         "jerk": metrics.jerk(g_pos, out.fps, result.generated),
     }
     gt = result.ground_truth
@@ -267,7 +270,7 @@ def report(result: Completion, stats: metrics.PositionStats | None = None) -> di
             spans = metrics.runs(np.isin(np.arange(out.num_frames), gen))
             rep["npss"] = metrics.npss_ragged([gt_grot[s] for s in spans], [p_grot[s] for s in spans])
             rep["stats_source"] = stats.source
-            checks["foot_sliding_ground_truth"] = metrics.foot_sliding(gt_gpos, metrics.foot_joints(sk.names), height, gen)
+            checks["foot_sliding_ground_truth"] = metrics.foot_sliding(gt_gpos, feet, height, gen, up)
     rep["checks"] = checks
     return rep
 
@@ -278,12 +281,26 @@ def forward_global(rotations: np.ndarray, positions: np.ndarray, parents: np.nda
     return quat.make_continuous(grot), gpos
 
 
-def _character_size(global_pos: np.ndarray) -> float:
-    """A length scale for contact thresholds: the character's tallest vertical extent in the clip.
+def _feet_and_up(clip: Clip) -> tuple[list[int], int]:
+    """The clip's foot and toe joints and its up axis (1: Y, 2: Z): the retarget map's when one fits
+    (by name or by shape), else the joints named foot, toe or ankle, Y up."""
+    from tweenkit.errors import RetargetError
+
+    try:
+        rt = skeleton_retargeter(clip.skeleton, clip=clip)
+    except RetargetError:
+        return metrics.foot_joints(clip.skeleton.names), 1
+    names = clip.skeleton.names
+    feet = [rt.pairs[rt.target.index(n)] for n in ("LeftFoot", "LeftToe", "RightFoot", "RightToe") if rt.target.index(n) in rt.pairs]
+    return feet or metrics.foot_joints(names), 2 if rt.map.up == "Z" else 1
+
+
+def _character_size(global_pos: np.ndarray, up: int = 1) -> float:
+    """A length scale for contact thresholds: the character's tallest extent along ``up`` in the clip.
 
     (Not the rest pose's extent: rigs such as Bandai-Namco's place the hips hundreds of cm from an
     extra root in their rest offsets.)"""
-    return float(max(np.ptp(global_pos[..., 1], axis=-1).max(), 1e-6))
+    return float(max(np.ptp(global_pos[..., up], axis=-1).max(), 1e-6))
 
 
 def load_stats(path: str | Path) -> metrics.PositionStats:
@@ -372,5 +389,19 @@ def retarget_file(input: str | Path, output: str | Path, *, map_choice: str | Pa
         rt = retargeter_for(clip, map_choice, input)
         lafan = rt.to_lafan1(clip)
     formats.write(lafan, output)
-    report = {"input": str(input), "output": str(output), "map": rt.map.name, "frames": clip.num_frames}
+    report = {"input": str(input), "output": str(output), "map": rt.map.name, "found": rt.map.found, "frames": clip.num_frames}
     return FileResult(input, output, [], report)
+
+
+def suggest_map(input: str | Path, *, name: str | None = None, read_options: ReadOptions | None = None) -> str:
+    """A retarget-map TOML file for ``input``'s skeleton, found from its shape, to review and pass back with ``--map``."""
+    from tweenkit.retarget import auto_map
+
+    input = Path(input)
+    clip = formats.read(input, read_options)
+    with about(input):
+        rmap = auto_map(clip.skeleton, clip, input)
+    rmap.name = name or input.stem
+    comment = (f"Retarget map for {input.name}, made by tweenkit: {rmap.description}.\n"
+               "Every joint below was guessed from the geometry: review it, edit what is wrong, then use it with --map FILE.toml.")
+    return rmap.to_toml(comment)

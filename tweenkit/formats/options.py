@@ -15,10 +15,12 @@ class _Options:
 
 @dataclass(frozen=True)
 class ReadOptions(_Options):
-    """skeleton: USD Skeleton prim path; animation: glTF animation name or index; first: only the
-    first glTF animation; skin: glTF skin index."""
+    """skeleton: USD Skeleton prim path; world: USD, read the Skeleton in world space (its prims'
+    placement baked in); animation: glTF animation name or index; first: only the first glTF
+    animation; skin: glTF skin index."""
 
     skeleton: str | None = None
+    world: bool = False
     animation: str | None = None
     first: bool = False
     skin: int | None = None

@@ -25,7 +25,7 @@ import tempfile
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Iterator
 
 import numpy as np
 
@@ -36,7 +36,7 @@ from tweenkit.formats.document import Document
 from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, trs_from_clip
 from tweenkit.meta import BvhLayout, ClipMeta
 
-READ_OPTIONS = {"skeleton"}
+READ_OPTIONS = {"skeleton", "world"}
 WRITE_OPTIONS = {"new_animation", "as_layer"}
 Z_UP_TO_Y_UP = np.array([np.sqrt(0.5), -np.sqrt(0.5), 0.0, 0.0])  # -90 degrees about X
 BVH_LAYOUT_KEY = "tweenkit:bvh"  # Skeleton customData: the BVH channel layout a clip came with
@@ -57,6 +57,7 @@ class UsdSource:
     sample_times: np.ndarray  # (T,) seconds of the source samples
     scales: np.ndarray  # (T, J, 3) every joint's scale at those times (rest scale where not animated)
     animated: dict[str, bool]  # attribute name -> whether it has time samples
+    world: bool = False  # read in world space: the Skeleton's placement is folded into the clip
 
 
 @contextmanager
@@ -103,6 +104,16 @@ def _stage_frame(up_axis: str) -> Placement:
     return Placement(np.array(Z_UP_TO_Y_UP if up_axis.upper() == "Z" else quat.IDENTITY, dtype=np.float64), 1.0, np.zeros(3))
 
 
+def _world_placement(prim, codes: list[float]) -> Placement:
+    """The Skeleton prim's local-to-world transform at each time code, as a per-frame Placement ((T, 1, ...) arrays)."""
+    from pxr import Usd, UsdGeom
+
+    xf = UsdGeom.Xformable(prim)
+    places = [Placement.from_matrix(np.array(xf.ComputeLocalToWorldTransform(Usd.TimeCode(c)), dtype=np.float64).T) for c in codes]
+    return Placement(np.stack([p.rotation for p in places])[:, None], np.array([p.scale for p in places])[:, None, None],
+                     np.stack([p.translation for p in places])[:, None])
+
+
 def _to_clip_space(rot, pos, parents, up_axis, mpu) -> tuple[np.ndarray, np.ndarray]:
     return _stage_frame(up_axis).fold(rot, pos, np.asarray(parents) < 0, float(mpu) * 100.0)
 
@@ -143,8 +154,9 @@ def _skel_query(prim):
     return cache.GetSkelQuery(UsdSkel.Skeleton(prim))
 
 
-def load_usd(path: Path, skeleton: str | None = None) -> Document:
-    """Read one skeleton and its animation from a USD stage."""
+def load_usd(path: Path, skeleton: str | None = None, world: bool = False) -> Document:
+    """Read one skeleton and its animation from a USD stage (``world``: in world space, the Skeleton's
+    placement in the scene baked in; by default in the skeleton's own space)."""
     from pxr import UsdGeom
     stage = _open_stage(path)
     prims = _skeletons(stage)
@@ -159,12 +171,12 @@ def load_usd(path: Path, skeleton: str | None = None) -> Document:
         animated = [p for p in prims if _skel_query(p).GetAnimQuery()]
         prim, how = (animated or prims)[0], "default"
     up, mpu = str(UsdGeom.GetStageUpAxis(stage)), float(UsdGeom.GetStageMetersPerUnit(stage))
-    clip, source = _read_skeleton(stage, prim, path, up, mpu)
-    info = {"skeleton": str(prim.GetPath()), "skeleton_choice": how, "skeletons": paths}
+    clip, source = _read_skeleton(stage, prim, path, up, mpu, world)
+    info = {"skeleton": str(prim.GetPath()), "skeleton_choice": how, "skeletons": paths, "space": "world" if world else "skeleton"}
     return Document(path, "usd", [clip], source, info)
 
 
-def _read_skeleton(stage, prim, path: Path, up: str, mpu: float) -> tuple[Clip, UsdSource]:
+def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) -> tuple[Clip, UsdSource]:
     from pxr import Usd, UsdSkel, Vt
     query = _skel_query(prim)
     if not query:
@@ -213,8 +225,14 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float) -> tuple[Clip, 
         raise FormatError(f"SkelAnimation {anim_q.GetPrim().GetPath()}: a rotation is zero or not a number", path)
     rots = quat.normalize(rots)
 
-    sk, rot_c, pos_c, translated = clip_from_trs(_joint_names(skel, joints), parents, rots, trans, scales, (rest_t, rest_r, rest_s),
-                                                 lambda r, p: _to_clip_space(r, p, parents, up, mpu))
+    places = {T: _world_placement(prim, codes), 1: _world_placement(prim, codes[:1])} if world else {}  # the frames, the rest pose
+
+    def to_clip(r, p):
+        if places:
+            r, p = places[r.shape[0]].fold(r, p, parents < 0, 1.0)
+        return _to_clip_space(r, p, parents, up, mpu)
+
+    sk, rot_c, pos_c, translated = clip_from_trs(_joint_names(skel, joints), parents, rots, trans, scales, (rest_t, rest_r, rest_s), to_clip)
     times = np.asarray(codes, dtype=np.float64) / tcps
     anim_prim = anim_q.GetPrim() if anim_q else None
     meta = ClipMeta(name=anim_prim.GetName() if anim_prim else prim.GetName(), keyed=True, default_fps=tcps,
@@ -236,6 +254,7 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float) -> tuple[Clip, 
         sample_times=times,
         scales=scales,
         animated=animated,
+        world=world,
     )
     return clip, source
 
@@ -251,12 +270,19 @@ def _codes(times: np.ndarray, tcps: float) -> list[float]:
 
 
 def _author_animation(anim, clip: Clip, to_skel: np.ndarray, up: str, mpu: float, codes: list[float],
-                      scales: np.ndarray, animated: dict[str, bool]) -> None:
+                      scales: np.ndarray, animated: dict[str, bool], place: Placement | None = None) -> None:
     """Write the clip's joints ``to_skel`` as time samples on the SkelAnimation ``anim``.
 
-    scales : (T, J, 3) every joint's scale at the clip's frames."""
+    scales : (T, J, 3) every joint's scale at the clip's frames; ``place``: the world placement a
+    clip read in world space carries, taken out again."""
     from pxr import Sdf, Usd, Vt
-    rot, pos = trs_from_clip(clip, scales, lambda r, p: _from_clip_space(r, p, clip.skeleton.parents, up, mpu))
+    parents = clip.skeleton.parents
+
+    def from_clip(r, p):
+        r, p = _from_clip_space(r, p, parents, up, mpu)
+        return place.unfold(r, p, parents < 0, 1.0) if place is not None else (r, p)
+
+    rot, pos = trs_from_clip(clip, scales, from_clip)
     rot, pos, scales = rot[:, to_skel], pos[:, to_skel], scales[:, to_skel]
     attrs = {"translations": anim.CreateTranslationsAttr(), "rotations": anim.CreateRotationsAttr(), "scales": anim.CreateScalesAttr()}
     values = {
@@ -336,7 +362,8 @@ def _rewrite(source: UsdSource, clip: Clip, tmp: Path, final: Path, new_animatio
             anim = UsdSkel.Animation(stage.GetPrimAtPath(source.animation))
         codes = _codes(clip.frame_times, source.tcps)
         scales = interp_samples(source.sample_times, source.scales, clip.frame_times)
-        _author_animation(anim, clip, to_skel, source.up_axis, source.meters_per_unit, codes, scales, animated)
+        place = _world_placement(skel_prim, codes) if source.world else None
+        _author_animation(anim, clip, to_skel, source.up_axis, source.meters_per_unit, codes, scales, animated, place)
         _extend_time_range(stage, codes)
         layer.Save()
         if package:

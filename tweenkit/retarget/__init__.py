@@ -6,20 +6,22 @@ from pathlib import Path
 import numpy as np
 
 from tweenkit.clip import Clip, Skeleton
-from tweenkit.retarget.maps import RetargetMap, find_map, load_maps, map_files
+from tweenkit.retarget.maps import RetargetMap, auto_map, find_map, load_maps, map_files
 from tweenkit.retarget.solve import Retargeter
 
 
 _CACHE: dict[tuple, Retargeter] = {}
 
 
-def skeleton_retargeter(sk: Skeleton, map_choice: str | Path | None = None, path: str | Path | None = None) -> Retargeter:
-    """A Retargeter for a skeleton before twist calibration, with the map named or detected (reused for identical skeletons)."""
+def skeleton_retargeter(sk: Skeleton, map_choice: str | Path | None = None, path: str | Path | None = None,
+                        clip: Clip | None = None) -> Retargeter:
+    """A Retargeter for a skeleton before twist calibration, with the map named or detected (by joint
+    names, else by shape, judged on ``clip``); reused for identical skeletons."""
     key = (tuple(sk.names), sk.parents.tobytes(), sk.offsets.tobytes(), sk.rest_rotations.tobytes(), str(map_choice))
     if key not in _CACHE:
         if len(_CACHE) > 256:
             _CACHE.clear()
-        _CACHE[key] = Retargeter(sk, find_map(sk, map_choice, path))
+        _CACHE[key] = Retargeter(sk, find_map(sk, map_choice, path, clip))
     return _CACHE[key]
 
 
@@ -27,7 +29,7 @@ def retargeter_for(clip: Clip, map_choice: str | Path | None = None, path: str |
                    frames: np.ndarray | None = None) -> Retargeter:
     """The Retargeter for ``clip``: its skeleton's, with each joint's twist calibrated on the clip's motion
     (on ``frames`` only when given: the keys of a completion, never the frames it is to fill)."""
-    base = skeleton_retargeter(clip.skeleton, map_choice, path)
+    base = skeleton_retargeter(clip.skeleton, map_choice, path, clip)
     return base.calibrated(clip if frames is None else clip.frames(frames))
 
 
@@ -49,4 +51,4 @@ def onto_skeleton(lafan: Clip, skeleton: Skeleton, map_choice: str | Path | None
     return Clip(skeleton, rot, pos, fps=lafan.fps, translated=translated, times=lafan.times)
 
 
-__all__ = ["RetargetMap", "Retargeter", "find_map", "load_maps", "map_files", "to_lafan1", "onto_skeleton", "retargeter_for", "skeleton_retargeter"]
+__all__ = ["RetargetMap", "Retargeter", "auto_map", "find_map", "load_maps", "map_files", "to_lafan1", "onto_skeleton", "retargeter_for", "skeleton_retargeter"]

@@ -13,12 +13,15 @@ prefix such as ``mixamorig:`` or ``mixamorig7:`` is stripped.
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from tweenkit.clip import Skeleton
+import numpy as np
+
+from tweenkit.clip import Clip, Skeleton
 from tweenkit.errors import RetargetError
 
 LAFAN1_JOINTS = Skeleton.lafan1().names
@@ -37,6 +40,10 @@ def map_files() -> list[Path]:
     return [p for d in maps_dirs() for p in sorted(d.glob("*.toml"))]
 
 
+def _toml_str(value: str) -> str:
+    return '"' + str(value).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
 def plain_name(name: str) -> str:
     """Joint name without namespace prefix, lower case: ``mixamorig7:LeftArm`` -> ``leftarm``."""
     return name.rsplit(":", 1)[-1].rsplit("|", 1)[-1].strip().lower()
@@ -51,6 +58,16 @@ class RetargetMap:
     up: str = "Y"
     units: str | float = "auto"
     path: Path | None = None
+    found: str = "given"  # how it was chosen: "given" (--map), "by name" (detected from joint names), "by shape"
+
+    def to_toml(self, comment: str = "") -> str:
+        """The map as a retarget-map TOML file (what ``retarget --suggest-map`` writes)."""
+        lines = [f"# {line}" for line in comment.splitlines()] + [
+            f"name = {_toml_str(self.name)}", f"description = {_toml_str(self.description)}", f"up = {_toml_str(self.up)}",
+            f"units = {_toml_str(self.units) if isinstance(self.units, str) else self.units}",
+            "require = [" + ", ".join(map(_toml_str, self.require)) + "]", "", "[joints]"]
+        lines += [f"{t} = {_toml_str(s)}" for t, s in self.joints.items()]
+        return "\n".join(lines) + "\n"
 
     @classmethod
     def load(cls, path: str | Path) -> "RetargetMap":
@@ -92,8 +109,31 @@ def load_maps() -> list[RetargetMap]:
     return list(seen.values())
 
 
-def find_map(skeleton: Skeleton, choice: str | Path | None = None, path: str | Path | None = None) -> RetargetMap:
-    """The map named (or at the path) ``choice``, else the most specific map the skeleton satisfies."""
+def auto_map(skeleton: Skeleton, clip: Clip | None = None, path: str | Path | None = None) -> RetargetMap:
+    """A map found from the skeleton's shape (:mod:`tweenkit.retarget.auto`), judged on up to 64 frames
+    of ``clip`` (default: the rest pose alone)."""
+    from tweenkit.retarget.auto import detect
+
+    _, rest = skeleton.rest_pose().global_transforms()
+    poses = rest
+    if clip is not None:
+        poses = clip.frames(np.unique(np.linspace(0, clip.num_frames - 1, 64).astype(np.int64))).global_transforms()[1]
+    try:
+        joints, up, confidence, how = detect(skeleton, poses, rest[0])
+    except RetargetError as e:
+        raise RetargetError(f"not recognised as a humanoid by its shape: {e.message}", path) from None
+    names = {t: skeleton.names[joints[t]] for t in LAFAN1_JOINTS if t in joints}
+    description = (f"found from the skeleton's shape (confidence {confidence:.2f}; every joint placed by the hierarchy "
+                   f"and bone lengths, left and right by {'the toes' if how['sides'] == 'geometry' else 'the joint names'})")
+    return RetargetMap("auto", description, list(names.values()), names, up, "auto", found="by shape")
+
+
+def find_map(skeleton: Skeleton, choice: str | Path | None = None, path: str | Path | None = None,
+             clip: Clip | None = None) -> RetargetMap:
+    """The map named (or at the path) ``choice`` ("auto": found from the shape), else the most specific
+    map whose joint names the skeleton has, else one found from its shape (judged on ``clip``)."""
+    if choice == "auto":
+        return auto_map(skeleton, clip, path)
     if choice:
         p = Path(choice)
         if p.suffix == ".toml" or p.exists():
@@ -105,7 +145,11 @@ def find_map(skeleton: Skeleton, choice: str | Path | None = None, path: str | P
     maps = load_maps()
     fitting = [m for m in maps if not m.missing(skeleton)]
     if fitting:
-        return max(fitting, key=lambda m: len(m.require))
+        return dataclasses.replace(max(fitting, key=lambda m: len(m.require)), found="by name")
+    try:
+        return auto_map(skeleton, clip, path)
+    except RetargetError as e:
+        why = e.message
     ranked = sorted(maps, key=lambda m: len(m.missing(skeleton)) / max(len(m.require), 1))[:3]
     closest = "; ".join(f"{m.name} lacks {', '.join(m.missing(skeleton)[:4])}{' ...' if len(m.missing(skeleton)) > 4 else ''}" for m in ranked)
-    raise RetargetError(f"no retarget map fits this skeleton ({skeleton.num_joints} joints); closest: {closest}", path)
+    raise RetargetError(f"no retarget map fits this skeleton ({skeleton.num_joints} joints) and it is {why}; closest maps: {closest}", path)
