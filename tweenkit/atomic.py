@@ -14,6 +14,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
 
+from tweenkit.errors import UsageError
+
 
 def publish(tmp: str | Path, path: str | Path) -> None:
     """Give a finished temporary file the usual permissions (umask) and move it into place."""
@@ -27,8 +29,11 @@ def publish(tmp: str | Path, path: str | Path) -> None:
 def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
     """Yields a temporary path beside ``path`` (ending in ``suffix``); publishes it when the block succeeds."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{suffix}", dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{suffix}", dir=path.parent)
+    except OSError as e:
+        raise UsageError(f"cannot write here ({e.strerror or e})", path) from None
     os.close(fd)
     try:
         yield Path(tmp)

@@ -503,8 +503,21 @@ def _modernise(argv: list[str]) -> list[str]:
 
 
 def main() -> None:
-    """Console-script entry point."""
-    app(args=_modernise(sys.argv[1:]), prog_name="tweenkit")
+    """Console-script entry point: usage errors are one line too (``error: No such option: --x``), exit 2."""
+    try:
+        app(args=_modernise(sys.argv[1:]), prog_name="tweenkit", standalone_mode=False)
+    except typer.Exit as e:
+        sys.exit(e.exit_code)
+    except (typer.Abort, KeyboardInterrupt):
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)
+    except Exception as e:
+        if not (hasattr(e, "format_message") and hasattr(e, "exit_code")):  # click's usage errors (Typer's own copy of click)
+            raise
+        ctx = getattr(e, "ctx", None)
+        path = ctx.command_path if ctx is not None else "tweenkit"
+        print(f"error: {e.format_message()} (see '{path} --help')", file=sys.stderr)
+        sys.exit(e.exit_code)
 
 
 if __name__ == "__main__":

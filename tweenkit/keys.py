@@ -53,7 +53,7 @@ class KeySpec:
 def parse_keys(text: str) -> list[int]:
     """``"0,15,30"`` -> [0, 15, 30]."""
     try:
-        return [int(t) for t in text.replace(" ", "").split(",") if t != ""]
+        return [int(t) for t in text.replace(" ", "").split(",") if t != ""]  # int("1e26") fails: whole numbers only
     except ValueError:
         raise UsageError(f"--keys must be comma-separated frame indices, got {text!r}") from None
 

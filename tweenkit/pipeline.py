@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -15,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from tweenkit import formats, metrics, quat
-from tweenkit.atomic import write_json
+from tweenkit.atomic import atomic_path
 from tweenkit.clip import Clip, forward_kinematics
 from tweenkit.errors import FormatError, UsageError, about
 from tweenkit.formats import ReadOptions, WriteOptions
@@ -53,8 +54,8 @@ def _output_times(clip: Clip, key_idx: np.ndarray, fps: float | None, exact_key_
     their own (formats with free sample times: USD, glTF), so every key is kept as it is."""
     if fps is None:
         return clip.frame_times, clip.fps
-    if not fps > 0:
-        raise UsageError("--fps must be positive")
+    if not 0 < fps < float("inf"):
+        raise UsageError("--fps must be a positive number")
     key_times = clip.frame_times[key_idx]
     t0, t1 = key_times[0], key_times[-1]
     if not exact_key_times:
@@ -115,6 +116,23 @@ def _own_keys(clip: Clip, channel: str, key_idx: np.ndarray) -> np.ndarray | Non
     own = mask[key_idx].copy()
     own[:, ~own.any(axis=0)] = True
     return own
+
+
+def _own_rate(clip: Clip) -> float:
+    """The output rate of a key-only file completed without --fps: when its keys lie on a regular
+    grid (the shortest step between them, a gap allowed), a multiple of that grid's rate near the
+    format's default, so every key is a frame of an evenly spaced output; else the default (the
+    keys are then frames of their own)."""
+    default = float(clip.meta.default_fps or clip.fps)
+    t = clip.frame_times
+    if len(t) < 3:  # two keys make no grid
+        return default
+    step = float(np.diff(t).min())
+    on_grid = np.abs((t - t[0]) / step - np.round((t - t[0]) / step)) < 1e-3
+    if step <= 0 or not on_grid.all():
+        return default
+    rate = 1.0 / step
+    return rate * max(1, round(default / rate))
 
 
 def heldout_check(clip: Clip, key_idx: np.ndarray, method: Method, rt: Retargeter) -> dict[str, Any] | None:
@@ -182,7 +200,7 @@ def complete_clip(
             raise UsageError("say which frames are keys: --keys, --every or --context/--gap (or --fps to resample a key-only file)")
         key_idx = keys.resolve(clip.num_frames)
         if keys.is_empty() and keyed and fps is None:
-            fps = float(clip.meta.default_fps or clip.fps)
+            fps = _own_rate(clip)
     else:
         key_idx = np.asarray(keys, dtype=np.int64)
     notes: list[str] = []
@@ -329,6 +347,11 @@ def _check_paths(input: Path, output: Path, force: bool) -> None:
         raise UsageError("output would overwrite the input", output)
     if output.exists() and not force:
         raise UsageError("output exists (use --force to overwrite)", output)
+    sidecar = output.with_suffix(".bin")  # a .gltf output writes its buffer beside it
+    if formats.extension(output) == "gltf" and sidecar.exists() and not force:
+        raise UsageError(f"{sidecar.name} exists beside it (use --force to overwrite)", output)
+    if output.parent.exists() and not output.parent.is_dir():
+        raise UsageError("cannot write here: the output's folder is a file", output)
 
 
 def complete(
@@ -357,14 +380,16 @@ def complete(
     with about(input):
         done = [complete_clip(c, spec, method, map_choice=map_choice, fps=fps, smooth=smooth, stats=stats,
                               checkpoint=checkpoint, exact_key_times=exact) for c in doc.clips]
-    formats.save(doc.with_clips([d.clip for d in done]), output, write_options)
     head = {"input": str(input), "output": str(output), "key_spec": spec.describe(), "source": doc.info}
     if len(done) == 1:
         report = {**head, **done[0].report}
     else:
         report = {**head, "clips": [{"name": c.meta.name, **d.report} for c, d in zip(doc.clips, done)]}
-    if report_path:
-        write_json(report, report_path)
+    with ExitStack() as stack:  # the report's temporary file first: a report that cannot be written stops the run before the output
+        report_tmp = stack.enter_context(atomic_path(report_path)) if report_path else None
+        formats.save(doc.with_clips([d.clip for d in done]), output, write_options)
+        if report_tmp:
+            report_tmp.write_text(json.dumps(report, indent=2))
     return FileResult(input, output, done, report)
 
 

@@ -216,6 +216,35 @@ def _parents_of(doc: dict) -> dict[int, int]:
     return {c: i for i, n in enumerate(doc.get("nodes", [])) for c in n.get("children", [])}
 
 
+def _check_hierarchy(doc: dict, skin: dict, path: Path) -> None:
+    """Children and skin joints are node indices, a node has one parent, and the hierarchy has no cycle."""
+    nodes = doc.get("nodes", [])
+    if not isinstance(nodes, list) or not all(isinstance(n, dict) for n in nodes):
+        raise FormatError("'nodes' is not a list of objects", path)
+    parent: dict[int, int] = {}
+    for i, n in enumerate(nodes):
+        children = n.get("children", [])
+        if not isinstance(children, list):
+            raise FormatError(f"node {i}: 'children' is not a list", path)
+        for c in children:
+            if not isinstance(c, int) or isinstance(c, bool) or not 0 <= c < len(nodes):
+                raise FormatError(f"node {i}: child {c!r} is not a node index (the file has {len(nodes)} nodes)", path)
+            if c in parent:
+                raise FormatError(f"node {c} has two parents (nodes {parent[c]} and {i})", path)
+            parent[c] = i
+    for start in parent:
+        seen, n = set(), start
+        while n in parent:
+            if n in seen:
+                raise FormatError(f"node {start}: the node hierarchy has a cycle", path)
+            seen.add(n)
+            n = parent[n]
+    joints = skin.get("joints", [])
+    bad = [j for j in joints if not isinstance(j, int) or isinstance(j, bool) or not 0 <= j < len(nodes)] if isinstance(joints, list) else [joints]
+    if bad:
+        raise FormatError(f"skin joint {bad[0]!r} is not a node index (the file has {len(nodes)} nodes)", path)
+
+
 def _skeleton_nodes(doc: dict, skin: dict, path: Path) -> tuple[list[int], list[int]]:
     """Clip joints (node indices, parents first) and their parent positions in that list (-1 for roots)."""
     parent_of = _parents_of(doc)
@@ -404,6 +433,7 @@ def load_gltf(path: Path, animation: str | None = None, first: bool = False, ski
     if not 0 <= src.skin < len(skins):
         raise UsageError(f"no skin {src.skin} (the file has {len(skins)})", path)
     chosen = _pick_animations(doc, animation, first, path)
+    _check_hierarchy(doc, skins[src.skin], path)
     order, parents = _skeleton_nodes(doc, skins[src.skin], path)
     src.joints = order
     parents_a = np.array(parents, dtype=np.int64)

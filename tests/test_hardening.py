@@ -1,0 +1,110 @@
+"""Bad files and bad options: a clean one-line error and no file left, or a correct output (issue #15's cases)."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from helpers import ASSETS, TINY
+from tweenkit import formats
+
+GLTF = ASSETS / "gltf" / "CesiumMan_embedded.gltf"
+
+
+def broken_gltf(tmp_path: Path, change) -> Path:
+    doc = json.loads(GLTF.read_text())
+    change(doc)
+    out = tmp_path / "broken.gltf"
+    out.write_text(json.dumps(doc))
+    return out
+
+
+def one_error_line(res, code: int, *words: str) -> None:
+    assert res.exit_code == code, res.output
+    lines = res.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and all(w in lines[0] for w in words), res.output
+
+
+def make_cycle(doc: dict) -> None:
+    """The root joint moved under one of its own descendants."""
+    root, below = doc["skins"][0]["joints"][0], doc["skins"][0]["joints"][3]
+    for n in doc["nodes"]:
+        if root in n.get("children", []):
+            n["children"].remove(root)
+    doc["nodes"][below].setdefault("children", []).append(root)
+
+
+@pytest.mark.parametrize("change, words", [
+    (make_cycle, ("cycle",)),
+    (lambda d: d["nodes"][d["skins"][0]["joints"][5]].setdefault("children", []).append(d["skins"][0]["joints"][9]), ("two parents",)),
+    (lambda d: d["skins"][0]["joints"].append(len(d["nodes"]) + 7), ("skin joint", "not a node index")),
+    (lambda d: d["nodes"][0].__setitem__("children", [10**9]), ("not a node index",)),
+])
+def test_broken_gltf_hierarchies(change, words, cli, tmp_path):
+    src = broken_gltf(tmp_path, change)
+    out = tmp_path / "out.glb"
+    one_error_line(cli("complete", src, "-o", out, "--method", "slerp"), 1, *words)
+    assert not out.exists()
+
+
+def test_infinite_bvh_offset_is_refused(cli, tmp_path):
+    src = tmp_path / "inf.bvh"
+    src.write_text(TINY.replace("OFFSET 0 -1.5e1 0", "OFFSET 0 -1e999 0"))
+    one_error_line(cli("complete", src, "-o", tmp_path / "o.bvh", "--every", "1"), 1, "not finite")
+
+
+@pytest.mark.parametrize("args, words", [(["--fps", "inf"], ("--fps",)), (["--keys", "0,1e26"], ("--keys",)), (["--fps", "nan"], ("--fps",))])
+def test_bad_numbers_are_usage_errors(args, words, cli, bandai_clips, tmp_path):
+    one_error_line(cli("complete", bandai_clips[0], "-o", tmp_path / "o.bvh", "--method", "slerp", *args), 2, *words)
+
+
+def test_outputs_that_cannot_be_written(cli, bandai_clips, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    one_error_line(cli("complete", bandai_clips[0], "-o", blocker / "o.bvh", "--every", "5", "--method", "slerp"), 2, "cannot write")
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    os.chmod(locked, 0o500)
+    try:
+        if os.access(locked, os.W_OK):
+            pytest.skip("running as a user who may write anywhere")
+        one_error_line(cli("complete", bandai_clips[0], "-o", locked / "o.bvh", "--every", "5", "--method", "slerp"), 2, "cannot write")
+    finally:
+        os.chmod(locked, 0o700)
+
+
+def test_a_report_that_cannot_be_written_stops_the_run_before_the_output(cli, bandai_clips, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    out = tmp_path / "o.bvh"
+    one_error_line(cli("complete", bandai_clips[0], "-o", out, "--every", "5", "--method", "slerp", "--report", blocker / "r.json"), 2, "cannot write")
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
+def test_a_gltf_outputs_sidecar_counts_as_an_existing_output(cli, tmp_path):
+    out = tmp_path / "cesium.gltf"
+    (tmp_path / "cesium.bin").write_bytes(b"somebody's buffer")
+    one_error_line(cli("convert", ASSETS / "gltf" / "Fox.glb", "-o", out, "--first"), 2, "cesium.bin exists")
+    assert (tmp_path / "cesium.bin").read_bytes() == b"somebody's buffer" and not out.exists()
+    assert cli("convert", ASSETS / "gltf" / "Fox.glb", "-o", out, "--first", "--force").exit_code == 0
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary file left
+
+
+def test_a_keyed_gltf_completed_without_options_reads_back_and_converts(cli, tmp_path):
+    """Fox's Survey and Walk keys lie on a 24 fps grid: the output keeps that grid (30 fps plus the 24 fps
+    keys was unevenly spaced). Its Run has a key off that grid (a 0.2 s step), which stays a frame of its own."""
+    out = tmp_path / "fox.glb"
+    assert cli("complete", ASSETS / "gltf" / "Fox.glb", "-o", out).exit_code == 0
+    clips = {c.meta.name: c for c in formats.load(out).clips}
+    assert clips["Survey"].evenly_spaced() and clips["Walk"].evenly_spaced() and abs(clips["Walk"].fps - 24) < 0.01
+    res = cli("convert", out, "-o", tmp_path / "fox.bvh", "--animation", "Walk")
+    assert res.exit_code == 0, res.output
+
+
+def test_the_console_scripts_usage_errors_are_one_line(tmp_path):
+    exe = Path(sys.executable).with_name("tweenkit")
+    for args in (["complete", "x.bvh", "--no-such-option"], ["complete"], ["no-such-command"]):
+        run = subprocess.run([exe, *args], capture_output=True, text=True)
+        assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1 and run.stderr.startswith("error: "), run.stderr
