@@ -505,7 +505,8 @@ def _modernise(argv: list[str]) -> list[str]:
 def main() -> None:
     """Console-script entry point: usage errors are one line too (``error: No such option: --x``), exit 2."""
     try:
-        app(args=_modernise(sys.argv[1:]), prog_name="tweenkit", standalone_mode=False)
+        code = app(args=_modernise(sys.argv[1:]), prog_name="tweenkit", standalone_mode=False)
+        sys.exit(code if isinstance(code, int) else 0)  # a command's typer.Exit comes back as its code here
     except typer.Exit as e:
         sys.exit(e.exit_code)
     except (typer.Abort, KeyboardInterrupt):
