@@ -15,6 +15,7 @@ import io
 import re
 import warnings
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 
@@ -385,20 +386,30 @@ def format_block(data: np.ndarray, decimals: int = 6) -> str:
     return out[out != pad].tobytes().decode("ascii")
 
 
-def bvh_text(clip: Clip) -> str:
-    """The whole BVH file for a clip."""
+BLOCK_ROWS = 8192  # MOTION rows formatted at a time: the text of a long clip is never all in memory at once
+
+
+def bvh_parts(clip: Clip) -> Iterator[str]:
+    """The BVH file for a clip, piece by piece: the header, then the MOTION rows a block at a time."""
     data, channels = clip_to_channels(clip)
     step = clip.frame_step()
     frame_time = clip.meta.bvh.frame_time if clip.meta.bvh else None
     if frame_time is None or abs(float(frame_time) - step) > 1e-6:
         frame_time = f"{step:.8f}"
-    motion = f"MOTION\nFrames: {clip.num_frames}\nFrame Time: {frame_time}\n"
-    return _header(clip.skeleton, channels) + motion + format_block(data)
+    yield _header(clip.skeleton, channels) + f"MOTION\nFrames: {clip.num_frames}\nFrame Time: {frame_time}\n"
+    for start in range(0, len(data), BLOCK_ROWS):
+        yield format_block(data[start : start + BLOCK_ROWS])
+
+
+def bvh_text(clip: Clip) -> str:
+    """The whole BVH file for a clip."""
+    return "".join(bvh_parts(clip))
 
 
 def write_bvh(clip: Clip, path: str | Path) -> None:
     """Write ``clip`` as BVH to ``path`` (the caller handles atomic replacement)."""
-    Path(path).write_text(bvh_text(clip))
+    with open(path, "w") as f:
+        f.writelines(bvh_parts(clip))
 
 
 def load_bvh(path: Path) -> Document:
