@@ -236,14 +236,18 @@ def test_the_report_says_when_a_method_on_lafan1_does_worse_than_slerp(bandai_cl
     assert good["heldout_check"]["ratio"] < 1.0 and "notes" not in good
 
 
-def test_twtr_is_the_default_and_slerp_takes_over_where_no_map_fits(cli, bandai_clips, tmp_path):
-    res = cli("complete", bandai_clips[0], "-o", tmp_path / "a.bvh", "--every", "10", "--json")
-    assert res.exit_code == 0 and json.loads(res.stdout)["method"] == "twtr"
+def test_auto_is_twtr_where_a_map_fits_and_slerp_where_none_does(cli, bandai_clips, tmp_path):
+    res = cli("complete", bandai_clips[0], "-o", tmp_path / "a.bvh", "--every", "10", "--method", "auto", "--json")
+    report = json.loads(res.stdout)
+    assert res.exit_code == 0 and report["method_requested"] == "auto" and report["method"] in ("twtr", "slerp")
+    assert (report["method"] == "twtr") == (report["heldout_check"]["ratio"] <= 1.0)  # slerp only when twtr lost on the held-out keys
     crab = ASSETS / "bvh" / "ganimator_Crabnew_Crab-dance-long.bvh"
-    res = cli("complete", crab, "-o", tmp_path / "crab.bvh", "--every", "10", "--json")
+    res = cli("complete", crab, "-o", tmp_path / "crab.bvh", "--every", "10", "--method", "auto", "--json")
     assert res.exit_code == 0, res.output
     report = json.loads(res.stdout)
     assert report["method"] == "slerp" and "no retarget map fits" in report["notes"][0]
     assert "note:" in res.stderr and "used slerp" in res.stderr
     res = cli("complete", crab, "-o", tmp_path / "crab2.bvh", "--every", "10", "--method", "twtr")
     assert res.exit_code == 1 and "no retarget map fits" in res.output and not (tmp_path / "crab2.bvh").exists()
+    res = cli("complete", crab, "-o", tmp_path / "crab3.bvh", "--every", "10", "--json")
+    assert res.exit_code == 0 and json.loads(res.stdout)["method"] == "slerp"  # the default

@@ -29,7 +29,7 @@ from tweenkit.timeline import key_output_frames, segments
 
 
 KEY_SNAP_S = 1e-4  # seconds: closer than this to a key, a new frame would be a duplicate of it
-DEFAULT_METHOD = "twtr"  # what `complete` uses unless told; a skeleton no retarget map fits gets SLERP
+DEFAULT_METHOD = "slerp"  # what `complete` uses unless told (twtr once it beats SLERP on other people's characters)
 CHECK_KEYS = 16  # held-out keys the self-check of a method on LaFAN1 fills at most
 
 
@@ -159,19 +159,18 @@ def heldout_check(clip: Clip, key_idx: np.ndarray, method: Method, rt: Retargete
 
 def _choose_method(clip: Clip, method: str | Method | None, checkpoint: str | Path | None,
                    map_choice: str | Path | None, notes: list[str]) -> Method:
-    """The method asked for, or the default; the default falls back to SLERP for a skeleton no map fits."""
-    if method is not None:
+    """The method asked for (None: DEFAULT_METHOD). "auto" is TWTR, or SLERP for a skeleton no map fits."""
+    method = DEFAULT_METHOD if method is None else method
+    if method != "auto":
         return get_method(method, checkpoint) if isinstance(method, str) else method
-    m = get_method(DEFAULT_METHOD, checkpoint)
-    if m.needs_lafan1:
-        from tweenkit.errors import RetargetError
+    from tweenkit.errors import RetargetError
 
-        try:
-            skeleton_retargeter(clip.skeleton, map_choice, clip=clip)
-        except RetargetError as e:
-            notes.append(f"{DEFAULT_METHOD} needs a retarget map and {e.message}: used slerp")
-            return Slerp()
-    return m
+    try:
+        skeleton_retargeter(clip.skeleton, map_choice, clip=clip)
+    except RetargetError as e:
+        notes.append(f"twtr needs a retarget map and {e.message}: used slerp")
+        return Slerp()
+    return get_method("twtr", checkpoint)
 
 
 def complete_clip(
@@ -190,7 +189,8 @@ def complete_clip(
 
     A clip whose every frame is a key (``clip.meta.keyed``: USD samples, glTF keys) needs no
     key option; its output is sampled at ``fps``, by default the file's own rate.
-    ``method`` None is DEFAULT_METHOD (SLERP where no retarget map fits, said in ``notes``).
+    ``method`` None is DEFAULT_METHOD; "auto" is TWTR where a retarget map fits and TWTR does better
+    than SLERP on the clip's held-out keys, else SLERP (said in ``notes``).
     ``map_choice`` names the retarget map for methods on LaFAN1 (default: detected). A method on
     LaFAN1 is checked against SLERP on held-out keys (:func:`heldout_check`); a loss is in ``notes``."""
     start = time.perf_counter()
@@ -206,16 +206,21 @@ def complete_clip(
     notes: list[str] = []
     m = _choose_method(clip, method, checkpoint, map_choice, notes)
     times, out_fps = _output_times(clip, key_idx, fps, exact_key_times)
-    check = None
+    check = rt = None
     if m.needs_lafan1:
         rt = retargeter_for(clip, map_choice, frames=key_idx)
         rot, pos, out_keys = retargeted_fill(clip, key_idx, m, times, rt)
         check = heldout_check(clip, key_idx, m, rt)
         if check and check["ratio"] > 1.0:
             e = check["position_error"]
-            notes.append(f"{m.name} did worse than slerp on {check['held_out_keys']} held-out keys of this clip "
-                         f"(joint position error {e[m.name]:.3g} vs {e['slerp']:.3g}): the retarget map may not suit "
-                         f"this character; --method slerp may be better")
+            worse = (f"{m.name} did worse than slerp on {check['held_out_keys']} held-out keys of this clip "
+                     f"(joint position error {e[m.name]:.3g} vs {e['slerp']:.3g})")
+            if method == "auto":
+                notes.append(f"{worse}: used slerp")
+                m = Slerp()
+                rot, pos, out_keys = fill(clip, key_idx, m, times)
+            else:
+                notes.append(f"{worse}: the retarget map may not suit this character; --method slerp may be better")
     else:
         rot, pos, out_keys = fill(clip, key_idx, m, times)
     bvh = _bvh_reference(clip.meta.bvh, key_idx, clip.frame_times[key_idx], times) if clip.meta.bvh else None
@@ -229,7 +234,9 @@ def complete_clip(
     dense = fps is None and len(key_idx) < clip.num_frames
     result = Completion(out, out_keys, generated, clip if dense else None, m.name, time.perf_counter() - start, notes=notes)
     result.report = report(result, stats)
-    if m.needs_lafan1:
+    if method == "auto":
+        result.report["method_requested"] = "auto"
+    if rt is not None:
         result.report["retarget"] = {"map": rt.map.name, "found": rt.map.found}
     if check:
         result.report["heldout_check"] = check
