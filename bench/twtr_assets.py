@@ -57,22 +57,26 @@ def main() -> None:
     methods = {"twtr": get_method("twtr", args.checkpoint), "slerp": get_method("slerp")}
     rows = []
     for name, rmap, clip in clips_at_30_fps(SHARED / "assets" / "bvh"):
+        size = float(np.ptp(clip.global_transforms()[1].reshape(-1, 3), axis=0).max())
         for every in SPACINGS:
             reps = {m: complete_clip(clip, KeySpec(every=every), method).report for m, method in methods.items()}
-            rows.append({"clip": name, "map": rmap, "frames": clip.num_frames, "every": every,
+            rows.append({"clip": name, "map": rmap, "frames": clip.num_frames, "every": every, "size": size,
                          **{f"error_{m}": r["position_error"] for m, r in reps.items()},
                          **{f"sliding_{m}": r["checks"]["foot_sliding"] for m, r in reps.items()}})
     table = Table(title=f"TWTR vs SLERP on the shared BVH characters at 30 fps ({platform.machine()}, {len(rows)} runs)")
     for col in ("clip", "map", "frames", "every", "error twtr", "error slerp", "ratio", "sliding twtr", "sliding slerp"):
         table.add_column(col, justify="right")
-    rows = [r for r in rows if r["error_slerp"] > 1e-9]  # SLERP exact: the frames between keys are already a SLERP (nothing to judge)
+    # The frames between keys already a SLERP of them (an "edited keyframes" file): nothing to judge.
+    excluded = sorted({(r["clip"], r["every"]) for r in rows if r["error_slerp"] < 1e-3 * r["size"]})
+    rows = [r for r in rows if (r["clip"], r["every"]) not in excluded]
     for r in rows:
         r["ratio"] = r["error_twtr"] / r["error_slerp"]
         table.add_row(r["clip"][:34], r["map"], str(r["frames"]), str(r["every"]), f"{r['error_twtr']:.3g}", f"{r['error_slerp']:.3g}",
                       f"{r['ratio']:.2f}", f"{r['sliding_twtr']:.3g}", f"{r['sliding_slerp']:.3g}")
     Console(width=160).print(table)
     ratios = np.array([r["ratio"] for r in rows])
-    summary = {"runs": len(rows), "clips": len({r["clip"] for r in rows}), "geomean_ratio": float(np.exp(np.log(ratios).mean())),
+    summary = {"runs": len(rows), "clips": len({r["clip"] for r in rows}), "excluded (SLERP error < 0.1% of the size)": excluded,
+               "geomean_ratio": float(np.exp(np.log(ratios).mean())),
                "twtr_better": int((ratios < 1).sum()),
                "sliding_no_worse": int(sum(r["sliding_twtr"] <= r["sliding_slerp"] for r in rows)),
                "geomean_by_spacing": {e: float(np.exp(np.log([r["ratio"] for r in rows if r["every"] == e]).mean())) for e in SPACINGS}}

@@ -20,7 +20,6 @@ import json
 import multiprocessing
 import operator
 import os
-import queue
 import re
 import signal
 import sys
@@ -188,11 +187,11 @@ def _process(task: str, job: Job, options: dict, gates: list[Gate]) -> Record:
     return Record(str(job.input), str(job.output) if job.output else None, status, error, round(time.perf_counter() - start, 4), report)
 
 
-def _worker(task: str, options: dict, gates: list[Gate], inbox, outbox) -> None:
+def _worker(task: str, options: dict, gates: list[Gate], conn) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     os.environ.setdefault("OMP_NUM_THREADS", "1")  # one process per core: no thread pools fighting over them
-    while (job := inbox.get()) is not None:
-        outbox.put((job.index, _process(task, job, options, gates)))
+    while (job := conn.recv()) is not None:
+        conn.send((job.index, _process(task, job, options, gates)))
 
 
 # --- the run -----------------------------------------------------------------------------------
@@ -303,47 +302,52 @@ def _update_manifest(out_dir: Path, task: str, options: dict, jobs: list[Job], r
 
 
 def _pool(task: str, jobs: list[Job], options: dict, gates: list[Gate], workers: int, finish: Callable[[int, Record], None]) -> None:
-    """Run ``jobs`` on ``workers`` processes, each fed one job at a time, so a worker that dies fails
-    only the file it had; a replacement takes its place."""
+    """Run ``jobs`` on ``workers`` processes, each fed one job at a time over a pipe of its own, so a
+    worker that dies (a crash in native code, the OOM killer) fails only the file it had and leaves
+    the others' channels intact; a replacement takes its place."""
     if not jobs:
         return
+    from multiprocessing.connection import wait
+
     # fork starts workers at once; a process that already runs torch's thread pools is not safe to fork.
     forkable = "fork" in multiprocessing.get_all_start_methods() and "torch" not in sys.modules
     ctx = multiprocessing.get_context("fork" if forkable else "spawn")
-    outbox = ctx.Queue()
     waiting = list(reversed(jobs))
-    slots: dict[int, tuple[Any, Any, Job | None]] = {}  # worker id -> (process, inbox, its job)
+    slots: dict[int, list] = {}  # worker id -> [process, its end of the pipe, its job or None]
 
     def start(wid: int) -> None:
-        inbox = ctx.Queue()
-        proc = ctx.Process(target=_worker, args=(task, options, gates, inbox, outbox), daemon=True)
+        ours, theirs = ctx.Pipe()
+        proc = ctx.Process(target=_worker, args=(task, options, gates, theirs), daemon=True)
         proc.start()
-        slots[wid] = (proc, inbox, None)
+        theirs.close()
+        slots[wid] = [proc, ours, None]
 
     def feed(wid: int) -> None:
-        proc, inbox, _ = slots[wid]
         job = waiting.pop() if waiting else None
-        inbox.put(job)
-        slots[wid] = (proc, inbox, job)
+        slots[wid][1].send(job)
+        slots[wid][2] = job
 
     for wid in range(min(workers, len(jobs))):
         start(wid)
         feed(wid)
     try:
-        while any(job is not None for _, _, job in slots.values()):
-            try:
-                index, record = outbox.get(timeout=0.2)
-            except queue.Empty:
-                for wid, (proc, _, job) in list(slots.items()):
-                    if job is not None and not proc.is_alive():  # killed: a crash in native code, or the OOM killer
-                        finish(job.index, Record(str(job.input), str(job.output) if job.output else None, "failed",
-                                                 f"{job.input}: the worker processing it died (exit code {proc.exitcode})"))
-                        start(wid)
-                        feed(wid)
-                continue
-            wid = next(w for w, (_, _, job) in slots.items() if job is not None and job.index == index)
-            finish(index, record)
-            feed(wid)
+        while busy := {wid: s for wid, s in slots.items() if s[2] is not None}:
+            ready = set(wait([s[1] for s in busy.values()] + [s[0].sentinel for s in busy.values()], timeout=1.0))
+            for wid, (proc, conn, job) in busy.items():
+                record = None
+                if conn in ready:
+                    try:
+                        _, record = conn.recv()
+                    except (EOFError, OSError):  # it died while answering
+                        record = None
+                if record is None and (conn in ready or proc.sentinel in ready) and not proc.is_alive():
+                    record = Record(str(job.input), str(job.output) if job.output else None, "failed",
+                                    f"{job.input}: the worker processing it died (exit code {proc.exitcode})")
+                    conn.close()
+                    start(wid)
+                if record is not None:
+                    finish(job.index, record)
+                    feed(wid)
     except BaseException:
         for proc, _, job in slots.values():
             proc.terminate()
