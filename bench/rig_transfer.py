@@ -1,7 +1,7 @@
 """Rig transfer: the same Bandai-Namco test clips, completed on other characters' skeletons.
 
-Each clip goes Bandai-Namco -> LaFAN1 -> another rig (the rest skeleton of a shared asset the
-rig's map fits), is completed there with TWTR and with SLERP from keys ``--every N``, and the
+Each clip goes Bandai-Namco -> LaFAN1 -> another rig (the rest skeleton of the first shared
+asset each shipped map fits by name), is completed there with TWTR and with SLERP from keys ``--every N``, and the
 ratio of their joint position errors is compared with the same ratio on the Bandai-Namco rig.
 A correct pipeline gives the same quality on every rig. The last column is the round trip
 Bandai-Namco -> LaFAN1 -> rig -> LaFAN1: the largest difference of any LaFAN1 local rotation
@@ -27,25 +27,26 @@ SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(ROOT))
 
 from tweenkit import formats, quat  # noqa: E402
+from tweenkit.clip import Skeleton  # noqa: E402
+from tweenkit.errors import TweenkitError  # noqa: E402
 from tweenkit.formats.bvh import parse_bvh  # noqa: E402
 from tweenkit.keys import KeySpec  # noqa: E402
 from tweenkit.methods import get_method  # noqa: E402
 from tweenkit.pipeline import complete_clip  # noqa: E402
-from tweenkit.retarget import onto_skeleton, retargeter_for  # noqa: E402
+from tweenkit.retarget import find_map, onto_skeleton, retargeter_for  # noqa: E402
 
-# One real file per shipped map whose rest skeleton is in the shared assets.
-RIGS = {
-    "mixamo": "bvh/ganimator_Joe_Walk-In-Circle.bvh",
-    "mixamo-short-spine": "bvh/pymo_AV_8Walk_Meredith_HVHA_Rep1.bvh",
-    "cmu": "bvh/cmu_01_01_assimp.bvh",
-    "cmu-3dsmax": "bvh/cmu_131_01_3dsmax.bvh",
-    "cmu-daz": "bvh/cmu_08_01_trimmed_ganimator.bvh",
-    "biovision": "bvh/Boxing_Toes_assimp.bvh",
-    "biovision-chest2": "bvh/bvhpython_test_mocapbank.bvh",
-    "khronos-figure": "usd/RiggedFigure_usdwg.usdz",
-    "khronos-figure-reality-converter": "usd/CesiumMan_usdwg.usdz",
-    "pixar-usdskel": "usd/pixar_testUsdImagingGLSkeleton_skeleton.usda",
-}
+def shipped_rigs() -> dict[str, Skeleton]:
+    """The rest skeleton of the first shared asset each shipped map fits by name (Bandai-Namco's own aside)."""
+    rigs: dict[str, Skeleton] = {}
+    for path in sorted(p for d in ("bvh", "usd", "gltf") for p in (SHARED / "assets" / d).iterdir()):
+        try:
+            skeleton = formats.read(path).skeleton
+            name = find_map(skeleton).name
+        except TweenkitError:
+            continue
+        if name != "bandai-namco" and find_map(skeleton).found == "by name":
+            rigs.setdefault(name, skeleton)
+    return rigs
 
 
 def round_trip_error(lafan, rig_clip) -> float:
@@ -65,7 +66,7 @@ def main() -> None:
     args = ap.parse_args()
     names = json.loads((SHARED / "data" / "bandai-namco-motion-2.split.json").read_text())["clips"]["test"][:: args.clips_step]
     twtr, slerp = get_method("twtr", args.checkpoint), get_method("slerp")
-    rigs = {m: formats.read(SHARED / "assets" / f).skeleton for m, f in RIGS.items()}
+    rigs = shipped_rigs()
     errors: dict[str, list[tuple[float, float]]] = {"bandai-namco": []}
     trips: dict[str, list[float]] = {}
     spec = KeySpec(every=args.every)
