@@ -40,6 +40,11 @@ _MAGIC = re.compile(r"[*?\[]")
 # --- inputs and outputs ----------------------------------------------------------------------
 
 
+def is_pattern(path: str | Path) -> bool:
+    """Whether an input is a glob pattern (``*``, ``?``, ``[...]``) rather than a path."""
+    return bool(_MAGIC.search(str(path)))
+
+
 def find_inputs(patterns: list[str | Path]) -> list[tuple[Path, Path]]:
     """(file, path relative to where it was found) for every readable file the patterns name:
     files as given, folders searched recursively, glob patterns expanded (``**`` included).

@@ -147,9 +147,9 @@ def batch_options(command: Callable) -> Callable:
 
 def _single_file(inputs: list[Path], output: Path | None, batch: dict) -> bool:
     """One input file to one output file, with no batch option: the plain path (no pool, the full report)."""
-    from tweenkit.batch import _MAGIC
+    from tweenkit.batch import is_pattern
 
-    plain = len(inputs) == 1 and not inputs[0].is_dir() and not _MAGIC.search(str(inputs[0]))
+    plain = len(inputs) == 1 and not inputs[0].is_dir() and not is_pattern(inputs[0])
     return plain and (output is None or not output.is_dir()) and not any(batch.values())
 
 
