@@ -53,9 +53,15 @@ def say(message: str) -> None:
 
 
 def run(action: Callable[[], None]) -> None:
-    """Run a command body; map library errors to one line and the documented exit code."""
+    """Run a command body; map library errors to one line and the documented exit code. Libraries'
+    warnings (numpy's on a malformed file, ...) are shown only with --verbose."""
+    import warnings
+
     try:
-        action()
+        with warnings.catch_warnings():
+            if not State.verbose:
+                warnings.simplefilter("ignore")
+            action()
     except TweenkitError as e:
         if State.verbose:
             import traceback

@@ -16,7 +16,7 @@ import numpy as np
 
 from tweenkit.atomic import atomic_path
 from tweenkit.clip import Clip
-from tweenkit.errors import FormatError, UsageError, about
+from tweenkit.errors import FormatError, TweenkitError, UsageError, about
 from tweenkit.formats import bvh, gltf, usd
 from tweenkit.formats.document import Document
 from tweenkit.formats.options import ReadOptions, WriteOptions
@@ -55,11 +55,26 @@ def load(path: str | Path, options: ReadOptions | None = None, **choices: Any) -
         raise FormatError("no such file", path)
     if path.is_dir():
         raise FormatError("is a folder, not a file", path)
+    given = _check_options(READ_OPTIONS, ext, options, path)
     with about(path):
-        doc = READERS[ext](path, **_check_options(READ_OPTIONS, ext, options, path))
+        try:
+            doc = READERS[ext](path, **given)
+        except TweenkitError:
+            raise
+        except Exception as e:  # a malformed file the reader's own checks did not foresee: still one clean line
+            raise FormatError(f"cannot be read as .{ext} ({_describe(e)})") from e
         for clip in doc.clips:
             _check_finite(clip)
     return doc
+
+
+def _describe(e: Exception) -> str:
+    """An exception in a few words, whatever its message holds (usd-core's may not even decode)."""
+    try:
+        text = str(e).strip().splitlines()[-1].strip() if str(e).strip() else ""
+    except Exception:
+        text = ""
+    return f"{type(e).__name__}: {text}"[:200] if text else type(e).__name__
 
 
 def _check_finite(clip: Clip) -> None:
@@ -87,7 +102,12 @@ def save(doc: Document, path: str | Path, options: WriteOptions | None = None, *
         raise UsageError("output exists (use --force to overwrite)", path)
     given = _check_options(WRITE_OPTIONS, ext, options, path)
     with about(path), atomic_path(path, suffix=f".{ext}") as tmp:
-        WRITERS[ext](doc, tmp, final=path, **given)
+        try:
+            WRITERS[ext](doc, tmp, final=path, **given)
+        except TweenkitError:
+            raise
+        except Exception as e:  # nothing is published: the temporary file goes
+            raise FormatError(f"cannot be written as .{ext} ({_describe(e)})") from e
 
 
 def write(clip: Clip, path: str | Path, *, force: bool = True) -> None:

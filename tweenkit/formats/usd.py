@@ -156,7 +156,13 @@ def _skel_query(prim):
 
 def load_usd(path: Path, skeleton: str | None = None, world: bool = False) -> Document:
     """Read one skeleton and its animation from a USD stage (``world``: in world space, the Skeleton's
-    placement in the scene baked in; by default in the skeleton's own space)."""
+    placement in the scene baked in; by default in the skeleton's own space). usd-core's warnings
+    are kept off stderr (``TWEENKIT_USD_WARNINGS=1`` shows them)."""
+    with usd_diagnostics():
+        return _load(path, skeleton, world)
+
+
+def _load(path: Path, skeleton: str | None, world: bool) -> Document:
     from pxr import UsdGeom
     stage = _open_stage(path)
     prims = _skeletons(stage)
@@ -491,12 +497,14 @@ def _unique(ids: list[str]) -> list[str]:
 def save_usd(doc: Document, path: Path, final: Path, new_animation: str | None = None, as_layer: bool = False) -> None:
     """Registry writer: back into the source stage when the document came from USD, else a new stage."""
     clip = doc.single(final)
-    if doc.format == "usd":
-        _rewrite(doc.source, clip, path, final, new_animation, as_layer)
-    elif new_animation or as_layer:
+    if doc.format != "usd" and (new_animation or as_layer):
         raise UsageError("--new-animation and --as-layer need a USD input to add to", final)
-    else:
-        _create(clip, path, final)
+    with usd_diagnostics():
+        if doc.format == "usd":
+            _rewrite(doc.source, clip, path, final, new_animation, as_layer)
+        else:
+            _create(clip, path, final)
+        _open_stage(path)  # what is published must read back: usd-core writes some values (a NaN) it cannot parse
 
 
 readers = {ext: load_usd for ext in ("usd", "usda", "usdc", "usdz")}
