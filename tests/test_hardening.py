@@ -108,3 +108,25 @@ def test_the_console_scripts_usage_errors_are_one_line(tmp_path):
     for args in (["complete", "x.bvh", "--no-such-option"], ["complete"], ["no-such-command"]):
         run = subprocess.run([exe, *args], capture_output=True, text=True)
         assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1 and run.stderr.startswith("error: "), run.stderr
+
+
+def test_a_joint_chain_thousands_deep(cli, tmp_path):
+    depth = 3000
+    lines = ["HIERARCHY", "ROOT j0", "{", "OFFSET 0 0 0", "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"]
+    for j in range(1, depth):
+        lines += [f"JOINT j{j}", "{", "OFFSET 0 1 0", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+    lines += ["End Site", "{", "OFFSET 0 1 0", "}"] + ["}"] * depth
+    row = " ".join(["0"] * (6 + 3 * (depth - 1)))
+    lines += ["MOTION", "Frames: 3", "Frame Time: 0.0333333", row, row, row]
+    src = tmp_path / "deep.bvh"
+    src.write_text("\n".join(lines) + "\n")
+    res = cli("complete", src, "-o", tmp_path / "deep_out.bvh", "--every", "2", "--method", "slerp")
+    assert res.exit_code == 0, res.output
+    assert formats.read(tmp_path / "deep_out.bvh").skeleton.num_joints == depth
+
+
+def test_a_stage_with_zero_time_codes_per_second(cli, tmp_path):
+    text = (ASSETS / "usd" / "pixar_testUsdImagingGLSkeleton_skeleton.usda").read_text()
+    src = tmp_path / "zero.usda"
+    src.write_text(text.replace("#usda 1.0\n(", "#usda 1.0\n(\n    timeCodesPerSecond = 0", 1))
+    one_error_line(cli("complete", src, "-o", tmp_path / "o.usda", "--method", "slerp"), 1, "timeCodesPerSecond")

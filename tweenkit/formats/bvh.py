@@ -322,24 +322,28 @@ def _header(skeleton: Skeleton, channels: list[list[str]]) -> str:
     def fmt(v) -> str:
         return " ".join(f"{x:.6f}" for x in v)
 
-    def emit(j: int, depth: int) -> None:
+    children: list[list[int]] = [[] for _ in range(J)]
+    for j in range(J):
+        if skeleton.parents[j] >= 0:
+            children[skeleton.parents[j]].append(j)
+    # Depth first without recursion (a chain thousands of joints deep is still a BVH file).
+    stack: list[tuple[int, int, bool]] = [(r, 0, False) for r in reversed(range(J)) if skeleton.parents[r] < 0]
+    while stack:
+        j, depth, closing = stack.pop()
         ind = "\t" * depth
-        kind = "ROOT" if skeleton.parents[j] < 0 else "JOINT"
-        out.append(f"{ind}{kind} {skeleton.names[j]}")
+        if closing:
+            if j in skeleton.end_sites or not children[j]:
+                end = skeleton.end_sites.get(j, np.zeros(3))
+                out.extend([f"{ind}\tEnd Site", f"{ind}\t{{", f"{ind}\t\tOFFSET {fmt(end)}", f"{ind}\t}}"])
+            out.append(f"{ind}}}")
+            continue
+        out.append(f"{ind}{'ROOT' if skeleton.parents[j] < 0 else 'JOINT'} {skeleton.names[j]}")
         out.append(f"{ind}{{")
         out.append(f"{ind}\tOFFSET {fmt(skeleton.offsets[j])}")
         if channels[j]:
             out.append(f"{ind}\tCHANNELS {len(channels[j])} {' '.join(channels[j])}")
-        kids = skeleton.children(j)
-        for c in kids:
-            emit(c, depth + 1)
-        if j in skeleton.end_sites or not kids:
-            end = skeleton.end_sites.get(j, np.zeros(3))
-            out.extend([f"{ind}\tEnd Site", f"{ind}\t{{", f"{ind}\t\tOFFSET {fmt(end)}", f"{ind}\t}}"])
-        out.append(f"{ind}}}")
-
-    for root in [j for j in range(J) if skeleton.parents[j] < 0]:
-        emit(root, 0)
+        stack.append((j, depth, True))
+        stack.extend((c, depth + 1, False) for c in reversed(children[j]))
     return "\n".join(out) + "\n"
 
 

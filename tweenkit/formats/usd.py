@@ -201,6 +201,8 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) ->
     rest_r = _quats(rest[1])
     rest_s = np.array(rest[2], dtype=np.float64)
     tcps = float(stage.GetTimeCodesPerSecond())
+    if not 0 < tcps < float("inf"):
+        raise FormatError(f"timeCodesPerSecond is {tcps:g}: time codes cannot be turned into seconds", path)
 
     anim_q = query.GetAnimQuery()
     anim_order = [str(j) for j in anim_q.GetJointOrder()] if anim_q else []
