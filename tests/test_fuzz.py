@@ -45,7 +45,7 @@ def mutants(draw) -> tuple:
     return path, how, data
 
 
-@settings(max_examples=EXAMPLES, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(mutant=mutants())
 def test_mutated_files_keep_the_contract(mutant, cli, tmp_path):
     path, how, data = mutant

@@ -31,6 +31,7 @@ from tweenkit.timeline import key_output_frames, segments
 KEY_SNAP_S = 1e-4  # seconds: closer than this to a key, a new frame would be a duplicate of it
 DEFAULT_METHOD = "slerp"  # what `complete` uses unless told (twtr once it beats SLERP on other people's characters)
 CHECK_KEYS = 16  # held-out keys the self-check of a method on LaFAN1 fills at most
+MAX_OUTPUT_FRAMES = 2_000_000  # about 18 hours at 30 fps: more is a broken time, not an animation
 
 
 @dataclass
@@ -58,6 +59,8 @@ def _output_times(clip: Clip, key_idx: np.ndarray, fps: float | None, exact_key_
         raise UsageError("--fps must be a positive number")
     key_times = clip.frame_times[key_idx]
     t0, t1 = key_times[0], key_times[-1]
+    if (t1 - t0) * fps > MAX_OUTPUT_FRAMES:
+        raise FormatError(f"the keys span {t1 - t0:.6g} s: at {fps:g} fps that is over {MAX_OUTPUT_FRAMES:,} frames (check the file's times, or give a lower --fps)")
     if not exact_key_times:
         return t0 + np.arange(int(round((t1 - t0) * fps)) + 1) / fps, fps
     grid = t0 + np.arange(int(np.floor((t1 - t0) * fps + 1e-6)) + 1) / fps

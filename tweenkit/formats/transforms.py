@@ -13,6 +13,7 @@ import numpy as np
 
 from tweenkit import quat
 from tweenkit.clip import Clip, Skeleton
+from tweenkit.errors import FormatError
 from tweenkit.timeline import segments
 
 
@@ -52,6 +53,11 @@ def clip_from_trs(names: list[str], parents: np.ndarray, rotations: np.ndarray, 
     into tweenkit's frame (axis, units, placement). Scales are folded into the translations
     below them. Returns (skeleton, rotations, positions, translated (J,) bool)."""
     rest_t, rest_r, rest_s = rest
+    for what, s in (("scales", scales), ("rest scales", rest_s)):
+        tiny = np.abs(np.prod(s, axis=-1)) < 1e-12
+        if tiny.any() or not np.all(np.isfinite(s)):
+            j = int(np.nonzero(tiny | ~np.all(np.isfinite(s), axis=-1))[-1][0])
+            raise FormatError(f"joint {names[j]!r}: its {what} are zero or not finite (a joint scaled to nothing cannot be animated)")
     rot, pos = place(rotations, translations * parent_scale(scales, parents)[..., None])
     rest_rot, rest_pos = place(rest_r[None], (rest_t * parent_scale(rest_s[None], parents)[0, :, None])[None])
     skeleton = Skeleton(names, parents, rest_pos[0], rest_rotations=rest_rot[0])
