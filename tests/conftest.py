@@ -35,6 +35,22 @@ def cli():
     runner = CliRunner()
 
     def invoke(*args: str):
-        return runner.invoke(app, [str(a) for a in args])
+        args = [str(a) for a in args]
+        result = runner.invoke(app, args)
+        command = next((a for a in args if not a.startswith("-")), None)
+        if result.exit_code == 0 and command in ("complete", "convert") and "-o" in args:
+            read_back(Path(args[args.index("-o") + 1]))
+        return result
 
     return invoke
+
+
+def read_back(output: Path) -> None:
+    """Every file a test's complete or convert wrote reads back with tweenkit, every value finite."""
+    import numpy as np
+
+    from tweenkit import formats
+
+    for path in [output] if output.is_file() else [p for p in output.rglob("*") if p.suffix.lower().lstrip(".") in formats.READERS]:
+        for clip in formats.load(path).clips:
+            assert np.isfinite(clip.rotations).all() and np.isfinite(clip.positions).all(), path
