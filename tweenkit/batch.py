@@ -51,9 +51,9 @@ def find_inputs(patterns: list[str | Path]) -> list[tuple[Path, Path]]:
     Sorted, each file once."""
     found: dict[Path, Path] = {}
     for pattern in map(str, patterns):
-        if _MAGIC.search(pattern):
+        if is_pattern(pattern):
             parts = Path(pattern).parts
-            base = Path(*parts[: next(i for i, part in enumerate(parts) if _MAGIC.search(part))] or ["."])
+            base = Path(*parts[: next(i for i, part in enumerate(parts) if is_pattern(part))] or ["."])
             matches = [Path(m) for m in sorted(glob.glob(pattern, recursive=True)) if Path(m).is_file()]
             if not matches:
                 raise UsageError(f"no file matches {pattern!r}")
