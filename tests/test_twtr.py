@@ -251,3 +251,18 @@ def test_auto_is_twtr_where_a_map_fits_and_slerp_where_none_does(cli, bandai_cli
     assert res.exit_code == 1 and "no retarget map fits" in res.output and not (tmp_path / "crab2.bvh").exists()
     res = cli("complete", crab, "-o", tmp_path / "crab3.bvh", "--every", "10", "--json")
     assert res.exit_code == 0 and json.loads(res.stdout)["method"] == "slerp"  # the default
+
+
+@pytest.mark.parametrize("file, bound", [("ganimator_Joe_Walk-In-Circle.bvh", 0.7), ("xia_neutral_01_000.bvh", 0.8)])
+def test_twtr_beats_slerp_on_walks_of_rigs_it_never_saw(file, bound):
+    """What holds of the asset figures (docs/benchmarks.md): on a Mixamo and a CMU walk, keys every 15 at
+    30 fps, TWTR's joint position error is well below SLERP's (0.55 and 0.67 measured)."""
+    from tweenkit import formats
+    from tweenkit.keys import KeySpec
+    from tweenkit.pipeline import complete_clip
+
+    clip = complete_clip(formats.read(ASSETS / "bvh" / file), KeySpec(), "slerp", fps=30, exact_key_times=False).clip
+    twtr = complete_clip(clip, KeySpec(every=15), "twtr").report
+    slerp = complete_clip(clip, KeySpec(every=15), "slerp").report
+    assert twtr["position_error"] < bound * slerp["position_error"], (twtr["position_error"], slerp["position_error"])
+    assert twtr["checks"]["foot_sliding"] <= slerp["checks"]["foot_sliding"]
