@@ -386,13 +386,16 @@ def _print_table(result) -> None:
 
 
 class _progress:
-    """Rich progress bars on a terminal, one plain line per stage otherwise."""
+    """Rich progress bars on a terminal (done/total, items per second, time left), one plain line
+    per stage otherwise."""
 
     def __enter__(self):
-        from rich.progress import Progress
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
         self.tty = sys.stderr.isatty() and not State.quiet
-        self.bar = Progress(console=err_console(), transient=True) if self.tty else None
+        columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                   TextColumn("{task.fields[rate]}"), TimeRemainingColumn())
+        self.bar = Progress(*columns, console=err_console(), transient=True) if self.tty else None
         self.tasks: dict[str, int] = {}
         if self.bar:
             self.bar.start()
@@ -401,8 +404,11 @@ class _progress:
     def update(self, stage: str, done: int, total: int) -> None:
         if self.bar:
             if stage not in self.tasks:
-                self.tasks[stage] = self.bar.add_task(stage, total=total)
-            self.bar.update(self.tasks[stage], completed=done)
+                self.tasks[stage] = self.bar.add_task(stage, total=total, rate="")
+            task = self.tasks[stage]
+            self.bar.update(task, completed=done)
+            speed = next(t.speed for t in self.bar.tasks if t.id == task)
+            self.bar.update(task, rate=f"{speed:.1f}/s" if speed else "")
         elif done == total:
             say(f"{stage}: {total} done")
 
