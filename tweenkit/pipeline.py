@@ -240,7 +240,7 @@ def complete_clip(
     if method == "auto":
         result.report["method_requested"] = "auto"
     if rt is not None:
-        result.report["retarget"] = {"map": rt.map.name, "found": rt.map.found}
+        result.report["retarget"] = {"map": rt.map.name, "found": rt.map.found, "twist_deg": rt.twist_deg}
     if check:
         result.report["heldout_check"] = check
     if notes:
