@@ -90,7 +90,7 @@ Output = Annotated[Path, typer.Option("--output", "-o", help="Output file, its e
 Force = Annotated[bool, typer.Option("--force", "-f", help="Overwrite existing outputs.")]
 JsonOut = Annotated[bool, typer.Option("--json", help="Print the report as JSON on stdout.")]
 ReportFile = Annotated[Optional[Path], typer.Option("--report", help="Write the JSON report here.")]
-MapChoice = Annotated[Optional[str], typer.Option("--map", help="Retarget map name or TOML path (default: detected from the joint names).")]
+MapChoice = Annotated[Optional[str], typer.Option("--map", help="Retarget map name, TOML path, or 'auto' (found from the skeleton's shape). Default: detected from the joint names, else from the shape.")]
 Checkpoint = Annotated[Optional[Path], typer.Option("--checkpoint", help="TWTR weights (default: the packaged model).")]
 Data = Annotated[Path, typer.Option("--data", help="Folder or zip of BVH clips (LaFAN1 layout, or any with --split).")]
 Split = Annotated[Optional[Path], typer.Option("--split", help="Split JSON (not needed for LaFAN1's own layout).")]
@@ -108,24 +108,6 @@ _FORMAT_OPTIONS = {  # name -> (annotation, default, read or write)
 }
 
 
-def format_options(command: Callable) -> Callable:
-    """Give a command the formats' options (``--skeleton``, ``--animation``, ... ``--keep-original``);
-    it receives them as ``read_options`` (:class:`ReadOptions`) and ``write_options`` (:class:`WriteOptions`)."""
-    from tweenkit.formats.options import ReadOptions, WriteOptions
-
-    @functools.wraps(command)
-    def wrapper(**kwargs):
-        chosen = {name: kwargs.pop(name) for name in _FORMAT_OPTIONS}
-        read = ReadOptions(**{k: v for k, v in chosen.items() if _FORMAT_OPTIONS[k][2] == "read"})
-        write = WriteOptions(**{k: v for k, v in chosen.items() if _FORMAT_OPTIONS[k][2] == "write"})
-        return command(**kwargs, read_options=read, write_options=write)
-
-    own = [p for p in inspect.signature(command, eval_str=True).parameters.values() if p.name not in ("read_options", "write_options")]
-    added = [inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY, default=d, annotation=a) for n, (a, d, _) in _FORMAT_OPTIONS.items()]
-    wrapper.__signature__ = inspect.Signature(own + added)
-    return wrapper
-
-
 _BATCH_OPTIONS = {  # name -> (annotation, default)
     "to": (Annotated[Optional[str], typer.Option("--to", help="Batch: output format (bvh, usda, usdc, usdz, gltf, glb; default: each input's own).")], None),
     "jobs": (Annotated[Optional[int], typer.Option("--jobs", "-j", help="Batch: worker processes (default: the CPU count).")], None),
@@ -136,19 +118,38 @@ _BATCH_OPTIONS = {  # name -> (annotation, default)
 }
 
 
-def batch_options(command: Callable) -> Callable:
-    """Give a command the batch options (``--to``, ``--jobs``, ``--summary``, ``--junit``, ``--shard``,
-    ``--skip-existing``); it receives them as one dict, ``batch``."""
 
-    @functools.wraps(command)
-    def wrapper(**kwargs):
-        batch = {name: kwargs.pop(name) for name in _BATCH_OPTIONS}
-        return command(**kwargs, batch=batch)
+def _with_options(table: dict[str, tuple], pack: Callable[[dict], dict]) -> Callable[[Callable], Callable]:
+    """A decorator giving a command the keyword options of ``table`` (name -> (annotation, default, ...));
+    the values given are handed to ``pack``, and the command receives what it returns instead."""
 
-    own = [p for p in inspect.signature(command, eval_str=True).parameters.values() if p.name != "batch"]
-    added = [inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY, default=d, annotation=a) for n, (a, d) in _BATCH_OPTIONS.items()]
-    wrapper.__signature__ = inspect.Signature(own + added)
-    return wrapper
+    def decorate(command: Callable) -> Callable:
+        @functools.wraps(command)
+        def wrapper(**kwargs):
+            chosen = {name: kwargs.pop(name) for name in table}
+            return command(**kwargs, **pack(chosen))
+
+        packed = pack({name: spec[1] for name, spec in table.items()})  # the names the command takes instead
+        own = [p for p in inspect.signature(command, eval_str=True).parameters.values() if p.name not in packed]
+        added = [inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY, default=spec[1], annotation=spec[0]) for n, spec in table.items()]
+        wrapper.__signature__ = inspect.Signature(own + added)
+        return wrapper
+
+    return decorate
+
+
+def _pack_formats(chosen: dict) -> dict:
+    from tweenkit.formats.options import ReadOptions, WriteOptions
+
+    side = {k: _FORMAT_OPTIONS[k][2] for k in chosen}
+    return {"read_options": ReadOptions(**{k: v for k, v in chosen.items() if side[k] == "read"}),
+            "write_options": WriteOptions(**{k: v for k, v in chosen.items() if side[k] == "write"})}
+
+
+# The formats' options (--skeleton ... --keep-original), received as ``read_options`` / ``write_options``;
+# the batch options (--to ... --skip-existing), received as one dict, ``batch``.
+format_options = _with_options(_FORMAT_OPTIONS, _pack_formats)
+batch_options = _with_options(_BATCH_OPTIONS, lambda chosen: {"batch": chosen})
 
 
 def _single_file(inputs: list[Path], output: Path | None, batch: dict) -> bool:

@@ -18,7 +18,7 @@ import numpy as np
 from tweenkit import formats, metrics, quat
 from tweenkit.atomic import atomic_path
 from tweenkit.clip import Clip, forward_kinematics
-from tweenkit.errors import FormatError, UsageError, about
+from tweenkit.errors import FormatError, RetargetError, UsageError, about
 from tweenkit.formats import ReadOptions, WriteOptions
 from tweenkit.keys import KeySpec
 from tweenkit.meta import BvhLayout
@@ -166,8 +166,6 @@ def _choose_method(clip: Clip, method: str | Method | None, checkpoint: str | Pa
     method = DEFAULT_METHOD if method is None else method
     if method != "auto":
         return get_method(method, checkpoint) if isinstance(method, str) else method
-    from tweenkit.errors import RetargetError
-
     try:
         skeleton_retargeter(clip.skeleton, map_choice, clip=clip)
     except RetargetError as e:
@@ -312,8 +310,6 @@ def forward_global(rotations: np.ndarray, positions: np.ndarray, parents: np.nda
 def _feet_and_up(clip: Clip) -> tuple[list[int], int]:
     """The clip's foot and toe joints and its up axis (1: Y, 2: Z): the retarget map's when one fits
     (by name or by shape), else the joints named foot, toe or ankle, Y up."""
-    from tweenkit.errors import RetargetError
-
     try:
         rt = skeleton_retargeter(clip.skeleton, clip=clip)
     except RetargetError:
