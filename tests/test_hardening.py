@@ -1,10 +1,13 @@
 """Bad files and bad options: a clean one-line error and no file left, or a correct output (issue #15's cases)."""
+import base64
 import json
 import os
+import struct
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from helpers import ASSETS, TINY
@@ -130,3 +133,133 @@ def test_a_stage_with_zero_time_codes_per_second(cli, tmp_path):
     src = tmp_path / "zero.usda"
     src.write_text(text.replace("#usda 1.0\n(", "#usda 1.0\n(\n    timeCodesPerSecond = 0", 1))
     one_error_line(cli("complete", src, "-o", tmp_path / "o.usda", "--method", "slerp"), 1, "timeCodesPerSecond")
+
+
+def channel_accessor(doc: dict, path: str) -> dict:
+    """The output accessor of the first animation's second ``path`` channel."""
+    anim = doc["animations"][0]
+    channel = [c for c in anim["channels"] if c["target"]["path"] == path][1]
+    return doc["accessors"][anim["samplers"][channel["sampler"]]["output"]]
+
+
+def set_first_value(doc: dict, path: str, value: float) -> None:
+    """Overwrite the first float of a ``path`` channel's output in the document's data-URI buffer."""
+    acc = channel_accessor(doc, path)
+    view = doc["bufferViews"][acc["bufferView"]]
+    buffer = doc["buffers"][view["buffer"]]
+    head, data = buffer["uri"].split(",", 1)
+    raw = bytearray(base64.b64decode(data))
+    at = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+    raw[at:at + 4] = struct.pack("<f", value)
+    buffer["uri"] = head + "," + base64.b64encode(bytes(raw)).decode()
+
+
+def joint_node(doc: dict) -> dict:
+    return doc["nodes"][doc["skins"][0]["joints"][1]]
+
+
+@pytest.mark.parametrize("change, words", [
+    (lambda d: channel_accessor(d, "scale").__setitem__("type", "MAT4"), ("is MAT4 where VEC3 is needed",)),
+    (lambda d: channel_accessor(d, "scale").__setitem__("type", "VEC4"), ("is VEC4 where VEC3 is needed",)),
+    (lambda d: channel_accessor(d, "rotation").__setitem__("type", "VEC3"), ("is VEC3 where VEC4 is needed",)),
+    (lambda d: channel_accessor(d, "rotation").__setitem__("byteOffset", -16), ("byteOffset is -16",)),
+    (lambda d: d["bufferViews"][channel_accessor(d, "rotation")["bufferView"]].__setitem__("byteOffset", -16), ("buffer view", "byteOffset is -16")),
+    (lambda d: channel_accessor(d, "rotation").__setitem__("count", "49"), ("count is '49'",)),
+    (lambda d: channel_accessor(d, "rotation").__setitem__("count", [49]), ("count is [49]",)),
+    (lambda d: joint_node(d).__setitem__("translation", [0, 1]), ("'translation' is not a list of 3 numbers",)),
+    (lambda d: joint_node(d).__setitem__("rotation", [0, 0, 1]), ("'rotation' is not a list of 4 numbers",)),
+    (lambda d: joint_node(d).__setitem__("scale", [1, 1, 1, 1]), ("'scale' is not a list of 3 numbers",)),
+    (lambda d: joint_node(d).__setitem__("translation", ["a", 0, 0]), ("'translation' is not a list of 3 numbers",)),
+    (lambda d: joint_node(d).__setitem__("translation", [0, float("inf"), 0]), ("'translation' holds a number that is not finite",)),
+    (lambda d: set_first_value(d, "translation", float("inf")), ("translations", "not finite")),
+    (lambda d: set_first_value(d, "translation", 3e38), ("translations", "32-bit floats")),
+    (lambda d: set_first_value(d, "scale", float("inf")), ("scales are zero or not finite",)),
+    (lambda d: set_first_value(d, "rotation", float("nan")), ("rotation", "not a number")),
+])
+def test_malformed_gltf_accessors_and_nodes(change, words, cli, tmp_path):
+    src = broken_gltf(tmp_path, change)
+    out = tmp_path / "out.glb"
+    one_error_line(cli("complete", src, "-o", out, "--method", "slerp"), 1, str(src), *words)
+    assert not out.exists()
+
+
+def test_a_bvh_joint_with_four_rotation_channels(cli, tmp_path):
+    src = tmp_path / "four.bvh"
+    src.write_text(TINY.replace("CHANNELS 3 Xrotation Zrotation Yrotation", "CHANNELS 4 Xrotation Zrotation Yrotation Xrotation")
+                   .replace("5 6 7\n", "5 6 7 8\n"))
+    one_error_line(cli("complete", src, "-o", tmp_path / "o.bvh", "--every", "1"), 1, str(src), "'Leg' lists a channel twice")
+
+
+def test_a_frame_time_past_the_float_range_is_blamed_on_the_input(cli, tmp_path):
+    src = tmp_path / "slow.bvh"
+    src.write_text(TINY.replace("Frame Time: 0.0333333", "Frame Time: 1e309"))
+    out = tmp_path / "o.bvh"
+    one_error_line(cli("complete", src, "-o", out, "--every", "1"), 1, str(src), "sample times", "not finite")
+    assert str(out) not in cli("complete", src, "-o", out, "--every", "1").output
+
+
+ARM = ASSETS / "usd" / "pixar_skinnedArm.usda"  # Shoulder/Elbow/Hand, the Elbow animated
+
+
+def usd_variant(tmp_path: Path, old: str, new: str) -> Path:
+    text = ARM.read_text()
+    assert old in text
+    out = tmp_path / "arm.usda"
+    out.write_text(text.replace(old, new, 1))
+    return out
+
+
+REST = """        uniform matrix4d[] restTransforms = [
+            ((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,0,1)),
+            ((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,2,1)),
+            ((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,2,1))
+        ]"""
+
+
+@pytest.mark.parametrize("old, new, words", [
+    (REST, REST.replace("(0,0,2,1))\n        ]", "(0,inf,2,1))\n        ]"), ("rest transforms", "not finite")),
+    (REST, REST.replace(",\n            ((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,2,1))\n        ]", "\n        ]"), ("2 restTransforms for 3 joints",)),
+    ("half3[] scales = [(1,1,1)]", "half3[] scales = [(70000,1,1)]", ("'Elbow'", "scales are zero or not finite")),
+    ("float3[] translations = [(0,0,2)]", "float3[] translations = [(0,inf,2)]", ("translations", "not finite")),
+    ("rel skel:animationSource = </Model/Skel/Anim>", "rel skel:animationSource = </Model/Skel/Nowhere>", ("animationSource points to /Model/Skel/Nowhere",)),
+    ('uniform token[] joints = ["Shoulder/Elbow"]', 'uniform token[] joints = ["Shoulder/Elbow", "Shoulder/Elbow/Hand"]', ("1 rotations for 2 joints",)),
+])
+def test_malformed_usd_skeletons(old, new, words, cli, tmp_path):
+    src = usd_variant(tmp_path, old, new)
+    out = tmp_path / "out.usda"
+    one_error_line(cli("complete", src, "-o", out, "--method", "slerp", "--every", "1"), 1, str(src), *words)
+    assert not out.exists()
+
+
+def test_a_usd_skeleton_without_rest_transforms_rests_in_its_bind_pose(cli, tmp_path):
+    src = usd_variant(tmp_path, REST, "")
+    out = tmp_path / "out.usda"
+    assert cli("complete", src, "-o", out, "--method", "slerp", "--fps", "24").exit_code == 0
+    with_rest, without = formats.read(ARM), formats.read(src)
+    assert np.allclose(with_rest.skeleton.offsets, without.skeleton.offsets)
+    assert np.allclose(with_rest.positions, without.positions) and np.allclose(with_rest.rotations, without.rotations)
+    assert formats.read(out).num_frames > without.num_frames
+
+
+def test_a_usd_skeleton_with_a_joint_its_animation_leaves_out(cli, tmp_path):
+    src = usd_variant(tmp_path, 'uniform token[] joints = ["Shoulder", "Shoulder/Elbow", "Shoulder/Elbow/Hand"]',
+                      'uniform token[] joints = ["Shoulder", "Shoulder/Elbow", "Shoulder/Elbow/Hand", "Shoulder/Elbow/Hand/Tip"]')
+    text = src.read_text()
+    text = text.replace("((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,4,1)) \n", "((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,4,1)),\n((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,5,1))\n")
+    text = text.replace("(0,0,2,1))\n        ]", "(0,0,2,1)),\n            ((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,1,1))\n        ]")
+    src.write_text(text)
+    out = tmp_path / "out.usda"
+    assert cli("complete", src, "-o", out, "--method", "slerp", "--fps", "24").exit_code == 0
+    done = formats.read(out)
+    assert done.skeleton.num_joints == 4 and np.allclose(done.positions[:, 3], [0, 0, 1])  # the Tip stays at rest
+
+
+def test_a_failed_report_leaves_no_gltf_and_no_sidecar(cli, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    out = tmp_path / "fox.gltf"
+    res = cli("complete", ASSETS / "gltf" / "Fox.glb", "-o", out, "--first", "--report", blocker / "r.json")
+    one_error_line(res, 2, "cannot write")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+    assert cli("complete", ASSETS / "gltf" / "Fox.glb", "-o", out, "--first", "--report", tmp_path / "r.json").exit_code == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "fox.bin", "fox.gltf", "r.json"]

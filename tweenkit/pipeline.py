@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import time
-from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -16,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from tweenkit import formats, metrics, quat
-from tweenkit.atomic import atomic_path
+from tweenkit.atomic import together, write_json
 from tweenkit.clip import Clip, forward_kinematics
 from tweenkit.errors import FormatError, RetargetError, UsageError, about
 from tweenkit.formats import ReadOptions, WriteOptions
@@ -391,11 +390,10 @@ def complete(
         report = {**head, **done[0].report}
     else:
         report = {**head, "clips": [{"name": c.meta.name, **d.report} for c, d in zip(doc.clips, done)]}
-    with ExitStack() as stack:  # the report's temporary file first: a report that cannot be written stops the run before the output
-        report_tmp = stack.enter_context(atomic_path(report_path)) if report_path else None
+    with together():  # the output, its sidecar and the report appear together or not at all
         formats.save(doc.with_clips([d.clip for d in done]), output, write_options)
-        if report_tmp:
-            report_tmp.write_text(json.dumps(report, indent=2))
+        if report_path:
+            write_json(report, report_path)
     return FileResult(input, output, done, report)
 
 

@@ -14,7 +14,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from tweenkit.atomic import atomic_path
+from tweenkit.atomic import atomic_path, together
 from tweenkit.clip import Clip
 from tweenkit.errors import FormatError, TweenkitError, UsageError, about
 from tweenkit.formats import bvh, gltf, usd
@@ -77,13 +77,20 @@ def _describe(e: Exception) -> str:
     return f"{type(e).__name__}: {text}"[:200] if text else type(e).__name__
 
 
+LARGEST = 1e30  # a length beyond this (cm) overflows the 32-bit floats files store once units are converted
+
+
 def _check_finite(clip: Clip) -> None:
-    """Every number that becomes a pose, a rest pose or a time must be finite (no NaN, no inf)."""
+    """Every number that becomes a pose, a rest pose or a time must be finite (no NaN, no inf), and
+    every length small enough for a file's 32-bit floats."""
+    where = f" ({clip.meta.name})" if clip.meta.name else ""
     for what, values in (("rotations", clip.rotations), ("translations", clip.positions),
                          ("rest offsets", clip.skeleton.offsets), ("sample times", clip.frame_times)):
         if not np.all(np.isfinite(values)):
-            where = f" ({clip.meta.name})" if clip.meta.name else ""
             raise FormatError(f"{what}{where} hold values that are not finite numbers (NaN or infinity)")
+    for what, values in (("translations", clip.positions), ("rest offsets", clip.skeleton.offsets)):
+        if values.size and np.abs(values).max() > LARGEST:
+            raise FormatError(f"{what}{where} reach {np.abs(values).max():.3g} cm, beyond what a file's 32-bit floats can hold")
 
 
 def read(path: str | Path, options: ReadOptions | None = None, **choices: Any) -> Clip:
@@ -101,7 +108,7 @@ def save(doc: Document, path: str | Path, options: WriteOptions | None = None, *
     if path.exists() and not force:
         raise UsageError("output exists (use --force to overwrite)", path)
     given = _check_options(WRITE_OPTIONS, ext, options, path)
-    with about(path), atomic_path(path, suffix=f".{ext}") as tmp:
+    with about(path), together(), atomic_path(path, suffix=f".{ext}") as tmp:  # a sidecar .bin with it
         try:
             WRITERS[ext](doc, tmp, final=path, **given)
         except TweenkitError:

@@ -101,6 +101,9 @@ def _parse_hierarchy(lines: list[str], path: Path):
             for c in chans:
                 if c.lower() not in POSITION_CHANNELS and c.lower() not in ROTATION_CHANNELS:
                     raise FormatError(f"line {i}: unknown channel {c!r} on joint {names[stack[-1]]!r}", path)
+            lowered = [c.lower() for c in chans]
+            if len(set(lowered)) != len(lowered):
+                raise FormatError(f"line {i}: joint {names[stack[-1]]!r} lists a channel twice ({' '.join(chans)})", path)
             channels[stack[-1]] = chans
         elif key == "MOTION":
             if stack:

@@ -128,24 +128,30 @@ class GltfSource:
     animations: list[int] = field(default_factory=list)  # animation index of each clip
     scales: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # per clip: its frame times, (T, J, 3) joint scales
 
-    def accessor(self, index: int) -> np.ndarray:
-        """Accessor ``index`` as float64 (count, width); sparse and normalised values applied."""
+    def accessor(self, index: int, types: tuple[str, ...] | None = None) -> np.ndarray:
+        """Accessor ``index`` as float64 (count, width); sparse and normalised values applied.
+        ``types`` are the accessor types its use allows (for an animation channel: VEC4 rotations)."""
+        what = f"accessor {index}"
         try:
             acc = self.doc["accessors"][index]
-            ctype, width, count = acc["componentType"], WIDTHS[acc["type"]], acc["count"]
+            ctype, width = acc["componentType"], WIDTHS[acc["type"]]
             dtype = np.dtype(COMPONENTS[ctype])
         except (IndexError, KeyError, TypeError):
-            raise FormatError(f"accessor {index} is missing or malformed", self.path) from None
+            raise FormatError(f"{what} is missing or malformed", self.path) from None
+        if types is not None and acc["type"] not in types:
+            raise FormatError(f"{what} is {acc['type']} where {' or '.join(types)} is needed", self.path)
+        count = _count(acc, "count", None, what, self.path)
         if "bufferView" in acc:
-            out = self._view_array(acc.get("bufferView"), acc.get("byteOffset", 0), dtype, count, width, f"accessor {index}")
+            out = self._view_array(acc.get("bufferView"), _count(acc, "byteOffset", 0, what, self.path), dtype, count, width, what)
         else:
             out = np.zeros((count, width), dtype=dtype)
         sparse = acc.get("sparse")
         if sparse:
-            n = sparse["count"]
-            idx = self._view_array(sparse["indices"]["bufferView"], sparse["indices"].get("byteOffset", 0),
-                                   np.dtype(COMPONENTS[sparse["indices"]["componentType"]]), n, 1, f"accessor {index} sparse indices")[:, 0]
-            vals = self._view_array(sparse["values"]["bufferView"], sparse["values"].get("byteOffset", 0), dtype, n, width, f"accessor {index} sparse values")
+            n = _count(sparse, "count", None, f"{what} sparse", self.path)
+            idx = self._view_array(sparse["indices"]["bufferView"], _count(sparse["indices"], "byteOffset", 0, what, self.path),
+                                   np.dtype(COMPONENTS[sparse["indices"]["componentType"]]), n, 1, f"{what} sparse indices")[:, 0]
+            vals = self._view_array(sparse["values"]["bufferView"], _count(sparse["values"], "byteOffset", 0, what, self.path),
+                                    dtype, n, width, f"{what} sparse values")
             if n and idx.max() >= count:
                 raise FormatError(f"accessor {index}: a sparse index is past its {count} elements", self.path)
             out = out.copy()
@@ -161,12 +167,12 @@ class GltfSource:
             buffer = self.buffers[view["buffer"]]
         except (IndexError, KeyError, TypeError):
             raise FormatError(f"{what}: buffer view {view_index} is missing", self.path) from None
-        start = view.get("byteOffset", 0)
-        length = view["byteLength"]
+        where = f"{what}: buffer view {view_index}"
+        start, length = _count(view, "byteOffset", 0, where, self.path), _count(view, "byteLength", None, where, self.path)
         if start + length > len(buffer):
             raise FormatError(f"{what}: buffer view {view_index} points past the end of its buffer", self.path)
         element = dtype.itemsize * width
-        stride = view.get("byteStride") or element
+        stride = _count(view, "byteStride", 0, where, self.path) or element
         need = offset + (stride * (count - 1) + element if count else 0)
         if need > length:
             raise FormatError(f"{what} points past the end of its buffer view ({need} > {length} bytes)", self.path)
@@ -175,6 +181,15 @@ class GltfSource:
             return np.frombuffer(base[: count * element].tobytes(), dtype=dtype).reshape(count, width)
         rows = np.lib.stride_tricks.as_strided(base, shape=(count, element), strides=(stride, 1))
         return np.frombuffer(rows.tobytes(), dtype=dtype).reshape(count, width)
+
+
+def _count(obj: dict, key: str, default: int | None, what: str, path: Path) -> int:
+    """``obj[key]`` as a count or byte offset: a whole number >= 0 (``default`` when absent; None: required)."""
+    value = obj.get(key, default) if isinstance(obj, dict) else None
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        shown = "missing" if value is None else f"{value!r}"
+        raise FormatError(f"{what}: {key} is {shown}, not a whole number >= 0", path)
+    return value
 
 
 def _open(path: Path) -> GltfSource:
@@ -192,20 +207,35 @@ def _open(path: Path) -> GltfSource:
 # --- nodes and skeleton ----------------------------------------------------------------
 
 
-def _node_trs(node: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A node's rest translation (3,), rotation (4,) w first, scale (3,)."""
-    if "matrix" in node:
-        m = np.array(node["matrix"], dtype=np.float64).reshape(4, 4).T
+def _node_numbers(doc: dict, index: int, key: str, length: int, default: list[float], path: Path) -> np.ndarray:
+    """Node ``index``'s ``key`` array (translation, rotation, scale, matrix): ``length`` finite numbers."""
+    value = doc["nodes"][index].get(key, default)
+    if not isinstance(value, list) or len(value) != length or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        raise FormatError(f"node {index}: '{key}' is not a list of {length} numbers", path)
+    out = np.array(value, dtype=np.float64)
+    if not np.all(np.isfinite(out)):
+        raise FormatError(f"node {index}: '{key}' holds a number that is not finite", path)
+    return out
+
+
+def _node_trs(doc: dict, index: int, path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Node ``index``'s rest translation (3,), rotation (4,) w first, scale (3,)."""
+    if "matrix" in doc["nodes"][index]:
+        m = _node_numbers(doc, index, "matrix", 16, [], path).reshape(4, 4).T
         scale = np.linalg.norm(m[:3, :3], axis=0)
         if np.linalg.det(m[:3, :3]) < 0:
             scale[0] = -scale[0]
         return m[:3, 3].copy(), quat.from_matrix(m[:3, :3] / np.where(scale == 0, 1.0, scale)), scale
-    x, y, z, w = node.get("rotation", [0.0, 0.0, 0.0, 1.0])
-    return np.array(node.get("translation", [0.0, 0.0, 0.0]), dtype=np.float64), quat.normalize(np.array([w, x, y, z], dtype=np.float64)), np.array(node.get("scale", [1.0, 1.0, 1.0]), dtype=np.float64)
+    x, y, z, w = _node_numbers(doc, index, "rotation", 4, [0.0, 0.0, 0.0, 1.0], path)
+    if x * x + y * y + z * z + w * w < 1e-12:
+        raise FormatError(f"node {index}: 'rotation' is zero", path)
+    return (_node_numbers(doc, index, "translation", 3, [0.0, 0.0, 0.0], path), quat.normalize(np.array([w, x, y, z])),
+            _node_numbers(doc, index, "scale", 3, [1.0, 1.0, 1.0], path))
 
 
-def _node_matrix(node: dict) -> np.ndarray:
-    t, r, s = _node_trs(node)
+def _node_matrix(doc: dict, index: int, path: Path) -> np.ndarray:
+    t, r, s = _node_trs(doc, index, path)
     m = np.eye(4)
     m[:3, :3] = quat.to_matrix(r) * s
     m[:3, 3] = t
@@ -271,11 +301,11 @@ def _skeleton_nodes(doc: dict, skin: dict, path: Path) -> tuple[list[int], list[
     return order, [position.get(parent_of.get(n), -1) for n in order]
 
 
-def _world_matrix(doc: dict, node: int | None) -> np.ndarray:
+def _world_matrix(doc: dict, node: int | None, path: Path) -> np.ndarray:
     """World matrix of ``node`` from the nodes' rest TRS (identity for None)."""
     parent_of, m = _parents_of(doc), np.eye(4)
     while node is not None:
-        m = _node_matrix(doc["nodes"][node]) @ m
+        m = _node_matrix(doc, node, path) @ m
         node = parent_of.get(node)
     return m
 
@@ -335,7 +365,7 @@ def _clip_for_animation(src: GltfSource, a_index: int, names: list[str], parents
     inputs = {}
     for _, _, sampler in channels:
         if sampler["input"] not in inputs:
-            t = src.accessor(sampler["input"])[:, 0]
+            t = src.accessor(sampler["input"], ("SCALAR",))[:, 0]
             if len(t) == 0 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
                 raise FormatError(f"animation {a_index}: key times of accessor {sampler['input']} are not increasing", path)
             inputs[sampler["input"]] = t
@@ -355,7 +385,7 @@ def _clip_for_animation(src: GltfSource, a_index: int, names: list[str], parents
         interp = sampler.get("interpolation", "LINEAR")
         if interp not in ("LINEAR", "STEP", "CUBICSPLINE"):
             raise FormatError(f"animation {a_index}: unknown interpolation {interp!r}", path)
-        values = src.accessor(sampler["output"])
+        values = src.accessor(sampler["output"], ("VEC4",) if target == "rotation" else ("VEC3",))
         t_in = inputs[sampler["input"]]
         expected = len(t_in) * (3 if interp == "CUBICSPLINE" else 1)
         if len(values) != expected:
@@ -439,8 +469,8 @@ def load_gltf(path: Path, animation: str | None = None, first: bool = False, ski
     parents_a = np.array(parents, dtype=np.int64)
     parent_of = _parents_of(doc)
     for j in np.nonzero(parents_a < 0)[0]:
-        src.placement[int(j)] = Placement.from_matrix(_world_matrix(doc, parent_of.get(order[j])))
-    rest = [np.stack(x) for x in zip(*(_node_trs(doc["nodes"][n]) for n in order))]
+        src.placement[int(j)] = Placement.from_matrix(_world_matrix(doc, parent_of.get(order[j]), path))
+    rest = [np.stack(x) for x in zip(*(_node_trs(doc, n, path) for n in order))]
     names = _unique_names(doc, order)
     clips = []
     for a in chosen:

@@ -182,6 +182,27 @@ def _load(path: Path, skeleton: str | None, world: bool) -> Document:
     return Document(path, "usd", [clip], source, info)
 
 
+def _rest_transforms(query, skel, parents: np.ndarray, path: Path):
+    """The joints' local rest transforms (Vt.Matrix4dArray): ``restTransforms``, or where those are
+    not authored, local transforms made from the world-space ``bindTransforms``."""
+    from pxr import Gf, Usd, Vt
+    J, where = len(parents), f"Skeleton {skel.GetPath()}"
+    rest = skel.GetRestTransformsAttr().Get()
+    if rest:
+        if len(rest) != J:
+            raise FormatError(f"{where}: {len(rest)} restTransforms for {J} joints", path)
+        local = query.ComputeJointLocalTransforms(Usd.TimeCode.Default(), True)
+    else:
+        bind = skel.GetBindTransformsAttr().Get()
+        if not bind or len(bind) != J:
+            raise FormatError(f"{where} has no restTransforms, and no bindTransforms for its {J} joints to make them from", path)
+        local = Vt.Matrix4dArray([bind[j] * (bind[int(parents[j])].GetInverse() if parents[j] >= 0 else Gf.Matrix4d(1.0))
+                                  for j in range(J)])
+    if not np.all(np.isfinite(np.array(local, dtype=np.float64))):
+        raise FormatError(f"{where}: its rest transforms hold values that are not finite numbers", path)
+    return local
+
+
 def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) -> tuple[Clip, UsdSource]:
     from pxr import Usd, UsdSkel, Vt
     query = _skel_query(prim)
@@ -193,7 +214,7 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) ->
     if np.any(parents >= np.arange(len(parents))):
         raise FormatError(f"Skeleton {prim.GetPath()}: a joint is listed before its parent", path)
     J = len(joints)
-    rest_xf = query.ComputeJointLocalTransforms(Usd.TimeCode.Default(), True)
+    rest_xf = _rest_transforms(query, skel, parents, path)
     rest = UsdSkel.DecomposeTransforms(rest_xf)
     if not rest:
         raise FormatError(f"Skeleton {prim.GetPath()}: rest transforms cannot be decomposed", path)
@@ -205,6 +226,9 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) ->
         raise FormatError(f"timeCodesPerSecond is {tcps:g}: time codes cannot be turned into seconds", path)
 
     anim_q = query.GetAnimQuery()
+    targets = UsdSkel.BindingAPI(prim).GetAnimationSourceRel().GetTargets()
+    if targets and not anim_q:
+        raise FormatError(f"Skeleton {prim.GetPath()}: skel:animationSource points to {targets[0]}, which is not a SkelAnimation", path)
     anim_order = [str(j) for j in anim_q.GetJointOrder()] if anim_q else []
     mapper = UsdSkel.AnimMapper(Vt.TokenArray(anim_order), Vt.TokenArray(joints))
     skel_to_anim = np.array(mapper.Remap(Vt.IntArray(list(range(len(anim_order)))), Vt.IntArray([-1] * J)), dtype=np.int64)
