@@ -16,6 +16,7 @@ import numpy as np
 from tweenkit import quat
 from tweenkit.errors import FormatError
 from tweenkit.meta import ClipMeta
+from tweenkit.timeline import blocks
 
 LAFAN1_JSON = Path(__file__).parent / "data" / "lafan1_skeleton.json"
 
@@ -157,6 +158,17 @@ def forward_kinematics(rotations, positions, parents) -> tuple:
 
         return torch.stack(grot, dim=-2), torch.stack(gpos, dim=-2)
     return np.stack(grot, axis=-2), np.stack(gpos, axis=-2)
+
+
+def forward_kinematics_blocks(rotations: np.ndarray, positions: np.ndarray, parents, dtype=np.float32) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`forward_kinematics` of a (T, J, ...) clip a block of frames at a time, into arrays of
+    ``dtype`` (float32 for metrics: a long clip's globals then take half the memory, and no
+    temporary is bigger than a block)."""
+    T, J = rotations.shape[:2]
+    grot, gpos = np.empty((T, J, 4), dtype=dtype), np.empty((T, J, 3), dtype=dtype)
+    for b in blocks(T):
+        grot[b], gpos[b] = forward_kinematics(rotations[b], positions[b], parents)
+    return grot, gpos
 
 
 def inverse_kinematics(global_rotations: np.ndarray, global_positions: np.ndarray, parents) -> tuple[np.ndarray, np.ndarray]:

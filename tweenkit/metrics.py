@@ -15,6 +15,7 @@ Arrays are ``(N, T, J, 4)`` / ``(N, T, J, 3)``: N sequences of T transition fram
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Iterable
 
 import numpy as np
 
@@ -47,16 +48,26 @@ class PositionStats:
         return cls(np.asarray(data["mean"], dtype=np.float64), np.asarray(data["std"], dtype=np.float64), source)
 
 
+def l2q_frames(gt_global_rot: np.ndarray, pred_global_rot: np.ndarray) -> np.ndarray:
+    """Per-frame L2Q of ``(..., T, J, 4)`` arrays: shape ``(..., T)``."""
+    diff = (pred_global_rot - gt_global_rot).reshape(*gt_global_rot.shape[:-2], -1)
+    return np.linalg.norm(diff, axis=-1)
+
+
 def l2q(gt_global_rot: np.ndarray, pred_global_rot: np.ndarray) -> float:
     """L2Q over ``(..., T, J, 4)`` arrays."""
-    diff = (pred_global_rot - gt_global_rot).reshape(*gt_global_rot.shape[:-2], -1)
-    return float(np.mean(np.linalg.norm(diff, axis=-1)))
+    return float(np.mean(l2q_frames(gt_global_rot, pred_global_rot)))
+
+
+def l2p_frames(gt_global_pos: np.ndarray, pred_global_pos: np.ndarray, stats: PositionStats) -> np.ndarray:
+    """Per-frame L2P of ``(..., T, J, 3)`` arrays, normalised by ``stats``: shape ``(..., T)``."""
+    diff = stats.normalize(pred_global_pos) - stats.normalize(gt_global_pos)
+    return np.linalg.norm(diff.reshape(*diff.shape[:-2], -1), axis=-1)
 
 
 def l2p(gt_global_pos: np.ndarray, pred_global_pos: np.ndarray, stats: PositionStats) -> float:
     """L2P over ``(..., T, J, 3)`` arrays, normalised by ``stats``."""
-    diff = stats.normalize(pred_global_pos) - stats.normalize(gt_global_pos)
-    return float(np.mean(np.linalg.norm(diff.reshape(*diff.shape[:-2], -1), axis=-1)))
+    return float(np.mean(l2p_frames(gt_global_pos, pred_global_pos, stats)))
 
 
 def npss_terms(gt: np.ndarray, pred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -78,7 +89,7 @@ def npss(gt_global_rot: np.ndarray, pred_global_rot: np.ndarray) -> float:
     return float(np.average(emd, weights=weight)) if weight.sum() > 0 else 0.0
 
 
-def npss_ragged(gt_runs: list[np.ndarray], pred_runs: list[np.ndarray]) -> float:
+def npss_ragged(gt_runs: Iterable[np.ndarray], pred_runs: Iterable[np.ndarray]) -> float:
     """NPSS over sequences of different lengths: each run ``(T_i, J, 4)`` is one sequence, weights pooled."""
     emds, weights = [], []
     for g, p in zip(gt_runs, pred_runs):

@@ -16,7 +16,7 @@ import numpy as np
 
 from tweenkit import formats, metrics, quat
 from tweenkit.atomic import together, write_json
-from tweenkit.clip import Clip, forward_kinematics
+from tweenkit.clip import Clip, forward_kinematics, forward_kinematics_blocks
 from tweenkit.errors import FormatError, RetargetError, UsageError, about
 from tweenkit.formats import ReadOptions, WriteOptions
 from tweenkit.keys import KeySpec
@@ -24,7 +24,7 @@ from tweenkit.meta import BvhLayout
 from tweenkit.methods import Keyframes, Method, get_method
 from tweenkit.methods.baselines import Slerp
 from tweenkit.retarget import Retargeter, retargeter_for, skeleton_retargeter
-from tweenkit.timeline import key_output_frames, segments
+from tweenkit.timeline import blocks, key_output_frames, segments
 
 
 KEY_SNAP_S = 1e-4  # seconds: closer than this to a key, a new frame would be a duplicate of it
@@ -73,8 +73,7 @@ def _output_times(clip: Clip, key_idx: np.ndarray, fps: float | None, exact_key_
 
 def fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Run ``method`` on the keys of ``clip`` at ``times``; keys land exactly. Returns rot, pos, key output indices."""
-    rotations = quat.make_continuous(clip.rotations)
-    keys = Keyframes(clip.skeleton, clip.frame_times[key_idx], rotations[key_idx], clip.positions[key_idx],
+    keys = Keyframes(clip.skeleton, clip.frame_times[key_idx], quat.make_continuous(clip.rotations[key_idx]), clip.positions[key_idx],
                      _own_keys(clip, "rotation", key_idx), _own_keys(clip, "translation", key_idx))
     rot, pos = method.fill(keys, times)
     # Keys are sacred: output frames at key times take the input values bit for bit.
@@ -100,10 +99,10 @@ def retargeted_fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.n
     lafan_keys = rt.to_lafan1(clip.frames(key_idx))  # only the keys: the method sees nothing else
     l_rot, l_pos, _ = fill(lafan_keys, np.arange(len(key_idx)), method, times)
     fb_rot, fb_pos, out_keys = fill(clip, key_idx, Slerp(), times)
-    rot, pos = rt.from_lafan1(l_rot, l_pos, fb_rot, fb_pos)
     # fill() put the user's key poses, bit for bit, at out_keys of the fallback: keep those.
-    rot[out_keys] = fb_rot[out_keys]
-    pos[out_keys] = fb_pos[out_keys]
+    key_rot, key_pos = fb_rot[out_keys], fb_pos[out_keys]
+    rot, pos = rt.from_lafan1(l_rot, l_pos, fb_rot, fb_pos, in_place=True)
+    rot[out_keys], pos[out_keys] = key_rot, key_pos
     return rot, pos, out_keys
 
 
@@ -257,10 +256,11 @@ def _bvh_reference(layout: BvhLayout, key_idx: np.ndarray, key_times: np.ndarray
 
 
 def report(result: Completion, stats: metrics.PositionStats | None = None) -> dict[str, Any]:
-    """Metrics of a completion: benchmark metrics against the ground truth when there is one, and checks."""
+    """Metrics of a completion: benchmark metrics against the ground truth when there is one, and checks.
+    Global transforms are float32, made a block of frames at a time (a long clip's report stays small)."""
     out = result.clip
-    g_rot, g_pos = out.global_transforms()
     sk = out.skeleton
+    p_grot, g_pos = global_transforms(out)
     feet, up = _feet_and_up(out)
     height = _character_size(g_pos, up)
     rep: dict[str, Any] = {
@@ -279,31 +279,31 @@ def report(result: Completion, stats: metrics.PositionStats | None = None) -> di
     }
     gt = result.ground_truth
     if gt is not None:
-        gt_rot = quat.make_continuous(gt.rotations)
         key = result.key_frames
-        a, b = out.rotations[key], gt_rot[key]
+        a, b = out.rotations[key], gt.rotations[key]
         same = np.all(a == b, axis=-1) | np.all(a == -b, axis=-1)  # bit for bit (the angle of equal quaternions carries float dust)
         checks["keyframe_error_deg"] = float(np.where(same, 0.0, np.degrees(quat.angle(a, b))).max()) if len(key) else 0.0
         if len(result.generated):
-            gt_grot, gt_gpos = forward_global(gt_rot, gt.positions, sk.parents)
-            p_grot, _ = forward_global(quat.make_continuous(out.rotations), out.positions, sk.parents)
+            gt_grot, gt_gpos = global_transforms(gt)
             stats = stats or metrics.PositionStats.of(gt_gpos, source="clip")
             gen = result.generated
-            rep["l2q"] = metrics.l2q(gt_grot[gen], p_grot[gen])
-            rep["l2p"] = metrics.l2p(gt_gpos[gen], g_pos[gen], stats)
-            rep["position_error"] = float(np.linalg.norm(g_pos[gen] - gt_gpos[gen], axis=-1).mean())
+            per_frame = {name: np.concatenate([fn(gen[b]) for b in blocks(len(gen))]) for name, fn in (
+                ("l2q", lambda f: metrics.l2q_frames(gt_grot[f], p_grot[f])),
+                ("l2p", lambda f: metrics.l2p_frames(gt_gpos[f], g_pos[f], stats)),
+                ("position_error", lambda f: np.linalg.norm(g_pos[f] - gt_gpos[f], axis=-1).mean(axis=-1)))}
+            rep.update({name: float(values.mean()) for name, values in per_frame.items()})
             spans = metrics.runs(np.isin(np.arange(out.num_frames), gen))
-            rep["npss"] = metrics.npss_ragged([gt_grot[s] for s in spans], [p_grot[s] for s in spans])
+            rep["npss"] = metrics.npss_ragged((gt_grot[s] for s in spans), (p_grot[s] for s in spans))  # one span at a time
             rep["stats_source"] = stats.source
             checks["foot_sliding_ground_truth"] = metrics.foot_sliding(gt_gpos, feet, height, gen, up)
     rep["checks"] = checks
     return rep
 
 
-def forward_global(rotations: np.ndarray, positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Global rotations (sign-continuous over time) and positions."""
-    grot, gpos = forward_kinematics(rotations, positions, parents)
-    return quat.make_continuous(grot), gpos
+def global_transforms(clip: Clip) -> tuple[np.ndarray, np.ndarray]:
+    """A clip's global rotations (sign-continuous over time) and positions, float32."""
+    grot, gpos = forward_kinematics_blocks(clip.rotations, clip.positions, clip.skeleton.parents)
+    return quat.make_continuous(grot, in_place=True), gpos
 
 
 def _feet_and_up(clip: Clip) -> tuple[list[int], int]:

@@ -78,9 +78,10 @@ def normalize(q: Array, eps: float = 1e-12) -> Array:
     return q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), eps)
 
 
-def make_continuous(q: np.ndarray, axis: int = 0) -> np.ndarray:
-    """Flip signs along ``axis`` (time) so consecutive quaternions have dot >= 0."""
-    q = np.moveaxis(np.array(q, dtype=np.float64, copy=True), axis, 0)
+def make_continuous(q: np.ndarray, axis: int = 0, in_place: bool = False) -> np.ndarray:
+    """Flip signs along ``axis`` (time) so consecutive quaternions have dot >= 0 (float64 copy,
+    or ``in_place`` in ``q`` itself, whatever its float type)."""
+    q = np.moveaxis(q if in_place else np.array(q, dtype=np.float64, copy=True), axis, 0)
     if len(q) > 1:
         dots = np.sum(q[1:] * q[:-1], axis=-1)
         flips = np.cumprod(np.where(dots < 0.0, -1.0, 1.0), axis=0)

@@ -1,7 +1,17 @@
 """Where output times fall among key times: the one segment search every module shares."""
 from __future__ import annotations
 
+from typing import Iterator
+
 import numpy as np
+
+BLOCK_FRAMES = 8192  # frames a long clip is worked on at a time, so temporaries stay a few MB
+
+
+def blocks(n: int, size: int = BLOCK_FRAMES) -> Iterator[slice]:
+    """Slices covering ``range(n)`` in consecutive blocks of ``size`` frames."""
+    for start in range(0, n, size):
+        yield slice(start, min(start + size, n))
 
 
 def segments(key_times: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

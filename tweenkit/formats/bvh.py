@@ -24,6 +24,7 @@ from tweenkit.clip import Clip, Skeleton
 from tweenkit.errors import FormatError
 from tweenkit.formats.document import Document
 from tweenkit.meta import BvhLayout, ClipMeta
+from tweenkit.timeline import blocks
 
 POSITION_CHANNELS = {"xposition": 0, "yposition": 1, "zposition": 2}
 ROTATION_CHANNELS = {"xrotation": "X", "yrotation": "Y", "zrotation": "Z"}
@@ -121,7 +122,7 @@ def _floats(tokens: list[str], path: Path, where: str) -> list[float]:
         raise FormatError(f"{where}: non-numeric value", path) from None
 
 
-def _parse_motion(lines: list[str], start: int, body: str, num_channels: int, path: Path):
+def _parse_motion(lines: list[str], start: int, body: io.BytesIO, num_channels: int, path: Path):
     """Parse ``Frames:``/``Frame Time:`` and the data block ``body`` (the text after them).
 
     Returns (data (T, C), frame_time str). The block is parsed in one numpy call; only a
@@ -152,11 +153,15 @@ def _parse_motion(lines: list[str], start: int, body: str, num_channels: int, pa
     return parse_block(body, frames, num_channels, path), header["time"]
 
 
-def parse_block(body: str | bytes, frames: int, num_channels: int, path: str | Path = "<bvh>") -> np.ndarray:
-    """The MOTION rows ``body`` as a (T, C) array, in one call of numpy's C text parser (T >= ``frames``).
+def parse_block(body: str | bytes | io.BytesIO, frames: int, num_channels: int, path: str | Path = "<bvh>") -> np.ndarray:
+    """The MOTION rows ``body`` (text, bytes, or a binary stream at their start) as a (T, C) array,
+    in one call of numpy's C text parser (T >= ``frames``).
 
     (On the real clips ``np.loadtxt`` on bytes measured 1.75x ``np.fromstring``.)"""
-    stream = io.BytesIO(body) if isinstance(body, bytes) else io.StringIO(body)
+    if isinstance(body, io.BytesIO):
+        stream, start = body, body.tell()
+    else:
+        stream, start = (io.BytesIO(body) if isinstance(body, bytes) else io.StringIO(body)), 0
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         try:
@@ -166,9 +171,11 @@ def parse_block(body: str | bytes, frames: int, num_channels: int, path: str | P
     # One sum is finite exactly when every value is (BVH values are far from overflowing).
     if data is not None and data.shape[0] >= frames and data.shape[1] == num_channels and np.isfinite(data.sum()):
         return data
-    if isinstance(body, bytes):
-        body = body.decode("utf-8", errors="replace")
-    rows = [r for r in body.splitlines() if r.strip()]
+    stream.seek(start)
+    text = stream.read()
+    if isinstance(text, bytes):
+        text = text.decode("utf-8", errors="replace")
+    rows = [r for r in text.splitlines() if r.strip()]
     if len(rows) < frames:
         raise FormatError(f"truncated MOTION block: header says {frames} frames, found {len(rows)}", path)
     _diagnose(rows, num_channels, Path(path))
@@ -195,7 +202,9 @@ def read_bvh(path: str | Path) -> Clip:
         raise FormatError("no such file", path) from None
     except OSError as e:
         raise FormatError(f"cannot read: {e.strerror}", path) from None
-    return parse_bvh(raw, path)
+    parsed = parse_channels(raw, path)
+    del raw  # a long clip's text goes before its rotations are made
+    return _clip_from_channels(*parsed)
 
 
 def parse_bvh(text: str | bytes, path: str | Path = "<bvh>") -> Clip:
@@ -216,7 +225,9 @@ def parse_channels(text: str | bytes, path: str | Path = "<bvh>") -> tuple[Skele
     if first.group(1).upper() != b"HIERARCHY":
         raise FormatError("not a BVH file (it does not start with HIERARCHY)", path)
     ft = _FRAME_TIME.search(raw)
-    head, body = (raw[: ft.end()], raw[ft.end() :]) if ft else (raw, b"")
+    head = raw[: ft.end()] if ft else raw
+    body = io.BytesIO(raw)  # shares the bytes (no copy of a long MOTION block)
+    body.seek(ft.end() if ft else len(raw))
     lines = head.decode("utf-8", errors="replace").splitlines()
     names, parents, offsets, channels, end_sites, motion_at = _parse_hierarchy(lines, path)
     if not names:
@@ -262,9 +273,10 @@ def _clip_from_channels(skeleton: Skeleton, channels, data: np.ndarray, frame_ti
             continue
         if len(order) != 3 or len(set(order)) != 3:
             raise FormatError(f"joint {skeleton.names[js[0]]!r}: rotation channels {order!r} are not three distinct axes")
-        angles = data[:, rot_cols[js]]  # (T, n, 3) in channel order
-        euler[:, js] = angles
-        rotations[:, js] = quat.from_euler(angles, order)
+        for b in blocks(T):
+            angles = data[b][:, rot_cols[js]]  # (frames, n, 3) in channel order
+            euler[b, js] = angles
+            rotations[b, js] = quat.from_euler(angles, order)
     layout = BvhLayout(channels, frame_time, euler, bool(np.all(np.abs(euler) <= 180.0 + 1e-9)), euler[0] if len(euler) else None)
     return Clip(skeleton, rotations, positions, fps=1.0 / float(frame_time), translated=has_pos.any(axis=1), meta=ClipMeta(bvh=layout))
 
@@ -281,23 +293,27 @@ def default_channels(clip: Clip) -> list[list[str]]:
     return out
 
 
-def clip_to_channels(clip: Clip) -> tuple[np.ndarray, list[list[str]]]:
-    """The (T, C) channel block of a clip in its BVH layout (the source's, or ZXY)."""
+def clip_to_channels(clip: Clip, frames: slice = slice(None), previous: np.ndarray | None = None) -> tuple[np.ndarray, list[list[str]]]:
+    """The channel block of a clip's ``frames`` (rows, C) in its BVH layout (the source's, or ZXY).
+    ``previous`` is the row before ``frames`` when the clip is written a block at a time: unwrapped
+    angles go on from it."""
     bvh = clip.meta.bvh
     channels = bvh.channels if bvh else default_channels(clip)
     T, J = clip.num_frames, clip.skeleton.num_joints
+    rotations, positions = clip.rotations[frames], clip.positions[frames]
     pos_cols, rot_cols, orders = _layout(channels)
     C = sum(len(c) for c in channels)
-    data = np.zeros((T, C))
+    data = np.zeros((len(rotations), C))
     jj, aa = np.nonzero(pos_cols >= 0)
-    data[:, pos_cols[jj, aa]] = clip.positions[:, jj, aa]
+    data[:, pos_cols[jj, aa]] = positions[:, jj, aa]
     reference = bvh.reference(T, J) if bvh else None
+    reference = reference[frames] if reference is not None else None
     for order in set(orders):
         if not order:
             continue
         js = [j for j, o in enumerate(orders) if o == order]
         ref = reference[:, js] if reference is not None else None
-        angles = quat.to_euler(clip.rotations[:, js], order, reference=ref)
+        angles = quat.to_euler(rotations[:, js], order, reference=ref)
         if ref is not None:
             # Where the reference angles are this very rotation (within float32 storage, as
             # after a trip through USD or glTF), they are its exact values: write them. Only
@@ -306,14 +322,14 @@ def clip_to_channels(clip: Clip) -> tuple[np.ndarray, list[list[str]]]:
             gap = np.abs(angles - ref).max(axis=-1)
             idx = np.nonzero((gap > 1e-9) & (gap < 1.0))
             if len(idx[0]):
-                same = quat.angle(quat.from_euler(ref[idx], order), clip.rotations[:, js][idx]) < SAME_ROTATION_RAD
+                same = quat.angle(quat.from_euler(ref[idx], order), rotations[:, js][idx]) < SAME_ROTATION_RAD
                 hit = tuple(i[same] for i in idx)
                 angles[hit] = ref[hit]
         if ref is None and not (bvh and bvh.euler_wrapped):
             angles = np.unwrap(angles, period=360.0, axis=0)
-            start = bvh.euler_start if bvh else None
+            start = previous[rot_cols[js]] if previous is not None else bvh.euler_start[js] if bvh and bvh.euler_start is not None else None
             if start is not None and len(angles):
-                angles += 360.0 * np.round((np.asarray(start)[js] - angles[0]) / 360.0)
+                angles += 360.0 * np.round((np.asarray(start) - angles[0]) / 360.0)
         data[:, rot_cols[js]] = angles
     return data, channels
 
@@ -398,14 +414,17 @@ BLOCK_ROWS = 8192  # MOTION rows formatted at a time: the text of a long clip is
 
 def bvh_parts(clip: Clip) -> Iterator[str]:
     """The BVH file for a clip, piece by piece: the header, then the MOTION rows a block at a time."""
-    data, channels = clip_to_channels(clip)
+    channels = clip.meta.bvh.channels if clip.meta.bvh else default_channels(clip)
     step = clip.frame_step()
     frame_time = clip.meta.bvh.frame_time if clip.meta.bvh else None
     if frame_time is None or abs(float(frame_time) - step) > 1e-6:
         frame_time = f"{step:.8f}"
     yield _header(clip.skeleton, channels) + f"MOTION\nFrames: {clip.num_frames}\nFrame Time: {frame_time}\n"
-    for start in range(0, len(data), BLOCK_ROWS):
-        yield format_block(data[start : start + BLOCK_ROWS])
+    previous = None
+    for frames in blocks(clip.num_frames, BLOCK_ROWS):
+        data, _ = clip_to_channels(clip, frames, previous)
+        previous = data[-1] if len(data) else previous
+        yield format_block(data)
 
 
 def bvh_text(clip: Clip) -> str:

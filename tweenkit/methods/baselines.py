@@ -7,7 +7,7 @@ import numpy as np
 
 from tweenkit import quat
 from tweenkit.methods.base import Keyframes, on_own_keys
-from tweenkit.timeline import segments
+from tweenkit.timeline import blocks, segments
 
 
 def _lerp_positions(keys: Keyframes, i: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -41,8 +41,13 @@ class _Blending:
         i, a = segments(keys.times, times)
         if len(keys.times) < 2:
             return np.repeat(keys.rotations[:1], len(times), axis=0), _lerp_positions(keys, i, a)
-        weights = np.broadcast_to(a[:, None], i.shape + (keys.rotations.shape[1],))
-        return self.blend(keys.rotations[i], keys.rotations[i + 1], weights), _lerp_positions(keys, i, a)
+        J = keys.rotations.shape[1]
+        rot, pos = np.empty((len(times), J, 4)), np.empty((len(times), J, 3))
+        for b in blocks(len(times)):  # a block at a time: a long clip's temporaries stay small
+            weights = np.broadcast_to(a[b, None], (len(a[b]), J))
+            rot[b] = self.blend(keys.rotations[i[b]], keys.rotations[i[b] + 1], weights)
+            pos[b] = _lerp_positions(keys, i[b], a[b])
+        return rot, pos
 
 
 @dataclass

@@ -89,23 +89,23 @@ class TwtrMethod:
         known = np.zeros(T, dtype=bool)
         known[kf] = True
         rot[kf], pos[kf] = keys.rotations, keys.positions
-        spans = gap_windows(kf)
-        if not spans:
-            return rot, pos
-        L = max(e - s + 1 for s, _, _, e in spans)
-        w_rot = np.empty((len(spans), L, J, 4))
-        w_root = np.empty((len(spans), L, 3))
-        w_known = np.zeros((len(spans), L), dtype=bool)
-        w_valid = np.zeros((len(spans), L), dtype=bool)
-        for i, (s, _, _, e) in enumerate(spans):
-            n = e - s + 1
-            w_rot[i, :n], w_root[i, :n] = rot[s : e + 1], pos[s : e + 1, 0]
-            w_rot[i, n:], w_root[i, n:] = rot[e], pos[e, 0]
-            w_known[i, :n], w_valid[i, :n] = known[s : e + 1], True
-        q, p = self.predict(w_rot, w_root, w_known, w_valid)
-        for i, (s, a, b, _) in enumerate(spans):
-            rot[a + 1 : b] = q[i, a + 1 - s : b - s]
-            pos[a + 1 : b, 0] = p[i, a + 1 - s : b - s]
+        all_spans = gap_windows(kf)
+        for c in range(0, len(all_spans), self.batch_size):  # a batch of windows at a time: a long clip's stay small
+            spans = all_spans[c : c + self.batch_size]
+            L = max(e - s + 1 for s, _, _, e in spans)
+            w_rot = np.empty((len(spans), L, J, 4))
+            w_root = np.empty((len(spans), L, 3))
+            w_known = np.zeros((len(spans), L), dtype=bool)
+            w_valid = np.zeros((len(spans), L), dtype=bool)
+            for i, (s, _, _, e) in enumerate(spans):
+                n = e - s + 1
+                w_rot[i, :n], w_root[i, :n] = rot[s : e + 1], pos[s : e + 1, 0]
+                w_rot[i, n:], w_root[i, n:] = rot[e], pos[e, 0]
+                w_known[i, :n], w_valid[i, :n] = known[s : e + 1], True
+            q, p = self.predict(w_rot, w_root, w_known, w_valid)
+            for i, (s, a, b, _) in enumerate(spans):
+                rot[a + 1 : b] = q[i, a + 1 - s : b - s]
+                pos[a + 1 : b, 0] = p[i, a + 1 - s : b - s]
         return rot, pos
 
 

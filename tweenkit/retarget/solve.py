@@ -18,6 +18,7 @@ import numpy as np
 from tweenkit import quat
 from tweenkit.clip import Clip, Skeleton, forward_kinematics, inverse_kinematics
 from tweenkit.meta import ClipMeta
+from tweenkit.timeline import blocks
 from tweenkit.retarget.maps import RetargetMap
 from tweenkit.retarget.twist import calibrate
 
@@ -229,11 +230,20 @@ class Retargeter:
 
     # --- LaFAN1 -> source ----------------------------------------------------------
 
-    def from_lafan1(self, rotations: np.ndarray, positions: np.ndarray, fallback_rot: np.ndarray, fallback_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def from_lafan1(self, rotations: np.ndarray, positions: np.ndarray, fallback_rot: np.ndarray, fallback_pos: np.ndarray,
+                    in_place: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """LaFAN1 local rotations/positions (T, 22, ...) -> source local rotations/positions.
 
-        Source joints without a LaFAN1 counterpart take ``fallback_rot/pos`` (T, Js, ...).
+        Source joints without a LaFAN1 counterpart take ``fallback_rot/pos`` (T, Js, ...); with
+        ``in_place`` the result is written into those arrays. Worked out a block of frames at a
+        time (a long clip's temporaries stay small).
         """
+        rot, pos = (fallback_rot, fallback_pos) if in_place else (np.empty(fallback_rot.shape), np.empty(fallback_pos.shape))
+        for b in blocks(len(rotations)):
+            rot[b], pos[b] = self._from_lafan1(rotations[b], positions[b], fallback_rot[b], fallback_pos[b])
+        return rot, pos
+
+    def _from_lafan1(self, rotations: np.ndarray, positions: np.ndarray, fallback_rot: np.ndarray, fallback_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         gt, pt = forward_kinematics(rotations, positions, self.target.parents)
         inv_axis = quat.conj(self.axis)
         mapped = {s: quat.mul(inv_axis, quat.mul(gt[:, t], quat.conj(self.offset[t]))) for t, s in self.pairs.items()}
