@@ -21,6 +21,7 @@ from rich.console import Console
 from rich.table import Table
 
 from tweenkit.errors import TweenkitError, UsageError
+from tweenkit.version import __version__
 
 EXIT_HELP = "Exit codes: 0 success, 1 bad input file, 2 bad usage, 130 interrupted."
 
@@ -493,6 +494,30 @@ def train(
             last = do_train(data, split, output, cfg, lambda s, n, rec: update("training", s, n), workers=workers)
         shown = ", ".join(f"{k} {v:.4g}" for k, v in last.items() if isinstance(v, float))
         say(f"{output}: step {last.get('step')}: {shown}")
+
+    run(body)
+
+
+@app.command()
+def serve(
+    host: Annotated[str, typer.Option("--host", help="Address to bind (default: this machine only).")] = "127.0.0.1",
+    port: Annotated[int, typer.Option("--port", help="Port to listen on.")] = 8000,
+    root: Annotated[Optional[Path], typer.Option("--root", help="A folder whose files requests may name by path (besides uploads).")] = None,
+    max_upload_mb: Annotated[float, typer.Option("--max-upload-mb", help="Largest upload accepted (a larger one gets 413).")] = 64.0,
+    checkpoint: Checkpoint = None,
+) -> None:
+    """Serve the HTTP API: POST /api/complete a clip, get it back completed (OpenAPI page at /docs).
+
+    Example: tweenkit serve --port 8000   then   curl -F file=@walk.bvh -F every=10 -o done.bvh http://127.0.0.1:8000/api/complete
+    """
+
+    def body() -> None:
+        from tweenkit.server import serve as run_server
+
+        if root is not None and not root.is_dir():
+            raise UsageError("not a folder", root)
+        print(f"tweenkit {__version__} serving on http://{host}:{port} (API page: http://{host}:{port}/docs; Ctrl-C stops)", file=sys.stderr)
+        run_server(host, port, root=root, max_upload_mb=max_upload_mb, checkpoint=checkpoint)
 
     run(body)
 

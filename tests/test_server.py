@@ -1,0 +1,138 @@
+"""The HTTP API of `tweenkit serve`: every format through POST /api/complete, bad uploads, concurrency."""
+import io
+import json
+import statistics
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from helpers import ASSETS
+from tweenkit import formats
+from tweenkit.server import REPORT_HEADER, create_app
+
+MIXAMO = ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory):
+    root = tmp_path_factory.mktemp("root")
+    (root / "walk.bvh").write_bytes(MIXAMO.read_bytes())
+    return TestClient(create_app(root=root, max_upload_mb=4))
+
+
+def post(client, path, **form):
+    with open(path, "rb") as f:
+        return client.post("/api/complete", files={"file": (path.name, f.read())}, data={k: str(v) for k, v in form.items()})
+
+
+def read_answer(res, name: str, tmp_path):
+    assert res.status_code == 200, res.text
+    out = tmp_path / name
+    out.write_bytes(res.content)
+    return formats.load(out), json.loads(res.headers[REPORT_HEADER])
+
+
+def test_health(client):
+    res = client.get("/api/health")
+    assert res.status_code == 200 and res.json()["status"] == "ok" and "twtr" in res.json()["methods"]
+    assert "/api/complete" in client.get("/openapi.json").json()["paths"]
+
+
+def test_a_bvh_upload_comes_back_completed_with_its_keys_exact(client, tmp_path):
+    res = post(client, MIXAMO, method="slerp", every=10)
+    done, report = read_answer(res, "walk_done.bvh", tmp_path)
+    src = formats.read(MIXAMO)
+    keys = np.r_[np.arange(0, src.num_frames, 10), src.num_frames - 1]
+    assert report["method"] == "slerp" and report["keys"] == len(np.unique(keys)) and report["input"] == MIXAMO.name
+    assert np.array_equal(done.clips[0].rotations[keys], src.rotations[keys]) or np.allclose(done.clips[0].rotations[keys], src.rotations[keys], atol=1e-6)
+    generated = np.setdiff1d(np.arange(src.num_frames), keys)
+    assert not np.allclose(done.clips[0].rotations[generated], src.rotations[generated], atol=1e-6)  # new in-betweens
+    assert res.headers["content-disposition"].endswith('_tweened.bvh"')
+
+
+@pytest.mark.parametrize("asset, form", [
+    ("gltf/Fox.glb", {"method": "slerp"}),
+    ("gltf/CesiumMan_embedded.gltf", {"method": "slerp", "fps": 60}),
+    ("usd/pixar_testUsdImagingGLSkeleton_skeleton.usda", {"method": "slerp", "fps": 48}),
+    ("usd/RiggedFigure_usdwg.usdz", {"method": "slerp"}),
+])
+def test_each_format_round_trips_through_the_api(asset, form, client, tmp_path):
+    path = ASSETS / asset
+    doc, report = read_answer(post(client, path, **form), "out" + path.suffix, tmp_path)
+    assert formats.extension(tmp_path / ("out" + path.suffix)) == formats.extension(path)
+    assert len(doc.clips) == len(formats.load(path).clips) and all(np.all(np.isfinite(c.rotations)) for c in doc.clips)
+    assert "checks" in report or "clips" in report
+
+
+def test_twtr_by_path_under_the_root(client, tmp_path):
+    res = client.post("/api/complete", data={"path": "walk.bvh", "method": "twtr", "every": "15"})
+    _, report = read_answer(res, "w.bvh", tmp_path)
+    assert report["method"] == "twtr" and report["retarget"]["map"]
+
+
+@pytest.mark.parametrize("upload, form, status, words", [
+    (("broken.bvh", b"HIERARCHY\nROOT Hips\n{\n"), {"every": "5"}, 422, "broken.bvh"),
+    (("clip.fbx", b"Kaydara FBX Binary"), {}, 422, "unsupported format"),
+    (("walk.bvh", None), {"every": "5", "method": "nope"}, 400, "unknown method"),
+    (("big.bvh", b"0" * (5 * 2**20)), {"every": "5"}, 413, "limit"),
+])
+def test_bad_requests_get_a_json_error_and_the_next_one_succeeds(upload, form, status, words, client, tmp_path):
+    name, data = upload
+    res = client.post("/api/complete", files={"file": (name, data if data is not None else MIXAMO.read_bytes())}, data=form)
+    assert res.status_code == status and words in res.json()["error"], res.text
+    assert "/tmp/" not in res.json()["error"]  # the client's name, not the server's temporary path
+    read_answer(post(client, MIXAMO, every=10), "after.bvh", tmp_path)
+
+
+def test_a_path_outside_the_root_is_refused(client):
+    res = client.post("/api/complete", data={"path": "../../etc/passwd", "every": "5"})
+    assert res.status_code == 404 and "no such file" in res.json()["error"]
+
+
+def test_twenty_concurrent_requests_on_a_300_frame_clip(client, tmp_path):
+    clip = formats.read(MIXAMO)
+    short = tmp_path / "short.bvh"
+    formats.write(clip.frames(np.arange(min(300, clip.num_frames))), short)
+    data = short.read_bytes()
+
+    def one(_):
+        start = time.perf_counter()
+        res = client.post("/api/complete", files={"file": ("short.bvh", data)}, data={"every": "10", "method": "twtr"})
+        return res.status_code, time.perf_counter() - start, res.content
+
+    with ThreadPoolExecutor(20) as pool:
+        results = list(pool.map(one, range(20)))
+    assert all(code == 200 for code, _, _ in results)
+    assert len({body for _, _, body in results}) == 1  # the same request gives the same file, whatever runs beside it
+    print(f"20 concurrent TWTR requests: median {statistics.median(t for _, t, _ in results):.2f} s")
+
+
+def test_tweenkit_serve_binds_localhost_and_answers(tmp_path):
+    import socket
+    import subprocess
+    import sys
+    import urllib.request
+    from pathlib import Path
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    exe = Path(sys.executable).with_name("tweenkit")
+    server = subprocess.Popen([exe, "serve", "--port", str(port)], stderr=subprocess.PIPE, text=True)
+    try:
+        for _ in range(100):
+            try:
+                health = json.loads(urllib.request.urlopen(f"http://127.0.0.1:{port}/api/health", timeout=1).read())
+                break
+            except OSError:
+                time.sleep(0.1)
+        assert health["status"] == "ok"
+        docs = urllib.request.urlopen(f"http://127.0.0.1:{port}/docs", timeout=5).read().decode()
+        assert "swagger" in docs.lower()
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+    assert f"http://127.0.0.1:{port}" in server.stderr.read()

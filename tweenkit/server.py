@@ -1,0 +1,130 @@
+"""The HTTP API of ``tweenkit serve`` (FastAPI): complete an uploaded clip and get it back.
+
+Endpoints (the OpenAPI page is at ``/docs``, the schema at ``/openapi.json``):
+
+* ``GET /api/health``: the server's version, methods and limits.
+* ``POST /api/complete``: multipart ``file`` (any format tweenkit reads; a .gltf must embed its
+  buffers), or ``path`` (a file under the server's ``--root``), and form fields ``method``,
+  ``every`` or ``keys``, ``fps``, ``smooth``. The answer is the completed file in the input's
+  format (same extension); the report is JSON in the ``X-Tweenkit-Report`` header.
+
+A bad request or a bad file gets a 4xx JSON ``{"error": "..."}`` (400 bad options, 413 too
+large, 422 unreadable file) and the server goes on serving. Each request works in its own
+temporary folder; the TWTR model is loaded once per server process.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Annotated, Any, Optional
+
+from fastapi import FastAPI, File, Form, HTTPException, Request, UploadFile
+from fastapi.responses import JSONResponse, RedirectResponse, Response
+
+from tweenkit import formats
+from tweenkit.errors import TweenkitError, UsageError
+from tweenkit.keys import KeySpec, parse_keys
+from tweenkit.methods import METHOD_NAMES
+from tweenkit.version import __version__
+
+MAX_UPLOAD_MB = 64
+REPORT_HEADER = "X-Tweenkit-Report"
+MEDIA_TYPES = {"glb": "model/gltf-binary", "gltf": "model/gltf+json", "bvh": "text/plain", "usdz": "model/vnd.usdz+zip"}
+
+
+def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, checkpoint: Path | None = None) -> FastAPI:
+    """The FastAPI application. ``root``: the folder whose files ``path`` may name (None: uploads only)."""
+    app = FastAPI(title="tweenkit", version=__version__,
+                  description="Fill in the missing frames of skeletal animation (BVH, USD, glTF).")
+    limit = int(max_upload_mb * 1024 * 1024)
+
+    @app.exception_handler(HTTPException)
+    async def http_error(_: Request, e: HTTPException) -> JSONResponse:
+        return JSONResponse({"error": str(e.detail)}, status_code=e.status_code)
+
+    @app.get("/", include_in_schema=False)
+    def index() -> RedirectResponse:
+        return RedirectResponse("/docs")
+
+    @app.get("/api/health")
+    def health() -> dict[str, Any]:
+        """Liveness and what this server offers."""
+        return {"status": "ok", "version": __version__, "methods": list(METHOD_NAMES) + ["auto"],
+                "formats": sorted(formats.READERS), "max_upload_mb": max_upload_mb, "root": str(root) if root else None}
+
+    @app.post("/api/complete", responses={200: {"description": f"The completed file; the report in the {REPORT_HEADER} header."}})
+    def complete(
+        file: Annotated[Optional[UploadFile], File(description="The clip (any format tweenkit reads).")] = None,
+        path: Annotated[Optional[str], Form(description="Instead of a file: a path under the server's --root.")] = None,
+        method: Annotated[Optional[str], Form(description="zerovel, lerp, slerp, twtr or auto (default slerp).")] = None,
+        every: Annotated[Optional[int], Form(description="Every Nth frame is a key, plus the last.")] = None,
+        keys: Annotated[Optional[str], Form(description="Key frame indices, e.g. 0,15,30.")] = None,
+        fps: Annotated[Optional[float], Form(description="Output rate (resample).")] = None,
+        smooth: Annotated[int, Form(description="Moving-average window on generated frames.")] = 0,
+    ) -> Response:
+        """Complete one clip from its keys and answer with the result in the same format."""
+        work = Path(tempfile.mkdtemp(prefix="tweenkit-serve-"))
+        try:
+            source, name = _input(work, file, path, root, limit)
+            out = work / f"out_{name}"
+            spec = KeySpec(keys=parse_keys(keys) if keys else None, every=every)
+            from tweenkit.pipeline import complete as do_complete
+
+            result = do_complete(source, out, keys=spec, method=method or None, fps=fps, smooth=smooth,
+                                 checkpoint=checkpoint, force=True)
+            report = json.loads(json.dumps(result.report, default=str))
+            report["input"] = report["output"] = name  # not the server's temporary paths
+        except TweenkitError as e:  # named by the client's file name, not the server's temporary path
+            shutil.rmtree(work, ignore_errors=True)
+            raise HTTPException(400 if isinstance(e, UsageError) else 422, f"{name_of(file, path)}: {e.message}") from None
+        except HTTPException:
+            shutil.rmtree(work, ignore_errors=True)
+            raise
+        data = out.read_bytes()
+        shutil.rmtree(work, ignore_errors=True)
+        ext = formats.extension(out)
+        return Response(data, media_type=MEDIA_TYPES.get(ext, "application/octet-stream"), headers={
+            REPORT_HEADER: json.dumps(report, separators=(",", ":"), ensure_ascii=True),
+            "Content-Disposition": f'attachment; filename="{Path(name).stem}_tweened{Path(name).suffix}"'})
+
+    return app
+
+
+def name_of(file: UploadFile | None, path: str | None) -> str:
+    """The name a request's clip goes by in messages and reports."""
+    return Path(file.filename or "upload").name if file is not None else str(path)
+
+
+def _input(work: Path, file: UploadFile | None, path: str | None, root: Path | None, limit: int) -> tuple[Path, str]:
+    """The request's clip as a file in ``work`` (an upload, size-checked) or under ``root``; and its name."""
+    if (file is None) == (path is None):
+        raise HTTPException(400, "send either a file or a path")
+    if path is not None:
+        if root is None:
+            raise HTTPException(400, "this server was started without --root: upload the file instead")
+        target = (root / path).resolve()
+        if not target.is_relative_to(root.resolve()) or not target.is_file():
+            raise HTTPException(404, f"{path}: no such file under the server's root")
+        return target, path
+    name = name_of(file, None)
+    ext = formats.extension(Path(name))
+    if ext not in formats.READERS:
+        raise HTTPException(422, f"{name}: unsupported format {ext!r} (supported: {', '.join(sorted(formats.READERS))})")
+    dest = work / f"in_{name}"
+    size = 0
+    with dest.open("wb") as f:
+        while chunk := file.file.read(1 << 20):
+            size += len(chunk)
+            if size > limit:
+                raise HTTPException(413, f"{name}: larger than this server's limit of {limit / 2**20:g} MB")
+            f.write(chunk)
+    return dest, name
+
+
+def serve(host: str = "127.0.0.1", port: int = 8000, **options: Any) -> None:
+    """Run the API with uvicorn until interrupted."""
+    import uvicorn
+
+    uvicorn.run(create_app(**options), host=host, port=port, log_level="warning")
