@@ -152,3 +152,42 @@ def test_python_api(bandai_clips, tmp_path):
     # The file API and the clip API agree, and the figure is a plausible L2P (SLERP on a 15-frame gap).
     file_report = tweenkit.complete(bandai_clips[1], tmp_path / "f.bvh", keys=tweenkit.KeySpec(every=15), method="slerp").report
     assert file_report["l2p"] == pytest.approx(done.report["l2p"]) and 0.05 < done.report["l2p"] < 10
+
+
+def test_working_in_blocks_gives_the_same_files_and_reports_as_working_whole(monkeypatch, tmp_path, bandai_clips):
+    """Long clips are read, filled, retargeted back, measured and written a block of frames at a
+    time; with blocks of 7 frames a short clip crosses dozens of block edges and must come out the same."""
+    import tweenkit.timeline as timeline
+    from tweenkit import formats, pipeline
+    from tweenkit.keys import KeySpec
+
+    def run(tag: str):
+        out = tmp_path / f"{tag}.bvh"
+        result = pipeline.complete(bandai_clips[0], out, keys=KeySpec(every=10), method="twtr")
+        return out.read_text(), result.report, formats.read(out)
+
+    whole_text, whole_report, whole = run("whole")
+    monkeypatch.setattr(timeline, "BLOCK_FRAMES", 7)
+    block_text, block_report, blocked = run("blocks")
+    assert formats.read(bandai_clips[0]).num_frames > 40  # several blocks
+    assert block_text.split("MOTION")[0] == whole_text.split("MOTION")[0]
+    assert np.allclose(blocked.rotations, whole.rotations, atol=1e-9) and np.allclose(blocked.positions, whole.positions, atol=1e-9)
+    angles_whole = np.loadtxt(whole_text.split("Frame Time:")[1].splitlines()[1:])
+    angles_block = np.loadtxt(block_text.split("Frame Time:")[1].splitlines()[1:])
+    assert np.abs(angles_whole - angles_block).max() < 1e-5  # unwrapped angles go on across block edges
+    for name in ("l2p", "l2q", "position_error", "npss"):
+        assert block_report[name] == pytest.approx(whole_report[name], rel=1e-6)
+
+
+def test_angles_unwrap_the_same_across_block_edges(monkeypatch, tmp_path):
+    """A clip from glTF has no source angles to stay near: the BVH writer unwraps them, block after block."""
+    import tweenkit.timeline as timeline
+    from tweenkit import pipeline
+
+    pipeline.convert(ASSETS / "gltf" / "CesiumMan_embedded.gltf", tmp_path / "whole.bvh")
+    monkeypatch.setattr(timeline, "BLOCK_FRAMES", 5)
+    pipeline.convert(ASSETS / "gltf" / "CesiumMan_embedded.gltf", tmp_path / "blocks.bvh")
+    whole, blocks = ((tmp_path / f"{n}.bvh").read_text() for n in ("whole", "blocks"))
+    assert whole == blocks
+    angles = np.loadtxt(whole.split("Frame Time:")[1].splitlines()[1:])
+    assert len(angles) > 20 and np.abs(np.diff(angles, axis=0)).max() < 180  # no jump of a turn anywhere

@@ -8,8 +8,9 @@ import numpy as np
 BLOCK_FRAMES = 8192  # frames a long clip is worked on at a time, so temporaries stay a few MB
 
 
-def blocks(n: int, size: int = BLOCK_FRAMES) -> Iterator[slice]:
-    """Slices covering ``range(n)`` in consecutive blocks of ``size`` frames."""
+def blocks(n: int, size: int | None = None) -> Iterator[slice]:
+    """Slices covering ``range(n)`` in consecutive blocks of ``size`` frames (default BLOCK_FRAMES)."""
+    size = size or BLOCK_FRAMES
     for start in range(0, n, size):
         yield slice(start, min(start + size, n))
 

@@ -409,9 +409,6 @@ def format_block(data: np.ndarray, decimals: int = 6) -> str:
     return out[out != pad].tobytes().decode("ascii")
 
 
-BLOCK_ROWS = 8192  # MOTION rows formatted at a time: the text of a long clip is never all in memory at once
-
-
 def bvh_parts(clip: Clip) -> Iterator[str]:
     """The BVH file for a clip, piece by piece: the header, then the MOTION rows a block at a time."""
     channels = clip.meta.bvh.channels if clip.meta.bvh else default_channels(clip)
@@ -421,7 +418,7 @@ def bvh_parts(clip: Clip) -> Iterator[str]:
         frame_time = f"{step:.8f}"
     yield _header(clip.skeleton, channels) + f"MOTION\nFrames: {clip.num_frames}\nFrame Time: {frame_time}\n"
     previous = None
-    for frames in blocks(clip.num_frames, BLOCK_ROWS):
+    for frames in blocks(clip.num_frames):  # the text of a long clip is never all in memory at once
         data, _ = clip_to_channels(clip, frames, previous)
         previous = data[-1] if len(data) else previous
         yield format_block(data)
