@@ -87,6 +87,15 @@ def test_bad_requests_get_a_json_error_and_the_next_one_succeeds(upload, form, s
     read_answer(post(client, MIXAMO, every=10), "after.bvh", tmp_path)
 
 
+def test_an_odd_upload_name_is_safe_in_the_answer(client, tmp_path):
+    res = client.post("/api/complete", files={"file": ('wälk "1".bvh', MIXAMO.read_bytes())}, data={"every": "10"})
+    _, report = read_answer(res, "odd.bvh", tmp_path)
+    import re
+
+    assert re.fullmatch(r"w_lk[A-Za-z0-9_]*\.bvh", report["input"]), report["input"]
+    assert res.headers["content-disposition"] == f'attachment; filename="{report["input"][:-4]}_tweened.bvh"'
+
+
 def test_a_path_outside_the_root_is_refused(client):
     res = client.post("/api/complete", data={"path": "../../etc/passwd", "every": "5"})
     assert res.status_code == 404 and "no such file" in res.json()["error"]

@@ -15,6 +15,7 @@ temporary folder; the TWTR model is loaded once per server process.
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import tempfile
 from pathlib import Path
@@ -27,6 +28,7 @@ from tweenkit import formats
 from tweenkit.errors import TweenkitError, UsageError
 from tweenkit.keys import KeySpec, parse_keys
 from tweenkit.methods import METHOD_NAMES
+from tweenkit.pipeline import complete as complete_file
 from tweenkit.version import __version__
 
 MAX_UPLOAD_MB = 64
@@ -70,31 +72,28 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
             source, name = _input(work, file, path, root, limit)
             out = work / f"out_{name}"
             spec = KeySpec(keys=parse_keys(keys) if keys else None, every=every)
-            from tweenkit.pipeline import complete as do_complete
-
-            result = do_complete(source, out, keys=spec, method=method or None, fps=fps, smooth=smooth,
-                                 checkpoint=checkpoint, force=True)
-            report = json.loads(json.dumps(result.report, default=str))
-            report["input"] = report["output"] = name  # not the server's temporary paths
+            result = complete_file(source, out, keys=spec, method=method or None, fps=fps, smooth=smooth,
+                                   checkpoint=checkpoint, force=True)
+            data = out.read_bytes()
         except TweenkitError as e:  # named by the client's file name, not the server's temporary path
-            shutil.rmtree(work, ignore_errors=True)
             raise HTTPException(400 if isinstance(e, UsageError) else 422, f"{name_of(file, path)}: {e.message}") from None
-        except HTTPException:
+        finally:
             shutil.rmtree(work, ignore_errors=True)
-            raise
-        data = out.read_bytes()
-        shutil.rmtree(work, ignore_errors=True)
-        ext = formats.extension(out)
-        return Response(data, media_type=MEDIA_TYPES.get(ext, "application/octet-stream"), headers={
+        download = f"{Path(name).stem}_tweened{Path(name).suffix}"
+        report = {**json.loads(json.dumps(result.report, default=str)), "input": name, "output": download}
+        return Response(data, media_type=MEDIA_TYPES.get(formats.extension(out), "application/octet-stream"), headers={
             REPORT_HEADER: json.dumps(report, separators=(",", ":"), ensure_ascii=True),
-            "Content-Disposition": f'attachment; filename="{Path(name).stem}_tweened{Path(name).suffix}"'})
+            "Content-Disposition": f'attachment; filename="{download}"'})
 
     return app
 
 
 def name_of(file: UploadFile | None, path: str | None) -> str:
-    """The name a request's clip goes by in messages and reports."""
-    return Path(file.filename or "upload").name if file is not None else str(path)
+    """The name a request's clip goes by in messages, reports and the download (an upload's file name
+    with anything but letters, digits, '.', '-' and '_' made '_', so it is safe in a header and a path)."""
+    if file is None:
+        return str(path)
+    return re.sub(r"[^A-Za-z0-9._-]", "_", Path(file.filename or "upload").name) or "upload"
 
 
 def _input(work: Path, file: UploadFile | None, path: str | None, root: Path | None, limit: int) -> tuple[Path, str]:
