@@ -73,7 +73,7 @@ def test_tiny_model_overfits_one_real_window(real_windows):
         opt.zero_grad()
         loss.backward()
         opt.step()
-        losses.append(float(loss))
+        losses.append(loss.item())
     assert losses[-1] < losses[0] / 10
 
 
