@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint fuzz bench train clean
+.PHONY: demo test lint fuzz bench train clean web
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -13,19 +13,32 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[test]'
 	touch $(STAMP)
 
-# The Khronos glTF validator the tests run (npm); skipped where there is no npm.
+# The front end (three.js, bundled by esbuild into tweenkit/web/dist, which the package ships)
+# and the Khronos glTF validator the tests run, from npm, pinned by package-lock.json.
 NODE_STAMP := node_modules/.installed
-$(NODE_STAMP): package.json
-	if command -v npm >/dev/null 2>&1; then npm install --no-audit --no-fund --loglevel=error && touch $(NODE_STAMP); fi
+$(NODE_STAMP): package.json package-lock.json
+	npm ci --no-audit --no-fund --loglevel=error
+	touch $(NODE_STAMP)
 
-demo: $(STAMP)
+WEB := tweenkit/web/dist/view.js
+$(WEB): $(NODE_STAMP) $(wildcard tweenkit/web/src/*.js)
+	npm run -s build
+web: $(WEB)
+
+# The browser tests drive Debian's Chromium headless (Playwright, from the test extras).
+CHROMIUM := /usr/bin/chromium
+$(CHROMIUM):
+	if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
+	else echo "note: the browser tests need Debian's chromium (sudo apt-get install chromium); they skip without it"; fi
+
+demo: $(STAMP) $(WEB)
 	bash examples/complete_keys.sh
 
 # The layer contract in pyproject.toml ([tool.importlinter]), then every test, slowest listed.
 lint: $(STAMP)
 	$(BIN)/lint-imports
 
-test: $(STAMP) $(NODE_STAMP) lint
+test: $(STAMP) $(WEB) $(CHROMIUM) lint
 	$(BIN)/python -m pytest -q --durations=15
 
 # The fuzz test with a longer budget than make test's 200 mutated files.
@@ -40,4 +53,4 @@ train: $(STAMP)
 		-o runs/twtr --config configs/twtr_cpu.toml
 
 clean:
-	rm -rf $(VENV) build *.egg-info node_modules
+	rm -rf $(VENV) build *.egg-info node_modules tweenkit/web/dist

@@ -43,3 +43,8 @@ def test_wheel_installed_elsewhere_completes_a_mixamo_clip_with_twtr(tmp_path):
                            capture_output=True, text=True, cwd=elsewhere, env=clean_env, check=True).stdout.split()
     assert all(str(site) in w for w in where), where  # the wheel's files, not the source tree's
     assert '"method": "twtr"' in run.stdout
+    page = elsewhere / "joe.html"
+    view = subprocess.run([env_dir / "bin" / "tweenkit", "view", ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh", "-o", page],
+                          capture_output=True, text=True, cwd=elsewhere, env=clean_env, timeout=300)
+    assert view.returncode == 0, view.stderr[-2000:]
+    assert "WebGLRenderer" in page.read_text() or "webgl" in page.read_text()  # the bundled three.js, from the wheel

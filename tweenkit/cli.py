@@ -13,6 +13,7 @@ import inspect
 import json
 import os
 import sys
+import threading
 from pathlib import Path
 from typing import Annotated, Callable, Optional
 
@@ -494,6 +495,62 @@ def train(
             last = do_train(data, split, output, cfg, lambda s, n, rec: update("training", s, n), workers=workers)
         shown = ", ".join(f"{k} {v:.4g}" for k, v in last.items() if isinstance(v, float))
         say(f"{output}: step {last.get('step')}: {shown}")
+
+    run(body)
+
+
+@app.command()
+def view(
+    clips: Annotated[list[Path], typer.Argument(help="Clips to play in sync (any format tweenkit reads).", show_default=False)],
+    output: Annotated[Optional[Path], typer.Option("--output", "-o", help="Write one self-contained HTML page (works offline) instead of serving it.")] = None,
+    gt: Annotated[Optional[Path], typer.Option("--gt", help="A ground-truth clip: per-frame error curves against it.")] = None,
+    methods: Annotated[str, typer.Option("--methods", help="With one clip and a key option: the methods to show beside ground truth and keys.")] = "slerp,twtr",
+    smooth: Annotated[int, typer.Option("--smooth", help="Also show the last method smoothed with this window.")] = 0,
+    keys: Annotated[Optional[str], typer.Option("--keys", help="Key frame indices, e.g. 0,15,30.")] = None,
+    every: Annotated[Optional[int], typer.Option("--every", help="Every Nth frame is a key, plus the last.")] = None,
+    checkpoint: Checkpoint = None,
+    host: Annotated[str, typer.Option("--host", help="Without -o: address to serve the page on.")] = "127.0.0.1",
+    port: Annotated[int, typer.Option("--port", help="Without -o: port (0: a free one).")] = 0,
+    no_browser: Annotated[bool, typer.Option("--no-browser", help="Without -o: do not open a browser.")] = False,
+    force: Force = False,
+) -> None:
+    """Play clips side by side or overlaid in a browser page (three.js): timeline, key markers, error curves.
+
+    Example: tweenkit view walk.bvh --every 10 --methods slerp,twtr --smooth 5 -o walk.html
+    """
+
+    def body() -> None:
+        from tweenkit import viewer
+        from tweenkit.atomic import write_text
+        from tweenkit.keys import KeySpec, parse_keys
+
+        spec = KeySpec(keys=parse_keys(keys) if keys else None, every=every)
+        if spec.is_empty():
+            shown = viewer.load_clips(clips, gt)
+        elif len(clips) != 1 or gt is not None:
+            raise UsageError("--keys/--every make the variants of one clip: give one clip and no --gt")
+        else:
+            from tweenkit import formats
+
+            shown = viewer.variants(formats.read(clips[0]), spec, [m for m in methods.split(",") if m], smooth, checkpoint)
+        html = viewer.view_page(shown, title=f"tweenkit view: {', '.join(c.name for c in clips)}")
+        if output is not None:
+            if output.exists() and not force:
+                raise UsageError("output exists (use --force to overwrite)", output)
+            write_text(html, output)
+            print(f"{output} ({len(html) / 1e6:.1f} MB, {len(shown)} clips)", file=sys.stderr)
+            return
+        server = viewer.serve_page(html, host, port)
+        url = f"http://{host}:{server.server_address[1]}/"
+        print(f"tweenkit view: {url} (Ctrl-C stops)", file=sys.stderr, flush=True)
+        if not no_browser:
+            import webbrowser
+
+            webbrowser.open(url)
+        try:
+            threading.Event().wait()
+        finally:
+            server.shutdown()
 
     run(body)
 

@@ -261,7 +261,7 @@ def report(result: Completion, stats: metrics.PositionStats | None = None) -> di
     out = result.clip
     sk = out.skeleton
     p_grot, g_pos = global_transforms(out)
-    feet, up = _feet_and_up(out)
+    feet, up = feet_and_up(out)
     height = _character_size(g_pos, up)
     rep: dict[str, Any] = {
         "method": result.method,
@@ -306,7 +306,7 @@ def global_transforms(clip: Clip) -> tuple[np.ndarray, np.ndarray]:
     return quat.make_continuous(grot, in_place=True), gpos
 
 
-def _feet_and_up(clip: Clip) -> tuple[list[int], int]:
+def feet_and_up(clip: Clip) -> tuple[list[int], int]:
     """The clip's foot and toe joints and its up axis (1: Y, 2: Z): the retarget map's when one fits
     (by name or by shape), else the joints named foot, toe or ankle, Y up."""
     try:

@@ -1,0 +1,123 @@
+"""`tweenkit view` in a real browser: the page draws real clips, scrubs, marks keys, plays clips in sync."""
+import numpy as np
+import pytest
+
+from browser import PIXELS, browser, open_page, screenshot  # noqa: F401 (browser is a fixture)
+from helpers import ASSETS
+from tweenkit import formats
+
+MIXAMO = ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"
+
+
+@pytest.fixture(scope="module")
+def variants_page(tmp_path_factory):
+    from typer.testing import CliRunner
+
+    from tweenkit.cli import app
+
+    out = tmp_path_factory.mktemp("view") / "walk.html"
+    res = CliRunner().invoke(app, ["view", str(MIXAMO), "--every", "10", "--methods", "slerp,twtr", "--smooth", "5", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    return out
+
+
+def changed(a, b) -> int:
+    return int(np.count_nonzero(np.abs(np.asarray(a, dtype=int) - np.asarray(b, dtype=int)).sum(axis=-1) > 30))
+
+
+def test_the_page_draws_the_clips(browser, variants_page):
+    page = open_page(browser, variants_page.as_uri())
+    page.wait_for_timeout(300)
+    drawn = np.array(page.evaluate(PIXELS)).reshape(-1, 3)
+    screenshot(page, "view_variants")
+    labels = page.locator(".clip-label").all_inner_texts()
+    assert labels == ["ground truth", "keys", "slerp", "twtr", "twtr smoothed (5)"]
+    page.evaluate("const p = window.tweenkit.player; p.views.forEach(v => { v.joints.visible = false; v.limbs.visible = false; }); p.dirty = true;")
+    page.wait_for_timeout(300)
+    empty = np.array(page.evaluate(PIXELS)).reshape(-1, 3)
+    assert changed(drawn, empty) > 50  # the skeletons and their shadows (sampled every 6th pixel)
+    assert not page.errors
+
+
+def test_scrubbing_moves_the_skeleton(browser, variants_page):
+    page = open_page(browser, variants_page.as_uri())
+    before = page.evaluate("window.tweenkit.player.screenPosition(0, 0)")
+    pixels = page.evaluate(PIXELS)
+    page.locator(".scrub").evaluate("el => { el.value = 300; el.dispatchEvent(new Event('input')); }")
+    page.wait_for_timeout(200)
+    after = page.evaluate("window.tweenkit.player.screenPosition(0, 0)")
+    assert page.locator(".frame-label").inner_text().startswith("300 /")
+    assert np.hypot(after["x"] - before["x"], after["y"] - before["y"]) > 5
+    assert changed(np.reshape(pixels, (-1, 3)), np.reshape(page.evaluate(PIXELS), (-1, 3))) > 10
+    screenshot(page, "view_frame_300")
+
+
+def test_key_markers_sit_at_the_key_frames(browser, variants_page):
+    page = open_page(browser, variants_page.as_uri())
+    n = formats.read(MIXAMO).num_frames
+    expected = sorted(set(range(0, n, 10)) | {n - 1})
+    markers = page.locator('.key-marker[data-clip="2"]')
+    frames = [int(f) for f in markers.evaluate_all("ms => ms.map(m => m.dataset.frame)")]
+    assert frames == expected
+    box = page.locator(".timeline").bounding_box()
+    for k in (0, len(expected) // 2, len(expected) - 1):
+        x = markers.nth(k).bounding_box()["x"] + 1  # the marker is 3 px wide, centred on its frame
+        assert abs(x - (box["x"] + 1 + expected[k] / (n - 1) * (box["width"] - 2))) < 2.5
+
+
+def test_two_clips_play_in_sync(browser, tmp_path):
+    """The same walk as BVH and as glTF (another reader, another clock) stays on the same frame while playing."""
+    from typer.testing import CliRunner
+
+    from tweenkit.cli import app
+
+    glb = tmp_path / "walk.glb"
+    formats.write(formats.read(MIXAMO), glb)
+    out = tmp_path / "two.html"
+    res = CliRunner().invoke(app, ["view", str(MIXAMO), str(glb), "--gt", str(MIXAMO), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    page = open_page(browser, out.as_uri())
+    page.locator(".play").click()
+    page.wait_for_timeout(1000)
+    page.locator(".play").click()
+    frames = page.evaluate("window.tweenkit.player.currentFrames()")
+    assert frames[0] > 5 and len(set(frames)) == 1, frames  # the same frame in every clip
+    errors = page.evaluate("window.tweenkit.data.clips.map(c => c.error !== null)")
+    assert errors == [True, True, True]
+    screenshot(page, "view_two_clips")
+
+
+RAF_RATE = """() => new Promise(r => { let n = 0; const t0 = performance.now(); const f = () => { n++;
+  if (performance.now() - t0 < 1500) requestAnimationFrame(f); else r(n / ((performance.now() - t0) / 1000)); }; requestAnimationFrame(f); })"""
+
+
+def test_a_10000_frame_clip_plays_in_real_time(browser, tmp_path):
+    """Playback follows the clock (frame = elapsed x fps, whatever the render rate) and a frame's update
+    costs the page a sliver of a 60 Hz frame; the render rates (software WebGL here) go to the artefacts."""
+    import json
+
+    from browser import ARTIFACTS
+    from tweenkit import viewer
+
+    clip = formats.read(MIXAMO)
+    long = clip.frames(np.arange(10_000) % clip.num_frames)
+    out = tmp_path / "long.html"
+    out.write_text(viewer.view_page([viewer.ViewClip("10,000 frames", long, np.arange(0, 10_000, 10))]))
+    page = open_page(browser, out.as_uri())
+    assert page.evaluate("window.tweenkit.player.frames") == 10_000
+    start = page.evaluate("performance.now()")
+    page.locator(".play").click()
+    page.wait_for_timeout(1500)
+    frame, now = page.evaluate("[window.tweenkit.player.frame, performance.now()]")
+    expected = (now - start) / 1000 * clip.fps
+    assert 0.7 * expected < frame < 1.1 * expected, (frame, expected)
+    update_ms = page.evaluate("""(() => { const p = window.tweenkit.player; const t0 = performance.now();
+        for (let i = 0; i < 2000; i++) p.setFrame((i * 4999) % 10000); return (performance.now() - t0) / 2000; })()""")
+    assert update_ms < 2.0  # of 16.7 ms at 60 Hz
+    figures = {"update_ms_per_frame": update_ms, "render_fps_1280x800": page.evaluate(RAF_RATE),
+               "playback_fps_1280x800": page.evaluate("window.tweenkit.player.measured.rate")}
+    blank = browser.new_page()
+    figures["display_fps"] = blank.evaluate(RAF_RATE)
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    (ARTIFACTS / "playback_10000_frames.json").write_text(json.dumps(figures, indent=2))
+    print(figures)

@@ -1,0 +1,142 @@
+"""`tweenkit view`: one self-contained page that plays clips in sync (three.js, bundled from npm
+into ``tweenkit/web/dist`` and inlined, so the page needs nothing from the network).
+
+Given one dense clip and a key option, the page shows the variants of the paper's figure 2:
+ground truth, the keys (held), each method's in-betweens and, with ``smooth``, the last method
+smoothed; each with the key frames marked and its per-frame joint position error against the
+ground truth. Otherwise it plays the clips given, with the error against ``ground_truth`` where
+the skeleton and frame count match.
+"""
+from __future__ import annotations
+
+import base64
+import http.server
+import json
+import threading
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from tweenkit import formats
+from tweenkit.clip import Clip, forward_kinematics_blocks
+from tweenkit.errors import UsageError
+from tweenkit.keys import KeySpec
+from tweenkit.methods.baselines import ZeroVelocity
+from tweenkit.pipeline import complete_clip, feet_and_up
+
+COLORS = ["#4a5563", "#b0b6bf", "#2f7bd9", "#e0752d", "#2ca25f", "#9b59b6", "#c0392b", "#16a2b8"]
+CM_PER_M = 100.0
+
+
+@dataclass
+class ViewClip:
+    """One clip on the page: its label, the clip, its key frames and its per-frame error (cm) or None."""
+
+    label: str
+    clip: Clip
+    keys: np.ndarray
+    error: np.ndarray | None = None
+
+
+def variants(clip: Clip, keys: KeySpec, methods: Sequence[str], smooth: int = 0,
+             checkpoint: str | Path | None = None) -> list[ViewClip]:
+    """Ground truth, keys, each method and (with ``smooth``) the last method smoothed, as in the paper's figure 2."""
+    key_idx = keys.resolve(clip.num_frames)
+    held = complete_clip(clip, key_idx, ZeroVelocity())
+    out = [ViewClip("ground truth", clip, held.key_frames), ViewClip("keys", held.clip, held.key_frames)]
+    for name in methods:
+        done = complete_clip(clip, key_idx, name, checkpoint=checkpoint)
+        out.append(ViewClip(name, done.clip, done.key_frames))
+    if smooth and methods:
+        done = complete_clip(clip, key_idx, methods[-1], smooth=smooth, checkpoint=checkpoint)
+        out.append(ViewClip(f"{methods[-1]} smoothed ({smooth})", done.clip, done.key_frames))
+    return with_errors(out, clip)
+
+
+def with_errors(clips: list[ViewClip], ground_truth: Clip) -> list[ViewClip]:
+    """Each clip's per-frame mean joint position error against ``ground_truth`` where they match in shape."""
+    _, truth = forward_kinematics_blocks(ground_truth.rotations, ground_truth.positions, ground_truth.skeleton.parents)
+    for vc in clips:
+        if vc.clip.num_frames == ground_truth.num_frames and vc.clip.skeleton.num_joints == ground_truth.skeleton.num_joints:
+            _, got = forward_kinematics_blocks(vc.clip.rotations, vc.clip.positions, vc.clip.skeleton.parents)
+            vc.error = np.linalg.norm(got - truth, axis=-1).mean(axis=-1)
+    return clips
+
+
+def _floats(values: np.ndarray) -> str:
+    return base64.b64encode(np.ascontiguousarray(values, dtype="<f4").tobytes()).decode("ascii")
+
+
+def clip_data(vc: ViewClip, color: str) -> dict[str, Any]:
+    """What the page needs of a clip: global joint positions in metres, Y up, and its frame rate."""
+    clip = vc.clip
+    _, pos = forward_kinematics_blocks(clip.rotations, clip.positions, clip.skeleton.parents)
+    if feet_and_up(clip)[1] == 2:  # a Z-up rig: turn it Y-up for the page
+        pos = pos[..., [0, 2, 1]] * np.array([1, 1, -1], dtype=np.float32)
+    return {
+        "label": vc.label, "color": color, "parents": [int(p) for p in clip.skeleton.parents],
+        "fps": float(clip.fps), "frames": int(clip.num_frames), "joints": int(clip.skeleton.num_joints),
+        "positions": _floats(pos / CM_PER_M), "keys": [int(k) for k in vc.keys],
+        "error": _floats(vc.error / CM_PER_M) if vc.error is not None else None,
+    }
+
+
+def script(name: str) -> str:
+    """A built front-end bundle shipped in the package."""
+    try:
+        return (resources.files("tweenkit") / "web" / "dist" / f"{name}.js").read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise UsageError(f"the page's scripts are not built: run 'npm install && npm run build' in the source tree ({name}.js)") from None
+
+
+def page(title: str, bundle: str, data: dict[str, Any], panel: str = "") -> str:
+    """A whole HTML page: the shared template, the data as JSON and the bundle inlined."""
+    template = (resources.files("tweenkit") / "web" / "page.html").read_text(encoding="utf-8")
+    safe = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
+    return (template.replace("{{TITLE}}", title).replace("{{PANEL}}", panel)
+            .replace("{{DATA}}", safe).replace("{{SCRIPT}}", script(bundle)))
+
+
+def view_page(clips: list[ViewClip], title: str = "tweenkit view") -> str:
+    """The page of ``tweenkit view`` for these clips."""
+    return page(title, "view", {"clips": [clip_data(vc, COLORS[i % len(COLORS)]) for i, vc in enumerate(clips)]})
+
+
+def load_clips(paths: Sequence[Path], ground_truth: Path | None = None) -> list[ViewClip]:
+    """Clips from files, labelled by file (and animation), with errors against ``ground_truth``."""
+    out = []
+    for path in paths:
+        doc = formats.load(path)
+        for clip in doc.clips:
+            label = path.name + (f" ({clip.meta.name})" if len(doc.clips) > 1 and clip.meta.name else "")
+            out.append(ViewClip(label, clip, np.zeros(0, dtype=np.int64)))
+    if ground_truth is not None:
+        truth = formats.read(ground_truth)
+        out = with_errors([ViewClip(f"{ground_truth.name} (ground truth)", truth, np.zeros(0, dtype=np.int64))] + out, truth)
+    return out
+
+
+def serve_page(html: str, host: str = "127.0.0.1", port: int = 0) -> http.server.ThreadingHTTPServer:
+    """Serve one page at ``/`` on ``host`` (port 0: a free one) in a background thread."""
+    body = html.encode("utf-8")
+
+    class Handler(http.server.BaseHTTPRequestHandler):
+        def do_GET(self) -> None:  # noqa: N802 (the standard library's name)
+            if self.path not in ("/", "/index.html"):
+                self.send_error(404)
+                return
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html; charset=utf-8")
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, *args: Any) -> None:
+            pass
+
+    server = http.server.ThreadingHTTPServer((host, port), Handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    return server

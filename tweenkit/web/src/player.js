@@ -1,0 +1,297 @@
+// The player both pages share: a three.js scene that plays several skeleton clips in sync
+// (side by side or overlaid), with play/pause, a frame scrubber, speed, loop, a timeline with
+// each clip's key frames marked, per-clip labels and a per-frame error curve.
+//
+// A clip is {label, color, parents, fps, frames, joints, positions: Float32Array (frames*joints*3,
+// metres, Y up), keys: [frame...], error: Float32Array(frames) | null}.
+import * as THREE from "three";
+import { OrbitControls } from "three/addons/controls/OrbitControls.js";
+
+export function decodeFloats(b64) {
+  if (!b64) return null;
+  const bytes = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+  return new Float32Array(bytes.buffer);
+}
+
+const UP = new THREE.Vector3(0, 1, 0);
+
+class SkeletonView {
+  constructor(clip, scene, jointRadius) {
+    this.clip = clip;
+    this.bones = clip.parents.map((p, j) => [p, j]).filter(([p]) => p >= 0);
+    const color = new THREE.Color(clip.color);
+    const material = new THREE.MeshStandardMaterial({ color, roughness: 0.5 });
+    this.joints = new THREE.InstancedMesh(new THREE.SphereGeometry(jointRadius, 12, 8), material, clip.joints);
+    const cylinder = new THREE.CylinderGeometry(jointRadius * 0.6, jointRadius * 0.6, 1, 8);
+    cylinder.translate(0, 0.5, 0);
+    this.limbs = new THREE.InstancedMesh(cylinder, material, Math.max(this.bones.length, 1));
+    for (const mesh of [this.joints, this.limbs]) {
+      mesh.castShadow = true;
+      mesh.frustumCulled = false;
+      scene.add(mesh);
+    }
+    this.offset = new THREE.Vector3();
+    this.matrix = new THREE.Matrix4();
+    this.a = new THREE.Vector3();
+    this.b = new THREE.Vector3();
+    this.q = new THREE.Quaternion();
+  }
+
+  joint(frame, j, out) {
+    const p = this.clip.positions, i = (frame * this.clip.joints + j) * 3;
+    return out.set(p[i], p[i + 1], p[i + 2]).add(this.offset);
+  }
+
+  show(frame) {
+    const f = Math.max(0, Math.min(this.clip.frames - 1, frame));
+    const m = this.matrix, a = this.a, b = this.b;
+    for (let j = 0; j < this.clip.joints; j++) {
+      m.makeTranslation(this.joint(f, j, a));
+      this.joints.setMatrixAt(j, m);
+    }
+    this.bones.forEach(([p, j], k) => {
+      this.joint(f, p, a);
+      this.joint(f, j, b);
+      const length = b.distanceTo(a);
+      this.q.setFromUnitVectors(UP, b.sub(a).normalize());
+      m.compose(a, this.q, new THREE.Vector3(1, Math.max(length, 1e-6), 1));
+      this.limbs.setMatrixAt(k, m);
+    });
+    this.joints.instanceMatrix.needsUpdate = true;
+    this.limbs.instanceMatrix.needsUpdate = true;
+  }
+
+  bounds() {
+    const p = this.clip.positions, box = new THREE.Box3();
+    for (let i = 0; i < p.length; i += 3) box.expandByPoint(this.a.set(p[i], p[i + 1], p[i + 2]));
+    return box;
+  }
+
+  dispose(scene) {
+    for (const mesh of [this.joints, this.limbs]) {
+      scene.remove(mesh);
+      mesh.geometry.dispose();
+    }
+  }
+}
+
+export class Player {
+  constructor(root) {
+    this.root = root;
+    this.canvas = root.querySelector("canvas.stage");
+    this.renderer = new THREE.WebGLRenderer({ canvas: this.canvas, antialias: true, preserveDrawingBuffer: true });
+    this.renderer.shadowMap.enabled = true;
+    this.scene = new THREE.Scene();
+    this.scene.background = new THREE.Color(0xeef1f5);
+    this.camera = new THREE.PerspectiveCamera(45, 1, 0.01, 500);
+    this.controls = new OrbitControls(this.camera, this.canvas);
+    this.controls.addEventListener("change", () => (this.dirty = true));
+    this.dirty = true; // drawn only when something changed: an idle page costs nothing
+    this.scene.add(new THREE.HemisphereLight(0xffffff, 0x8899aa, 1.6));
+    this.sun = new THREE.DirectionalLight(0xffffff, 2.0);
+    this.sun.castShadow = true;
+    this.sun.shadow.mapSize.set(2048, 2048);
+    this.scene.add(this.sun, this.sun.target);
+    this.ground = new THREE.Mesh(new THREE.PlaneGeometry(1, 1), new THREE.MeshStandardMaterial({ color: 0xd5d9df }));
+    this.ground.rotation.x = -Math.PI / 2;
+    this.ground.receiveShadow = true;
+    this.scene.add(this.ground);
+    this.grid = null;
+    this.views = [];
+    this.frame = 0;
+    this.frames = 1;
+    this.fps = 30;
+    this.playing = false;
+    this.layout = "side";
+    this.ui = {
+      play: root.querySelector(".play"), scrub: root.querySelector(".scrub"), speed: root.querySelector(".speed"),
+      loop: root.querySelector(".loop"), label: root.querySelector(".frame-label"), layout: root.querySelector(".layout"),
+      timeline: root.querySelector(".timeline"), legend: root.querySelector(".legend"), curve: root.querySelector("canvas.error-curve"),
+    };
+    this.ui.play.addEventListener("click", () => (this.playing ? this.pause() : this.play()));
+    this.ui.scrub.addEventListener("input", () => this.setFrame(Number(this.ui.scrub.value)));
+    this.ui.layout?.addEventListener("change", () => this.setLayout(this.ui.layout.value));
+    this.ui.timeline.addEventListener("click", (e) => {
+      if (e.target.closest(".key-marker")) return;
+      const r = this.ui.timeline.getBoundingClientRect();
+      this.setFrame(Math.round(((e.clientX - r.left) / r.width) * (this.frames - 1)));
+    });
+    this.measured = { frames: 0, since: 0, rate: 0 };
+    this.last = null;
+    new ResizeObserver(() => this.resize()).observe(this.canvas);
+    this.resize();
+    this.renderer.setAnimationLoop((t) => this.tick(t));
+  }
+
+  setClips(clips, frameCamera = true) {
+    for (const v of this.views) v.dispose(this.scene);
+    this.views = clips.map((c) => new SkeletonView(c, this.scene, 0.025));
+    this.frames = Math.max(1, ...clips.map((c) => c.frames));
+    this.fps = clips[0]?.fps || 30;
+    this.ui.scrub.max = String(this.frames - 1);
+    this.frame = Math.min(this.frame, this.frames - 1);
+    this.setLayout(this.layout, frameCamera);
+    this.drawTimeline();
+    this.drawLegend();
+  }
+
+  setLayout(layout, frameCamera = false) {
+    this.layout = layout;
+    const boxes = this.views.map((v) => v.bounds());
+    const width = Math.max(0.5, ...boxes.map((b) => b.max.x - b.min.x)) * 1.3;
+    this.views.forEach((v, i) => {
+      const centre = (boxes[i].min.x + boxes[i].max.x) / 2;
+      v.offset.set(layout === "side" ? (i - (this.views.length - 1) / 2) * width - centre : 0, 0, 0);
+    });
+    const all = new THREE.Box3();
+    this.views.forEach((v, i) => all.union(boxes[i].clone().translate(v.offset)));
+    if (all.isEmpty()) all.set(new THREE.Vector3(-1, 0, -1), new THREE.Vector3(1, 2, 1));
+    const size = all.getSize(new THREE.Vector3()), centre = all.getCenter(new THREE.Vector3());
+    const floor = all.min.y;
+    const extent = Math.max(size.x, size.z, 2) * 1.6;
+    this.ground.scale.set(extent, extent, 1);
+    this.ground.position.set(centre.x, floor, centre.z);
+    if (this.grid) this.scene.remove(this.grid);
+    this.grid = new THREE.GridHelper(extent, Math.round(extent * 2), 0x9aa3ad, 0xc3c9d0);
+    this.grid.position.set(centre.x, floor + 0.001, centre.z);
+    this.scene.add(this.grid);
+    this.sun.position.set(centre.x + extent, floor + extent * 1.5, centre.z + extent * 0.7);
+    this.sun.target.position.copy(centre);
+    const cam = this.sun.shadow.camera;
+    cam.left = cam.bottom = -extent;
+    cam.right = cam.top = extent;
+    cam.far = extent * 6;
+    cam.updateProjectionMatrix();
+    if (frameCamera) {
+      const reach = Math.max(size.x * 0.8, size.y, 1.5);
+      this.camera.position.set(centre.x, centre.y + reach * 0.35, all.max.z + reach * 1.1);
+      this.controls.target.copy(centre);
+      this.controls.update();
+    }
+    this.show();
+  }
+
+  drawTimeline() {
+    const tl = this.ui.timeline;
+    tl.querySelectorAll(".key-marker").forEach((m) => m.remove());
+    this.views.forEach((v, i) => {
+      for (const k of v.clip.keys || []) {
+        const m = document.createElement("div");
+        m.className = "key-marker";
+        m.dataset.clip = String(i);
+        m.dataset.frame = String(k);
+        m.style.left = `${(100 * k) / Math.max(1, this.frames - 1)}%`;
+        m.style.top = `${4 + 6 * i}px`;
+        m.style.background = v.clip.color;
+        m.title = `${v.clip.label}: key ${k}`;
+        tl.appendChild(m);
+      }
+    });
+    this.drawCurve();
+  }
+
+  drawCurve() {
+    const canvas = this.ui.curve;
+    const withError = this.views.filter((v) => v.clip.error);
+    canvas.style.display = withError.length ? "block" : "none";
+    if (!withError.length) return;
+    const w = (canvas.width = canvas.clientWidth * devicePixelRatio), h = (canvas.height = canvas.clientHeight * devicePixelRatio);
+    const g = canvas.getContext("2d");
+    g.clearRect(0, 0, w, h);
+    const top = Math.max(1e-9, ...withError.map((v) => v.clip.error.reduce((a, b) => Math.max(a, b), 0)));
+    for (const v of withError) {
+      g.strokeStyle = v.clip.color;
+      g.lineWidth = devicePixelRatio;
+      g.beginPath();
+      const e = v.clip.error, step = Math.max(1, Math.floor(e.length / w));
+      for (let f = 0; f < e.length; f += step) {
+        const x = (f / Math.max(1, this.frames - 1)) * w, y = h - (e[f] / top) * (h - 2) - 1;
+        f ? g.lineTo(x, y) : g.moveTo(x, y);
+      }
+      g.stroke();
+    }
+    canvas.title = `per-frame joint position error (max ${(top * 100).toFixed(1)} cm)`;
+  }
+
+  drawLegend() {
+    this.ui.legend.replaceChildren(...this.views.map((v) => {
+      const item = document.createElement("span");
+      item.className = "clip-label";
+      item.innerHTML = `<i style="background:${v.clip.color}"></i>`;
+      item.append(v.clip.label);
+      return item;
+    }));
+  }
+
+  play() {
+    this.playing = true;
+    this.ui.play.textContent = "Pause";
+    this.measured = { frames: 0, since: performance.now(), rate: 0 };
+  }
+
+  pause() {
+    this.playing = false;
+    this.ui.play.textContent = "Play";
+  }
+
+  setFrame(f) {
+    this.frame = Math.max(0, Math.min(this.frames - 1, f));
+    this.show();
+  }
+
+  show() {
+    const f = Math.floor(this.frame);
+    for (const v of this.views) v.show(f);
+    this.dirty = true;
+    this.ui.scrub.value = String(f);
+    this.ui.label.textContent = `${f} / ${this.frames - 1}`;
+  }
+
+  tick(now) {
+    if (this.playing && this.last !== null) {
+      const speed = Number(this.ui.speed.value) || 1;
+      let f = this.frame + ((now - this.last) / 1000) * this.fps * speed;
+      if (f > this.frames - 1) {
+        if (this.ui.loop.checked) f %= this.frames;
+        else {
+          f = this.frames - 1;
+          this.pause();
+        }
+      }
+      this.frame = f;
+      this.show();
+      this.measured.frames++;
+      const elapsed = (now - this.measured.since) / 1000;
+      if (elapsed > 0) this.measured.rate = this.measured.frames / elapsed;
+    }
+    this.last = now;
+    if (this.dirty) {
+      this.renderer.render(this.scene, this.camera);
+      this.dirty = false;
+    }
+  }
+
+  resize() {
+    const w = this.canvas.clientWidth, h = this.canvas.clientHeight;
+    if (!w || !h) return;
+    this.renderer.setPixelRatio(devicePixelRatio);
+    this.renderer.setSize(w, h, false);
+    this.camera.aspect = w / h;
+    this.camera.updateProjectionMatrix();
+    this.dirty = true;
+  }
+
+  // For tests and scripts: where joint j of clip c is on the canvas now, in CSS pixels.
+  screenPosition(c, j) {
+    const p = this.views[c].joint(Math.floor(this.frame), j, new THREE.Vector3()).project(this.camera);
+    return { x: ((p.x + 1) / 2) * this.canvas.clientWidth, y: ((1 - p.y) / 2) * this.canvas.clientHeight };
+  }
+
+  currentFrames() {
+    return this.views.map((v) => Math.max(0, Math.min(v.clip.frames - 1, Math.floor(this.frame))));
+  }
+}
+
+export function clipFromJson(c) {
+  return { ...c, positions: decodeFloats(c.positions), error: decodeFloats(c.error) };
+}
