@@ -3,6 +3,11 @@
 Endpoints (the OpenAPI page is at ``/docs``, the schema at ``/openapi.json``):
 
 * ``GET /api/health``: the server's version, methods and limits.
+* ``GET /``: the motion generator page (open a clip, edit its keys and key poses, generate, compare,
+  undo, download).
+* ``POST /api/sessions``: open a clip for the page (``file`` or ``path``, ``every``); ``POST
+  /api/sessions/{id}/generate`` (JSON: ``keys``, ``method``, ``smooth``, ``poses``); ``GET
+  /api/sessions/{id}/results/{n}``: result n in the input's format, the report in the header.
 * ``POST /api/complete``: multipart ``file`` (any format tweenkit reads; a .gltf must embed its
   buffers), or ``path`` (a file under the server's ``--root``), and form fields ``method``,
   ``every`` or ``keys``, ``fps``, ``smooth``. The answer is the completed file in the input's
@@ -18,17 +23,21 @@ import json
 import re
 import shutil
 import tempfile
+from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Optional
 
 from fastapi import FastAPI, File, Form, HTTPException, Request, UploadFile
-from fastapi.responses import JSONResponse, RedirectResponse, Response
+from fastapi.responses import HTMLResponse, JSONResponse, Response
+from pydantic import BaseModel
 
 from tweenkit import formats
 from tweenkit.errors import TweenkitError, UsageError
 from tweenkit.keys import KeySpec, parse_keys
 from tweenkit.methods import METHOD_NAMES
 from tweenkit.pipeline import complete as complete_file
+from tweenkit.sessions import DEFAULT_EVERY, Session, Sessions
+from tweenkit.viewer import page
 from tweenkit.version import __version__
 
 MAX_UPLOAD_MB = 64
@@ -46,9 +55,49 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
     async def http_error(_: Request, e: HTTPException) -> JSONResponse:
         return JSONResponse({"error": str(e.detail)}, status_code=e.status_code)
 
+    sessions = Sessions()
+
     @app.get("/", include_in_schema=False)
-    def index() -> RedirectResponse:
-        return RedirectResponse("/docs")
+    def index() -> HTMLResponse:
+        return HTMLResponse(page("tweenkit motion generator", "generator", {}, panel=GENERATOR_PANEL))
+
+    @app.post("/api/sessions")
+    def open_session(
+        file: Annotated[Optional[UploadFile], File(description="The clip (any format tweenkit reads).")] = None,
+        path: Annotated[Optional[str], Form(description="Instead of a file: a path under the server's --root.")] = None,
+        every: Annotated[int, Form(description="The first keys: every Nth frame, plus the last.")] = DEFAULT_EVERY,
+    ) -> dict[str, Any]:
+        """Open a clip for editing: its local pose per frame and its first keys."""
+        work = Path(tempfile.mkdtemp(prefix="tweenkit-serve-"))
+        try:
+            source, name = _input(work, file, path, root, limit)
+            return sessions.open(source, name, every).describe()
+        except TweenkitError as e:
+            raise _http_error(e, name_of(file, path)) from None
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+
+    @app.post("/api/sessions/{session_id}/generate")
+    def generate(session_id: str, request: GenerateRequest) -> dict[str, Any]:
+        """Complete the session's clip from these keys and key poses; the result is kept for download."""
+        session = _session(sessions, session_id)
+        try:
+            return session.generate(request.keys, request.method, request.smooth, request.poses)
+        except TweenkitError as e:
+            raise _http_error(e, session.name) from None
+
+    @app.get("/api/sessions/{session_id}/results/{index}", responses={200: {"description": f"The file; the report in {REPORT_HEADER}."}})
+    def download(session_id: str, index: int) -> Response:
+        """Result ``index`` of the session, in the input's format."""
+        session = _session(sessions, session_id)
+        work = Path(tempfile.mkdtemp(prefix="tweenkit-serve-"))
+        try:
+            out, report = session.download(index, work)
+            return _file_answer(out.read_bytes(), out.name, {**report, "input": session.name, "output": out.name})
+        except TweenkitError as e:
+            raise _http_error(e, session.name) from None
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
 
     @app.get("/api/health")
     def health() -> dict[str, Any]:
@@ -75,17 +124,44 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
             result = complete_file(source, out, keys=spec, method=method or None, fps=fps, smooth=smooth,
                                    checkpoint=checkpoint, force=True)
             data = out.read_bytes()
-        except TweenkitError as e:  # named by the client's file name, not the server's temporary path
-            raise HTTPException(400 if isinstance(e, UsageError) else 422, f"{name_of(file, path)}: {e.message}") from None
+        except TweenkitError as e:
+            raise _http_error(e, name_of(file, path)) from None
         finally:
             shutil.rmtree(work, ignore_errors=True)
         download = f"{Path(name).stem}_tweened{Path(name).suffix}"
-        report = {**json.loads(json.dumps(result.report, default=str)), "input": name, "output": download}
-        return Response(data, media_type=MEDIA_TYPES.get(formats.extension(out), "application/octet-stream"), headers={
-            REPORT_HEADER: json.dumps(report, separators=(",", ":"), ensure_ascii=True),
-            "Content-Disposition": f'attachment; filename="{download}"'})
+        return _file_answer(data, download, {**result.report, "input": name, "output": download})
 
     return app
+
+
+class GenerateRequest(BaseModel):
+    """What the generator page sends: the keys, the method, smoothing, and edited key poses
+    (frame -> one local rotation per joint, w first)."""
+
+    keys: list[int]
+    method: Optional[str] = None
+    smooth: int = 0
+    poses: dict[int, list[list[float]]] = {}
+
+
+def _session(sessions: Sessions, session_id: str) -> Session:
+    try:
+        return sessions.get(session_id)
+    except KeyError:
+        raise HTTPException(404, "no such session (the server keeps the newest few): open the clip again") from None
+
+
+def _http_error(e: TweenkitError, name: str) -> HTTPException:
+    """A library error as a 4xx, named by the client's file name, not the server's temporary path."""
+    return HTTPException(400 if isinstance(e, UsageError) else 422, f"{name}: {e.message}")
+
+
+def _file_answer(data: bytes, filename: str, report: dict[str, Any]) -> Response:
+    """A file to download, with its report as compact JSON in the X-Tweenkit-Report header."""
+    report = json.loads(json.dumps(report, default=str))
+    return Response(data, media_type=MEDIA_TYPES.get(formats.extension(Path(filename)), "application/octet-stream"), headers={
+        REPORT_HEADER: json.dumps(report, separators=(",", ":"), ensure_ascii=True),
+        "Content-Disposition": f'attachment; filename="{filename}"'})
 
 
 def name_of(file: UploadFile | None, path: str | None) -> str:
@@ -120,6 +196,9 @@ def _input(work: Path, file: UploadFile | None, path: str | None, root: Path | N
                 raise HTTPException(413, f"{name}: larger than this server's limit of {limit / 2**20:g} MB")
             f.write(chunk)
     return dest, name
+
+
+GENERATOR_PANEL = (resources.files("tweenkit") / "web" / "generator.html").read_text(encoding="utf-8")
 
 
 def serve(host: str = "127.0.0.1", port: int = 8000, **options: Any) -> None:

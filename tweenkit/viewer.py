@@ -66,7 +66,8 @@ def with_errors(clips: list[ViewClip], ground_truth: Clip) -> list[ViewClip]:
     return clips
 
 
-def _floats(values: np.ndarray) -> str:
+def encode_floats(values: np.ndarray) -> str:
+    """An array as base64 little-endian float32, as the page decodes it."""
     return base64.b64encode(np.ascontiguousarray(values, dtype="<f4").tobytes()).decode("ascii")
 
 
@@ -79,8 +80,8 @@ def clip_data(vc: ViewClip, color: str) -> dict[str, Any]:
     return {
         "label": vc.label, "color": color, "parents": [int(p) for p in clip.skeleton.parents],
         "fps": float(clip.fps), "frames": int(clip.num_frames), "joints": int(clip.skeleton.num_joints),
-        "positions": _floats(pos / CM_PER_M), "keys": [int(k) for k in vc.keys],
-        "error": _floats(vc.error / CM_PER_M) if vc.error is not None else None,
+        "positions": encode_floats(pos / CM_PER_M), "keys": [int(k) for k in vc.keys],
+        "error": encode_floats(vc.error / CM_PER_M) if vc.error is not None else None,
     }
 
 

@@ -1,0 +1,115 @@
+"""The motion generator page of `tweenkit serve`, driven in Debian's Chromium against a real server."""
+import json
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from browser import browser, open_page, screenshot  # noqa: F401 (browser is a fixture)
+from helpers import ASSETS
+from tweenkit import formats
+
+MIXAMO = ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"
+
+
+@pytest.fixture(scope="module")
+def server():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen([Path(sys.executable).with_name("tweenkit"), "serve", "--port", str(port)], stderr=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}"
+    for _ in range(150):
+        try:
+            urllib.request.urlopen(url + "/api/health", timeout=1)
+            break
+        except OSError:
+            time.sleep(0.1)
+    yield url
+    proc.terminate()
+    proc.wait(timeout=10)
+
+
+def open_clip(browser, server):
+    page = open_page(browser, server + "/")
+    page.locator("input.file").set_input_files(str(MIXAMO))
+    page.wait_for_function("window.tweenkit.state.session !== null")
+    return page
+
+
+def go_to(page, frame: int) -> None:
+    page.locator(".scrub").evaluate(f"el => {{ el.value = {frame}; el.dispatchEvent(new Event('input')); }}")
+
+
+def download(page, tmp_path: Path, name: str):
+    with page.expect_download() as info:
+        page.locator("a.download").click()
+    path = tmp_path / name
+    info.value.save_as(path)
+    return path
+
+
+def generate(page, results: int) -> None:
+    page.locator("button.generate").click()
+    page.wait_for_function(f"window.tweenkit.state.results.length === {results}", timeout=60_000)
+
+
+def test_remove_a_key_generate_and_download(browser, server, tmp_path):
+    page = open_clip(browser, server)
+    src = formats.read(MIXAMO)
+    keys = page.evaluate("window.tweenkit.state.keys")
+    assert keys == sorted(set(range(0, src.num_frames, 10)) | {src.num_frames - 1})
+    go_to(page, 20)
+    page.locator("button.remove-key").click()
+    remaining = page.evaluate("window.tweenkit.state.keys")
+    assert 20 not in remaining and len(remaining) == len(keys) - 1
+    assert 20 not in [int(f) for f in page.locator('.key-marker[data-clip="0"]').evaluate_all("ms => ms.map(m => m.dataset.frame)")]
+    generate(page, 1)
+    screenshot(page, "generator_result")
+    out = download(page, tmp_path, "walk_tweened.bvh")
+    done = formats.read(out)
+    assert done.num_frames == src.num_frames
+    assert np.allclose(done.rotations[remaining], src.rotations[remaining], atol=1e-9)  # the keys, exactly (6 decimals of text)
+    assert np.allclose(done.positions[remaining], src.positions[remaining], atol=1e-6)
+    between = np.setdiff1d(np.arange(src.num_frames), remaining)
+    assert not np.allclose(done.rotations[between], src.rotations[between], atol=1e-4)  # new in-betweens
+    assert not np.allclose(done.rotations[20], src.rotations[20], atol=1e-4)  # the removed key is generated now
+    assert not page.errors
+
+
+def test_copy_a_pose_compare_with_the_previous_result_and_undo(browser, server, tmp_path):
+    page = open_clip(browser, server)
+    generate(page, 1)
+    go_to(page, 40)
+    page.locator("input.copy-from").fill("0")
+    page.locator("button.copy").click()
+    generate(page, 2)
+    assert page.locator(".clip-label").all_inner_texts()[1:] == ["result 2 (slerp)", "result 1 (slerp)"]  # beside the previous one
+    screenshot(page, "generator_two_results")
+    done = formats.read(download(page, tmp_path, "copied.bvh"))
+    src = formats.read(MIXAMO)
+    assert np.allclose(np.abs(np.sum(done.rotations[40] * src.rotations[0], axis=-1)), 1.0, atol=1e-6)  # frame 0's pose at key 40
+    report = json.loads(page.evaluate("fetch(document.querySelector('a.download').href).then(r => r.headers.get('X-Tweenkit-Report'))"))
+    assert report["method"] == "slerp" and report["output"] == "ganimator_Joe_Walk-In-Circle_tweened.bvh"
+    page.locator("button.undo").click()  # the second generate
+    page.locator("button.undo").click()  # the copied pose
+    assert page.evaluate("[window.tweenkit.state.results.length, window.tweenkit.state.edits.size]") == [1, 0]
+
+
+def test_the_gizmo_rotates_a_key_joint(browser, server, tmp_path):
+    page = open_clip(browser, server)
+    go_to(page, 30)
+    page.locator("select.joint").select_option(label=formats.read(MIXAMO).skeleton.names[1])
+    page.locator("button.gizmo").click()
+    before = page.evaluate("window.tweenkit.player.screenPosition(0, 5)")
+    # What a drag on the gizmo's ring does (three.js turns the handle and says objectChange): 40 degrees about a level axis.
+    page.evaluate("window.tweenkit.turnHandle(1, 0, 0, 40)")
+    after = page.evaluate("window.tweenkit.player.screenPosition(0, 5)")
+    assert np.hypot(after["x"] - before["x"], after["y"] - before["y"]) > 3
+    assert page.evaluate("window.tweenkit.state.edits.has(30)")
+    screenshot(page, "generator_gizmo")
