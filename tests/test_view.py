@@ -121,3 +121,22 @@ def test_a_10000_frame_clip_plays_in_real_time(browser, tmp_path):
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     (ARTIFACTS / "playback_10000_frames.json").write_text(json.dumps(figures, indent=2))
     print(figures)
+
+
+def test_report_html_shows_stills_across_the_longest_gap_and_the_plots(cli, tmp_path, browser):
+    import re
+
+    out, page_path = tmp_path / "walk.bvh", tmp_path / "walk.html"
+    res = cli("complete", MIXAMO, "-o", out, "--keys", "0,20,60,100,120", "--method", "slerp", "--report-html", page_path)
+    assert res.exit_code == 0, res.output
+    text = page_path.read_text()
+    heads = re.findall(r"<th>(\d+)( \(key\))?</th>", text)
+    assert [int(f) for f, _ in heads][0] == 20 and [int(f) for f, _ in heads][-1] == 60  # the longest gap, 20 to 60
+    assert [bool(k) for _, k in heads] == [True] + [False] * (len(heads) - 2) + [True]
+    rows = re.findall(r'<tr><th style="color:[^"]+">([a-z ]+)</th>', text)
+    assert rows == ["ground truth", "keys", "output"] and text.count("<svg width=\"120\"") == 3 * len(heads)
+    assert "per-frame joint position error" in text and text.count("ground contact as bands") >= 2  # both feet at least
+    page = browser.new_page()
+    page.goto(page_path.as_uri())
+    assert page.locator("table svg line").count() > 3 * len(heads) * 10  # the bones are drawn
+    screenshot(page, "report_html")

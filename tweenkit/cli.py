@@ -220,6 +220,7 @@ def complete(
     smooth: Annotated[int, typer.Option("--smooth", help="Moving-average window (frames) applied to generated frames; keys stay exact.")] = 0,
     map_choice: MapChoice = None,
     report: ReportFile = None,
+    report_html: Annotated[Optional[Path], typer.Option("--report-html", help="Also write a page of pictures: stills of ground truth / keys / output across the longest gap, error and foot-contact plots.")] = None,
     stats: Annotated[Optional[Path], typer.Option("--stats", help="JSON with position mean/std for L2P (default: the clip's own).")] = None,
     checkpoint: Checkpoint = None,
     fail_on: Annotated[Optional[list[str]], typer.Option("--fail-on", help="A quality gate, e.g. 'foot_sliding>2.0' (any report figure; repeatable): a file whose report breaks it fails.")] = None,
@@ -244,8 +245,10 @@ def complete(
         options = dict(keys=spec, method=method, map_choice=map_choice, fps=fps, smooth=smooth, stats_path=stats,
                        checkpoint=checkpoint, force=force, read_options=read_options, write_options=write_options)
         if not _single_file(inputs, output, batch) or fail_on:
+            if report_html:
+                raise UsageError("--report-html takes one input file (a batch writes --summary and --junit)")
             return run_batch("complete", inputs, output, batch, options, fail_on or [])
-        result = do_complete(inputs[0], output, report_path=report, **options)
+        result = do_complete(inputs[0], output, report_path=report, report_html_path=report_html, **options)
         _print_report(result.report, json_out)
         for note in (n for c in result.completions for n in c.notes):
             say(f"note: {inputs[0]}: {note}")

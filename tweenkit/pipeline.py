@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from tweenkit import formats, metrics, quat
-from tweenkit.atomic import together, write_json
+from tweenkit.atomic import together, write_json, write_text
 from tweenkit.clip import Clip, forward_kinematics, forward_kinematics_blocks
 from tweenkit.errors import FormatError, RetargetError, UsageError, about
 from tweenkit.formats import ReadOptions, WriteOptions
@@ -23,6 +23,7 @@ from tweenkit.keys import KeySpec
 from tweenkit.meta import BvhLayout
 from tweenkit.methods import Keyframes, Method, get_method
 from tweenkit.methods.baselines import Slerp
+from tweenkit.report_html import Sheet, report_page
 from tweenkit.retarget import Retargeter, retargeter_for, skeleton_retargeter
 from tweenkit.timeline import blocks, key_output_frames, segments
 
@@ -369,13 +370,15 @@ def complete(
     fps: float | None = None,
     smooth: int = 0,
     report_path: str | Path | None = None,
+    report_html_path: str | Path | None = None,
     stats_path: str | Path | None = None,
     checkpoint: str | Path | None = None,
     force: bool = False,
     read_options: ReadOptions | None = None,
     write_options: WriteOptions | None = None,
 ) -> FileResult:
-    """Read ``input``, complete each clip in it, write ``output`` (format from its extension) and the JSON report."""
+    """Read ``input``, complete each clip in it, write ``output`` (format from its extension), the JSON
+    report and, with ``report_html_path``, a page of pictures of it (:mod:`tweenkit.report_html`)."""
     input, output = Path(input), Path(output)
     _check_paths(input, output, force)
     stats = load_stats(stats_path) if stats_path else None
@@ -394,6 +397,10 @@ def complete(
         formats.save(doc.with_clips([d.clip for d in done]), output, write_options)
         if report_path:
             write_json(report, report_path)
+        if report_html_path:
+            sheets = [Sheet(c.meta.name or input.name, d.clip, d.key_frames, d.generated, d.ground_truth, *feet_and_up(d.clip), d.report)
+                      for c, d in zip(doc.clips, done)]
+            write_text(report_page(f"tweenkit: {input.name}", sheets), report_html_path)
     return FileResult(input, output, done, report)
 
 
