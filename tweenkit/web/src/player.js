@@ -162,10 +162,14 @@ export class Player {
     cam.right = cam.top = extent;
     cam.far = extent * 6;
     cam.updateProjectionMatrix();
-    if (frameCamera) {
-      const reach = Math.max(size.x * 0.8, size.y, 1.5);
-      this.camera.position.set(centre.x, centre.y + reach * 0.35, all.max.z + reach * 1.1);
-      this.controls.target.copy(centre);
+    if (frameCamera) { // on the characters where they stand now, not on everywhere they go
+      const now = new THREE.Box3(), f = Math.floor(this.frame), p = new THREE.Vector3();
+      for (const v of this.views) for (let j = 0; j < v.clip.joints; j++) now.expandByPoint(v.joint(Math.min(f, v.clip.frames - 1), j, p));
+      if (now.isEmpty()) now.copy(all);
+      const c = now.getCenter(new THREE.Vector3()), s = now.getSize(new THREE.Vector3());
+      const reach = Math.max(s.x * 0.9, s.y * 1.6, 1.5);
+      this.camera.position.set(c.x, c.y + reach * 0.25, now.max.z + reach * 1.2);
+      this.controls.target.copy(c);
       this.controls.update();
     }
     this.show();
