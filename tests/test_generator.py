@@ -18,11 +18,15 @@ MIXAMO = ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"
 
 
 @pytest.fixture(scope="module")
-def server():
+def server(tmp_path_factory):
+    root = tmp_path_factory.mktemp("root")
+    (root / "mocap").mkdir()
+    (root / "mocap" / "walk.bvh").write_bytes(MIXAMO.read_bytes())
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    proc = subprocess.Popen([Path(sys.executable).with_name("tweenkit"), "serve", "--port", str(port)], stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen([Path(sys.executable).with_name("tweenkit"), "serve", "--port", str(port), "--root", str(root)],
+                            stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}"
     for _ in range(150):
         try:
@@ -113,3 +117,27 @@ def test_the_gizmo_rotates_a_key_joint(browser, server, tmp_path):
     assert np.hypot(after["x"] - before["x"], after["y"] - before["y"]) > 3
     assert page.evaluate("window.tweenkit.state.edits.has(30)")
     screenshot(page, "generator_gizmo")
+
+
+def test_a_clip_under_the_servers_root_opens_by_path_and_the_report_downloads(browser, server, tmp_path):
+    page = open_page(browser, server + "/")
+    page.wait_for_function("document.querySelector('.root-file').options.length > 1")
+    page.locator("select.root-file").select_option("mocap/walk.bvh")
+    page.wait_for_function("window.tweenkit.state.session !== null")
+    assert page.evaluate("window.tweenkit.state.session.name") == "mocap/walk.bvh"
+    generate(page, 1)
+    with page.expect_download() as info:
+        page.locator("a.download-report").click()
+    report = json.loads(Path(info.value.path()).read_text())
+    assert report["method"] == "slerp" and report["checks"]["keyframe_error_deg"] == 0.0
+
+
+def test_the_api_page_needs_nothing_from_outside(browser, server):
+    page = browser.new_page()
+    outside = []
+    page.on("request", lambda r: outside.append(r.url) if not r.url.startswith((server, "data:")) else None)
+    page.goto(server + "/docs")
+    page.wait_for_selector(".swagger-ui .opblock", timeout=20_000)
+    assert "/api/complete" in page.locator(".swagger-ui").inner_text()
+    assert not outside, outside
+    screenshot(page, "api_docs")

@@ -5,6 +5,7 @@ Endpoints (the OpenAPI page is at ``/docs``, the schema at ``/openapi.json``):
 * ``GET /api/health``: the server's version, methods and limits.
 * ``GET /``: the motion generator page (open a clip, edit its keys and key poses, generate, compare,
   undo, download).
+* ``GET /api/files``: the clips under ``--root``.
 * ``POST /api/sessions``: open a clip for the page (``file`` or ``path``, ``every``); ``POST
   /api/sessions/{id}/generate`` (JSON: ``keys``, ``method``, ``smooth``, ``poses``); ``GET
   /api/sessions/{id}/results/{n}``: result n in the input's format, the report in the header.
@@ -28,7 +29,9 @@ from pathlib import Path
 from typing import Annotated, Any, Optional
 
 from fastapi import FastAPI, File, Form, HTTPException, Request, UploadFile
+from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse, Response
+from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel
 
 from tweenkit import formats
@@ -41,14 +44,16 @@ from tweenkit.viewer import page
 from tweenkit.version import __version__
 
 MAX_UPLOAD_MB = 64
+MAX_LISTED = 1000  # files /api/files lists under --root
 REPORT_HEADER = "X-Tweenkit-Report"
 MEDIA_TYPES = {"glb": "model/gltf-binary", "gltf": "model/gltf+json", "bvh": "text/plain", "usdz": "model/vnd.usdz+zip"}
 
 
 def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, checkpoint: Path | None = None) -> FastAPI:
     """The FastAPI application. ``root``: the folder whose files ``path`` may name (None: uploads only)."""
-    app = FastAPI(title="tweenkit", version=__version__,
+    app = FastAPI(title="tweenkit", version=__version__, docs_url=None, redoc_url=None,
                   description="Fill in the missing frames of skeletal animation (BVH, USD, glTF).")
+    app.mount("/static", StaticFiles(directory=str(resources.files("tweenkit") / "web" / "dist")), name="static")
     limit = int(max_upload_mb * 1024 * 1024)
 
     @app.exception_handler(HTTPException)
@@ -60,6 +65,14 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
     @app.get("/", include_in_schema=False)
     def index() -> HTMLResponse:
         return HTMLResponse(page("tweenkit motion generator", "generator", {}, panel=GENERATOR_PANEL))
+
+    @app.get("/api/files")
+    def files() -> dict[str, Any]:
+        """The clips under the server's --root (the first MAX_LISTED), as paths ``path`` fields take."""
+        if root is None:
+            return {"root": None, "files": []}
+        found = sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file() and formats.extension(p) in formats.READERS)
+        return {"root": str(root), "files": found[:MAX_LISTED]}
 
     @app.post("/api/sessions")
     def open_session(
@@ -98,6 +111,11 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
             raise _http_error(e, session.name) from None
         finally:
             shutil.rmtree(work, ignore_errors=True)
+
+    @app.get("/docs", include_in_schema=False)
+    def docs() -> HTMLResponse:  # Swagger UI from the package (npm's swagger-ui-dist), not from a CDN
+        return get_swagger_ui_html(openapi_url="/openapi.json", title="tweenkit API", swagger_js_url="/static/swagger-ui-bundle.js",
+                                   swagger_css_url="/static/swagger-ui.css", swagger_favicon_url="data:,")
 
     @app.get("/api/health")
     def health() -> dict[str, Any]:

@@ -194,7 +194,7 @@ def train(
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
         opt.step()
         step += 1
-        last = {"step": step, "loss": float(loss), **parts, "lr": opt.param_groups[0]["lr"]}
+        last = {"step": step, "loss": loss.item(), **parts, "lr": opt.param_groups[0]["lr"]}
         if progress and rank == 0:
             progress(step, cfg.steps, last)
         if rank == 0 and step % 100 == 0:

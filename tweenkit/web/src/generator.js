@@ -74,10 +74,14 @@ function show(frameCamera = false) {
   hookMarkers();
   const last = state.results[state.results.length - 1];
   const link = $(".download");
-  link.hidden = !last;
+  const reportLink = $(".download-report");
+  link.hidden = reportLink.hidden = !last;
   if (last) {
     link.href = `/api/sessions/${state.session.id}/results/${last.index}`;
     link.download = "";
+    if (reportLink.href) URL.revokeObjectURL(reportLink.href);
+    reportLink.href = URL.createObjectURL(new Blob([JSON.stringify(last.report, null, 2)], { type: "application/json" }));
+    reportLink.download = `${state.session.name.replace(/\.[^.]*$/, "")}_tweened.report.json`;
   }
 }
 
@@ -175,9 +179,9 @@ async function busy(work) {
   }
 }
 
-$(".file").addEventListener("change", () => busy(async () => {
+async function openClip(field, value) {
   const form = new FormData();
-  form.append("file", $(".file").files[0]);
+  form.append(field, value);
   form.append("every", $(".every").value);
   const s = await request("/api/sessions", { method: "POST", body: form });
   Object.assign(state, { session: s, rot: decodeFloats(s.rotations), pos: decodeFloats(s.positions), keys: s.keys, edits: new Map(), results: [], history: [] });
@@ -186,7 +190,14 @@ $(".file").addEventListener("change", () => busy(async () => {
   state.source = sourceClip();
   show(true);
   status(`${s.name}: ${s.frames} frames at ${s.fps.toFixed(3)} fps, ${s.joints.length} joints, ${s.keys.length} keys`);
-}));
+}
+
+$(".file").addEventListener("change", () => busy(() => openClip("file", $(".file").files[0])));
+$(".root-file").addEventListener("change", () => $(".root-file").value && busy(() => openClip("path", $(".root-file").value)));
+request("/api/files").then(({ files }) => {
+  $(".root-files").hidden = !files.length;
+  $(".root-file").append(...files.map((f) => new Option(f, f)));
+});
 
 $(".joint").addEventListener("change", () => {
   state.selected = Number($(".joint").value);

@@ -20,7 +20,7 @@ class SkeletonView {
     this.clip = clip;
     this.bones = clip.parents.map((p, j) => [p, j]).filter(([p]) => p >= 0);
     const color = new THREE.Color(clip.color);
-    const material = new THREE.MeshStandardMaterial({ color, roughness: 0.5 });
+    const material = new THREE.MeshLambertMaterial({ color }); // cheap to shade: software WebGL keeps up
     this.joints = new THREE.InstancedMesh(new THREE.SphereGeometry(jointRadius, 12, 8), material, clip.joints);
     const cylinder = new THREE.CylinderGeometry(jointRadius * 0.6, jointRadius * 0.6, 1, 8);
     cylinder.translate(0, 0.5, 0);
@@ -79,7 +79,7 @@ export class Player {
   constructor(root) {
     this.root = root;
     this.canvas = root.querySelector("canvas.stage");
-    this.renderer = new THREE.WebGLRenderer({ canvas: this.canvas, antialias: true, preserveDrawingBuffer: true });
+    this.renderer = new THREE.WebGLRenderer({ canvas: this.canvas, antialias: false, preserveDrawingBuffer: true });
     this.renderer.shadowMap.enabled = true;
     this.scene = new THREE.Scene();
     this.scene.background = new THREE.Color(0xeef1f5);
@@ -90,9 +90,9 @@ export class Player {
     this.scene.add(new THREE.HemisphereLight(0xffffff, 0x8899aa, 1.6));
     this.sun = new THREE.DirectionalLight(0xffffff, 2.0);
     this.sun.castShadow = true;
-    this.sun.shadow.mapSize.set(2048, 2048);
+    this.sun.shadow.mapSize.set(1024, 1024);
     this.scene.add(this.sun, this.sun.target);
-    this.ground = new THREE.Mesh(new THREE.PlaneGeometry(1, 1), new THREE.MeshStandardMaterial({ color: 0xd5d9df }));
+    this.ground = new THREE.Mesh(new THREE.PlaneGeometry(1, 1), new THREE.MeshLambertMaterial({ color: 0xd5d9df }));
     this.ground.rotation.x = -Math.PI / 2;
     this.ground.receiveShadow = true;
     this.scene.add(this.ground);
