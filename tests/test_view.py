@@ -107,7 +107,7 @@ def test_a_10000_frame_clip_plays_in_real_time(browser, tmp_path):
     assert page.evaluate("window.tweenkit.player.frames") == 10_000
     start = page.evaluate("performance.now()")
     page.locator(".play").click()
-    page.wait_for_timeout(1500)
+    page.wait_for_timeout(4000)  # time for the drawing scale to settle
     frame, now = page.evaluate("[window.tweenkit.player.frame, performance.now()]")
     expected = (now - start) / 1000 * clip.fps
     assert 0.7 * expected < frame < 1.1 * expected, (frame, expected)
@@ -115,7 +115,8 @@ def test_a_10000_frame_clip_plays_in_real_time(browser, tmp_path):
         for (let i = 0; i < 2000; i++) p.setFrame((i * 4999) % 10000); return (performance.now() - t0) / 2000; })()""")
     assert update_ms < 2.0  # of 16.7 ms at 60 Hz
     figures = {"update_ms_per_frame": update_ms, "render_fps_1280x800": page.evaluate(RAF_RATE),
-               "playback_fps_1280x800": page.evaluate("window.tweenkit.player.measured.rate")}
+               "playback_fps_1280x800": page.evaluate("window.tweenkit.player.measured.rate"),
+               "drawing_scale": page.evaluate("window.tweenkit.player.scale")}
     blank = browser.new_page()
     figures["display_fps"] = blank.evaluate(RAF_RATE)
     ARTIFACTS.mkdir(parents=True, exist_ok=True)

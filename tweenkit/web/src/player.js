@@ -118,6 +118,10 @@ export class Player {
     });
     this.measured = { frames: 0, since: 0, rate: 0 };
     this.last = null;
+    // Dynamic resolution: while playing, the drawing scale drops when frames take longer than the
+    // display allows (software WebGL, a weak GPU) and climbs back when there is time to spare.
+    this.scale = 1;
+    this.intervals = [];
     new ResizeObserver(() => this.resize()).observe(this.canvas);
     this.resize();
     this.renderer.setAnimationLoop((t) => this.tick(t));
@@ -251,7 +255,22 @@ export class Player {
     this.ui.label.textContent = `${f} / ${this.frames - 1}`;
   }
 
+  adapt(interval) {
+    this.intervals.push(interval);
+    if (this.intervals.length < 20) return;
+    const mean = this.intervals.reduce((a, b) => a + b, 0) / this.intervals.length;
+    this.intervals = [];
+    const budget = 1000 / 60;
+    const next = mean > budget * 1.15 ? this.scale * 0.8 : mean < budget * 1.05 ? this.scale * 1.1 : this.scale;
+    const clamped = Math.max(0.3, Math.min(1, next));
+    if (Math.abs(clamped - this.scale) > 1e-3) {
+      this.scale = clamped;
+      this.resize();
+    }
+  }
+
   tick(now) {
+    if (this.playing && this.last !== null) this.adapt(now - this.last);
     if (this.playing && this.last !== null) {
       const speed = Number(this.ui.speed.value) || 1;
       let f = this.frame + ((now - this.last) / 1000) * this.fps * speed;
@@ -278,7 +297,7 @@ export class Player {
   resize() {
     const w = this.canvas.clientWidth, h = this.canvas.clientHeight;
     if (!w || !h) return;
-    this.renderer.setPixelRatio(devicePixelRatio);
+    this.renderer.setPixelRatio(devicePixelRatio * this.scale);
     this.renderer.setSize(w, h, false);
     this.camera.aspect = w / h;
     this.camera.updateProjectionMatrix();
