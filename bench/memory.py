@@ -16,7 +16,6 @@ import platform
 import subprocess
 import sys
 import tempfile
-import time
 import zipfile
 from pathlib import Path
 
@@ -52,7 +51,7 @@ def long_clip(frames: int) -> Clip:
 
 
 def peak_rss(args: list[str]) -> tuple[float, float, int]:
-    """(peak RSS in MB, seconds, exit code) of one tweenkit process, as GNU time reports them."""
+    """(peak RSS in MiB, seconds, exit code) of one tweenkit process, as GNU time reports them (KiB)."""
     with tempfile.NamedTemporaryFile(mode="r", suffix=".time") as report:
         run = subprocess.run(["/usr/bin/time", "-f", "%M %e", "-o", report.name, str(EXE), *args],
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -66,23 +65,23 @@ def main() -> None:
     parser.add_argument("--methods", default="slerp,twtr")
     a = parser.parse_args()
     clip = long_clip(a.frames)
-    arrays = (clip.rotations.nbytes + clip.positions.nbytes) / 1e6
+    arrays = (clip.rotations.nbytes + clip.positions.nbytes) / 2**20  # MiB
     table = Table(title=f"tweenkit complete on a {a.frames:,}-frame, {clip.skeleton.num_joints}-joint BVH, keys every 10 "
                         f"({platform.machine()}, {os.cpu_count()} cores)")
-    for col in ("run", "peak RSS MB", "x clip arrays", "seconds", "exit"):
+    for col in ("run", "peak RSS MiB", "peak RSS MB", "x clip arrays", "seconds", "exit"):
         table.add_column(col, justify="left" if col == "run" else "right")
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "long.bvh"
         formats.write(clip, src)
         size = src.stat().st_size / 1e6
         rss, secs, code = peak_rss(["--help"])
-        table.add_row("baseline: tweenkit --help", f"{rss:.0f}", f"{rss / arrays:.1f}", f"{secs:.1f}", str(code))
+        table.add_row("baseline: tweenkit --help", f"{rss:.0f}", f"{rss * 1.048576:.0f}", f"{rss / arrays:.1f}", f"{secs:.1f}", str(code))
         for method in a.methods.split(","):
             out = Path(tmp) / f"out_{method}.bvh"
             rss, secs, code = peak_rss(["complete", str(src), "-o", str(out), "--every", "10", "--method", method, "--force"])
-            table.add_row(f"complete --method {method}", f"{rss:.0f}", f"{rss / arrays:.1f}", f"{secs:.1f}", str(code))
+            table.add_row(f"complete --method {method}", f"{rss:.0f}", f"{rss * 1.048576:.0f}", f"{rss / arrays:.1f}", f"{secs:.1f}", str(code))
     Console().print(table)
-    print(f"clip: {size:.0f} MB of BVH text, {arrays:.0f} MB of float64 rotations and positions")
+    print(f"clip: {size:.0f} MB of BVH text, {arrays:.0f} MiB of float64 rotations and positions")
 
 
 if __name__ == "__main__":

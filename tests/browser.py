@@ -1,32 +1,12 @@
-"""Driving Debian's Chromium headless with Playwright (the browser tests' shared fixture and helpers)."""
-import os
+"""Driving Debian's Chromium headless with Playwright: the browser tests' helpers (the ``browser`` fixture is in conftest)."""
 import shutil
 from pathlib import Path
-
-import pytest
 
 ARTIFACTS = Path(__file__).resolve().parents[1] / "build" / "test-artifacts"  # screenshots kept after the run
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 # Software WebGL (SwiftShader) on a machine with no GPU; no background traffic on a closed network.
 ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
         "--disable-background-networking", "--disable-component-update", "--no-first-run", "--disable-sync"]
-
-
-@pytest.fixture(scope="module")
-def browser():
-    """A headless Chromium, or a skip where none is installed (CI sets TWEENKIT_REQUIRE_BROWSER=1: a failure there)."""
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        sync_playwright = None
-    if sync_playwright is None or not Path(CHROMIUM).exists():
-        if os.environ.get("TWEENKIT_REQUIRE_BROWSER") == "1":
-            pytest.fail("browser tests need playwright and Debian's chromium (apt install chromium)")
-        pytest.skip("no chromium here (apt install chromium) or no playwright")
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        yield b
-        b.close()
 
 
 def open_page(browser, url: str):

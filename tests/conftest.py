@@ -1,6 +1,7 @@
 """Shared fixtures: the real data in ../shared, extracted clips, a CLI runner."""
 from __future__ import annotations
 
+import os
 import zipfile
 from pathlib import Path
 
@@ -54,3 +55,22 @@ def read_back(output: Path) -> None:
     for path in [output] if output.is_file() else [p for p in output.rglob("*") if p.suffix.lower().lstrip(".") in formats.READERS]:
         for clip in formats.load(path).clips:
             assert np.isfinite(clip.rotations).all() and np.isfinite(clip.positions).all(), path
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """A headless Chromium, or a skip where none is installed (CI sets TWEENKIT_REQUIRE_BROWSER=1: a failure there)."""
+    from browser import ARGS, CHROMIUM
+
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        sync_playwright = None
+    if sync_playwright is None or not Path(CHROMIUM).exists():
+        if os.environ.get("TWEENKIT_REQUIRE_BROWSER") == "1":
+            pytest.fail("browser tests need playwright and Debian's chromium (apt install chromium)")
+        pytest.skip("no chromium here (apt install chromium) or no playwright")
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()

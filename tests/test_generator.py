@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from browser import browser, open_page, screenshot  # noqa: F401 (browser is a fixture)
+from browser import open_page, screenshot
 from helpers import ASSETS
 from tweenkit import formats
 

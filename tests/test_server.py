@@ -1,5 +1,4 @@
 """The HTTP API of `tweenkit serve`: every format through POST /api/complete, bad uploads, concurrency."""
-import io
 import json
 import statistics
 import time

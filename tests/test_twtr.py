@@ -91,7 +91,8 @@ def test_untrained_residual_model_starts_near_slerp_and_keeps_keys(real_windows)
     m = TwtrMethod(Twtr(TwtrConfig()).eval())
     r1, p1 = m.fill(k, t)
     r0, p0 = Slerp().fill(k, t)
-    assert np.array_equal(r1[keys], rot[keys]) and np.array_equal(p1[keys], pos[keys])
+    # float32, the network's own precision; the pipeline puts the user's keys back bit for bit (test_complete)
+    assert r1.dtype == np.float32 and np.array_equal(r1[keys], rot[keys].astype(np.float32)) and np.array_equal(p1[keys], pos[keys].astype(np.float32))
     assert np.isfinite(r1).all() and np.abs(p1 - p0).max() < 10.0  # cm: corrections start small (residual_scale)
 
 

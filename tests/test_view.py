@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from browser import PIXELS, browser, open_page, screenshot  # noqa: F401 (browser is a fixture)
+from browser import PIXELS, open_page, screenshot
 from helpers import ASSETS
 from tweenkit import formats
 

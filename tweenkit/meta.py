@@ -19,7 +19,8 @@ class BvhLayout:
     channels : per joint, its CHANNELS names in file order.
     frame_time : the ``Frame Time:`` text as the file wrote it.
     euler_reference : (T, J, 3) degrees, the angles as read (in each joint's channel order),
-        or interpolated between keys after a completion; the writer stays near them.
+        or after a completion the keys' angles interpolated between them (a
+        ``timeline.BetweenKeys``, sliced by frames like an array); the writer stays near them.
     euler_wrapped : every angle of the file lies in [-180, 180] (written the same way).
     euler_start : (J, 3) the first frame's angles, to start unwrapped angles at the same turn.
     """

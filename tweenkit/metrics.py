@@ -19,6 +19,8 @@ from typing import Iterable
 
 import numpy as np
 
+from tweenkit.timeline import blocks
+
 
 @dataclass
 class PositionStats:
@@ -30,12 +32,16 @@ class PositionStats:
 
     @classmethod
     def of(cls, global_positions: np.ndarray, source: str = "clip") -> "PositionStats":
-        """Statistics of one clip. A coordinate that barely moves in it (a foot planted
-        flat for the whole clip has a height std of 1e-5 cm) would dominate L2P, so each
-        std is floored at the clip's median std."""
+        """Statistics of one clip's global positions (..., J, 3)."""
         flat = global_positions.reshape(-1, *global_positions.shape[-2:])
-        std = flat.std(axis=0)
-        return cls(flat.mean(axis=0), np.maximum(std, np.median(std)), source)
+        return cls.floored(flat.mean(axis=0), flat.std(axis=0), source)
+
+    @classmethod
+    def floored(cls, mean: np.ndarray, std: np.ndarray, source: str = "clip") -> "PositionStats":
+        """A clip's mean and std, each std floored at the clip's median std: a coordinate that barely
+        moves in it (a foot planted flat for the whole clip has a height std of 1e-5 cm) would
+        otherwise dominate L2P."""
+        return cls(mean, np.maximum(std, np.median(std)), source)
 
     def normalize(self, x: np.ndarray) -> np.ndarray:
         return (x - self.mean) / np.where(self.std > 1e-8, self.std, 1.0)
@@ -89,17 +95,14 @@ def npss(gt_global_rot: np.ndarray, pred_global_rot: np.ndarray) -> float:
     return float(np.average(emd, weights=weight)) if weight.sum() > 0 else 0.0
 
 
-def npss_ragged(gt_runs: Iterable[np.ndarray], pred_runs: Iterable[np.ndarray]) -> float:
-    """NPSS over sequences of different lengths: each run ``(T_i, J, 4)`` is one sequence, weights pooled."""
-    emds, weights = [], []
-    for g, p in zip(gt_runs, pred_runs):
-        e, w = npss_terms(g.reshape(1, len(g), -1), p.reshape(1, len(p), -1))
-        emds.append(e.ravel())
-        weights.append(w.ravel())
-    if not emds:
-        return 0.0
-    w = np.concatenate(weights)
-    return float(np.average(np.concatenate(emds), weights=w)) if w.sum() > 0 else 0.0
+def npss_of_terms(terms: Iterable[tuple[np.ndarray, np.ndarray]]) -> float:
+    """NPSS from the (EMD, weight) pairs :func:`npss_terms` gave for each sequence, weights pooled
+    (a running sum: ``terms`` may be a generator over any number of sequences)."""
+    weighted = total = 0.0
+    for e, w in terms:
+        weighted += float(np.sum(e * w))
+        total += float(np.sum(w))
+    return weighted / total if total > 0 else 0.0
 
 
 # --- checks without ground truth ------------------------------------------------------
@@ -145,7 +148,15 @@ def jerk(global_pos: np.ndarray, fps: float, frames: np.ndarray | None = None) -
     """Mean magnitude of the third time derivative of joint positions (units / s^3)."""
     if global_pos.shape[0] < 4:
         return 0.0
-    j = np.linalg.norm(np.diff(global_pos, n=3, axis=0), axis=-1) * fps**3  # (T-3, J)
+    return jerk_of(np.linalg.norm(np.diff(global_pos, n=3, axis=0), axis=-1), fps, frames)
+
+
+def jerk_of(third_differences: np.ndarray, fps: float, frames: np.ndarray | None = None) -> float:
+    """:func:`jerk` from the norms of the positions' third differences, (T-3, J), or their mean over
+    the joints, (T-3,): every frame has all joints, so the mean is the same."""
+    j = third_differences * fps**3
+    if len(j) == 0:
+        return 0.0
     if frames is not None:
         sel = np.zeros(len(j), dtype=bool)
         sel[np.clip(frames - 2, 0, len(j) - 1)] = True
@@ -153,19 +164,23 @@ def jerk(global_pos: np.ndarray, fps: float, frames: np.ndarray | None = None) -
     return float(j.mean()) if j.size else 0.0
 
 
-def bone_length_drift(global_pos: np.ndarray, parents: np.ndarray, key_frames: np.ndarray, frames: np.ndarray) -> float:
-    """Largest relative change, over ``frames``, of a bone that is rigid across the key frames.
+def bone_lengths(global_pos: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """The length of every bone (from each non-first joint to its parent) per frame: (T, J-1)."""
+    return np.linalg.norm(global_pos[:, 1:] - global_pos[:, parents[1:]], axis=-1)
+
+
+def bone_length_drift(lengths: np.ndarray, key_frames: np.ndarray, frames: np.ndarray) -> float:
+    """Largest relative change, over ``frames``, of a bone that is rigid across the key frames
+    (``lengths`` from :func:`bone_lengths`).
 
     A bone counts as rigid when its length varies by under 1% over the keys (bones that
     carry a trajectory, such as an extra root above the hips, are left out).
     """
     if len(frames) == 0 or len(key_frames) == 0:
         return 0.0
-    child = np.arange(1, len(parents))
-    lengths = np.linalg.norm(global_pos[:, child] - global_pos[:, parents[1:]], axis=-1)  # (T, J-1)
     at_keys = lengths[key_frames]
     ref = at_keys.mean(axis=0)
     rigid = (ref > 1e-6) & (at_keys.std(axis=0) < 0.01 * np.maximum(ref, 1e-6))
     if not rigid.any():
         return 0.0
-    return float(np.max(np.abs(lengths[frames][:, rigid] - ref[rigid]) / ref[rigid]))
+    return max(float(np.max(np.abs(lengths[frames[b]][:, rigid] - ref[rigid]) / ref[rigid])) for b in blocks(len(frames)))

@@ -16,16 +16,17 @@ import numpy as np
 
 from tweenkit import formats, metrics, quat
 from tweenkit.atomic import together, write_json, write_text
-from tweenkit.clip import Clip, forward_kinematics, forward_kinematics_blocks
+from tweenkit.clip import Clip, forward_kinematics
 from tweenkit.errors import FormatError, RetargetError, UsageError, about
 from tweenkit.formats import ReadOptions, WriteOptions
 from tweenkit.keys import KeySpec
 from tweenkit.meta import BvhLayout
 from tweenkit.methods import Keyframes, Method, get_method
 from tweenkit.methods.baselines import Slerp
+from tweenkit.report import completion_report, feet_and_up
 from tweenkit.report_html import Sheet, report_page
 from tweenkit.retarget import Retargeter, retargeter_for, skeleton_retargeter
-from tweenkit.timeline import blocks, key_output_frames, segments
+from tweenkit.timeline import BetweenKeys, key_output_frames
 
 
 KEY_SNAP_S = 1e-4  # seconds: closer than this to a key, a new frame would be a duplicate of it
@@ -246,85 +247,20 @@ def complete_clip(
 
 
 def _bvh_reference(layout: BvhLayout, key_idx: np.ndarray, key_times: np.ndarray, times: np.ndarray) -> BvhLayout:
-    """Euler angles the BVH writer should stay near: the keys' own values, interpolated between keys."""
+    """Euler angles the BVH writer should stay near: the keys' own values, interpolated between keys
+    (worked out a block at a time as the writer asks for them)."""
     ref = layout.euler_reference
     if ref is None:
         return layout
-    ref_k = ref[key_idx]
-    i, a = segments(key_times, times)
-    interp = ref_k[i] + a[:, None, None] * (ref_k[np.minimum(i + 1, len(ref_k) - 1)] - ref_k[i])
-    return layout.replace(euler_reference=interp)
+    return layout.replace(euler_reference=BetweenKeys(np.asarray(ref[key_idx]), key_times, times))
 
 
 def report(result: Completion, stats: metrics.PositionStats | None = None) -> dict[str, Any]:
-    """Metrics of a completion: benchmark metrics against the ground truth when there is one, and checks.
-    Global transforms are float32, made a block of frames at a time (a long clip's report stays small)."""
+    """Metrics of a completion (:func:`tweenkit.report.completion_report`) under its summary."""
     out = result.clip
-    sk = out.skeleton
-    p_grot, g_pos = global_transforms(out)
-    feet, up = feet_and_up(out)
-    height = _character_size(g_pos, up)
-    rep: dict[str, Any] = {
-        "method": result.method,
-        "frames": int(out.num_frames),
-        "keys": int(len(result.key_frames)),
-        "frames_generated": int(len(result.generated)),
-        "fps": float(out.fps),
-        "seconds": round(result.seconds, 4),
-    }
-    checks = {
-        "keyframe_error_deg": 0.0,
-        "bone_length_drift": metrics.bone_length_drift(g_pos, sk.parents, result.key_frames, result.generated),
-        "foot_sliding": metrics.foot_sliding(g_pos, feet, height, result.generated, up),
-        "jerk": metrics.jerk(g_pos, out.fps, result.generated),
-    }
-    gt = result.ground_truth
-    if gt is not None:
-        key = result.key_frames
-        a, b = out.rotations[key], gt.rotations[key]
-        same = np.all(a == b, axis=-1) | np.all(a == -b, axis=-1)  # bit for bit (the angle of equal quaternions carries float dust)
-        checks["keyframe_error_deg"] = float(np.where(same, 0.0, np.degrees(quat.angle(a, b))).max()) if len(key) else 0.0
-        if len(result.generated):
-            gt_grot, gt_gpos = global_transforms(gt)
-            stats = stats or metrics.PositionStats.of(gt_gpos, source="clip")
-            gen = result.generated
-            per_frame = {name: np.concatenate([fn(gen[b]) for b in blocks(len(gen))]) for name, fn in (
-                ("l2q", lambda f: metrics.l2q_frames(gt_grot[f], p_grot[f])),
-                ("l2p", lambda f: metrics.l2p_frames(gt_gpos[f], g_pos[f], stats)),
-                ("position_error", lambda f: np.linalg.norm(g_pos[f] - gt_gpos[f], axis=-1).mean(axis=-1)))}
-            rep.update({name: float(values.mean()) for name, values in per_frame.items()})
-            spans = metrics.runs(np.isin(np.arange(out.num_frames), gen))
-            rep["npss"] = metrics.npss_ragged((gt_grot[s] for s in spans), (p_grot[s] for s in spans))  # one span at a time
-            rep["stats_source"] = stats.source
-            checks["foot_sliding_ground_truth"] = metrics.foot_sliding(gt_gpos, feet, height, gen, up)
-    rep["checks"] = checks
-    return rep
-
-
-def global_transforms(clip: Clip) -> tuple[np.ndarray, np.ndarray]:
-    """A clip's global rotations (sign-continuous over time) and positions, float32."""
-    grot, gpos = forward_kinematics_blocks(clip.rotations, clip.positions, clip.skeleton.parents)
-    return quat.make_continuous(grot, in_place=True), gpos
-
-
-def feet_and_up(clip: Clip) -> tuple[list[int], int]:
-    """The clip's foot and toe joints and its up axis (1: Y, 2: Z): the retarget map's when one fits
-    (by name or by shape), else the joints named foot, toe or ankle, Y up."""
-    try:
-        rt = skeleton_retargeter(clip.skeleton, clip=clip)
-    except RetargetError:
-        return metrics.foot_joints(clip.skeleton.names), 1
-    names = clip.skeleton.names
-    feet = [rt.pairs[rt.target.index(n)] for n in ("LeftFoot", "LeftToe", "RightFoot", "RightToe") if rt.target.index(n) in rt.pairs]
-    return feet or metrics.foot_joints(names), 2 if rt.map.up == "Z" else 1
-
-
-def _character_size(global_pos: np.ndarray, up: int = 1) -> float:
-    """A length scale for contact thresholds: the character's tallest extent along ``up`` in the clip.
-
-    (Not the rest pose's extent: rigs such as Bandai-Namco's place the hips hundreds of cm from an
-    extra root in their rest offsets.)"""
-    return float(max(np.ptp(global_pos[..., up], axis=-1).max(), 1e-6))
+    head = {"method": result.method, "frames": int(out.num_frames), "keys": int(len(result.key_frames)),
+            "frames_generated": int(len(result.generated)), "fps": float(out.fps), "seconds": round(result.seconds, 4)}
+    return {**head, **completion_report(out, result.key_frames, result.generated, result.ground_truth, stats)}
 
 
 def load_stats(path: str | Path) -> metrics.PositionStats:

@@ -22,7 +22,8 @@ from tweenkit.clip import Clip
 from tweenkit.errors import UsageError
 from tweenkit.formats.document import Document
 from tweenkit.keys import KeySpec
-from tweenkit.pipeline import Completion, complete_clip, feet_and_up
+from tweenkit.pipeline import Completion, complete_clip
+from tweenkit.report import feet_and_up
 from tweenkit.viewer import ViewClip, clip_data, encode_floats, with_errors
 
 DEFAULT_EVERY = 10

@@ -5,7 +5,7 @@ from typing import Iterator
 
 import numpy as np
 
-BLOCK_FRAMES = 8192  # frames a long clip is worked on at a time, so temporaries stay a few MB
+BLOCK_FRAMES = 2048  # frames a long clip is worked on at a time, so temporaries stay a few MB
 
 
 def blocks(n: int, size: int | None = None) -> Iterator[slice]:
@@ -33,3 +33,29 @@ def key_output_frames(key_times: np.ndarray, times: np.ndarray) -> np.ndarray:
     right = np.clip(np.searchsorted(times, key_times), 0, len(times) - 1)
     left = np.clip(right - 1, 0, len(times) - 1)
     return np.where(np.abs(times[left] - key_times) <= np.abs(times[right] - key_times), left, right)
+
+
+class BetweenKeys:
+    """Values linearly interpolated between keys, worked out only for the frames asked for (a long
+    clip's per-frame array is never made whole unless asked): ``obj[frames]`` or ``np.asarray(obj)``.
+
+    values : (K, ...) at ``key_times`` (K,); times : (T,) the frames' times."""
+
+    def __init__(self, values: np.ndarray, key_times: np.ndarray, times: np.ndarray):
+        self.values, self.key_times, self.times = values, key_times, times
+        self.shape = (len(times), *values.shape[1:])
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, frames) -> np.ndarray:
+        if isinstance(frames, tuple):  # frames first, then the rest
+            return self[frames[0]][(slice(None), *frames[1:])]
+        i, a = segments(self.key_times, np.atleast_1d(self.times[frames]))
+        v = self.values
+        out = v[i] + a.reshape(-1, *[1] * (v.ndim - 1)) * (v[np.minimum(i + 1, len(v) - 1)] - v[i])
+        return out if np.ndim(self.times[frames]) else out[0]
+
+    def __array__(self, dtype=None, copy=None) -> np.ndarray:
+        out = self[slice(None)]
+        return out.astype(dtype) if dtype is not None else out

@@ -25,7 +25,8 @@ from tweenkit.clip import Clip, forward_kinematics_blocks
 from tweenkit.errors import UsageError
 from tweenkit.keys import KeySpec
 from tweenkit.methods.baselines import ZeroVelocity
-from tweenkit.pipeline import complete_clip, feet_and_up
+from tweenkit.pipeline import complete_clip
+from tweenkit.report import feet_and_up
 
 COLORS = ["#4a5563", "#b0b6bf", "#2f7bd9", "#e0752d", "#2ca25f", "#9b59b6", "#c0392b", "#16a2b8"]
 CM_PER_M = 100.0

@@ -704,7 +704,7 @@ def _create(clip: Clip, tmp: Path, final: Path) -> None:
         entry: dict[str, Any] = {"layout": clip.meta.bvh.to_json()}
         euler = clip.meta.bvh.reference(clip.num_frames, J)
         if euler is not None:
-            entry["angles"] = add(euler.reshape(-1, 3).astype(np.float32), gl.VEC3)
+            entry["angles"] = add(np.asarray(euler).reshape(-1, 3).astype(np.float32), gl.VEC3)
         extras[BVH_EXTRAS_KEY] = entry
     doc.animations = [gl.Animation(name=clip.meta.name or "animation", samplers=samplers, channels=channels, extras=extras)]
     data = blob.padded()

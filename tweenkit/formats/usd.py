@@ -505,7 +505,7 @@ def _author_bvh_layout(prim, clip: Clip, codes: list[float]) -> None:
     if euler is None:
         return
     attr = prim.CreateAttribute(BVH_ANGLES_ATTR, Sdf.ValueTypeNames.Float3Array, custom=True)
-    for code, e in zip(codes, euler):
+    for code, e in zip(codes, np.asarray(euler)):
         attr.Set(Vt.Vec3fArray.FromNumpy(e.astype(np.float32)), Usd.TimeCode(code))
 
 

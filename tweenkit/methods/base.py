@@ -44,18 +44,19 @@ class Keyframes:
 
 
 def on_own_keys(fill):
-    """Decorates a baseline's ``fill``: each joint's rotation and translation are filled from their own keys only."""
+    """Decorates a baseline's ``fill``: each joint's rotation and translation are filled from their own keys
+    only. ``dtype`` is the result's float type (float32 where the result is only a starting point)."""
 
     @functools.wraps(fill)
-    def wrapped(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def wrapped(self, keys: Keyframes, times: np.ndarray, dtype=np.float64) -> tuple[np.ndarray, np.ndarray]:
         if (keys.mask is None or keys.mask.all()) and (keys.position_mask is None or keys.position_mask.all()):
-            return fill(self, keys, times)
+            return fill(self, keys, times, dtype)
         J = keys.rotations.shape[1]
-        rot, pos = np.empty((len(times), J, 4)), np.empty((len(times), J, 3))
+        rot, pos = np.empty((len(times), J, 4), dtype), np.empty((len(times), J, 3), dtype)
         for js, own in keys.joint_groups(keys.mask):
-            rot[:, js] = fill(self, own, times)[0]
+            rot[:, js] = fill(self, own, times, dtype)[0]
         for js, own in keys.joint_groups(keys.position_mask):
-            pos[:, js] = fill(self, own, times)[1]
+            pos[:, js] = fill(self, own, times, dtype)[1]
         return rot, pos
 
     return wrapped

@@ -25,9 +25,9 @@ class ZeroVelocity:
     needs_lafan1: bool = False
 
     @on_own_keys
-    def fill(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def fill(self, keys: Keyframes, times: np.ndarray, dtype=np.float64) -> tuple[np.ndarray, np.ndarray]:
         last = np.clip(np.searchsorted(keys.times, times + 1e-9, side="right") - 1, 0, len(keys.times) - 1)
-        return keys.rotations[last].copy(), keys.positions[last].copy()
+        return keys.rotations[last].astype(dtype), keys.positions[last].astype(dtype)
 
 
 class _Blending:
@@ -37,12 +37,12 @@ class _Blending:
         raise NotImplementedError
 
     @on_own_keys
-    def fill(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def fill(self, keys: Keyframes, times: np.ndarray, dtype=np.float64) -> tuple[np.ndarray, np.ndarray]:
         i, a = segments(keys.times, times)
         if len(keys.times) < 2:
-            return np.repeat(keys.rotations[:1], len(times), axis=0), _lerp_positions(keys, i, a)
+            return np.repeat(keys.rotations[:1], len(times), axis=0).astype(dtype), _lerp_positions(keys, i, a).astype(dtype)
         J = keys.rotations.shape[1]
-        rot, pos = np.empty((len(times), J, 4)), np.empty((len(times), J, 3))
+        rot, pos = np.empty((len(times), J, 4), dtype), np.empty((len(times), J, 3), dtype)
         for b in blocks(len(times)):  # a block at a time: a long clip's temporaries stay small
             weights = np.broadcast_to(a[b, None], (len(a[b]), J))
             rot[b] = self.blend(keys.rotations[i[b]], keys.rotations[i[b] + 1], weights)

@@ -20,7 +20,7 @@ from tweenkit import quat
 from tweenkit.methods.base import Keyframes
 from tweenkit.methods.baselines import Slerp
 from tweenkit.model.features import make_window, uncanonicalize
-from tweenkit.timeline import key_output_frames, segments
+from tweenkit.timeline import blocks, key_output_frames, segments
 
 CONTEXT = 10
 MAX_WINDOW = 100
@@ -70,6 +70,8 @@ class TwtrMethod:
         return q[:, trans_idx], out_pos
 
     def fill(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The frames at ``times``, float32 (the network's own precision, half the memory of a long
+        clip); the pipeline puts the user's keys back bit for bit."""
         if len(keys.times) < 2:
             return Slerp().fill(keys, times)
         grid = network_times(keys.times)
@@ -78,14 +80,18 @@ class TwtrMethod:
             return rot, pos
         i, a = segments(grid, times)  # holds the first and last key outside the key range
         j = np.minimum(i + 1, len(grid) - 1)
-        w = np.broadcast_to(a[:, None], (len(times), rot.shape[1]))
-        return quat.slerp(rot[i], rot[j], w), pos[i] + a[:, None, None] * (pos[j] - pos[i])
+        out_rot, out_pos = np.empty((len(times), *rot.shape[1:]), rot.dtype), np.empty((len(times), *pos.shape[1:]), pos.dtype)
+        for b in blocks(len(times)):  # from the network's rate to the file's, a block at a time
+            w = np.broadcast_to(a[b, None], (len(a[b]), rot.shape[1]))
+            out_rot[b] = quat.slerp(rot[i[b]], rot[j[b]], w)
+            out_pos[b] = pos[i[b]] + a[b, None, None] * (pos[j[b]] - pos[i[b]])
+        return out_rot, out_pos
 
     def _fill_on(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The network's frames at ``times``, a grid at its own rate with the keys on it."""
         kf = key_output_frames(keys.times, times)
         T, J = len(times), keys.rotations.shape[1]
-        rot, pos = Slerp().fill(keys, times)  # the starting point for every gap
+        rot, pos = Slerp().fill(keys, times, np.float32)  # the starting point for every gap (float32, as the network works)
         known = np.zeros(T, dtype=bool)
         known[kf] = True
         rot[kf], pos[kf] = keys.rotations, keys.positions
