@@ -141,3 +141,29 @@ def test_report_html_shows_stills_across_the_longest_gap_and_the_plots(cli, tmp_
     page.goto(page_path.as_uri())
     assert page.locator("table svg line").count() > 3 * len(heads) * 10  # the bones are drawn
     screenshot(page, "report_html")
+
+
+def test_a_gltf_skinned_mesh_follows_the_clip_as_three_js_plays_the_file(browser, cli, tmp_path):
+    """The page drives CesiumMan's skinned mesh from the clip tweenkit read; three.js's own
+    AnimationMixer playing the file's animation must put every bone in the same place."""
+    out = tmp_path / "cesium.html"
+    assert cli("view", ASSETS / "gltf" / "CesiumMan_embedded.gltf", "-o", out).exit_code == 0
+    page = open_page(browser, out.as_uri())
+    assert page.evaluate("window.tweenkit.player.views.map(v => !!v.mesh)") == [True]
+    gaps = page.evaluate("""async () => {
+        const t = window.tweenkit, p = t.player, v = p.views[0], THREE = t.THREE;
+        const ref = await t.loadMesh(t.decodeBytes(t.data.meshes[0]));
+        const byNode = new Map(); let i = 0; ref.scene.traverse(o => { if (ref.nodes[i] !== undefined) byNode.set(ref.nodes[i], o); i++; });
+        const mixer = new THREE.AnimationMixer(ref.scene); mixer.clipAction(ref.animations[0]).play();
+        const gaps = [];
+        for (const f of [0, 12, 30]) {
+          p.setFrame(f); mixer.setTime(f / v.clip.fps); ref.scene.updateMatrixWorld(true);
+          const a = new THREE.Vector3(), b = new THREE.Vector3(), qa = new THREE.Quaternion(), qb = new THREE.Quaternion(), s = new THREE.Vector3();
+          v.meshBones.forEach((bone, j) => { if (!bone) return;
+            bone.matrixWorld.decompose(a, qa, s); byNode.get(v.clip.nodes[j]).matrixWorld.decompose(b, qb, s);
+            gaps.push([a.sub(v.offset).distanceTo(b), qa.angleTo(qb)]); });
+        }
+        return gaps; }""")
+    assert len(gaps) > 30
+    assert max(g[0] for g in gaps) < 2e-3 and max(g[1] for g in gaps) < 5e-3, max(gaps)  # metres; radians (0.3 degrees)
+    screenshot(page, "view_skinned_mesh")

@@ -535,7 +535,7 @@ def view(
         else:
             from tweenkit import formats
 
-            shown = viewer.variants(formats.read(clips[0]), spec, [m for m in methods.split(",") if m], smooth, checkpoint)
+            shown = viewer.variants(formats.load(clips[0]), spec, [m for m in methods.split(",") if m], smooth, checkpoint)
         html = viewer.view_page(shown, title=f"tweenkit view: {', '.join(c.name for c in clips)}")
         if output is not None:
             if output.exists() and not force:

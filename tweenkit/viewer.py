@@ -23,6 +23,7 @@ import numpy as np
 from tweenkit import formats
 from tweenkit.clip import Clip, forward_kinematics_blocks
 from tweenkit.errors import UsageError
+from tweenkit.formats.document import Document
 from tweenkit.keys import KeySpec
 from tweenkit.methods.baselines import ZeroVelocity
 from tweenkit.pipeline import complete_clip
@@ -33,27 +34,56 @@ CM_PER_M = 100.0
 
 
 @dataclass
+class Mesh:
+    """A glTF file whose skinned mesh the page draws over a clip: the file's bytes and the glTF node
+    of each clip joint."""
+
+    data: bytes
+    nodes: list[int]
+
+
+@dataclass
 class ViewClip:
-    """One clip on the page: its label, the clip, its key frames and its per-frame error (cm) or None."""
+    """One clip on the page: its label, the clip, its key frames, its per-frame error (cm) or None,
+    and the skinned mesh it drives, if any."""
 
     label: str
     clip: Clip
     keys: np.ndarray
     error: np.ndarray | None = None
+    mesh: Mesh | None = None
+    y_up: bool = False  # known to be Y up (glTF and USD clips are); else the retarget map says
 
 
-def variants(clip: Clip, keys: KeySpec, methods: Sequence[str], smooth: int = 0,
+def stands_y_up(doc: Document) -> bool:
+    """Clips from glTF (Y up by the spec) and USD (turned Y up on reading) need no turning."""
+    return doc.format in ("gltf", "usd")
+
+
+def mesh_of(doc: Document) -> Mesh | None:
+    """The skinned mesh of a glTF document read from a .glb or a .gltf with its buffers inline (a
+    .gltf with files beside it is drawn as a skeleton only), else None."""
+    if doc.format != "gltf" or not doc.source.doc.get("meshes"):
+        return None
+    raw = doc.path.read_bytes()
+    inline = all(str(b.get("uri", "data:")).startswith("data:") for b in doc.source.doc.get("buffers", []))
+    return Mesh(raw, [int(n) for n in doc.source.joints]) if raw[:4] == b"glTF" or inline else None
+
+
+def variants(doc: Document, keys: KeySpec, methods: Sequence[str], smooth: int = 0,
              checkpoint: str | Path | None = None) -> list[ViewClip]:
-    """Ground truth, keys, each method and (with ``smooth``) the last method smoothed, as in the paper's figure 2."""
+    """Ground truth, keys, each method and (with ``smooth``) the last method smoothed, as in the paper's
+    figure 2, of the document's first clip (each with the document's skinned mesh, if it has one)."""
+    clip, look = doc.clips[0], {"mesh": mesh_of(doc), "y_up": stands_y_up(doc)}
     key_idx = keys.resolve(clip.num_frames)
     held = complete_clip(clip, key_idx, ZeroVelocity())
-    out = [ViewClip("ground truth", clip, held.key_frames), ViewClip("keys", held.clip, held.key_frames)]
+    out = [ViewClip("ground truth", clip, held.key_frames, **look), ViewClip("keys", held.clip, held.key_frames, **look)]
     for name in methods:
         done = complete_clip(clip, key_idx, name, checkpoint=checkpoint)
-        out.append(ViewClip(name, done.clip, done.key_frames))
+        out.append(ViewClip(name, done.clip, done.key_frames, **look))
     if smooth and methods:
         done = complete_clip(clip, key_idx, methods[-1], smooth=smooth, checkpoint=checkpoint)
-        out.append(ViewClip(f"{methods[-1]} smoothed ({smooth})", done.clip, done.key_frames))
+        out.append(ViewClip(f"{methods[-1]} smoothed ({smooth})", done.clip, done.key_frames, **look))
     return with_errors(out, clip)
 
 
@@ -72,18 +102,24 @@ def encode_floats(values: np.ndarray) -> str:
     return base64.b64encode(np.ascontiguousarray(values, dtype="<f4").tobytes()).decode("ascii")
 
 
-def clip_data(vc: ViewClip, color: str) -> dict[str, Any]:
-    """What the page needs of a clip: global joint positions in metres, Y up, and its frame rate."""
+def clip_data(vc: ViewClip, color: str, meshes: list[bytes] | None = None) -> dict[str, Any]:
+    """What the page needs of a clip: global joint positions in metres, Y up, and its frame rate; with
+    a mesh (its file added to ``meshes`` once), the global rotations and glTF nodes that drive it."""
     clip = vc.clip
-    _, pos = forward_kinematics_blocks(clip.rotations, clip.positions, clip.skeleton.parents)
-    if feet_and_up(clip)[1] == 2:  # a Z-up rig: turn it Y-up for the page
+    rot, pos = forward_kinematics_blocks(clip.rotations, clip.positions, clip.skeleton.parents)
+    if not vc.y_up and feet_and_up(clip)[1] == 2:  # a Z-up rig: turn it Y-up for the page
         pos = pos[..., [0, 2, 1]] * np.array([1, 1, -1], dtype=np.float32)
-    return {
+    data = {
         "label": vc.label, "color": color, "parents": [int(p) for p in clip.skeleton.parents],
         "fps": float(clip.fps), "frames": int(clip.num_frames), "joints": int(clip.skeleton.num_joints),
         "positions": encode_floats(pos / CM_PER_M), "keys": [int(k) for k in vc.keys],
         "error": encode_floats(vc.error / CM_PER_M) if vc.error is not None else None,
     }
+    if vc.mesh is not None and meshes is not None:  # glTF is Y up: its rotations go as they are
+        if vc.mesh.data not in meshes:
+            meshes.append(vc.mesh.data)
+        data |= {"mesh": meshes.index(vc.mesh.data), "nodes": vc.mesh.nodes, "rotations": encode_floats(rot)}
+    return data
 
 
 def script(name: str) -> str:
@@ -103,8 +139,10 @@ def page(title: str, bundle: str, data: dict[str, Any], panel: str = "") -> str:
 
 
 def view_page(clips: list[ViewClip], title: str = "tweenkit view") -> str:
-    """The page of ``tweenkit view`` for these clips."""
-    return page(title, "view", {"clips": [clip_data(vc, COLORS[i % len(COLORS)]) for i, vc in enumerate(clips)]})
+    """The page of ``tweenkit view`` for these clips (each glTF file inlined once)."""
+    meshes: list[bytes] = []
+    data = [clip_data(vc, COLORS[i % len(COLORS)], meshes) for i, vc in enumerate(clips)]
+    return page(title, "view", {"clips": data, "meshes": [base64.b64encode(m).decode("ascii") for m in meshes]})
 
 
 def load_clips(paths: Sequence[Path], ground_truth: Path | None = None) -> list[ViewClip]:
@@ -114,10 +152,12 @@ def load_clips(paths: Sequence[Path], ground_truth: Path | None = None) -> list[
         doc = formats.load(path)
         for clip in doc.clips:
             label = path.name + (f" ({clip.meta.name})" if len(doc.clips) > 1 and clip.meta.name else "")
-            out.append(ViewClip(label, clip, np.zeros(0, dtype=np.int64)))
+            out.append(ViewClip(label, clip, np.zeros(0, dtype=np.int64), mesh=mesh_of(doc), y_up=stands_y_up(doc)))
     if ground_truth is not None:
-        truth = formats.read(ground_truth)
-        out = with_errors([ViewClip(f"{ground_truth.name} (ground truth)", truth, np.zeros(0, dtype=np.int64))] + out, truth)
+        truth_doc = formats.load(ground_truth)
+        truth = truth_doc.clips[0]
+        out = with_errors([ViewClip(f"{ground_truth.name} (ground truth)", truth, np.zeros(0, dtype=np.int64),
+                                    mesh=mesh_of(truth_doc), y_up=stands_y_up(truth_doc))] + out, truth)
     return out
 
 

@@ -6,11 +6,25 @@
 // metres, Y up), keys: [frame...], error: Float32Array(frames) | null}.
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
+import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
+import * as SkeletonUtils from "three/addons/utils/SkeletonUtils.js";
+
+export function decodeBytes(b64) {
+  return Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+}
 
 export function decodeFloats(b64) {
-  if (!b64) return null;
-  const bytes = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
-  return new Float32Array(bytes.buffer);
+  return b64 ? new Float32Array(decodeBytes(b64).buffer) : null;
+}
+
+// A glTF file (bytes) parsed once; each clip that drives it gets a clone of its scene, with the
+// three.js object of every glTF node, in the same order as the original's traversal.
+export function loadMesh(bytes) {
+  return new Promise((resolve, reject) => new GLTFLoader().parse(bytes.buffer, "", (gltf) => {
+    const nodes = [];
+    gltf.scene.traverse((o) => nodes.push(gltf.parser.associations.get(o)?.nodes));
+    resolve({ scene: gltf.scene, nodes, animations: gltf.animations });
+  }, reject));
 }
 
 const UP = new THREE.Vector3(0, 1, 0);
@@ -37,6 +51,24 @@ class SkeletonView {
     this.q = new THREE.Quaternion();
   }
 
+  // Drive a skinned mesh: each bone's world matrix is set from the clip's global rotation and
+  // position, with the bone's world scale at rest (skinning then follows the bones).
+  attachMesh(mesh, scene) {
+    const copy = SkeletonUtils.clone(mesh.scene), byNode = new Map(), objects = [];
+    copy.traverse((o) => objects.push(o));
+    objects.forEach((o, i) => mesh.nodes[i] !== undefined && byNode.set(mesh.nodes[i], o));
+    copy.traverse((o) => {
+      if (o.isMesh) o.castShadow = true;
+    });
+    scene.add(copy);
+    copy.updateMatrixWorld(true);
+    this.mesh = copy;
+    this.meshBones = this.clip.nodes.map((n) => byNode.get(n) || null);
+    this.restScale = this.meshBones.map((b) => (b ? new THREE.Vector3().setFromMatrixScale(b.matrixWorld) : null));
+    for (const b of this.meshBones) if (b) b.matrixAutoUpdate = b.matrixWorldAutoUpdate = false;
+    this.rotations = this.clip.rotations;
+  }
+
   joint(frame, j, out) {
     const p = this.clip.positions, i = (frame * this.clip.joints + j) * 3;
     return out.set(p[i], p[i + 1], p[i + 2]).add(this.offset);
@@ -59,6 +91,15 @@ class SkeletonView {
     });
     this.joints.instanceMatrix.needsUpdate = true;
     this.limbs.instanceMatrix.needsUpdate = true;
+    if (this.mesh) {
+      const r = this.rotations, q = this.q;
+      this.meshBones.forEach((bone, j) => {
+        if (!bone) return;
+        const i = (f * this.clip.joints + j) * 4;
+        q.set(r[i + 1], r[i + 2], r[i + 3], r[i]); // stored w first
+        bone.matrixWorld.compose(this.joint(f, j, a), q, this.restScale[j]);
+      });
+    }
   }
 
   bounds() {
@@ -68,6 +109,7 @@ class SkeletonView {
   }
 
   dispose(scene) {
+    if (this.mesh) scene.remove(this.mesh);
     for (const mesh of [this.joints, this.limbs]) {
       scene.remove(mesh);
       mesh.geometry.dispose();
@@ -127,9 +169,10 @@ export class Player {
     this.renderer.setAnimationLoop((t) => this.tick(t));
   }
 
-  setClips(clips, frameCamera = true) {
+  setClips(clips, frameCamera = true, meshes = []) {
     for (const v of this.views) v.dispose(this.scene);
     this.views = clips.map((c) => new SkeletonView(c, this.scene, 0.025));
+    this.views.forEach((v) => v.clip.mesh !== undefined && meshes[v.clip.mesh] && v.attachMesh(meshes[v.clip.mesh], this.scene));
     this.frames = Math.max(1, ...clips.map((c) => c.frames));
     this.fps = clips[0]?.fps || 30;
     this.ui.scrub.max = String(this.frames - 1);
@@ -316,5 +359,5 @@ export class Player {
 }
 
 export function clipFromJson(c) {
-  return { ...c, positions: decodeFloats(c.positions), error: decodeFloats(c.error) };
+  return { ...c, positions: decodeFloats(c.positions), error: decodeFloats(c.error), rotations: decodeFloats(c.rotations) };
 }
