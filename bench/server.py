@@ -10,13 +10,10 @@ from __future__ import annotations
 
 import os
 import platform
-import socket
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
-import urllib.request
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -31,28 +28,13 @@ from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
 from tweenkit import formats  # noqa: E402
+from tweenkit.server import started  # noqa: E402
 
-EXE = Path(sys.executable).with_name("tweenkit")
 CLIP = SHARED / "assets" / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def main() -> None:
-    port = free_port()
-    url = f"http://127.0.0.1:{port}"
-    server = subprocess.Popen([str(EXE), "serve", "--port", str(port)], stderr=subprocess.DEVNULL)
-    try:
-        for _ in range(100):
-            try:
-                urllib.request.urlopen(url + "/api/health", timeout=1)
-                break
-            except OSError:
-                time.sleep(0.1)
+    with started() as (url, _):
         with tempfile.TemporaryDirectory() as tmp:
             clip = formats.read(CLIP)
             short = Path(tmp) / "walk300.bvh"
@@ -77,9 +59,6 @@ def main() -> None:
                 table.add_row(method, f"{alone:.2f}", f"{med:.2f}", f"{max(times):.2f}",
                               "yes" if all(c == 200 for c, _ in results) else "no", f"{med / alone:.1f}")
         Console().print(table)
-    finally:
-        server.terminate()
-        server.wait()
 
 
 if __name__ == "__main__":

@@ -1,10 +1,5 @@
 """The motion generator page of `tweenkit serve`, driven in Debian's Chromium against a real server."""
 import json
-import socket
-import subprocess
-import sys
-import time
-import urllib.request
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +8,7 @@ import pytest
 from browser import open_page, screenshot
 from helpers import ASSETS
 from tweenkit import formats
+from tweenkit.server import started
 
 MIXAMO = ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"
 
@@ -22,21 +18,8 @@ def server(tmp_path_factory):
     root = tmp_path_factory.mktemp("root")
     (root / "mocap").mkdir()
     (root / "mocap" / "walk.bvh").write_bytes(MIXAMO.read_bytes())
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    proc = subprocess.Popen([Path(sys.executable).with_name("tweenkit"), "serve", "--port", str(port), "--root", str(root)],
-                            stderr=subprocess.DEVNULL)
-    url = f"http://127.0.0.1:{port}"
-    for _ in range(150):
-        try:
-            urllib.request.urlopen(url + "/api/health", timeout=1)
-            break
-        except OSError:
-            time.sleep(0.1)
-    yield url
-    proc.terminate()
-    proc.wait(timeout=10)
+    with started("--root", str(root)) as (url, _):
+        yield url
 
 
 def open_clip(browser, server):

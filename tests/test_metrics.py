@@ -44,7 +44,10 @@ def test_l2q_l2p_npss_match_the_reference_definitions():
     assert abs(metrics.l2p(gt_x, pr_x, stats) - ref_l2p) < 1e-6
     assert abs(metrics.npss(gt_q, pr_q) - ref_npss) < 1e-6
     # Ragged runs of equal length reduce to the same number.
-    assert abs(metrics.npss_of_terms(metrics.npss_terms(g[None], p[None]) for g, p in zip(gt_q, pr_q)) - ref_npss) < 1e-6
+    pool = metrics.NpssPool()
+    for g, p in zip(gt_q, pr_q):
+        pool.add(g, p)
+    assert abs(pool.value() - ref_npss) < 1e-6
 
 
 def test_perfect_prediction_scores_zero():

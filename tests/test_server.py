@@ -118,29 +118,15 @@ def test_twenty_concurrent_requests_on_a_300_frame_clip(client, tmp_path):
     print(f"20 concurrent TWTR requests: median {statistics.median(t for _, t, _ in results):.2f} s")
 
 
-def test_tweenkit_serve_binds_localhost_and_answers(tmp_path):
-    import socket
+def test_tweenkit_serve_binds_localhost_and_answers():
     import subprocess
-    import sys
     import urllib.request
-    from pathlib import Path
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    exe = Path(sys.executable).with_name("tweenkit")
-    server = subprocess.Popen([exe, "serve", "--port", str(port)], stderr=subprocess.PIPE, text=True)
-    try:
-        for _ in range(100):
-            try:
-                health = json.loads(urllib.request.urlopen(f"http://127.0.0.1:{port}/api/health", timeout=1).read())
-                break
-            except OSError:
-                time.sleep(0.1)
+    from tweenkit.server import started
+
+    with started(stderr=subprocess.PIPE) as (url, proc):
+        health = json.loads(urllib.request.urlopen(url + "/api/health", timeout=5).read())
         assert health["status"] == "ok"
-        docs = urllib.request.urlopen(f"http://127.0.0.1:{port}/docs", timeout=5).read().decode()
+        docs = urllib.request.urlopen(url + "/docs", timeout=5).read().decode()
         assert "swagger" in docs.lower()
-    finally:
-        server.terminate()
-        server.wait(timeout=10)
-    assert f"http://127.0.0.1:{port}" in server.stderr.read()
+    assert url in proc.stderr.read()

@@ -15,11 +15,8 @@ Arrays are ``(N, T, J, 4)`` / ``(N, T, J, 3)``: N sequences of T transition fram
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable
 
 import numpy as np
-
-from tweenkit.timeline import blocks
 
 
 @dataclass
@@ -95,14 +92,20 @@ def npss(gt_global_rot: np.ndarray, pred_global_rot: np.ndarray) -> float:
     return float(np.average(emd, weights=weight)) if weight.sum() > 0 else 0.0
 
 
-def npss_of_terms(terms: Iterable[tuple[np.ndarray, np.ndarray]]) -> float:
-    """NPSS from the (EMD, weight) pairs :func:`npss_terms` gave for each sequence, weights pooled
-    (a running sum: ``terms`` may be a generator over any number of sequences)."""
-    weighted = total = 0.0
-    for e, w in terms:
-        weighted += float(np.sum(e * w))
-        total += float(np.sum(w))
-    return weighted / total if total > 0 else 0.0
+class NpssPool:
+    """NPSS of many sequences, their weights pooled, added one sequence at a time (no list of them kept)."""
+
+    def __init__(self) -> None:
+        self.weighted = self.total = 0.0
+
+    def add(self, gt: np.ndarray, pred: np.ndarray) -> None:
+        """One sequence of ground truth and prediction, ``(T, ...)``."""
+        e, w = npss_terms(gt.reshape(1, len(gt), -1), pred.reshape(1, len(pred), -1))
+        self.weighted += float(np.sum(e * w))
+        self.total += float(np.sum(w))
+
+    def value(self) -> float:
+        return self.weighted / self.total if self.total > 0 else 0.0
 
 
 # --- checks without ground truth ------------------------------------------------------
@@ -169,18 +172,17 @@ def bone_lengths(global_pos: np.ndarray, parents: np.ndarray) -> np.ndarray:
     return np.linalg.norm(global_pos[:, 1:] - global_pos[:, parents[1:]], axis=-1)
 
 
-def bone_length_drift(lengths: np.ndarray, key_frames: np.ndarray, frames: np.ndarray) -> float:
-    """Largest relative change, over ``frames``, of a bone that is rigid across the key frames
-    (``lengths`` from :func:`bone_lengths`).
+def rigid_bones(key_lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each bone's mean length over the key frames (``key_lengths`` (K, J-1) from :func:`bone_lengths`),
+    and which bones are rigid: their length varies by under 1% over the keys (bones that carry a
+    trajectory, such as an extra root above the hips, are left out)."""
+    ref = key_lengths.mean(axis=0)
+    return ref, (ref > 1e-6) & (key_lengths.std(axis=0) < 0.01 * np.maximum(ref, 1e-6))
 
-    A bone counts as rigid when its length varies by under 1% over the keys (bones that
-    carry a trajectory, such as an extra root above the hips, are left out).
-    """
-    if len(frames) == 0 or len(key_frames) == 0:
+
+def bone_length_drift(lengths: np.ndarray, ref: np.ndarray, rigid: np.ndarray) -> float:
+    """Largest relative change, over the frames of ``lengths`` (n, J-1), of a rigid bone from its
+    length at the keys (:func:`rigid_bones`)."""
+    if not len(lengths) or not rigid.any():
         return 0.0
-    at_keys = lengths[key_frames]
-    ref = at_keys.mean(axis=0)
-    rigid = (ref > 1e-6) & (at_keys.std(axis=0) < 0.01 * np.maximum(ref, 1e-6))
-    if not rigid.any():
-        return 0.0
-    return max(float(np.max(np.abs(lengths[frames[b]][:, rigid] - ref[rigid]) / ref[rigid])) for b in blocks(len(frames)))
+    return float(np.max(np.abs(lengths[:, rigid] - ref[rigid]) / ref[rigid]))

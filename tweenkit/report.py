@@ -29,43 +29,58 @@ def completion_report(out: Clip, key_frames: np.ndarray, generated: np.ndarray, 
     if gt is not None and stats is None:
         stats = position_stats(gt)
     J, F = out.skeleton.num_joints, list(range(len(feet)))
-    got = {"feet": np.empty((T, len(feet), 3), np.float32), "lengths": np.empty((T, J - 1), np.float32),
-           "extent": np.empty(T, np.float32), "third": np.empty(max(T - 3, 0), np.float32)}
+    got = {"feet": np.empty((T, len(feet), 3), np.float32), "extent": np.empty(T, np.float32),
+           "third": np.empty(max(T - 3, 0), np.float32)}
+    ref, rigid = metrics.rigid_bones(_key_bone_lengths(out, key_frames)) if len(key_frames) else (None, np.zeros(J - 1, bool))
+    drift = 0.0
     if gt is not None:
-        got |= {"feet_gt": np.empty((T, len(feet), 3), np.float32), "l2p": np.empty(len(generated)), "position_error": np.empty(len(generated))}
+        got |= {"feet_gt": np.empty((T, len(feet), 3), np.float32), "l2p": np.empty(len(generated), np.float32),
+                "position_error": np.empty(len(generated), np.float32), "l2q": np.empty(len(generated), np.float32)}
+    runs = _Runs()
     done = 0  # generated frames measured so far
-    for b in blocks(T):
-        pos = global_positions(out, slice(b.start, min(b.stop + 3, T)))  # 3 frames more for the third differences
-        own = pos[: b.stop - b.start]
+    truths = global_blocks(gt) if gt is not None else None
+    for b, rot, pos in global_blocks(out, extra=3):  # 3 frames more for the third differences
+        n = b.stop - b.start
+        own = pos[:n]
         got["feet"][b] = own[:, feet]
-        got["lengths"][b] = metrics.bone_lengths(own, out.skeleton.parents)
+        if mask[b].any() and rigid.any():
+            drift = max(drift, metrics.bone_length_drift(metrics.bone_lengths(own[mask[b]], out.skeleton.parents), ref, rigid))
         got["extent"][b] = np.ptp(own[..., up], axis=-1)
         if len(pos) >= 4:
-            third = np.linalg.norm(np.diff(pos, n=3, axis=0), axis=-1)[: b.stop - b.start].mean(axis=-1)  # over the joints
+            third = np.linalg.norm(np.diff(pos, n=3, axis=0), axis=-1)[:n].mean(axis=-1)  # over the joints
             got["third"][b.start : b.start + len(third)] = third
-        if gt is not None:
-            truth = global_positions(gt, b)
+        if truths is not None:
+            _, truth_rot, truth = next(truths)
             got["feet_gt"][b] = truth[:, feet]
             sel = mask[b]
-            n = int(sel.sum())
-            got["l2p"][done : done + n] = metrics.l2p_frames(truth[sel], own[sel], stats)
-            got["position_error"][done : done + n] = np.linalg.norm(own[sel] - truth[sel], axis=-1).mean(axis=-1)
-            done += n
+            k = slice(done, done + int(sel.sum()))
+            got["l2p"][k] = metrics.l2p_frames(truth[sel], own[sel], stats)
+            got["position_error"][k] = np.linalg.norm(own[sel] - truth[sel], axis=-1).mean(axis=-1)
+            got["l2q"][k] = metrics.l2q_frames(truth_rot[sel], rot[:n][sel])
+            runs.add(truth_rot, rot[:n], sel, b.stop < T and mask[b.stop])
+            done = k.stop
     height = float(max(got["extent"].max(initial=0.0), 1e-6))  # the character's tallest extent along up in the clip
     checks: dict[str, Any] = {
         "keyframe_error_deg": keyframe_error_deg(out, ground_truth, key_frames),
-        "bone_length_drift": metrics.bone_length_drift(got["lengths"], key_frames, generated),
+        "bone_length_drift": drift,
         "foot_sliding": metrics.foot_sliding(got["feet"], F, height, generated, up),
         "jerk": metrics.jerk_of(got["third"], out.fps, generated),
     }
     rep: dict[str, Any] = {}
     if gt is not None:
-        l2q, rep["npss"] = _rotation_metrics(gt, out, generated)
-        rep.update({"l2q": float(l2q.mean()), "l2p": float(got["l2p"].mean()),
+        rep["npss"] = runs.pool.value()
+        rep.update({"l2q": float(got["l2q"].mean()), "l2p": float(got["l2p"].mean()),
                     "position_error": float(got["position_error"].mean()), "stats_source": stats.source})
         checks["foot_sliding_ground_truth"] = metrics.foot_sliding(got["feet_gt"], F, height, generated, up)
     rep["checks"] = checks
     return rep
+
+
+def _key_bone_lengths(clip: Clip, key_frames: np.ndarray) -> np.ndarray:
+    """Bone lengths (K, J-1) at the key frames, a block of keys at a time."""
+    parents = clip.skeleton.parents
+    return np.concatenate([metrics.bone_lengths(forward_kinematics(clip.rotations[key_frames[b]], clip.positions[key_frames[b]], parents)[1], parents)
+                           for b in blocks(len(key_frames))])
 
 
 def keyframe_error_deg(out: Clip, ground_truth: Clip | None, key_frames: np.ndarray) -> float:
@@ -85,6 +100,22 @@ def global_positions(clip: Clip, frames: slice = slice(None)) -> np.ndarray:
     return forward_kinematics(clip.rotations[frames], clip.positions[frames], clip.skeleton.parents)[1].astype(np.float32)
 
 
+def global_blocks(clip: Clip, extra: int = 0) -> Iterator[tuple[slice, np.ndarray, np.ndarray]]:
+    """A clip's global rotations (sign-continuous over the whole clip) and positions, float32, a block
+    of frames at a time: (block, rotations, positions), each with ``extra`` frames past the block."""
+    last = None
+    for b in blocks(clip.num_frames):
+        frames = slice(b.start, min(b.stop + extra, clip.num_frames))
+        grot, gpos = forward_kinematics(clip.rotations[frames], clip.positions[frames], clip.skeleton.parents)
+        grot = grot.astype(np.float32)
+        if last is not None:  # go on from the last block's last frame
+            grot = quat.make_continuous(np.concatenate([last[None], grot]), in_place=True)[1:]
+        else:
+            quat.make_continuous(grot, in_place=True)
+        last = grot[b.stop - b.start - 1]
+        yield b, grot, gpos.astype(np.float32)
+
+
 def position_stats(clip: Clip) -> metrics.PositionStats:
     """:meth:`metrics.PositionStats.of` the clip's global positions, summed a block at a time
     (about the first frame, so the sums of squares keep their precision)."""
@@ -98,53 +129,41 @@ def position_stats(clip: Clip) -> metrics.PositionStats:
     return metrics.PositionStats.floored(origin + mean, np.sqrt(np.maximum(squares / n - mean**2, 0.0)))
 
 
-def global_rotation_blocks(clip: Clip) -> Iterator[tuple[slice, np.ndarray]]:
-    """A clip's global rotations, float32 and sign-continuous over the whole clip, a block of frames at a time."""
-    last = None
-    for b in blocks(clip.num_frames):
-        grot = forward_kinematics(clip.rotations[b], clip.positions[b], clip.skeleton.parents)[0].astype(np.float32)
-        if last is not None:  # go on from the last block's last frame
-            grot = quat.make_continuous(np.concatenate([last[None], grot]), in_place=True)[1:]
-        last = quat.make_continuous(grot, in_place=True)[-1]
-        yield b, grot
+class _Runs:
+    """NPSS over each run of generated frames, fed a block of global rotations at a time (a run that
+    crosses blocks is put together first)."""
+
+    def __init__(self) -> None:
+        self.pool = metrics.NpssPool()
+        self.pending: tuple[list, list] = ([], [])
+
+    def add(self, gt: np.ndarray, out: np.ndarray, generated: np.ndarray, continues: bool) -> None:
+        """A block's rotations, which of its frames were generated, and whether the next block's first was."""
+        for run in metrics.runs(generated):
+            self.pending[0].append(gt[run])
+            self.pending[1].append(out[run])
+            if not (run[-1] == len(generated) - 1 and continues):  # the run ends here
+                self.pool.add(np.concatenate(self.pending[0]), np.concatenate(self.pending[1]))
+                self.pending = ([], [])
 
 
-def _generated_runs(gt: Clip, out: Clip, generated: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-    """Each run of generated frames' global rotations (ground truth, output), from rotations made a
-    block at a time (a run that crosses blocks is put together)."""
-    mask = np.zeros(out.num_frames, dtype=bool)
-    mask[generated] = True
-    pending: tuple[list, list] = ([], [])
-    for (b, g), (_, p) in zip(global_rotation_blocks(gt), global_rotation_blocks(out)):
-        inside = mask[b]
-        for run in metrics.runs(inside):
-            pending[0].append(g[run])
-            pending[1].append(p[run])
-            if not (run[-1] == len(inside) - 1 and b.stop < len(mask) and mask[b.stop]):  # the run ends here
-                yield np.concatenate(pending[0]), np.concatenate(pending[1])
-                pending = ([], [])
-
-
-def _rotation_metrics(gt: Clip, out: Clip, generated: np.ndarray) -> tuple[np.ndarray, float]:
-    """Per-frame L2Q of the generated frames (in frame order) and NPSS over the runs of them, a run at a time."""
-    l2q: list[np.ndarray] = []
-
-    def terms() -> Iterator[tuple[np.ndarray, np.ndarray]]:
-        for g, p in _generated_runs(gt, out, generated):
-            l2q.append(metrics.l2q_frames(g, p))
-            yield metrics.npss_terms(g.reshape(1, len(g), -1), p.reshape(1, len(p), -1))
-
-    npss = metrics.npss_of_terms(terms())
-    return np.concatenate(l2q) if l2q else np.zeros(0), npss
+_FEET: dict[tuple, tuple[list[int], int]] = {}  # per skeleton: a server or a batch measures the same rig again and again
 
 
 def feet_and_up(clip: Clip) -> tuple[list[int], int]:
     """The clip's foot and toe joints and its up axis (1: Y, 2: Z): the retarget map's when one fits
-    (by name or by shape), else the joints named foot, toe or ankle, Y up."""
-    try:
-        rmap = find_map(clip.skeleton, clip=clip)
-    except RetargetError:
-        return metrics.foot_joints(clip.skeleton.names), 1
-    joints = rmap.source_indices(clip.skeleton)  # LaFAN1 name -> joint index
-    feet = [joints[n] for n in ("LeftFoot", "LeftToe", "RightFoot", "RightToe") if n in joints]
-    return feet or metrics.foot_joints(clip.skeleton.names), 2 if rmap.up == "Z" else 1
+    (by name or by shape, judged on the first clip of the skeleton), else the joints named foot,
+    toe or ankle, Y up."""
+    sk = clip.skeleton
+    key = (tuple(sk.names), sk.parents.tobytes(), sk.offsets.tobytes())
+    if key not in _FEET:
+        if len(_FEET) > 256:
+            _FEET.clear()
+        try:
+            rmap = find_map(sk, clip=clip)
+            joints = rmap.source_indices(sk)  # LaFAN1 name -> joint index
+            feet = [joints[n] for n in ("LeftFoot", "LeftToe", "RightFoot", "RightToe") if n in joints]
+            _FEET[key] = feet or metrics.foot_joints(sk.names), 2 if rmap.up == "Z" else 1
+        except RetargetError:
+            _FEET[key] = metrics.foot_joints(sk.names), 1
+    return _FEET[key]

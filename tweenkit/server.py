@@ -23,10 +23,16 @@ from __future__ import annotations
 import json
 import re
 import shutil
+import socket
+import subprocess
+import sys
 import tempfile
+import time
+import urllib.request
+from contextlib import contextmanager
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Annotated, Any, Iterator, Optional
 
 from fastapi import FastAPI, File, Form, HTTPException, Request, UploadFile
 from fastapi.openapi.docs import get_swagger_ui_html
@@ -217,6 +223,31 @@ def _input(work: Path, file: UploadFile | None, path: str | None, root: Path | N
 
 
 GENERATOR_PANEL = (resources.files("tweenkit") / "web" / "generator.html").read_text(encoding="utf-8")
+
+
+@contextmanager
+def started(*options: str, stderr: int | None = subprocess.DEVNULL, wait_s: float = 30.0) -> Iterator[tuple[str, subprocess.Popen]]:
+    """A ``tweenkit serve`` process on 127.0.0.1 and a free port, for scripts and tests: yields its
+    URL (once ``/api/health`` answers) and the process, and stops it after the block."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen([sys.executable, "-m", "tweenkit.cli", "serve", "--port", str(port), *options], stderr=stderr, text=True)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + wait_s
+        while True:
+            try:
+                urllib.request.urlopen(url + "/api/health", timeout=1)
+                break
+            except OSError:
+                if time.monotonic() > deadline or proc.poll() is not None:
+                    raise RuntimeError(f"tweenkit serve did not start on {url}") from None
+                time.sleep(0.1)
+        yield url, proc
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
 
 
 def serve(host: str = "127.0.0.1", port: int = 8000, **options: Any) -> None:

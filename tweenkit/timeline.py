@@ -5,7 +5,7 @@ from typing import Iterator
 
 import numpy as np
 
-BLOCK_FRAMES = 2048  # frames a long clip is worked on at a time, so temporaries stay a few MB
+BLOCK_FRAMES = 1024  # frames a long clip is worked on at a time, so temporaries stay a few MB
 
 
 def blocks(n: int, size: int | None = None) -> Iterator[slice]:
