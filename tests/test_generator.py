@@ -124,3 +124,24 @@ def test_the_api_page_needs_nothing_from_outside(browser, server):
     assert "/api/complete" in page.locator(".swagger-ui").inner_text()
     assert not outside, outside
     screenshot(page, "api_docs")
+
+
+def test_add_a_key_and_drag_one_along_the_timeline(browser, server):
+    page = open_clip(browser, server)
+    go_to(page, 15)
+    page.locator("button.add-key").click()
+    assert 15 in page.evaluate("window.tweenkit.state.keys")
+    frames = page.evaluate("window.tweenkit.state.session.frames")
+    marker = page.locator('.key-marker[data-clip="0"][data-frame="30"]')
+    box, line = marker.bounding_box(), page.locator(".timeline").bounding_box()
+    target = 34  # drag the key at 30 to 34
+    x = line["x"] + target / (frames - 1) * line["width"]
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    page.mouse.down()
+    page.mouse.move(x, box["y"] + box["height"] / 2, steps=5)
+    page.mouse.up()
+    keys = page.evaluate("window.tweenkit.state.keys")
+    assert 30 not in keys and target in keys
+    assert page.evaluate(f"window.tweenkit.state.edits.has({target})")  # the key took its pose along
+    generate(page, 1)
+    assert page.evaluate("window.tweenkit.state.results[0].report.keys") == len(keys)
