@@ -147,16 +147,10 @@ def foot_sliding(global_pos: np.ndarray, feet: list[int], height: float, frames:
     return float(step[both].mean()) if both.any() else 0.0
 
 
-def jerk(global_pos: np.ndarray, fps: float, frames: np.ndarray | None = None) -> float:
-    """Mean magnitude of the third time derivative of joint positions (units / s^3)."""
-    if global_pos.shape[0] < 4:
-        return 0.0
-    return jerk_of(np.linalg.norm(np.diff(global_pos, n=3, axis=0), axis=-1), fps, frames)
-
-
-def jerk_of(third_differences: np.ndarray, fps: float, frames: np.ndarray | None = None) -> float:
-    """:func:`jerk` from the norms of the positions' third differences, (T-3, J), or their mean over
-    the joints, (T-3,): every frame has all joints, so the mean is the same."""
+def jerk(third_differences: np.ndarray, fps: float, frames: np.ndarray | None = None) -> float:
+    """Mean magnitude of the third time derivative of joint positions (units / s^3), from the norms
+    of the positions' third differences over frames, (T-3, J), or their mean over the joints,
+    (T-3,) (every frame has all joints, so the mean is the same); ``frames`` limits it to those."""
     j = third_differences * fps**3
     if len(j) == 0:
         return 0.0

@@ -64,7 +64,7 @@ def completion_report(out: Clip, key_frames: np.ndarray, generated: np.ndarray, 
         "keyframe_error_deg": keyframe_error_deg(out, ground_truth, key_frames),
         "bone_length_drift": drift,
         "foot_sliding": metrics.foot_sliding(got["feet"], F, height, generated, up),
-        "jerk": metrics.jerk_of(got["third"], out.fps, generated),
+        "jerk": metrics.jerk(got["third"], out.fps, generated),
     }
     rep: dict[str, Any] = {}
     if gt is not None:
