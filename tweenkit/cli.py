@@ -566,9 +566,9 @@ def serve(
     max_upload_mb: Annotated[float, typer.Option("--max-upload-mb", help="Largest upload accepted (a larger one gets 413).")] = 64.0,
     checkpoint: Checkpoint = None,
 ) -> None:
-    """Serve the HTTP API: POST /api/complete a clip, get it back completed (OpenAPI page at /docs).
+    """Serve the motion generator (the page at /: edit keys and key poses, generate, compare, undo, download) and the HTTP API (POST /api/complete; OpenAPI page at /docs).
 
-    Example: tweenkit serve --port 8000   then   curl -F file=@walk.bvh -F every=10 -o done.bvh http://127.0.0.1:8000/api/complete
+    Example: tweenkit serve --port 8000   then open http://127.0.0.1:8000/ , or   curl -F file=@walk.bvh -F every=10 -o done.bvh http://127.0.0.1:8000/api/complete
     """
 
     def body() -> None:
@@ -576,7 +576,7 @@ def serve(
 
         if root is not None and not root.is_dir():
             raise UsageError("not a folder", root)
-        print(f"tweenkit {__version__} serving on http://{host}:{port} (API page: http://{host}:{port}/docs; Ctrl-C stops)", file=sys.stderr)
+        print(f"tweenkit {__version__}: the motion generator on http://{host}:{port}/ (API page: http://{host}:{port}/docs; Ctrl-C stops)", file=sys.stderr)
         run_server(host, port, root=root, max_upload_mb=max_upload_mb, checkpoint=checkpoint)
 
     run(body)
