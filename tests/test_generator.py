@@ -7,7 +7,7 @@ import pytest
 
 from browser import open_page, screenshot
 from helpers import ASSETS
-from tweenkit import formats
+from tweenkit import formats, quat
 from tweenkit.server import started
 
 MIXAMO = ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"
@@ -100,6 +100,11 @@ def test_the_gizmo_rotates_a_key_joint(browser, server, tmp_path):
     assert np.hypot(after["x"] - before["x"], after["y"] - before["y"]) > 3
     assert page.evaluate("window.tweenkit.state.edits.has(30)")
     screenshot(page, "generator_gizmo")
+    generate(page, 1)
+    done, src = formats.read(download(page, tmp_path, "turned.bvh")), formats.read(MIXAMO)
+    turn = np.degrees(quat.angle(done.rotations[30, 1], src.rotations[30, 1]))
+    assert abs(turn - 40) < 0.5, turn  # the key's joint turned by the gizmo's 40 degrees, in the file
+    assert np.allclose(done.rotations[30, 2:], src.rotations[30, 2:], atol=1e-6)  # the joints below keep their own rotations
 
 
 def test_a_clip_under_the_servers_root_opens_by_path_and_the_report_downloads(browser, server, tmp_path):

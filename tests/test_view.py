@@ -167,3 +167,23 @@ def test_a_gltf_skinned_mesh_follows_the_clip_as_three_js_plays_the_file(browser
     assert len(gaps) > 30
     assert max(g[0] for g in gaps) < 2e-3 and max(g[1] for g in gaps) < 5e-3, max(gaps)  # metres; radians (0.3 degrees)
     screenshot(page, "view_skinned_mesh")
+
+
+def test_a_gltf_clip_is_shown_y_up_whatever_its_shape_suggests(monkeypatch):
+    """glTF is Y up by its spec: the page shows its clips as they are, even where the shape-based
+    map would call the rig Z up (Fox's Run), and the report measures foot heights along Y."""
+    import base64
+
+    from tweenkit.clip import forward_kinematics
+    from tweenkit.report import feet_and_up
+    from tweenkit.viewer import ViewClip, clip_data
+
+    from tweenkit import report
+
+    for clip in formats.load(ASSETS / "gltf" / "Fox.glb").clips:
+        monkeypatch.setattr(report, "_FEET", {})  # each clip judged on itself (Run's shape alone says Z up)
+        assert clip.meta.up == "Y" and feet_and_up(clip)[1] == 1
+        shown = clip_data(ViewClip(clip.meta.name, clip, np.zeros(0, dtype=np.int64)), "#000")
+        pos = np.frombuffer(base64.b64decode(shown["positions"]), "<f4").reshape(clip.num_frames, -1, 3)
+        expected = forward_kinematics(clip.rotations, clip.positions, clip.skeleton.parents)[1] / 100
+        assert np.allclose(pos, expected, atol=1e-4)

@@ -82,6 +82,8 @@ class ClipMeta:
     key_mask : per channel, which frames are each joint's own keys (None: every frame is every joint's).
     bvh : the BVH layout a clip read from BVH (or carried through USD/glTF) keeps.
     retarget_map : the name of the retarget map a LaFAN1 clip was made with.
+    up : "Y" where the format fixes the vertical axis (glTF by its spec, USD turned Y up on
+        reading, LaFAN1); None where the file does not say (BVH): the retarget map does.
     """
 
     name: str | None = None
@@ -90,6 +92,7 @@ class ClipMeta:
     key_mask: KeyMask | None = None
     bvh: BvhLayout | None = None
     retarget_map: str | None = None
+    up: str | None = None
 
     def replace(self, **changes: Any) -> "ClipMeta":
         return dataclasses.replace(self, **changes)

@@ -1,8 +1,8 @@
 """The metrics report of a completion, worked out a block of frames at a time.
 
 Global positions and rotations are made per block (float32) and reduced at once to what the
-metrics need: foot positions, bone lengths, third differences, per-frame errors, and each run
-of generated frames' rotations. A long clip's report then costs a few MB beside the clips.
+metrics need: foot positions, bone-length drift, third differences, per-frame errors, and each
+run of generated frames' rotations. A long clip's report then costs a few MB beside the clips.
 """
 from __future__ import annotations
 
@@ -153,9 +153,9 @@ _FEET: dict[tuple, tuple[list[int], int]] = {}  # per skeleton: a server or a ba
 def feet_and_up(clip: Clip) -> tuple[list[int], int]:
     """The clip's foot and toe joints and its up axis (1: Y, 2: Z): the retarget map's when one fits
     (by name or by shape, judged on the first clip of the skeleton), else the joints named foot,
-    toe or ankle, Y up."""
+    toe or ankle, Y up. A clip whose format fixes Y up (``clip.meta.up``) is Y up whatever the map says."""
     sk = clip.skeleton
-    key = (tuple(sk.names), sk.parents.tobytes(), sk.offsets.tobytes())
+    key = (tuple(sk.names), sk.parents.tobytes(), sk.offsets.tobytes(), clip.meta.up)
     if key not in _FEET:
         if len(_FEET) > 256:
             _FEET.clear()
@@ -163,7 +163,7 @@ def feet_and_up(clip: Clip) -> tuple[list[int], int]:
             rmap = find_map(sk, clip=clip)
             joints = rmap.source_indices(sk)  # LaFAN1 name -> joint index
             feet = [joints[n] for n in ("LeftFoot", "LeftToe", "RightFoot", "RightToe") if n in joints]
-            _FEET[key] = feet or metrics.foot_joints(sk.names), 2 if rmap.up == "Z" else 1
+            _FEET[key] = feet or metrics.foot_joints(sk.names), 2 if rmap.up == "Z" and clip.meta.up != "Y" else 1
         except RetargetError:
             _FEET[key] = metrics.foot_joints(sk.names), 1
     return _FEET[key]

@@ -143,7 +143,7 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
         work = Path(tempfile.mkdtemp(prefix="tweenkit-serve-"))
         try:
             source, name = _input(work, file, path, root, limit)
-            out = work / f"out_{name}"
+            out = work / f"out_{Path(name).name}"
             spec = KeySpec(keys=parse_keys(keys) if keys else None, every=every)
             result = complete_file(source, out, keys=spec, method=method or None, fps=fps, smooth=smooth,
                                    checkpoint=checkpoint, force=True)
@@ -185,15 +185,20 @@ def _file_answer(data: bytes, filename: str, report: dict[str, Any]) -> Response
     report = json.loads(json.dumps(report, default=str))
     return Response(data, media_type=MEDIA_TYPES.get(formats.extension(Path(filename)), "application/octet-stream"), headers={
         REPORT_HEADER: json.dumps(report, separators=(",", ":"), ensure_ascii=True),
-        "Content-Disposition": f'attachment; filename="{filename}"'})
+        "Content-Disposition": f'attachment; filename="{_safe(filename)}"'})
 
 
 def name_of(file: UploadFile | None, path: str | None) -> str:
-    """The name a request's clip goes by in messages, reports and the download (an upload's file name
-    with anything but letters, digits, '.', '-' and '_' made '_', so it is safe in a header and a path)."""
+    """The name a request's clip goes by in messages, reports and the download: a ``path`` as given,
+    an upload's file name made :func:`_safe`."""
     if file is None:
         return str(path)
-    return re.sub(r"[^A-Za-z0-9._-]", "_", Path(file.filename or "upload").name) or "upload"
+    return _safe(Path(file.filename or "upload").name) or "upload"
+
+
+def _safe(name: str) -> str:
+    """Anything but letters, digits, '.', '-' and '_' made '_' (safe in a header and a path)."""
+    return re.sub(r"[^A-Za-z0-9._-]", "_", name)
 
 
 def _input(work: Path, file: UploadFile | None, path: str | None, root: Path | None, limit: int) -> tuple[Path, str]:

@@ -24,7 +24,7 @@ from tweenkit.formats.document import Document
 from tweenkit.keys import KeySpec
 from tweenkit.pipeline import Completion, complete_clip
 from tweenkit.report import feet_and_up
-from tweenkit.viewer import ViewClip, clip_data, encode_floats, stands_y_up, with_errors
+from tweenkit.viewer import ViewClip, clip_data, encode_floats, with_errors
 
 DEFAULT_EVERY = 10
 MAX_SESSIONS = 16  # the oldest goes when a new one would pass this
@@ -53,7 +53,7 @@ class Session:
             "id": self.id, "name": self.name, "frames": int(c.num_frames), "fps": float(c.fps),
             "joints": c.skeleton.names, "parents": [int(p) for p in c.skeleton.parents],
             "rotations": encode_floats(c.rotations), "positions": encode_floats(c.positions),
-            "z_up": not stands_y_up(self.document) and feet_and_up(c)[1] == 2, "keys": [int(k) for k in self.keys],
+            "z_up": feet_and_up(c)[1] == 2, "keys": [int(k) for k in self.keys],
         }
 
     def generate(self, keys: list[int], method: str | None, smooth: int = 0,

@@ -45,9 +45,6 @@ class BetweenKeys:
         self.values, self.key_times, self.times = values, key_times, times
         self.shape = (len(times), *values.shape[1:])
 
-    def __len__(self) -> int:
-        return self.shape[0]
-
     def __getitem__(self, frames) -> np.ndarray:
         if isinstance(frames, tuple):  # frames first, then the rest
             return self[frames[0]][(slice(None), *frames[1:])]

@@ -52,12 +52,6 @@ class ViewClip:
     keys: np.ndarray
     error: np.ndarray | None = None
     mesh: Mesh | None = None
-    y_up: bool = False  # known to be Y up (glTF and USD clips are); else the retarget map says
-
-
-def stands_y_up(doc: Document) -> bool:
-    """Clips from glTF (Y up by the spec) and USD (turned Y up on reading) need no turning."""
-    return doc.format in ("gltf", "usd")
 
 
 def mesh_of(doc: Document) -> Mesh | None:
@@ -74,7 +68,7 @@ def variants(doc: Document, keys: KeySpec, methods: Sequence[str], smooth: int =
              checkpoint: str | Path | None = None) -> list[ViewClip]:
     """Ground truth, keys, each method and (with ``smooth``) the last method smoothed, as in the paper's
     figure 2, of the document's first clip (each with the document's skinned mesh, if it has one)."""
-    clip, look = doc.clips[0], {"mesh": mesh_of(doc), "y_up": stands_y_up(doc)}
+    clip, look = doc.clips[0], {"mesh": mesh_of(doc)}
     key_idx = keys.resolve(clip.num_frames)
     held = complete_clip(clip, key_idx, ZeroVelocity())
     out = [ViewClip("ground truth", clip, held.key_frames, **look), ViewClip("keys", held.clip, held.key_frames, **look)]
@@ -107,7 +101,7 @@ def clip_data(vc: ViewClip, color: str, meshes: list[bytes] | None = None) -> di
     a mesh (its file added to ``meshes`` once), the global rotations and glTF nodes that drive it."""
     clip = vc.clip
     rot, pos = forward_kinematics_blocks(clip.rotations, clip.positions, clip.skeleton.parents)
-    if not vc.y_up and feet_and_up(clip)[1] == 2:  # a Z-up rig: turn it Y-up for the page
+    if feet_and_up(clip)[1] == 2:  # a Z-up rig: turn it Y-up for the page
         pos = pos[..., [0, 2, 1]] * np.array([1, 1, -1], dtype=np.float32)
     data = {
         "label": vc.label, "color": color, "parents": [int(p) for p in clip.skeleton.parents],
@@ -152,12 +146,12 @@ def load_clips(paths: Sequence[Path], ground_truth: Path | None = None) -> list[
         doc = formats.load(path)
         for clip in doc.clips:
             label = path.name + (f" ({clip.meta.name})" if len(doc.clips) > 1 and clip.meta.name else "")
-            out.append(ViewClip(label, clip, np.zeros(0, dtype=np.int64), mesh=mesh_of(doc), y_up=stands_y_up(doc)))
+            out.append(ViewClip(label, clip, np.zeros(0, dtype=np.int64), mesh=mesh_of(doc)))
     if ground_truth is not None:
         truth_doc = formats.load(ground_truth)
         truth = truth_doc.clips[0]
         out = with_errors([ViewClip(f"{ground_truth.name} (ground truth)", truth, np.zeros(0, dtype=np.int64),
-                                    mesh=mesh_of(truth_doc), y_up=stands_y_up(truth_doc))] + out, truth)
+                                    mesh=mesh_of(truth_doc))] + out, truth)
     return out
 
 

@@ -410,7 +410,7 @@ def _clip_for_animation(src: GltfSource, a_index: int, names: list[str], parents
     if isinstance(carried, dict):
         angles = src.accessor(carried["angles"]) if isinstance(carried.get("angles"), int) else None
         bvh = BvhLayout.from_json(carried.get("layout"), J, angles.reshape(T, J, 3) if angles is not None and angles.shape == (T * J, 3) else None)
-    meta = ClipMeta(name=name, keyed=True, default_fps=DEFAULT_FPS, key_mask=KeyMask(**own), bvh=bvh)
+    meta = ClipMeta(name=name, keyed=True, default_fps=DEFAULT_FPS, key_mask=KeyMask(**own), bvh=bvh, up="Y")
     step = np.diff(times)
     fps = 1.0 / float(np.median(step)) if T > 1 else DEFAULT_FPS
     return Clip(skeleton, rot_c, pos_c, fps=fps, translated=translated, meta=meta, times=times), scales

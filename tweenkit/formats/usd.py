@@ -268,7 +268,7 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) ->
     times = np.asarray(codes, dtype=np.float64) / tcps
     anim_prim = anim_q.GetPrim() if anim_q else None
     meta = ClipMeta(name=anim_prim.GetName() if anim_prim else prim.GetName(), keyed=True, default_fps=tcps,
-                    bvh=_read_bvh_layout(prim, codes, J))
+                    bvh=_read_bvh_layout(prim, codes, J), up="Y")
     clip = Clip(sk, rot_c, pos_c, fps=tcps, translated=translated, meta=meta, times=times)
     animated = {}
     if anim_prim:

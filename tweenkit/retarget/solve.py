@@ -226,7 +226,7 @@ class Retargeter:
         positions = np.broadcast_to(self.target.offsets, (T, J, 3)).copy()
         positions[:, hips] = ps[:, self.pairs[hips]] * self.ratio
         local, _ = inverse_kinematics(gt, np.zeros((T, J, 3)), self.target.parents)
-        return Clip(self.target, quat.make_continuous(local), positions, fps=clip.fps, meta=ClipMeta(retarget_map=self.map.name), times=clip.times)
+        return Clip(self.target, quat.make_continuous(local), positions, fps=clip.fps, meta=ClipMeta(retarget_map=self.map.name, up="Y"), times=clip.times)
 
     # --- LaFAN1 -> source ----------------------------------------------------------
 
