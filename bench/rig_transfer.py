@@ -3,7 +3,10 @@
 Each clip goes Bandai-Namco -> LaFAN1 -> another rig (the rest skeleton of the first shared
 asset each shipped map fits by name), is completed there with TWTR and with SLERP from keys ``--every N``, and the
 ratio of their joint position errors is compared with the same ratio on the Bandai-Namco rig.
-A correct pipeline gives the same quality on every rig. The last column is the round trip
+A correct pipeline gives the same quality on every rig. The ratio is given three ways: over
+every joint of the rig (the report's ``position_error``: a rig with 30 finger joints weighs its
+hands 30 times), over the rig's joints a LaFAN1 joint maps to (the body every rig shares), and on
+LaFAN1 after the completed clip is retargeted back (what the network itself did). The last column is the round trip
 Bandai-Namco -> LaFAN1 -> rig -> LaFAN1: the largest difference of any LaFAN1 local rotation
 (degrees) over the joints the rig has.
 
@@ -57,6 +60,22 @@ def round_trip_error(lafan, rig_clip) -> float:
     return float(np.degrees(quat.angle(back.rotations[:, joints], lafan.rotations[:, joints])).max())
 
 
+def three_errors(done, source, lafan_truth) -> tuple[float, float, float]:
+    """Mean joint position error of a completion over the generated frames: every rig joint, the
+    mapped joints, and on LaFAN1 after retargeting the result back."""
+    gen = done.generated
+    rt = retargeter_for(source)
+    _, got = done.clip.global_transforms()
+    _, truth = source.global_transforms()
+    mapped = sorted(rt.pairs.values())
+    _, back = rt.to_lafan1(done.clip).global_transforms()
+
+    def err(a: np.ndarray, b: np.ndarray) -> float:
+        return float(np.linalg.norm(a[gen] - b[gen], axis=-1).mean())
+
+    return done.report["position_error"], err(got[:, mapped], truth[:, mapped]), err(back, lafan_truth)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--every", type=int, default=10)
@@ -67,31 +86,33 @@ def main() -> None:
     names = json.loads((SHARED / "data" / "bandai-namco-motion-2.split.json").read_text())["clips"]["test"][:: args.clips_step]
     twtr, slerp = get_method("twtr", args.checkpoint), get_method("slerp")
     rigs = shipped_rigs()
-    errors: dict[str, list[tuple[float, float]]] = {"bandai-namco": []}
+    errors: dict[str, list[list[float]]] = {"bandai-namco": []}  # per clip: twtr's three errors, then slerp's
     trips: dict[str, list[float]] = {}
     spec = KeySpec(every=args.every)
     with zipfile.ZipFile(SHARED / "data" / "bandai-namco-motion-2.zip") as z:
         for name in names:
             clip = parse_bvh(z.read(f"Bandai-Namco-Research-Motiondataset-2/data/{name}.bvh").decode(), name)
             lafan = retargeter_for(clip).to_lafan1(clip)
+            _, lafan_truth = lafan.global_transforms()
             for rig, source in [("bandai-namco", clip)] + [(m, onto_skeleton(lafan, sk, m)) for m, sk in rigs.items()]:
-                t = complete_clip(source, spec, twtr).report["position_error"]
-                s = complete_clip(source, spec, slerp).report["position_error"]
-                errors.setdefault(rig, []).append((t, s))
+                errors.setdefault(rig, []).append(
+                    [e for m in (twtr, slerp) for e in three_errors(complete_clip(source, spec, m), source, lafan_truth)])
                 if rig != "bandai-namco":
                     trips.setdefault(rig, []).append(round_trip_error(lafan, source))
-    base = np.array(errors["bandai-namco"])
-    base_ratio = float(base[:, 0].sum() / base[:, 1].sum())
-    table = Table(title=f"Rig transfer: {len(names)} Bandai-Namco test clips, keys every {args.every} ({platform.machine()})")
-    for col in ("rig", "twtr / slerp position error", "difference to Bandai-Namco", "round trip max deg"):
-        table.add_column(col, justify="right")
+    kinds = ("all joints", "mapped joints", "on LaFAN1")
+    ratios = {rig: np.array(e)[:, :3].sum(axis=0) / np.array(e)[:, 3:].sum(axis=0) for rig, e in errors.items()}  # twtr's three / slerp's
+    base = ratios["bandai-namco"]
+    table = Table(title=f"Rig transfer: {len(names)} Bandai-Namco test clips, keys every {args.every}, twtr / slerp position error ({platform.machine()})")
+    table.add_column("rig")
+    for k in kinds:
+        table.add_column(k, justify="right")
+        table.add_column("vs Bandai-Namco", justify="right")
+    table.add_column("round trip max deg", justify="right")
     out = {}
-    for rig, e in errors.items():
-        e = np.array(e)
-        ratio = float(e[:, 0].sum() / e[:, 1].sum())
+    for rig, r in ratios.items():
         trip = max(trips[rig]) if rig in trips else 0.0
-        out[rig] = {"ratio": ratio, "difference": ratio - base_ratio, "round_trip_deg": trip}
-        table.add_row(rig, f"{ratio:.3f}", f"{ratio - base_ratio:+.3f}", "-" if rig not in trips else f"{trip:.2e}")
+        out[rig] = {**{k: {"ratio": float(r[i]), "difference": float(r[i] - base[i])} for i, k in enumerate(kinds)}, "round_trip_deg": trip}
+        table.add_row(rig, *[x for i in range(3) for x in (f"{r[i]:.3f}", f"{r[i] - base[i]:+.3f}")], "-" if rig not in trips else f"{trip:.2e}")
     Console().print(table)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))

@@ -2,7 +2,9 @@
 
 Each clip is first resampled to 30 fps (SLERP through every frame, as `complete --method slerp
 --fps 30` does), kept when it has at least 60 frames, then completed from keys every 5, 10,
-15 and 30 frames by both methods on its own skeleton (TWTR retargets to LaFAN1 and back).
+15 and 30 frames on its own skeleton by TWTR (which retargets to LaFAN1 and back), by SLERP,
+the ratio's baseline, and by the cubic baseline, the curves TWTR's input is filled with (so
+the table shows what the network adds to them).
 Figures are the report's: ``position_error`` (mean joint position error over the generated
 frames, the clip's units) and ``checks.foot_sliding``. None of these files is used in training.
 
@@ -54,7 +56,7 @@ def main() -> None:
     ap.add_argument("--checkpoint", default=None)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    methods = {"twtr": get_method("twtr", args.checkpoint), "slerp": get_method("slerp")}
+    methods = {"twtr": get_method("twtr", args.checkpoint), "slerp": get_method("slerp"), "cubic": get_method("cubic")}
     rows = []
     for name, rmap, clip in clips_at_30_fps(SHARED / "assets" / "bvh"):
         size = float(np.ptp(clip.global_transforms()[1].reshape(-1, 3), axis=0).max())
@@ -64,19 +66,20 @@ def main() -> None:
                          **{f"error_{m}": r["position_error"] for m, r in reps.items()},
                          **{f"sliding_{m}": r["checks"]["foot_sliding"] for m, r in reps.items()}})
     table = Table(title=f"TWTR vs SLERP on the shared BVH characters at 30 fps ({platform.machine()}, {len(rows)} runs)")
-    for col in ("clip", "map", "frames", "every", "error twtr", "error slerp", "ratio", "sliding twtr", "sliding slerp"):
+    for col in ("clip", "map", "frames", "every", "error twtr", "error slerp", "ratio", "cubic / slerp", "sliding twtr", "sliding slerp"):
         table.add_column(col, justify="right")
     # The frames between keys already a SLERP of them (an "edited keyframes" file): nothing to judge.
     excluded = sorted({(r["clip"], r["every"]) for r in rows if r["error_slerp"] < 1e-3 * r["size"]})
     rows = [r for r in rows if (r["clip"], r["every"]) not in excluded]
     for r in rows:
-        r["ratio"] = r["error_twtr"] / r["error_slerp"]
+        r["ratio"], r["cubic_ratio"] = r["error_twtr"] / r["error_slerp"], r["error_cubic"] / r["error_slerp"]
         table.add_row(r["clip"][:34], r["map"], str(r["frames"]), str(r["every"]), f"{r['error_twtr']:.3g}", f"{r['error_slerp']:.3g}",
-                      f"{r['ratio']:.2f}", f"{r['sliding_twtr']:.3g}", f"{r['sliding_slerp']:.3g}")
+                      f"{r['ratio']:.2f}", f"{r['cubic_ratio']:.2f}", f"{r['sliding_twtr']:.3g}", f"{r['sliding_slerp']:.3g}")
     Console(width=160).print(table)
     ratios = np.array([r["ratio"] for r in rows])
     summary = {"runs": len(rows), "clips": len({r["clip"] for r in rows}), "excluded (SLERP error < 0.1% of the size)": excluded,
                "geomean_ratio": float(np.exp(np.log(ratios).mean())),
+               "geomean_cubic_ratio": float(np.exp(np.log([r["cubic_ratio"] for r in rows]).mean())),
                "twtr_better": int((ratios < 1).sum()),
                "sliding_no_worse": int(sum(r["sliding_twtr"] <= r["sliding_slerp"] for r in rows)),
                "geomean_by_spacing": {e: float(np.exp(np.log([r["ratio"] for r in rows if r["every"] == e]).mean())) for e in SPACINGS}}

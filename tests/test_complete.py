@@ -60,7 +60,7 @@ def test_sparse_keyframes_file_resampled_to_30_fps(cli, tmp_path):
     assert step <= key_step / 30 * 2 + 1e-6
 
 
-@pytest.mark.parametrize("method", ["zerovel", "lerp", "slerp"])
+@pytest.mark.parametrize("method", ["zerovel", "lerp", "slerp", "cubic"])
 def test_every_method_keeps_keys_exact(method, cli, bandai_clips, tmp_path):
     src = bandai_clips[0]
     out = tmp_path / "o.bvh"
@@ -72,7 +72,7 @@ def test_every_method_keeps_keys_exact(method, cli, bandai_clips, tmp_path):
     assert np.abs(b[8:40] - a[8:40]).max() > 1e-2  # the in-betweens were generated, not copied from the input
     if method == "zerovel":
         assert np.abs(b[8:40] - b[7]).max() < 1e-4
-    else:  # both interpolate the root's translation linearly between its keys
+    elif method in ("lerp", "slerp"):  # both interpolate the root's translation linearly between its keys
         assert np.abs(b[23, :3] - (a[7, :3] + (23 - 7) / (40 - 7) * (a[40, :3] - a[7, :3]))).max() < 1e-4
 
 

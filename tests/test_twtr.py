@@ -194,6 +194,28 @@ def test_training_resumes_from_its_checkpoint(lafan_small, tmp_path, monkeypatch
     assert (out / "model.safetensors").read_bytes() != weights
 
 
+def test_a_new_run_starts_from_the_weights_init_names(lafan_small, tmp_path, monkeypatch):
+    from safetensors.torch import load_file
+
+    from tweenkit.errors import UsageError
+    from tweenkit.tasks.train import TrainConfig, train
+
+    monkeypatch.setenv("TWEENKIT_CACHE", str(lafan_small.parent / "cache"))
+    cfg_path = tmp_path / "tiny.toml"
+    cfg_path.write_text(TINY_TOML)
+    cfg = TrainConfig.from_file(cfg_path)
+    train(lafan_small, None, tmp_path / "first", cfg, workers=1)
+    cfg.lr, cfg.seed = 0.0, 7  # no update: the second run's weights are the first's, not a fresh draw
+    cfg.model.interpolation = "cubic"  # fine-tuning may change what the input is filled with
+    train(lafan_small, None, tmp_path / "second", cfg, workers=1, init=tmp_path / "first")
+    a, b = (load_file(str(tmp_path / d / "model.safetensors")) for d in ("first", "second"))
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    assert json.loads((tmp_path / "second" / "config.json").read_text())["model"]["interpolation"] == "cubic"
+    cfg.model.embed_q = 8
+    with pytest.raises(UsageError, match="do not fit"):
+        train(lafan_small, None, tmp_path / "third", cfg, workers=1, init=tmp_path / "first")
+
+
 def test_a_120_fps_clip_gives_the_same_twtr_result_as_its_30_fps_version():
     """The network runs at its 30 fps training rate whatever the file's: keys every 40 frames at 120 fps
     are the same 10-frame gaps to it as keys every 10 at 30 fps."""

@@ -211,7 +211,7 @@ def run_batch(task: str, inputs: list[Path], output: Path | None, batch: dict, o
 def complete(
     inputs: Inputs,
     output: Output,
-    method: Annotated[Optional[str], typer.Option("--method", "-m", help="zerovel, lerp, slerp, twtr, or auto: twtr where a retarget map fits and it beats slerp on the clip's own held-out keys, else slerp (said on stderr). Default: slerp.")] = None,
+    method: Annotated[Optional[str], typer.Option("--method", "-m", help="zerovel, lerp, slerp, cubic, twtr, or auto: twtr where a retarget map fits and it beats slerp on the clip's own held-out keys, else slerp (said on stderr). Default: slerp.")] = None,
     keys: Annotated[Optional[str], typer.Option("--keys", help="Key frame indices, e.g. 0,15,30 (USD/glTF: every sample is a key unless this says otherwise).")] = None,
     every: Annotated[Optional[int], typer.Option("--every", help="Every Nth frame is a key, plus the last.")] = None,
     context: Annotated[Optional[int], typer.Option("--context", help="Benchmark style: K context keys ...")] = None,
@@ -481,6 +481,7 @@ def train(
     split: Split = None,
     config: Annotated[Optional[Path], typer.Option("--config", help="TOML with [train], [model], [mix] and [augment] settings.")] = None,
     steps: Annotated[Optional[int], typer.Option("--steps", help="Override the number of training steps.")] = None,
+    init: Annotated[Optional[Path], typer.Option("--init", help="Start a new run from this checkpoint's weights (fine-tuning); ignored when resuming.")] = None,
     workers: Workers = 2,
 ) -> None:
     """Train TWTR (resumable; CUDA when present; DDP under torchrun).
@@ -495,7 +496,7 @@ def train(
         if steps is not None:
             cfg.steps = steps
         with _progress() as update:
-            last = do_train(data, split, output, cfg, lambda s, n, rec: update("training", s, n), workers=workers)
+            last = do_train(data, split, output, cfg, lambda s, n, rec: update("training", s, n), workers=workers, init=init)
         shown = ", ".join(f"{k} {v:.4g}" for k, v in last.items() if isinstance(v, float))
         say(f"{output}: step {last.get('step')}: {shown}")
 

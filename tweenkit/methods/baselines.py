@@ -1,11 +1,11 @@
-"""The interpolation baselines: zero velocity, LERP and SLERP, vectorised over frames and joints."""
+"""The interpolation baselines: zero velocity, LERP, SLERP and cubic, vectorised over frames and joints."""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from tweenkit import quat
+from tweenkit import hermite, quat
 from tweenkit.methods.base import Keyframes, on_own_keys
 from tweenkit.timeline import blocks, segments
 
@@ -71,3 +71,29 @@ class Slerp(_Blending):
 
     def blend(self, q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:
         return quat.slerp(q0, q1, a)
+
+
+@dataclass
+class Cubic:
+    """Rotations and translations on cubic Hermite curves through the keys (Bessel tangents,
+    :mod:`tweenkit.hermite`): SLERP's path bent to carry each key's velocity through it."""
+
+    name: str = "cubic"
+    needs_lafan1: bool = False
+
+    @on_own_keys
+    def fill(self, keys: Keyframes, times: np.ndarray, dtype=np.float64) -> tuple[np.ndarray, np.ndarray]:
+        K = len(keys.times)
+        if K < 2:
+            return Slerp().fill(keys, times, dtype)
+        i, a = segments(keys.times, times)
+        J = keys.rotations.shape[1]
+        rot, pos = np.empty((len(times), J, 4), dtype), np.empty((len(times), J, 3), dtype)
+        for b in blocks(len(times)):
+            ib = i[b]
+            idx = (np.maximum(ib - 1, 0), ib, ib + 1, np.minimum(ib + 2, K - 1))
+            ts = tuple(keys.times[k] for k in idx)
+            has = (ib > 0, ib + 2 < K)
+            rot[b] = hermite.cubic_quat(tuple(keys.rotations[k] for k in idx), ts, a[b], *has)
+            pos[b] = hermite.cubic(tuple(keys.positions[k] for k in idx), ts, a[b], *has)
+        return rot, pos

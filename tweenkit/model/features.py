@@ -6,8 +6,9 @@ and ``valid (B, T)`` frames that belong to the window (the rest is padding, "ign
 
 * Canonical frame: translate so the root is at XZ = 0 at the reference key (the last key
   before the first unknown frame) and turn about Y so the root faces +X there.
-* Input masking: every unknown frame is filled from the keys around it, by SLERP (default)
-  or LERP for rotations and linearly for the root.
+* Input masking: every unknown frame is filled from the keys around it: by SLERP (default) or
+  LERP for rotations and linearly for the root, or on cubic curves through the four keys
+  around its gap (:mod:`tweenkit.hermite`), the same curves as the ``cubic`` baseline's.
 * Time to arrival: frames until the window's last key. Frame kinds: 0 key, 1 unknown, 2 ignored.
 """
 from __future__ import annotations
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tweenkit import quat
+from tweenkit import hermite, quat
 
 KEY, UNKNOWN, IGNORED = 0, 1, 2
 
@@ -34,15 +35,28 @@ class Window:
     canon_root: np.ndarray  # (B, T, 3)
 
 
+def _previous_known(known: np.ndarray) -> np.ndarray:
+    B, T = known.shape
+    return np.maximum.accumulate(np.where(known, np.broadcast_to(np.arange(T), (B, T)), -1), axis=1)
+
+
 def _neighbours(known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Index of the previous and next known frame for every frame (B, T)."""
-    B, T = known.shape
-    idx = np.broadcast_to(np.arange(T), (B, T))
-    prev = np.maximum.accumulate(np.where(known, idx, -1), axis=1)
+    T = known.shape[1]
+    prev = _previous_known(known)
     nxt = _next_known(known)
     prev = np.where(prev < 0, nxt, prev)
     nxt = np.where(nxt >= T, prev, nxt)
     return prev, nxt
+
+
+def _outer_neighbours(known: np.ndarray, prev: np.ndarray, nxt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The known frame before ``prev`` and after ``nxt`` (-1 and T where there is none)."""
+    T = known.shape[1]
+    b = np.arange(known.shape[0])[:, None]
+    before = np.concatenate([np.full((len(known), 1), -1), _previous_known(known)[:, :-1]], axis=1)
+    after = np.concatenate([_next_known(known)[:, 1:], np.full((len(known), 1), T)], axis=1)
+    return before[b, prev], after[b, nxt]
 
 
 def _next_known(known: np.ndarray) -> np.ndarray:
@@ -60,12 +74,20 @@ def interpolate(rot: np.ndarray, root: np.ndarray, known: np.ndarray, mode: str 
     a = np.clip((t - prev) / span, 0.0, 1.0)
     b_idx = np.arange(rot.shape[0])[:, None]
     q0, q1 = rot[b_idx, prev], rot[b_idx, nxt]
-    if mode == "lerp":
-        q1 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0, -q1, q1)
-        q = quat.normalize(q0 + a[..., None, None] * (q1 - q0))
+    if mode == "cubic":
+        pp, nn = _outer_neighbours(known, prev, nxt)
+        has = (pp >= 0) & (prev < nxt), (nn < rot.shape[1]) & (prev < nxt)
+        pp, nn = np.where(has[0], pp, prev), np.where(has[1], nn, nxt)
+        ts = (pp, prev, np.maximum(nxt, prev + 1), nn)  # a held frame (prev == nxt) has u = 0 on any span
+        q = hermite.cubic_quat(tuple(rot[b_idx, k] for k in (pp, prev, nxt, nn)), ts, a, *has)
+        r = hermite.cubic(tuple(root[b_idx, k] for k in (pp, prev, nxt, nn)), ts, a, *has)
     else:
-        q = quat.slerp(q0, q1, np.broadcast_to(a[..., None], q0.shape[:-1]))
-    r = root[b_idx, prev] + a[..., None] * (root[b_idx, nxt] - root[b_idx, prev])
+        if mode == "lerp":
+            q1 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0, -q1, q1)
+            q = quat.normalize(q0 + a[..., None, None] * (q1 - q0))
+        else:
+            q = quat.slerp(q0, q1, np.broadcast_to(a[..., None], q0.shape[:-1]))
+        r = root[b_idx, prev] + a[..., None] * (root[b_idx, nxt] - root[b_idx, prev])
     q = np.where(known[..., None, None], rot, q)
     r = np.where(known[..., None], root, r)
     return q, r

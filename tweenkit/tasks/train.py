@@ -116,6 +116,18 @@ def _load_optimizer(opt, folder: Path) -> None:
     opt.load_state_dict(sd)
 
 
+def _weights_of(init: str | Path, model_config: TwtrConfig) -> dict:
+    """The weights of checkpoint ``init``, checked against the new run's model shapes."""
+    from tweenkit.model.network import Twtr
+
+    source, _ = checkpoint.load(init)
+    want = Twtr(model_config).state_dict()
+    state = source.state_dict()
+    if state.keys() != want.keys() or any(state[k].shape != want[k].shape for k in want):
+        raise UsageError("its weights do not fit the new run's [model] shapes", init)
+    return state
+
+
 def validation_set(val: LafanSet, n_windows: int, seed: int) -> tuple[np.ndarray, np.ndarray] | None:
     """Benchmark-protocol validation windows, a fixed subset."""
     rot, pos = evaluation_windows(val)
@@ -132,8 +144,10 @@ def train(
     config: TrainConfig | None = None,
     progress: Callable[[int, int, dict], None] | None = None,
     workers: int = 2,
+    init: str | Path | None = None,
 ) -> dict:
-    """Train (or resume) into ``out``; returns the last validation record."""
+    """Train (or resume) into ``out``; returns the last validation record. ``init``: a checkpoint whose
+    weights a new run starts from (fine-tuning; its model settings must have the same shapes)."""
     import torch
 
     from tweenkit.methods.baselines import Slerp
@@ -167,6 +181,8 @@ def train(
         model.load_state_dict(load_file(str(out / checkpoint.WEIGHTS)))
         _load_optimizer(opt, out)
         step, history = int(info.get("step", 0)), info.get("history", [])
+    elif init:
+        model.load_state_dict(_weights_of(init, cfg.model))
     net = model
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
