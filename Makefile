@@ -48,9 +48,13 @@ fuzz: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/bvh_io.py
 
+DATA = --data ../shared/data/bandai-namco-motion-2.zip --split ../shared/data/bandai-namco-motion-2.split.json
+
+# The packaged model: stage 1 on SLERP-filled windows, stage 2 fine-tuned on cubic-filled ones, then calibrated.
 train: $(STAMP)
-	$(BIN)/tweenkit train --data ../shared/data/bandai-namco-motion-2.zip --split ../shared/data/bandai-namco-motion-2.split.json \
-		-o runs/twtr --config configs/twtr_cpu.toml
+	$(BIN)/tweenkit train $(DATA) -o runs/twtr --config configs/twtr_cpu.toml
+	$(BIN)/tweenkit train $(DATA) -o runs/twtr_cubic --config configs/twtr_cubic.toml --init runs/twtr
+	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_cubic
 
 clean:
 	rm -rf $(VENV) build *.egg-info node_modules tweenkit/web/dist

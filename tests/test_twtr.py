@@ -77,6 +77,29 @@ def test_tiny_model_overfits_one_real_window(real_windows):
     assert losses[-1] < losses[0] / 10
 
 
+def test_the_relative_loss_is_each_windows_loss_over_its_input_fillings(real_windows):
+    """The input filling itself scores 1 on every window above the floor; coming closer to the truth scores less."""
+    from tweenkit.model.data import WindowSampler
+    from tweenkit.model.losses import twtr_loss, window_losses
+
+    b = WindowSampler(real_windows, seed=5, interpolation="cubic").sample(8)
+    f = lambda x, d=torch.float32: torch.as_tensor(x, dtype=d)  # noqa: E731
+    w = b.window
+    gt = (f(b.gt_rot), f(b.gt_root), f(b.gt_vel))
+    rest = (f(~b.known, torch.bool), f(real_windows.skeleton.offsets), real_windows.skeleton.parents)
+    filled = (f(w.rot), f(w.root), f(w.vel))
+    per_window, _ = window_losses(*filled, *gt, *rest)
+    loss, parts = twtr_loss(*filled, *gt, *rest, baseline=filled)
+    under_floor = torch.clamp(per_window / (0.1 * per_window.mean()), max=1.0)  # a held pose's window counts less
+    assert abs(loss.item() - under_floor.mean().item()) < 1e-5 and 0.5 < loss.item() <= 1.0 and parts["baseline"] > 0
+    halfway = tuple(g + 0.5 * (x - g) for x, g in zip(filled[1:], gt[1:]))  # root positions and velocities halfway to the truth
+    closer, _ = twtr_loss(gt[0], *halfway, *gt, *rest, baseline=filled)
+    assert closer.item() < 1.0
+    plain, _ = twtr_loss(*filled, *gt, *rest)
+    weights = f(~b.known).sum(1)
+    assert abs(plain.item() - float((per_window * weights).sum() / weights.sum())) < 1e-4  # the paper's mean over unknown frames
+
+
 def test_untrained_residual_model_starts_near_slerp_and_keeps_keys(real_windows):
     from tweenkit.methods.baselines import Slerp
     from tweenkit.methods.base import Keyframes
@@ -94,6 +117,30 @@ def test_untrained_residual_model_starts_near_slerp_and_keeps_keys(real_windows)
     # float32, the network's own precision; the pipeline puts the user's keys back bit for bit (test_complete)
     assert r1.dtype == np.float32 and np.array_equal(r1[keys], rot[keys].astype(np.float32)) and np.array_equal(p1[keys], pos[keys].astype(np.float32))
     assert np.isfinite(r1).all() and np.abs(p1 - p0).max() < 10.0  # cm: corrections start small (residual_scale)
+
+
+def test_the_envelope_scales_each_correction_by_its_place_in_the_gap():
+    """With ``envelope`` the same weights correct each frame by 4u(1-u) of what they would without:
+    nothing at the keys, all of it halfway, and little next to a key."""
+    from dataclasses import replace
+
+    from tweenkit.model.network import gap_envelope
+
+    kind = torch.tensor([[0, 0, 1, 1, 1, 0, 1, 1, 1, 1, 1, 0, 2, 2]])
+    expected = [0, 0, 0.75, 1, 0.75, 0, 5 / 9, 8 / 9, 1, 8 / 9, 5 / 9, 0, 0, 0]
+    assert torch.allclose(gap_envelope(kind)[0], torch.tensor(expected))
+    torch.manual_seed(0)
+    plain = Twtr(TINY).eval()
+    shaped = Twtr(replace(TINY, envelope=True)).eval()
+    shaped.load_state_dict(plain.state_dict())
+    B, T, J = 1, kind.shape[1], TINY.joints
+    q = torch.nn.functional.normalize(torch.randn(B, T, J, 4), dim=-1)
+    p, v, tta = torch.randn(B, T, 3) * 50, torch.randn(B, T, 3), torch.arange(T, 0, -1).float()[None]
+    with torch.no_grad():
+        _, p_plain, _ = plain(q, p, v, tta, kind)
+        _, p_shaped, _ = shaped(q, p, v, tta, kind)
+    e = gap_envelope(kind)[..., None]
+    assert torch.allclose(p_shaped - p, e * (p_plain - p), atol=1e-4) and (p_plain - p).abs().amin(-1)[0, 2:5].gt(0).all()
 
 
 def test_checkpoint_round_trip_and_errors(tmp_path):

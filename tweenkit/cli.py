@@ -504,6 +504,35 @@ def train(
 
 
 @app.command()
+def calibrate(
+    data: Data,
+    output: Annotated[Path, typer.Option("--checkpoint", "-c", help="The checkpoint folder to calibrate (its config.json is rewritten).")],
+    split: Split = None,
+    windows: Annotated[int, typer.Option("--windows", help="Validation windows per gap length.")] = 256,
+    workers: Workers = 2,
+) -> None:
+    """Fit how much of TWTR's correction to keep per gap length, on the validation split.
+
+    Example: tweenkit calibrate --data bandai-namco-motion-2.zip --split bandai-namco-motion-2.split.json -c runs/twtr
+    """
+
+    def body() -> None:
+        from tweenkit.tasks.calibrate import calibrate as do_calibrate, describe
+        from tweenkit.tasks.datasets import open_dataset
+        from tweenkit.tasks.lafan1_cache import load_split
+
+        ds = open_dataset(data, split)
+        if "val" not in ds.splits:
+            raise UsageError("the split has no val clips to calibrate on", split or data)
+        val = load_split(ds, "val", workers)
+        with _progress() as update:
+            table = do_calibrate(output, val, windows, progress=lambda i, n: update("calibrating", i, n))
+        say(f"{output}: correction weights by gap: {describe(table)}")
+
+    run(body)
+
+
+@app.command()
 def view(
     clips: Annotated[list[Path], typer.Argument(help="Clips to play in sync (any format tweenkit reads).", show_default=False)],
     output: Annotated[Optional[Path], typer.Option("--output", "-o", help="Write one self-contained HTML page (works offline) instead of serving it.")] = None,

@@ -95,12 +95,13 @@ def retargeted_fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.n
     """Fill on LaFAN1 with ``method`` and bring the result back onto the clip's skeleton with ``rt``
     (:func:`tweenkit.retarget.retargeter_for` the clip and its keys).
 
-    Source joints without a LaFAN1 counterpart are SLERPed between their own keys; the
-    output at every key is the user's own key pose.
+    Source joints without a LaFAN1 counterpart are filled between their own keys by the method's
+    ``unmapped`` baseline (TWTR: the curves its input is filled with; SLERP if it names none);
+    the output at every key is the user's own key pose.
     """
     lafan_keys = rt.to_lafan1(clip.frames(key_idx))  # only the keys: the method sees nothing else
     l_rot, l_pos, _ = fill(lafan_keys, np.arange(len(key_idx)), method, times)
-    fb_rot, fb_pos, out_keys = fill(clip, key_idx, Slerp(), times)
+    fb_rot, fb_pos, out_keys = fill(clip, key_idx, getattr(method, "unmapped", None) or Slerp(), times)
     # fill() put the user's key poses, bit for bit, at out_keys of the fallback: keep those.
     key_rot, key_pos = fb_rot[out_keys], fb_pos[out_keys]
     rot, pos = rt.from_lafan1(l_rot, l_pos, fb_rot, fb_pos, in_place=True)

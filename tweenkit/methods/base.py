@@ -66,7 +66,8 @@ class Method(Protocol):
     """Fills the frames at ``times`` (T,) from ``keys``; returns rotations (T, J, 4), positions (T, J, 3).
 
     ``needs_lafan1`` says whether the method works on the LaFAN1 skeleton only (the
-    pipeline then retargets there and back).
+    pipeline then retargets there and back; such a method may name an ``unmapped`` baseline
+    for the source joints LaFAN1 lacks, SLERP if not).
     """
 
     name: str

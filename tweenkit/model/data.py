@@ -83,8 +83,9 @@ class WindowSampler:
         known[-1] = True
         return T, known
 
-    def sample(self, batch: int) -> Batch:
-        T, known_1 = self.layout()
+    def sample(self, batch: int, layout: tuple[int, np.ndarray] | None = None) -> Batch:
+        """``batch`` windows of one layout: ``layout`` (length, key mask) or one drawn from the mix."""
+        T, known_1 = layout or self.layout()
         aug = self.aug
         speed = float(self.rng.uniform(*aug.speeds)) if aug and self.rng.random() < aug.retime else 1.0
         span = int(np.ceil((T - 1) * speed)) + 1

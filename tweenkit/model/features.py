@@ -5,7 +5,10 @@ quaternions and ``root (B, T, 3)`` root positions (cm) with ``known (B, T)`` key
 and ``valid (B, T)`` frames that belong to the window (the rest is padding, "ignored").
 
 * Canonical frame: translate so the root is at XZ = 0 at the reference key (the last key
-  before the first unknown frame) and turn about Y so the root faces +X there.
+  before the first unknown frame) and turn about Y so the root faces +X there. Each joint's
+  quaternions are made continuous in time and signed so that w >= 0 at the window's first
+  frame: q and -q are one rotation, and the network's answer must not depend on which of the
+  two a file or a retargeting happened to give.
 * Input masking: every unknown frame is filled from the keys around it: by SLERP (default) or
   LERP for rotations and linearly for the root, or on cubic curves through the four keys
   around its gap (:mod:`tweenkit.hermite`), the same curves as the ``cubic`` baseline's.
@@ -108,7 +111,8 @@ def canonicalize(rot: np.ndarray, root: np.ndarray, ref: np.ndarray) -> tuple[np
     fwd = quat.rotate(rot[b, ref, 0], np.array([0.0, 1.0, 0.0])) * np.array([1.0, 0.0, 1.0])
     bad = np.linalg.norm(fwd, axis=-1) < 1e-6
     fwd[bad] = [1.0, 0.0, 0.0]
-    yaw = quat.between(np.broadcast_to(np.array([1.0, 0.0, 0.0]), fwd.shape), fwd)
+    half = 0.5 * np.arctan2(-fwd[:, 2], fwd[:, 0])  # the turn about Y taking +X to fwd (a facing of -X included)
+    yaw = np.stack([np.cos(half), np.zeros_like(half), np.sin(half), np.zeros_like(half)], axis=-1)
     origin = root[b, ref] * np.array([1.0, 0.0, 1.0])
     inv = quat.conj(yaw)[:, None]
     rot = rot.copy()
@@ -128,6 +132,7 @@ def make_window(rot: np.ndarray, root: np.ndarray, known: np.ndarray, valid: np.
     known = known & valid
     ref = reference_frame(known, valid)
     rot, root, yaw, origin = canonicalize(quat.make_continuous(rot, axis=1), root, ref)
+    rot = np.where(rot[:, :1, :, :1] < 0.0, -rot, rot)  # one sign per joint track: w >= 0 at the first frame
     q, r = interpolate(rot, root, known, mode)
     vel = np.diff(r, axis=1, prepend=r[:, :1])
     idx = np.arange(rot.shape[1])[None]

@@ -17,7 +17,10 @@ Output decoding: the decoder's tokens split back into root position, root veloci
 per-joint slices, each through a two-layer ReLU FFN with the same hidden sizes, giving
 3, 3 and 4 values. Addition (``residual = true``, as the Delta-Interpolator does): the
 network predicts corrections to the interpolated input rather than absolute values, so an
-untrained network starts near the interpolation baseline. The corrections are scaled by
+untrained network starts near the interpolation baseline. With ``envelope`` the corrections
+are also scaled by 4u(1-u) across each gap (u the frame's fraction of the way between its keys),
+so they vanish at the keys as the interpolation's own error does: the frames next to a key
+follow from it smoothly instead of jumping by whatever the network adds. The corrections are scaled by
 ``residual_scale`` (0.05): residuals are small (a few hundredths in quaternion components,
 a few cm at the root), and with the heads' ordinary initialisation the gradients reach
 every layer from the first step (with near-zero heads instead, nothing upstream learned).
@@ -52,6 +55,7 @@ class TwtrConfig:
     residual_scale: float = 0.05
     pre_norm: bool = True
     interpolation: str = "slerp"
+    envelope: bool = False  # corrections scaled by 4u(1-u) across each gap: nil at the keys
     basis: float = 10000.0
 
     @property
@@ -84,6 +88,19 @@ def tta_encoding(tta: torch.Tensor, d: int, basis: float) -> torch.Tensor:
     enc[..., 0::2] = torch.sin(angles)
     enc[..., 1::2] = torch.cos(angles[..., : d // 2])
     return enc
+
+
+def gap_envelope(kind: torch.Tensor) -> torch.Tensor:
+    """4u(1-u) for every frame, u its fraction of the way between the keys (kind 0) around it (B, T):
+    0 at the keys, 1 halfway. Frames before the first or after the last key get 0."""
+    T = kind.shape[1]
+    idx = torch.arange(T, device=kind.device).expand_as(kind)
+    key = kind == 0
+    prev = torch.cummax(torch.where(key, idx, torch.full_like(idx, -1)), dim=1).values
+    nxt = torch.flip(torch.cummin(torch.flip(torch.where(key, idx, torch.full_like(idx, T)), [1]), dim=1).values, [1])
+    inside = (prev >= 0) & (nxt < T)
+    u = (idx - prev).to(torch.float32) / (nxt - prev).clamp_min(1).to(torch.float32)
+    return torch.where(inside, 4 * u * (1 - u), torch.zeros_like(u))
 
 
 class Twtr(nn.Module):
@@ -124,7 +141,8 @@ class Twtr(nn.Module):
         op, ov, oq = self.dec_p(dp), self.dec_v(dv), self.dec_q(dq)
         if c.residual:
             r = c.residual_scale
-            op, ov, oq = r * op + ps, r * ov + vs, r * oq + q
+            rp = r * gap_envelope(kind)[..., None] if c.envelope else r
+            op, ov, oq = rp * op + ps, r * ov + vs, (rp[..., None] if c.envelope else r) * oq + q
         oq = oq / oq.norm(dim=-1, keepdim=True).clamp_min(1e-8)
         return oq, op * POS_SCALE, ov * VEL_SCALE
 

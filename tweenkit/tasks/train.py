@@ -43,6 +43,7 @@ class TrainConfig:
     eval_every: int = 500
     val_windows: int = 256
     threads: int = 0
+    relative_loss: bool = False  # each window's loss over its input filling's (tweenkit.model.losses)
     model: TwtrConfig = field(default_factory=TwtrConfig)
     mix: LayoutMix = field(default_factory=LayoutMix)
     augment: Augment | None = None  # None: no augmentation (the first packaged model's setting)
@@ -204,7 +205,8 @@ def train(
         w = b.window
         q, p, v = net(t(w.rot), t(w.root), t(w.vel), t(w.tta), t(w.kind, torch.long))
         unknown = t(~b.known, torch.bool)
-        loss, parts = twtr_loss(q, p, v, t(b.gt_rot), t(b.gt_root), t(b.gt_vel), unknown, offsets, parents)
+        baseline = (t(w.rot), t(w.root), t(w.vel)) if cfg.relative_loss else None
+        loss, parts = twtr_loss(q, p, v, t(b.gt_rot), t(b.gt_root), t(b.gt_vel), unknown, offsets, parents, baseline)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -228,7 +230,7 @@ def train(
             history.append(record)
             info = {"format": "tweenkit-twtr", "model": cfg.model.to_dict(), "config": cfg.to_dict(), "step": step,
                     "data": str(data), "split": str(split) if split else None, "history": history,
-                    "position_stats": {"mean": mean.tolist(), "std": std.tolist()}}
+                    "position_stats": {"mean": mean.tolist(), "std": std.tolist()}, "tpose": tpose.tolist()}
             tensors, meta = _optimizer_tensors(opt)
             info["optimizer"] = meta
             checkpoint.save(model, info, out, tensors)

@@ -1,0 +1,121 @@
+"""How TWTR solves windows: the facing it is turned to, mirrored solving, the calibrated correction."""
+import json
+
+import numpy as np
+import pytest
+
+from helpers import need_shared
+from tweenkit import quat
+from tweenkit.methods.base import Keyframes
+from tweenkit.methods.twtr import TwtrMethod
+from tweenkit.model import augment
+from tweenkit.model.checkpoint import DEFAULT_CHECKPOINT
+
+
+@pytest.fixture(scope="module")
+def lafan_walk():
+    """80 frames of a real Bandai-Namco clip on LaFAN1, and keys every 8 frames."""
+    from tweenkit import formats
+    from tweenkit.retarget import retargeter_for
+    from helpers import ZIP
+    import zipfile
+
+    need_shared()
+    with zipfile.ZipFile(ZIP) as z:
+        name = next(n for n in z.namelist() if "walk_" in n and n.endswith(".bvh"))
+        clip = formats.bvh.parse_bvh(z.read(name).decode(), name)
+    lafan = retargeter_for(clip).to_lafan1(clip).frames(slice(0, 81))
+    return lafan.rotations, lafan.positions[:, 0], np.arange(0, 81, 8)
+
+
+def _windows(rot, root, keys):
+    known = np.zeros(len(rot), dtype=bool)
+    known[keys] = True
+    return rot[None], root[None], known[None], np.ones_like(known)[None]
+
+
+def _turned(rot, root, yaw):
+    rot = rot.copy()
+    rot[..., 0, :] = quat.mul(yaw, rot[..., 0, :])
+    return rot, quat.rotate(yaw, root)
+
+
+def _info(**extra):
+    return {**json.loads((DEFAULT_CHECKPOINT / "config.json").read_text()), **extra}
+
+
+def test_a_character_facing_exactly_minus_x_is_solved_as_facing_any_other_way(lafan_walk):
+    """Turning a window about the vertical turns the answer with it; facing -X exactly used to flip the
+    character upside down (the turn from +X to -X has no unique axis)."""
+    rot, root, keys = lafan_walk
+    method = TwtrMethod.load()
+    fwd = quat.rotate(rot[0, 0], np.array([0.0, 1.0, 0.0])) * [1, 0, 1]
+    to_minus_x = quat.between(fwd / np.linalg.norm(fwd), np.array([-1.0, 0.0, 0.0]))
+    q0, p0 = method.predict(*_windows(rot, root, keys))
+    r1, t1 = _turned(rot, root, to_minus_x)
+    q1, p1 = method.predict(*_windows(r1, t1, keys))
+    q1, p1 = _turned(q1, p1, quat.conj(to_minus_x))
+    assert np.degrees(quat.angle(q1, q0)).max() < 0.05 and np.abs(p1 - p0).max() < 0.05
+
+
+def test_mirrored_solving_makes_the_answer_to_a_mirrored_window_the_mirrored_answer(lafan_walk):
+    from tweenkit.clip import Skeleton
+    from tweenkit.retarget import skeleton_retargeter
+
+    rot, root, keys = lafan_walk
+    skeleton = Skeleton.lafan1()
+    tpose = skeleton_retargeter(skeleton, "lafan1").t_rot
+
+    def asymmetry(method):
+        q, p = method.predict(*_windows(rot, root, keys))
+        m_rot, m_root = augment.mirror(rot[None], root[None], skeleton, tpose)
+        mq, mp = method.predict(*_windows(m_rot[0], m_root[0], keys))
+        back_q, back_p = augment.mirror(mq, mp, skeleton, tpose)
+        return np.degrees(quat.angle(back_q, q)).max(), np.abs(back_p - p).max()
+
+    model = TwtrMethod.load().model
+    mirrored = asymmetry(TwtrMethod(model, _info(tpose=tpose.tolist())))
+    single = asymmetry(TwtrMethod(model, {k: v for k, v in _info().items() if k != "tpose"}))
+    assert mirrored[0] < 0.01 and mirrored[1] < 0.01
+    assert single[0] > 0.1  # one pass alone is not symmetric: the averaging is what makes it so
+
+
+@pytest.mark.parametrize("weight", [0.0, 1.0])
+def test_correction_weights_go_from_the_input_filling_to_the_whole_network(lafan_walk, weight):
+    rot, root, keys = lafan_walk
+    model = TwtrMethod.load().model
+    table = {name: {"gap": [1, 100], "weight": [weight, weight]} for name in ("context", "sparse")}
+    bare = {k: v for k, v in _info().items() if k not in ("tpose", "correction_weights")}
+    calibrated = TwtrMethod(model, {**bare, "correction_weights": table})
+    k = Keyframes(None, keys / 30.0, rot[keys], np.repeat(root[keys, None], rot.shape[1], axis=1))
+    times = np.arange(len(rot)) / 30.0
+    got_q, got_p = calibrated.fill(k, times)
+    want_q, want_p = (calibrated.unmapped.fill(k, times) if weight == 0.0 else TwtrMethod(model, bare).fill(k, times))  # 0: the curves its input is filled with
+    assert np.degrees(quat.angle(got_q, want_q)).max() < 1e-3 and np.abs(got_p - want_p)[:, 0].max() < 1e-3
+    if weight == 0.0:
+        assert np.degrees(quat.angle(TwtrMethod(model, bare).fill(k, times)[0], want_q)).max() > 0.5  # the network does differ
+
+
+def test_calibrate_writes_a_weight_per_layout_and_gap_and_the_tpose(tmp_path, monkeypatch):
+    import shutil
+
+    from helpers import split_names, ZIP, SPLIT
+    from tweenkit.tasks import calibrate as cal
+    from tweenkit.tasks.datasets import open_dataset
+    from tweenkit.tasks.lafan1_cache import load_split
+
+    need_shared()
+    monkeypatch.setenv("TWEENKIT_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(cal, "CONTEXT_GAPS", (3, 20))
+    monkeypatch.setattr(cal, "SPARSE_GAPS", (5, 15))
+    ds = open_dataset(ZIP, SPLIT)
+    ds.splits = {"val": split_names("val")[::40]}
+    val = load_split(ds, "val", workers=1)
+    folder = tmp_path / "ck"
+    shutil.copytree(DEFAULT_CHECKPOINT, folder)
+    table = cal.calibrate(folder, val, windows=16)
+    info = json.loads((folder / "config.json").read_text())
+    assert info["correction_weights"] == table and set(table) == {"context", "sparse"}
+    assert table["context"]["gap"] == [3, 20] and all(0.0 <= w <= 1.0 for t in table.values() for w in t["weight"])
+    assert np.array(info["tpose"]).shape == (22, 4) and info["calibration"]["windows"] == 16
+    assert TwtrMethod.load(folder).calibrated

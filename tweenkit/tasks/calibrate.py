@@ -1,0 +1,91 @@
+"""``tweenkit calibrate``: fit how much of TWTR's correction to keep for each gap length.
+
+On validation windows of each layout (:mod:`tweenkit.model.correction`) and gap length, each
+solved as the packaged method solves it (mirrored too, :mod:`tweenkit.methods.twtr`), the weight
+in 0, 0.1, ..., 1 is kept whose windows' mean global joint position errors (over the unknown
+frames) have the lowest geometric mean: every window counts by its ratio, as clips do in
+``docs/benchmarks.md``, not by its size (a fast motion's large errors would otherwise decide).
+The table, and the skeleton's T-pose that mirroring needs, are written into the checkpoint's
+``config.json``. Where the network does not beat its own input filling (short gaps between lone
+keys, where the cubic curves are nearly right) the weight falls and the completion keeps the
+curves.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from tweenkit.atomic import write_json
+from tweenkit.clip import forward_kinematics
+from tweenkit.errors import UsageError
+from tweenkit.model import checkpoint, correction
+from tweenkit.methods.twtr import TwtrMethod
+from tweenkit.model.data import N_CONTEXT, LafanSet, WindowSampler
+from tweenkit.retarget import skeleton_retargeter
+
+CONTEXT_GAPS = (1, 2, 3, 5, 7, 10, 15, 20, 30, 45, 60, 88)
+SPARSE_GAPS = (2, 3, 5, 7, 10, 15, 20, 30)
+STEPS = np.linspace(0.0, 1.0, 11)
+
+
+def _layout(name: str, gap: int) -> tuple[int, np.ndarray]:
+    if name == "context":
+        T = N_CONTEXT + gap + 1
+        known = np.zeros(T, dtype=bool)
+        known[:N_CONTEXT] = known[-1] = True
+    else:
+        T = 3 * gap + 1
+        known = np.zeros(T, dtype=bool)
+        known[::gap] = True
+    return T, known
+
+
+def best_weight(method: TwtrMethod, data: LafanSet, layout: tuple[int, np.ndarray], windows: int, seed: int) -> float:
+    """The weight in STEPS whose ``windows`` validation windows have the lowest geometric mean error."""
+    batch = WindowSampler(data, seed=seed, interpolation=method.model.config.interpolation).sample(windows, layout)
+    w = batch.window  # the windows are in their canonical frame already, so predict's answer is too
+    q, p = method.predict(batch.gt_rot, batch.gt_root, batch.known, np.ones_like(batch.known))
+    unknown = ~batch.known
+    offsets = np.broadcast_to(data.skeleton.offsets, q.shape[:-1] + (3,)).copy()
+    offsets[:, :, 0] = batch.gt_root
+    _, truth = forward_kinematics(batch.gt_rot, offsets, data.skeleton.parents)
+    per_window = []
+    for a in STEPS:
+        rot, root = correction.blend(w.rot, w.root, q, p, np.full(unknown.shape, a))
+        offsets[:, :, 0] = root
+        _, got = forward_kinematics(rot, offsets, data.skeleton.parents)
+        e = np.linalg.norm(got - truth, axis=-1).mean(-1)  # (B, T)
+        per_window.append((e * unknown).sum(1) / unknown.sum(1))
+    errors = np.array(per_window)  # (steps, B)
+    score = np.log(np.maximum(errors, 1e-3 * np.median(errors))).mean(1)  # the geometric mean over windows
+    return float(STEPS[int(np.argmin(score))])
+
+
+def calibrate(folder: str | Path, data: LafanSet, windows: int = 256, seed: int = 0,
+              progress=None) -> dict:
+    """Fit the ``correction_weights`` table of the checkpoint in ``folder`` on ``data`` and write it there."""
+    folder = Path(folder)
+    model, info = checkpoint.load(folder)
+    if not folder.is_dir():
+        raise UsageError("name the checkpoint's folder", folder)
+    info["tpose"] = skeleton_retargeter(data.skeleton, "lafan1").t_rot.tolist()  # for mirrored solving
+    method = TwtrMethod(model, {"tpose": info["tpose"]})  # uncalibrated: the network's whole correction
+    table = {}
+    settings = [("context", g) for g in CONTEXT_GAPS] + [("sparse", g) for g in SPARSE_GAPS]
+    for i, (name, gap) in enumerate(settings):
+        table.setdefault(name, {"gap": [], "weight": []})
+        table[name]["gap"].append(gap)
+        table[name]["weight"].append(best_weight(method, data, _layout(name, gap), windows, seed + i))
+        if progress:
+            progress(i + 1, len(settings))
+    info["correction_weights"] = table
+    info["calibration"] = {"windows": windows, "seed": seed, "clips": len(data.names)}
+    write_json(info, folder / checkpoint.CONFIG)
+    return table
+
+
+def describe(table: dict) -> str:
+    """One line: each layout's weights by gap length."""
+    return "; ".join(f"{name}: " + ", ".join(f"{g}:{w:.1f}" for g, w in zip(t["gap"], t["weight"])) for name, t in table.items())
+
