@@ -66,7 +66,7 @@ def main() -> None:
                          **{f"error_{m}": r["position_error"] for m, r in reps.items()},
                          **{f"sliding_{m}": r["checks"]["foot_sliding"] for m, r in reps.items()}})
     table = Table(title=f"TWTR vs SLERP on the shared BVH characters at 30 fps ({platform.machine()}, {len(rows)} runs)")
-    for col in ("clip", "map", "frames", "every", "error twtr", "error slerp", "ratio", "cubic / slerp", "sliding twtr", "sliding slerp"):
+    for col in ("clip", "map", "frames", "every", "error twtr", "error slerp", "ratio", "cubic / slerp", "sliding twtr", "sliding slerp", "sliding cubic"):
         table.add_column(col, justify="right")
     # The frames between keys already a SLERP of them (an "edited keyframes" file): nothing to judge.
     excluded = sorted({(r["clip"], r["every"]) for r in rows if r["error_slerp"] < 1e-3 * r["size"]})
@@ -74,7 +74,7 @@ def main() -> None:
     for r in rows:
         r["ratio"], r["cubic_ratio"] = r["error_twtr"] / r["error_slerp"], r["error_cubic"] / r["error_slerp"]
         table.add_row(r["clip"][:34], r["map"], str(r["frames"]), str(r["every"]), f"{r['error_twtr']:.3g}", f"{r['error_slerp']:.3g}",
-                      f"{r['ratio']:.2f}", f"{r['cubic_ratio']:.2f}", f"{r['sliding_twtr']:.3g}", f"{r['sliding_slerp']:.3g}")
+                      f"{r['ratio']:.2f}", f"{r['cubic_ratio']:.2f}", f"{r['sliding_twtr']:.3g}", f"{r['sliding_slerp']:.3g}", f"{r['sliding_cubic']:.3g}")
     Console(width=160).print(table)
     ratios = np.array([r["ratio"] for r in rows])
     summary = {"runs": len(rows), "clips": len({r["clip"] for r in rows}), "excluded (SLERP error < 0.1% of the size)": excluded,
@@ -82,6 +82,8 @@ def main() -> None:
                "geomean_cubic_ratio": float(np.exp(np.log([r["cubic_ratio"] for r in rows]).mean())),
                "twtr_better": int((ratios < 1).sum()),
                "sliding_no_worse": int(sum(r["sliding_twtr"] <= r["sliding_slerp"] for r in rows)),
+               "geomean_sliding_ratio": float(np.exp(np.mean([np.log(r["sliding_twtr"] / r["sliding_slerp"]) for r in rows]))),
+               "geomean_sliding_cubic_ratio": float(np.exp(np.mean([np.log(r["sliding_cubic"] / r["sliding_slerp"]) for r in rows]))),
                "geomean_by_spacing": {e: float(np.exp(np.log([r["ratio"] for r in rows if r["every"] == e]).mean())) for e in SPACINGS}}
     Console().print(summary)
     if args.json:

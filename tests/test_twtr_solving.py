@@ -1,4 +1,4 @@
-"""How TWTR solves windows: the facing it is turned to, mirrored solving, the calibrated correction."""
+"""How TWTR solves windows: the facing it is turned to and the calibrated correction."""
 import json
 
 import numpy as np
@@ -8,7 +8,6 @@ from helpers import need_shared
 from tweenkit import quat
 from tweenkit.methods.base import Keyframes
 from tweenkit.methods.twtr import TwtrMethod
-from tweenkit.model import augment
 from tweenkit.model.checkpoint import DEFAULT_CHECKPOINT
 
 
@@ -40,8 +39,8 @@ def _turned(rot, root, yaw):
     return rot, quat.rotate(yaw, root)
 
 
-def _info(**extra):
-    return {**json.loads((DEFAULT_CHECKPOINT / "config.json").read_text()), **extra}
+def _info() -> dict:
+    return json.loads((DEFAULT_CHECKPOINT / "config.json").read_text())
 
 
 def test_a_character_facing_exactly_minus_x_is_solved_as_facing_any_other_way(lafan_walk):
@@ -58,34 +57,12 @@ def test_a_character_facing_exactly_minus_x_is_solved_as_facing_any_other_way(la
     assert np.degrees(quat.angle(q1, q0)).max() < 0.05 and np.abs(p1 - p0).max() < 0.05
 
 
-def test_mirrored_solving_makes_the_answer_to_a_mirrored_window_the_mirrored_answer(lafan_walk):
-    from tweenkit.clip import Skeleton
-    from tweenkit.retarget import skeleton_retargeter
-
-    rot, root, keys = lafan_walk
-    skeleton = Skeleton.lafan1()
-    tpose = skeleton_retargeter(skeleton, "lafan1").t_rot
-
-    def asymmetry(method):
-        q, p = method.predict(*_windows(rot, root, keys))
-        m_rot, m_root = augment.mirror(rot[None], root[None], skeleton, tpose)
-        mq, mp = method.predict(*_windows(m_rot[0], m_root[0], keys))
-        back_q, back_p = augment.mirror(mq, mp, skeleton, tpose)
-        return np.degrees(quat.angle(back_q, q)).max(), np.abs(back_p - p).max()
-
-    model = TwtrMethod.load().model
-    mirrored = asymmetry(TwtrMethod(model, _info(tpose=tpose.tolist())))
-    single = asymmetry(TwtrMethod(model, {k: v for k, v in _info().items() if k != "tpose"}))
-    assert mirrored[0] < 0.01 and mirrored[1] < 0.01
-    assert single[0] > 0.1  # one pass alone is not symmetric: the averaging is what makes it so
-
-
 @pytest.mark.parametrize("weight", [0.0, 1.0])
 def test_correction_weights_go_from_the_input_filling_to_the_whole_network(lafan_walk, weight):
     rot, root, keys = lafan_walk
     model = TwtrMethod.load().model
     table = {name: {"gap": [1, 100], "weight": [weight, weight]} for name in ("context", "sparse")}
-    bare = {k: v for k, v in _info().items() if k not in ("tpose", "correction_weights")}
+    bare = {k: v for k, v in _info().items() if k != "correction_weights"}
     calibrated = TwtrMethod(model, {**bare, "correction_weights": table})
     k = Keyframes(None, keys / 30.0, rot[keys], np.repeat(root[keys, None], rot.shape[1], axis=1))
     times = np.arange(len(rot)) / 30.0
@@ -96,7 +73,7 @@ def test_correction_weights_go_from_the_input_filling_to_the_whole_network(lafan
         assert np.degrees(quat.angle(TwtrMethod(model, bare).fill(k, times)[0], want_q)).max() > 0.5  # the network does differ
 
 
-def test_calibrate_writes_a_weight_per_layout_and_gap_and_the_tpose(tmp_path, monkeypatch):
+def test_calibrate_writes_a_weight_per_layout_and_gap(tmp_path, monkeypatch):
     import shutil
 
     from helpers import split_names, ZIP, SPLIT
@@ -117,5 +94,5 @@ def test_calibrate_writes_a_weight_per_layout_and_gap_and_the_tpose(tmp_path, mo
     info = json.loads((folder / "config.json").read_text())
     assert info["correction_weights"] == table and set(table) == {"context", "sparse"}
     assert table["context"]["gap"] == [3, 20] and all(0.0 <= w <= 1.0 for t in table.values() for w in t["weight"])
-    assert np.array(info["tpose"]).shape == (22, 4) and info["calibration"]["windows"] == 16
+    assert info["calibration"]["windows"] == 16
     assert TwtrMethod.load(folder).calibrated

@@ -9,10 +9,8 @@ between keys is cut into round(seconds x 30) network frames (so the keys land on
 frames exactly), and the result is resampled onto the output times (SLERP between network
 frames). On a 30 fps output with keys on its frames the two grids are the same.
 
-Two things the checkpoint may record are applied to every window: its skeleton's T-pose
-(``tpose``: each window is solved as it is and mirrored left to right, and the two answers
-averaged) and ``correction_weights`` (how much of the network's correction to keep per gap,
-fitted on validation windows: :mod:`tweenkit.model.correction`).
+A calibrated checkpoint records ``correction_weights``: how much of the network's correction
+to keep per gap, fitted on validation windows (:mod:`tweenkit.model.correction`).
 """
 from __future__ import annotations
 
@@ -22,10 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from tweenkit import quat
-from tweenkit.clip import Skeleton
 from tweenkit.methods.base import Keyframes, Method
 from tweenkit.methods.baselines import Cubic, Slerp
-from tweenkit.model import augment, correction
+from tweenkit.model import correction
 from tweenkit.model.features import make_window, uncanonicalize
 from tweenkit.timeline import blocks, key_output_frames, segments
 
@@ -60,22 +57,8 @@ class TwtrMethod:
         return Cubic() if self.model.config.interpolation == "cubic" else Slerp()
 
     def predict(self, rot: np.ndarray, root: np.ndarray, known: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Windows (B, T, J, 4), (B, T, 3) with key/valid masks -> completed rotations and roots, keys exact.
-
-        Where the checkpoint records its skeleton's T-pose (``tpose``), each window is also solved
-        mirrored left to right and the two answers, the mirror's mirrored back, are averaged."""
-        tpose = self.info.get("tpose")
-        if tpose is None:
-            q, p = self._solve(rot, root, known, valid)
-        else:
-            skeleton, tpose = Skeleton.lafan1(), np.asarray(tpose)
-            m_rot, m_root = augment.mirror(rot, root, skeleton, tpose)
-            both = self._solve(np.concatenate([rot, m_rot]), np.concatenate([root, m_root]),
-                               np.concatenate([known, known]), np.concatenate([valid, valid]))
-            q2, p2 = augment.mirror(both[0][len(rot):], both[1][len(rot):], skeleton, tpose)
-            q, p = both[0][: len(rot)], both[1][: len(rot)]
-            q = quat.normalize(q + np.where(np.sum(q * q2, axis=-1, keepdims=True) < 0, -q2, q2))
-            p = 0.5 * (p + p2)
+        """Windows (B, T, J, 4), (B, T, 3) with key/valid masks -> completed rotations and roots, keys exact."""
+        q, p = self._solve(rot, root, known, valid)
         k = known & valid
         return np.where(k[..., None, None], rot, q), np.where(k[..., None], root, p)
 
@@ -92,7 +75,7 @@ class TwtrMethod:
             q, p = q.double().numpy(), p.double().numpy()
             if self.calibrated:
                 q, p = correction.blend(w.rot, w.root, q, p, correction.weights_for(self.info["correction_weights"], known[sl] & valid[sl]))
-            q, p = uncanonicalize(q, p, w.yaw, w.origin)
+            q, p = uncanonicalize(q, p, w.yaw, w.origin, w.sign)
             out_q.append(q)
             out_p.append(p)
         return np.concatenate(out_q), np.concatenate(out_p)

@@ -36,6 +36,7 @@ class Window:
     origin: np.ndarray  # (B, 3) translation taken out
     canon_rot: np.ndarray  # (B, T, J, 4) the window itself in the canonical frame (ground truth in training)
     canon_root: np.ndarray  # (B, T, 3)
+    sign: np.ndarray  # (B, 1, J, 1) +-1 each joint track was multiplied by (uncanonicalize undoes it)
 
 
 def _previous_known(known: np.ndarray) -> np.ndarray:
@@ -121,8 +122,9 @@ def canonicalize(rot: np.ndarray, root: np.ndarray, ref: np.ndarray) -> tuple[np
     return rot, root, yaw, origin
 
 
-def uncanonicalize(rot: np.ndarray, root: np.ndarray, yaw: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    rot = rot.copy()
+def uncanonicalize(rot: np.ndarray, root: np.ndarray, yaw: np.ndarray, origin: np.ndarray, sign: np.ndarray | float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Back from the canonical frame: the turn, the translation and the tracks' signs undone."""
+    rot = rot * sign
     rot[:, :, 0] = quat.mul(yaw[:, None], rot[:, :, 0])
     return rot, quat.rotate(yaw[:, None], root) + origin[:, None]
 
@@ -132,11 +134,12 @@ def make_window(rot: np.ndarray, root: np.ndarray, known: np.ndarray, valid: np.
     known = known & valid
     ref = reference_frame(known, valid)
     rot, root, yaw, origin = canonicalize(quat.make_continuous(rot, axis=1), root, ref)
-    rot = np.where(rot[:, :1, :, :1] < 0.0, -rot, rot)  # one sign per joint track: w >= 0 at the first frame
+    sign = np.where(rot[:, :1, :, :1] < 0.0, -1.0, 1.0)  # one sign per joint track: w >= 0 at the first frame
+    rot = rot * sign
     q, r = interpolate(rot, root, known, mode)
     vel = np.diff(r, axis=1, prepend=r[:, :1])
     idx = np.arange(rot.shape[1])[None]
     last_key = np.where(known, idx, -1).max(axis=1)
     tta = np.clip(last_key[:, None] - idx, 0, None).astype(np.float64)
     kind = np.where(~valid, IGNORED, np.where(known, KEY, UNKNOWN))
-    return Window(q, r, vel, tta, kind, yaw, origin, rot, root)
+    return Window(q, r, vel, tta, kind, yaw, origin, rot, root, sign)

@@ -1,14 +1,12 @@
 """``tweenkit calibrate``: fit how much of TWTR's correction to keep for each gap length.
 
-On validation windows of each layout (:mod:`tweenkit.model.correction`) and gap length, each
-solved as the packaged method solves it (mirrored too, :mod:`tweenkit.methods.twtr`), the weight
-in 0, 0.1, ..., 1 is kept whose windows' mean global joint position errors (over the unknown
-frames) have the lowest geometric mean: every window counts by its ratio, as clips do in
-``docs/benchmarks.md``, not by its size (a fast motion's large errors would otherwise decide).
-The table, and the skeleton's T-pose that mirroring needs, are written into the checkpoint's
-``config.json``. Where the network does not beat its own input filling (short gaps between lone
-keys, where the cubic curves are nearly right) the weight falls and the completion keeps the
-curves.
+On validation windows of each layout (:mod:`tweenkit.model.correction`) and gap length, the
+weight in 0, 0.1, ..., 1 is kept whose windows' mean global joint position errors (over the
+unknown frames) have the lowest geometric mean: every window counts by its ratio, as clips do
+in ``docs/benchmarks.md``, not by its size (a fast motion's large errors would otherwise
+decide). The table is written into the checkpoint's ``config.json``. Where the network does not
+beat its own input filling (short gaps between lone keys, where the cubic curves are nearly
+right) the weight falls and the completion keeps the curves.
 """
 from __future__ import annotations
 
@@ -22,7 +20,6 @@ from tweenkit.errors import UsageError
 from tweenkit.model import checkpoint, correction
 from tweenkit.methods.twtr import TwtrMethod
 from tweenkit.model.data import N_CONTEXT, LafanSet, WindowSampler
-from tweenkit.retarget import skeleton_retargeter
 
 CONTEXT_GAPS = (1, 2, 3, 5, 7, 10, 15, 20, 30, 45, 60, 88)
 SPARSE_GAPS = (2, 3, 5, 7, 10, 15, 20, 30)
@@ -69,8 +66,7 @@ def calibrate(folder: str | Path, data: LafanSet, windows: int = 256, seed: int 
     model, info = checkpoint.load(folder)
     if not folder.is_dir():
         raise UsageError("name the checkpoint's folder", folder)
-    info["tpose"] = skeleton_retargeter(data.skeleton, "lafan1").t_rot.tolist()  # for mirrored solving
-    method = TwtrMethod(model, {"tpose": info["tpose"]})  # uncalibrated: the network's whole correction
+    method = TwtrMethod(model)  # uncalibrated: the network's whole correction
     table = {}
     settings = [("context", g) for g in CONTEXT_GAPS] + [("sparse", g) for g in SPARSE_GAPS]
     for i, (name, gap) in enumerate(settings):

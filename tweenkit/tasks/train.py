@@ -230,7 +230,7 @@ def train(
             history.append(record)
             info = {"format": "tweenkit-twtr", "model": cfg.model.to_dict(), "config": cfg.to_dict(), "step": step,
                     "data": str(data), "split": str(split) if split else None, "history": history,
-                    "position_stats": {"mean": mean.tolist(), "std": std.tolist()}, "tpose": tpose.tolist()}
+                    "position_stats": {"mean": mean.tolist(), "std": std.tolist()}}
             tensors, meta = _optimizer_tensors(opt)
             info["optimizer"] = meta
             checkpoint.save(model, info, out, tensors)
