@@ -326,7 +326,7 @@ def test_auto_is_twtr_where_a_map_fits_and_slerp_where_none_does(cli, bandai_cli
 @pytest.mark.parametrize("file, bound", [("ganimator_Joe_Walk-In-Circle.bvh", 0.7), ("xia_neutral_01_000.bvh", 0.8)])
 def test_twtr_beats_slerp_on_walks_of_rigs_it_never_saw(file, bound):
     """What holds of the asset figures (docs/benchmarks.md): on a Mixamo and a CMU walk, keys every 15 at
-    30 fps, TWTR's joint position error is well below SLERP's (0.55 and 0.67 measured)."""
+    30 fps, TWTR's joint position error is well below SLERP's (0.49 and 0.57 measured), with less foot sliding."""
     from tweenkit import formats
     from tweenkit.keys import KeySpec
     from tweenkit.pipeline import complete_clip
