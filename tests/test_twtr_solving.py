@@ -96,3 +96,12 @@ def test_calibrate_writes_a_weight_per_layout_and_gap(tmp_path, monkeypatch):
     assert table["context"]["gap"] == [3, 20] and all(0.0 <= w <= 1.0 for t in table.values() for w in t["weight"])
     assert info["calibration"]["windows"] == 16
     assert TwtrMethod.load(folder).calibrated
+
+
+def test_calibrate_names_a_missing_checkpoint_before_reading_any_data(cli, tmp_path):
+    from helpers import SPLIT, ZIP
+
+    need_shared()
+    res = cli("calibrate", "--data", ZIP, "--split", SPLIT, "-c", tmp_path / "nowhere")
+    assert res.exit_code == 1 and "nowhere" in res.output and "no such checkpoint" in res.output
+    assert "Traceback" not in res.output and len(res.output.strip().splitlines()) == 1

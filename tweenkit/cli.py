@@ -517,10 +517,12 @@ def calibrate(
     """
 
     def body() -> None:
+        from tweenkit.model.checkpoint import load
         from tweenkit.tasks.calibrate import calibrate as do_calibrate, describe
         from tweenkit.tasks.datasets import open_dataset
         from tweenkit.tasks.lafan1_cache import load_split
 
+        load(output)  # a bad checkpoint is said before the split is read
         ds = open_dataset(data, split)
         if "val" not in ds.splits:
             raise UsageError("the split has no val clips to calibrate on", split or data)
