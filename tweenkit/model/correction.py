@@ -33,10 +33,10 @@ def weights_for(table: dict, known: np.ndarray) -> np.ndarray:
     """The correction weight of every frame (B, T) from a ``correction_weights`` table."""
     gap, context = gap_layout(known)
     out = np.ones(known.shape)
-    for name, is_context in (("context", True), ("sparse", False)):
+    for name in LAYOUTS:
         if name in table:
             lengths, w = np.array(table[name]["gap"], float), np.array(table[name]["weight"], float)
-            sel = context == is_context
+            sel = context == (name == "context")
             out[sel] = np.interp(gap[sel], lengths, w)
     return out
 
