@@ -323,7 +323,7 @@ def test_auto_is_twtr_where_a_map_fits_and_slerp_where_none_does(cli, bandai_cli
     assert res.exit_code == 0 and json.loads(res.stdout)["method"] == "slerp"  # the default
 
 
-@pytest.mark.parametrize("file, bound", [("ganimator_Joe_Walk-In-Circle.bvh", 0.7), ("xia_neutral_01_000.bvh", 0.8)])
+@pytest.mark.parametrize("file, bound", [("ganimator_Joe_Walk-In-Circle.bvh", 0.6), ("xia_neutral_01_000.bvh", 0.7)])
 def test_twtr_beats_slerp_on_walks_of_rigs_it_never_saw(file, bound):
     """What holds of the asset figures (docs/benchmarks.md): on a Mixamo and a CMU walk, keys every 15 at
     30 fps, TWTR's joint position error is well below SLERP's (0.49 and 0.57 measured), with less foot sliding."""

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from tweenkit import quat
+from tweenkit.model.features import next_known, previous_known
 
 LAYOUTS = ("context", "sparse")
 
@@ -20,10 +21,8 @@ LAYOUTS = ("context", "sparse")
 def gap_layout(known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For each frame (B, T): the length of the gap between the keys around it, and whether a key
     directly before the gap's first key makes it a ``context`` gap (else ``sparse``)."""
-    B, T = known.shape
-    idx = np.broadcast_to(np.arange(T), (B, T))
-    prev = np.maximum.accumulate(np.where(known, idx, -1), axis=1)
-    nxt = np.minimum.accumulate(np.where(known, idx, T)[:, ::-1], axis=1)[:, ::-1]
+    T = known.shape[1]
+    prev, nxt = previous_known(known), next_known(known)
     gap = np.where((prev >= 0) & (nxt < T), nxt - prev, 0)
     before = np.take_along_axis(known, np.clip(prev - 1, 0, T - 1), axis=1) & (prev >= 1)
     return gap, before

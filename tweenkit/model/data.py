@@ -47,6 +47,20 @@ class LayoutMix:
     long: float = 0.15
 
 
+def transition_layout(n: int) -> tuple[int, np.ndarray]:
+    """The paper's window: N_CONTEXT keys, ``n`` unknown frames, one target key (length, key mask)."""
+    known = np.zeros(N_CONTEXT + n + 1, dtype=bool)
+    known[:N_CONTEXT] = known[-1] = True
+    return len(known), known
+
+
+def sparse_layout(k: int, gaps: int) -> tuple[int, np.ndarray]:
+    """Keys every ``k`` frames over ``gaps`` gaps, as ``--every`` gives (length, key mask)."""
+    known = np.zeros(gaps * k + 1, dtype=bool)
+    known[::k] = True
+    return len(known), known
+
+
 class WindowSampler:
     """Batches of windows from ``data``; with ``aug`` (and the skeleton's canonical ``tpose (J, 4)``
     global rotations, for mirroring) each batch may be mirrored, retimed and its root path scaled."""
@@ -70,18 +84,9 @@ class WindowSampler:
         """A window length and its key mask (T,)."""
         kind = self.rng.choice(3, p=[self.mix.transition, self.mix.sparse, self.mix.long])
         if kind == 1:
-            k = int(self.rng.integers(5, 31))
-            gaps = int(self.rng.integers(2, 4))
-            T = gaps * k + 1
-            known = np.zeros(T, dtype=bool)
-            known[::k] = True
-            return T, known
+            return sparse_layout(int(self.rng.integers(5, 31)), int(self.rng.integers(2, 4)))
         n = int(self.rng.choice(np.arange(5, 45), p=self.n_weights)) if kind == 0 else int(self.rng.integers(45, 89))
-        T = N_CONTEXT + n + 1
-        known = np.zeros(T, dtype=bool)
-        known[:N_CONTEXT] = True
-        known[-1] = True
-        return T, known
+        return transition_layout(n)
 
     def sample(self, batch: int, layout: tuple[int, np.ndarray] | None = None) -> Batch:
         """``batch`` windows of one layout: ``layout`` (length, key mask) or one drawn from the mix."""
@@ -91,7 +96,7 @@ class WindowSampler:
         span = int(np.ceil((T - 1) * speed)) + 1
         counts = np.maximum(self.lengths - span + 1, 0)
         if counts.sum() == 0:
-            T, known_1, speed = N_CONTEXT + 6, np.r_[np.ones(N_CONTEXT, bool), np.zeros(5, bool), [True]], 1.0
+            (T, known_1), speed = transition_layout(5), 1.0
             span = T
             counts = np.maximum(self.lengths - T + 1, 0)
         clip = self.rng.choice(len(counts), size=batch, p=counts / counts.sum())

@@ -39,7 +39,8 @@ class Window:
     sign: np.ndarray  # (B, 1, J, 1) +-1 each joint track was multiplied by (uncanonicalize undoes it)
 
 
-def _previous_known(known: np.ndarray) -> np.ndarray:
+def previous_known(known: np.ndarray) -> np.ndarray:
+    """Index of the last known frame at or before each frame (B, T); -1 where there is none."""
     B, T = known.shape
     return np.maximum.accumulate(np.where(known, np.broadcast_to(np.arange(T), (B, T)), -1), axis=1)
 
@@ -47,8 +48,8 @@ def _previous_known(known: np.ndarray) -> np.ndarray:
 def _neighbours(known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Index of the previous and next known frame for every frame (B, T)."""
     T = known.shape[1]
-    prev = _previous_known(known)
-    nxt = _next_known(known)
+    prev = previous_known(known)
+    nxt = next_known(known)
     prev = np.where(prev < 0, nxt, prev)
     nxt = np.where(nxt >= T, prev, nxt)
     return prev, nxt
@@ -58,12 +59,13 @@ def _outer_neighbours(known: np.ndarray, prev: np.ndarray, nxt: np.ndarray) -> t
     """The known frame before ``prev`` and after ``nxt`` (-1 and T where there is none)."""
     T = known.shape[1]
     b = np.arange(known.shape[0])[:, None]
-    before = np.concatenate([np.full((len(known), 1), -1), _previous_known(known)[:, :-1]], axis=1)
-    after = np.concatenate([_next_known(known)[:, 1:], np.full((len(known), 1), T)], axis=1)
+    before = np.concatenate([np.full((len(known), 1), -1), previous_known(known)[:, :-1]], axis=1)
+    after = np.concatenate([next_known(known)[:, 1:], np.full((len(known), 1), T)], axis=1)
     return before[b, prev], after[b, nxt]
 
 
-def _next_known(known: np.ndarray) -> np.ndarray:
+def next_known(known: np.ndarray) -> np.ndarray:
+    """Index of the first known frame at or after each frame (B, T); T where there is none."""
     B, T = known.shape
     idx = np.broadcast_to(np.arange(T), (B, T))
     rev = np.where(known, idx, T)[:, ::-1]

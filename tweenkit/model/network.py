@@ -141,8 +141,8 @@ class Twtr(nn.Module):
         op, ov, oq = self.dec_p(dp), self.dec_v(dv), self.dec_q(dq)
         if c.residual:
             r = c.residual_scale
-            rp = r * gap_envelope(kind)[..., None] if c.envelope else r
-            op, ov, oq = rp * op + ps, r * ov + vs, (rp[..., None] if c.envelope else r) * oq + q
+            scale = r * gap_envelope(kind)[..., None] if c.envelope else torch.full_like(ps[..., :1], r)  # (B, T, 1)
+            op, ov, oq = scale * op + ps, r * ov + vs, scale[..., None] * oq + q
         oq = oq / oq.norm(dim=-1, keepdim=True).clamp_min(1e-8)
         return oq, op * POS_SCALE, ov * VEL_SCALE
 

@@ -19,7 +19,7 @@ from tweenkit.clip import forward_kinematics
 from tweenkit.errors import UsageError
 from tweenkit.model import checkpoint, correction
 from tweenkit.methods.twtr import TwtrMethod
-from tweenkit.model.data import N_CONTEXT, LafanSet, WindowSampler
+from tweenkit.model.data import LafanSet, WindowSampler, sparse_layout, transition_layout
 
 CONTEXT_GAPS = (1, 2, 3, 5, 7, 10, 15, 20, 30, 45, 60, 88)
 SPARSE_GAPS = (2, 3, 5, 7, 10, 15, 20, 30)
@@ -27,15 +27,7 @@ STEPS = np.linspace(0.0, 1.0, 11)
 
 
 def _layout(name: str, gap: int) -> tuple[int, np.ndarray]:
-    if name == "context":
-        T = N_CONTEXT + gap + 1
-        known = np.zeros(T, dtype=bool)
-        known[:N_CONTEXT] = known[-1] = True
-    else:
-        T = 3 * gap + 1
-        known = np.zeros(T, dtype=bool)
-        known[::gap] = True
-    return T, known
+    return transition_layout(gap) if name == "context" else sparse_layout(gap, 3)
 
 
 def best_weight(method: TwtrMethod, data: LafanSet, layout: tuple[int, np.ndarray], windows: int, seed: int) -> float:
