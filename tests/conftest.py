@@ -27,6 +27,22 @@ def bandai_clips(bandai_dir) -> list[Path]:
     return sorted(bandai_dir.glob("*.bvh"))
 
 
+@pytest.fixture(scope="session")
+def lafan_walk():
+    """80 frames of a real Bandai-Namco walk on LaFAN1 (rotations, root path), and keys every 8 frames."""
+    import numpy as np
+
+    from tweenkit import formats
+    from tweenkit.retarget import retargeter_for
+
+    need_shared()
+    with zipfile.ZipFile(ZIP) as z:
+        name = next(n for n in z.namelist() if "walk_" in n and n.endswith(".bvh"))
+        clip = formats.bvh.parse_bvh(z.read(name).decode(), name)
+    lafan = retargeter_for(clip).to_lafan1(clip).frames(slice(0, 81))
+    return lafan.rotations, lafan.positions[:, 0], np.arange(0, 81, 8)
+
+
 @pytest.fixture
 def cli():
     from typer.testing import CliRunner

@@ -11,22 +11,6 @@ from tweenkit.methods.twtr import TwtrMethod
 from tweenkit.model.checkpoint import DEFAULT_CHECKPOINT
 
 
-@pytest.fixture(scope="module")
-def lafan_walk():
-    """80 frames of a real Bandai-Namco clip on LaFAN1, and keys every 8 frames."""
-    from tweenkit import formats
-    from tweenkit.retarget import retargeter_for
-    from helpers import ZIP
-    import zipfile
-
-    need_shared()
-    with zipfile.ZipFile(ZIP) as z:
-        name = next(n for n in z.namelist() if "walk_" in n and n.endswith(".bvh"))
-        clip = formats.bvh.parse_bvh(z.read(name).decode(), name)
-    lafan = retargeter_for(clip).to_lafan1(clip).frames(slice(0, 81))
-    return lafan.rotations, lafan.positions[:, 0], np.arange(0, 81, 8)
-
-
 def _windows(rot, root, keys):
     known = np.zeros(len(rot), dtype=bool)
     known[keys] = True
@@ -73,7 +57,8 @@ def test_correction_weights_go_from_the_input_filling_to_the_whole_network(lafan
         assert np.degrees(quat.angle(TwtrMethod(model, bare).fill(k, times)[0], want_q)).max() > 0.5  # the network does differ
 
 
-def test_calibrate_writes_a_weight_per_layout_and_gap(tmp_path, monkeypatch):
+@pytest.mark.parametrize("posture", [False, True])
+def test_calibrate_writes_a_weight_per_layout_and_gap(tmp_path, monkeypatch, posture):
     import shutil
 
     from helpers import split_names, ZIP, SPLIT
@@ -90,12 +75,35 @@ def test_calibrate_writes_a_weight_per_layout_and_gap(tmp_path, monkeypatch):
     val = load_split(ds, "val", workers=1)
     folder = tmp_path / "ck"
     shutil.copytree(DEFAULT_CHECKPOINT, folder)
-    table = cal.calibrate(folder, val, windows=16)
+    _with_posture(folder, 0.5)
+    table = cal.calibrate(folder, val, windows=16, posture=posture)
     info = json.loads((folder / "config.json").read_text())
     assert info["correction_weights"] == table and set(table) == {"context", "sparse"}
     assert table["context"]["gap"] == [3, 20] and all(0.0 <= w <= 1.0 for t in table.values() for w in t["weight"])
-    assert info["calibration"]["windows"] == 16
+    assert info["calibration"]["windows"] == 16 and info["calibration"]["posture"] is posture
     assert TwtrMethod.load(folder).calibrated
+
+
+def _with_posture(folder, p: float) -> None:
+    """The checkpoint's training settings rewritten to say it was (or was not, p = 0) trained with postures."""
+    path = folder / "config.json"
+    info = json.loads(path.read_text())
+    info["config"].setdefault("augment", {}).update(posture=p, crouch=[0.0, 25.0], jitter=5.0)
+    path.write_text(json.dumps(info))
+
+
+def test_calibrate_posture_needs_a_checkpoint_trained_with_postures(cli, tmp_path):
+    import shutil
+
+    from helpers import SPLIT, ZIP
+
+    need_shared()
+    folder = tmp_path / "ck"
+    shutil.copytree(DEFAULT_CHECKPOINT, folder)
+    _with_posture(folder, 0.0)
+    res = cli("calibrate", "--data", ZIP, "--split", SPLIT, "-c", folder, "--posture")
+    assert res.exit_code == 2 and "posture augmentation" in res.output  # a usage error and str(folder) in res.output
+    assert "Traceback" not in res.output and len(res.output.strip().splitlines()) == 1
 
 
 def test_calibrate_names_a_missing_checkpoint_before_reading_any_data(cli, tmp_path):

@@ -509,6 +509,7 @@ def calibrate(
     output: Annotated[Path, typer.Option("--checkpoint", "-c", help="The checkpoint folder to calibrate (its config.json is rewritten).")],
     split: Split = None,
     windows: Annotated[int, typer.Option("--windows", help="Validation windows per gap length.")] = 256,
+    posture: Annotated[bool, typer.Option("--posture", help="Give every window another posture first (the checkpoint's training settings).")] = False,
     workers: Workers = 2,
 ) -> None:
     """Fit how much of TWTR's correction to keep per gap length, on the validation split.
@@ -518,17 +519,19 @@ def calibrate(
 
     def body() -> None:
         from tweenkit.model.checkpoint import load
-        from tweenkit.tasks.calibrate import calibrate as do_calibrate, describe
+        from tweenkit.tasks.calibrate import calibrate as do_calibrate, describe, posture_only
         from tweenkit.tasks.datasets import open_dataset
         from tweenkit.tasks.lafan1_cache import load_split
 
-        load(output)  # a bad checkpoint is said before the split is read
+        _, info = load(output)  # a bad checkpoint (or --posture without settings) is said before the split is read
+        if posture:
+            posture_only(info, output)
         ds = open_dataset(data, split)
         if "val" not in ds.splits:
             raise UsageError("the split has no val clips to calibrate on", split or data)
         val = load_split(ds, "val", workers)
         with _progress() as update:
-            table = do_calibrate(output, val, windows, progress=lambda i, n: update("calibrating", i, n))
+            table = do_calibrate(output, val, windows, progress=lambda i, n: update("calibrating", i, n), posture=posture)
         say(f"{output}: correction weights by gap: {describe(table)}")
 
     run(body)

@@ -9,6 +9,11 @@ All functions take and return batches ``rot (B, T, J, 4)`` local quaternions and
 * :func:`retime`: the same motion played 0.8-1.25x as fast (SLERP between frames).
 * :func:`scale_root`: the root path scaled, as a character with other proportions would
   leave it after retargeting (hip height ratio).
+* :func:`posture`: the same motion with another carriage: every joint turned by a small random
+  constant and the legs crouched in the sagittal plane (thigh forward, knee back twice as far,
+  the feet keeping their orientation), the hips lowered as far as the feet rose; other characters' clips sit lower
+  and hold their limbs otherwise than the ten Bandai-Namco actions (``docs/benchmarks.md``).
+* :func:`reverse`: the window played backwards.
 """
 from __future__ import annotations
 
@@ -31,6 +36,10 @@ class Augment:
     scale_root: float = 0.3
     speeds: tuple[float, float] = (0.8, 1.25)  # retimed: this many times as fast, uniform
     scales: tuple[float, float] = (0.92, 1.08)  # root paths scaled by, uniform
+    posture: float = 0.0
+    crouch: tuple[float, float] = (0.0, 25.0)  # thigh flexion, degrees, uniform (the knee bends twice as far)
+    jitter: float = 5.0  # standard deviation of each joint's constant turn, degrees, per axis
+    reverse: float = 0.0
 
 
 def mirror_pairs(names: list[str]) -> np.ndarray:
@@ -69,3 +78,62 @@ def scale_root(root: np.ndarray, factor: np.ndarray) -> np.ndarray:
     """Root paths scaled by ``factor (B,)`` about the ground under their first frame."""
     base = root[:, :1] * np.array([1.0, 0.0, 1.0])
     return base + (root - base) * factor[:, None, None]
+
+
+_FEET = ("LeftFoot", "LeftToe", "RightFoot", "RightToe")
+_CROUCH = {"UpLeg": -1.0, "Leg": 2.0}  # turns about the lateral axis, in units of the thigh's
+
+
+def _lateral_axes(skeleton: Skeleton, tpose: np.ndarray) -> np.ndarray:
+    """(J, 3) the character's left direction in the T-pose, in each joint's own frame."""
+    pos = np.zeros((len(skeleton.names), 3))
+    for j in range(1, len(pos)):
+        pos[j] = pos[skeleton.parents[j]] + quat.rotate(tpose[skeleton.parents[j]], skeleton.offsets[j])
+    index = {n: i for i, n in enumerate(skeleton.names)}
+    left = pos[index["LeftUpLeg"]] - pos[index["RightUpLeg"]]
+    left = left / np.linalg.norm(left)
+    return quat.rotate(quat.conj(tpose), np.broadcast_to(left, pos.shape))
+
+
+def _axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    half = angle[..., None] / 2
+    return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
+
+
+def posture(rot: np.ndarray, root: np.ndarray, skeleton: Skeleton, tpose: np.ndarray, crouch: np.ndarray,
+            jitter: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each window ``b`` with every joint but the root turned by the rotation vector ``jitter[b, j]``
+    (degrees), then crouched by ``crouch[b]`` degrees of thigh flexion (the knee twice as far back,
+    the feet keeping their global orientation), its root lowered as far as its feet rose (on the
+    mean over the window of the lower foot's height)."""
+    B, J = len(rot), len(skeleton.names)
+    parents = skeleton.parents
+    angle = np.zeros((B, J))
+    for i, n in enumerate(skeleton.names):
+        for part, k in _CROUCH.items():
+            if n in ("Left" + part, "Right" + part):
+                angle[:, i] = k * np.radians(crouch)
+    turn = _axis_angle(np.broadcast_to(_lateral_axes(skeleton, tpose), (B, J, 3)), angle)
+    v = np.radians(jitter)
+    size = np.linalg.norm(v, axis=-1)
+    jit = _axis_angle(v / np.maximum(size, 1e-12)[..., None], size)
+    jit[:, 0] = [1.0, 0.0, 0.0, 0.0]
+    offsets = np.broadcast_to(skeleton.offsets, rot.shape[:-1] + (3,)).copy()
+    offsets[:, :, 0] = 0.0
+    jittered = quat.mul(rot, jit[:, None])
+    held, _ = forward_kinematics(jittered, offsets, parents)
+    out = quat.mul(jittered, turn[:, None])
+    bent, _ = forward_kinematics(out, offsets, parents)
+    for foot in ("LeftFoot", "RightFoot"):
+        f = skeleton.names.index(foot)
+        out[:, :, f] = quat.mul(quat.conj(bent[:, :, parents[f]]), held[:, :, f])
+    feet = [skeleton.names.index(n) for n in _FEET]
+    _, before = forward_kinematics(rot, offsets, parents)
+    _, after = forward_kinematics(out, offsets, parents)
+    rise = after[:, :, feet, 1].min(-1).mean(-1) - before[:, :, feet, 1].min(-1).mean(-1)
+    return out, root - rise[:, None, None] * np.array([0.0, 1.0, 0.0])
+
+
+def reverse(rot: np.ndarray, root: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The windows played backwards."""
+    return rot[:, ::-1].copy(), root[:, ::-1].copy()

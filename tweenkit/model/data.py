@@ -63,7 +63,7 @@ def sparse_layout(k: int, gaps: int) -> tuple[int, np.ndarray]:
 
 class WindowSampler:
     """Batches of windows from ``data``; with ``aug`` (and the skeleton's canonical ``tpose (J, 4)``
-    global rotations, for mirroring) each batch may be mirrored, retimed and its root path scaled."""
+    global rotations, for mirroring) each batch may be mirrored, retimed, given another posture, reversed and its root path scaled."""
 
     def __init__(self, data: LafanSet, seed: int = 0, mix: LayoutMix | None = None, interpolation: str = "slerp",
                  aug: augment.Augment | None = None, tpose: np.ndarray | None = None):
@@ -109,6 +109,12 @@ class WindowSampler:
             rot, root = augment.retime(self.rot, self.root, start, speed, T)
         if aug and self.tpose is not None and self.rng.random() < aug.mirror:
             rot, root = augment.mirror(rot, root, self.skeleton, self.tpose)
+        if aug and aug.posture and self.tpose is not None and self.rng.random() < aug.posture:
+            crouch = self.rng.uniform(*aug.crouch, batch)
+            jitter = self.rng.normal(0.0, aug.jitter, (batch, len(self.skeleton.names), 3))
+            rot, root = augment.posture(rot, root, self.skeleton, self.tpose, crouch, jitter)
+        if aug and aug.reverse and self.rng.random() < aug.reverse:
+            rot, root = augment.reverse(rot, root)
         if aug and self.rng.random() < aug.scale_root:
             root = augment.scale_root(root, self.rng.uniform(*aug.scales, batch))
         known = np.broadcast_to(known_1, (batch, T)).copy()

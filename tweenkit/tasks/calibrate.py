@@ -6,7 +6,9 @@ unknown frames) have the lowest geometric mean: every window counts by its ratio
 in ``docs/benchmarks.md``, not by its size (a fast motion's large errors would otherwise
 decide). The table is written into the checkpoint's ``config.json``. Where the network does not
 beat its own input filling (short gaps between lone keys, where the cubic curves are nearly
-right) the weight falls and the completion keeps the curves.
+right) the weight falls and the completion keeps the curves. With ``posture`` every window is
+first given another carriage (:func:`tweenkit.model.augment.posture`, the checkpoint's own
+training settings), as users' characters have (``docs/benchmarks.md``).
 """
 from __future__ import annotations
 
@@ -18,8 +20,10 @@ from tweenkit.atomic import write_json
 from tweenkit.clip import forward_kinematics
 from tweenkit.errors import UsageError
 from tweenkit.model import checkpoint, correction
+from tweenkit.model.augment import Augment
 from tweenkit.methods.twtr import TwtrMethod
 from tweenkit.model.data import LafanSet, WindowSampler, sparse_layout, transition_layout
+from tweenkit.retarget import skeleton_retargeter
 
 CONTEXT_GAPS = (1, 2, 3, 5, 7, 10, 15, 20, 30, 45, 60, 88)
 SPARSE_GAPS = (2, 3, 5, 7, 10, 15, 20, 30)
@@ -30,9 +34,12 @@ def _layout(name: str, gap: int) -> tuple[int, np.ndarray]:
     return transition_layout(gap) if name == "context" else sparse_layout(gap, 3)
 
 
-def best_weight(method: TwtrMethod, data: LafanSet, layout: tuple[int, np.ndarray], windows: int, seed: int) -> float:
+def best_weight(method: TwtrMethod, data: LafanSet, layout: tuple[int, np.ndarray], windows: int, seed: int,
+                aug: Augment | None = None) -> float:
     """The weight in STEPS whose ``windows`` validation windows have the lowest geometric mean error."""
-    batch = WindowSampler(data, seed=seed, interpolation=method.model.config.interpolation).sample(windows, layout)
+    tpose = skeleton_retargeter(data.skeleton, "lafan1").t_rot if aug else None
+    sampler = WindowSampler(data, seed=seed, interpolation=method.model.config.interpolation, aug=aug, tpose=tpose)
+    batch = sampler.sample(windows, layout)
     w = batch.window  # the windows are in their canonical frame already, so predict's answer is too
     q, p = method.predict(batch.gt_rot, batch.gt_root, batch.known, np.ones_like(batch.known))
     unknown = ~batch.known
@@ -51,24 +58,33 @@ def best_weight(method: TwtrMethod, data: LafanSet, layout: tuple[int, np.ndarra
     return float(STEPS[int(np.argmin(score))])
 
 
+def posture_only(info: dict, folder: Path) -> Augment:
+    """The checkpoint's training posture settings, applied to every window and nothing else."""
+    trained = info.get("config", {}).get("augment") or {}
+    if not trained.get("posture"):
+        raise UsageError("it was not trained with the posture augmentation, so --posture has no settings to use", folder)
+    return Augment(mirror=0.0, retime=0.0, scale_root=0.0, posture=1.0, crouch=tuple(trained["crouch"]), jitter=trained["jitter"])
+
+
 def calibrate(folder: str | Path, data: LafanSet, windows: int = 256, seed: int = 0,
-              progress=None) -> dict:
+              progress=None, posture: bool = False) -> dict:
     """Fit the ``correction_weights`` table of the checkpoint in ``folder`` on ``data`` and write it there."""
     folder = Path(folder)
     model, info = checkpoint.load(folder)
     if not folder.is_dir():
         raise UsageError("name the checkpoint's folder", folder)
+    aug = posture_only(info, folder) if posture else None
     method = TwtrMethod(model)  # uncalibrated: the network's whole correction
     table = {}
     settings = [("context", g) for g in CONTEXT_GAPS] + [("sparse", g) for g in SPARSE_GAPS]
     for i, (name, gap) in enumerate(settings):
         table.setdefault(name, {"gap": [], "weight": []})
         table[name]["gap"].append(gap)
-        table[name]["weight"].append(best_weight(method, data, _layout(name, gap), windows, seed + i))
+        table[name]["weight"].append(best_weight(method, data, _layout(name, gap), windows, seed + i, aug))
         if progress:
             progress(i + 1, len(settings))
     info["correction_weights"] = table
-    info["calibration"] = {"windows": windows, "seed": seed, "clips": len(data.names)}
+    info["calibration"] = {"windows": windows, "seed": seed, "clips": len(data.names), "posture": posture}
     write_json(info, folder / checkpoint.CONFIG)
     return table
 
