@@ -4,7 +4,8 @@ Each clip is first resampled to 30 fps (SLERP through every frame, as `complete 
 --fps 30` does), kept when it has at least 60 frames, then completed from keys every 5, 10,
 15 and 30 frames on its own skeleton by TWTR (which retargets to LaFAN1 and back), by SLERP,
 the ratio's baseline, and by the cubic baseline, the curves TWTR's input is filled with (so
-the table shows what the network adds to them).
+the table shows what the network adds to them), and by ``--method auto`` (whichever of the three
+fills the clip's held-out keys best), summarised.
 Figures are the report's: ``position_error`` (mean joint position error over the generated
 frames, the clip's units) and ``checks.foot_sliding``. None of these files is used in training.
 
@@ -29,7 +30,6 @@ sys.path.insert(0, str(ROOT))
 from tweenkit import formats  # noqa: E402
 from tweenkit.errors import RetargetError  # noqa: E402
 from tweenkit.keys import KeySpec  # noqa: E402
-from tweenkit.methods import get_method  # noqa: E402
 from tweenkit.pipeline import complete_clip  # noqa: E402
 from tweenkit.retarget import skeleton_retargeter  # noqa: E402
 
@@ -56,13 +56,13 @@ def main() -> None:
     ap.add_argument("--checkpoint", default=None)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    methods = {"twtr": get_method("twtr", args.checkpoint), "slerp": get_method("slerp"), "cubic": get_method("cubic")}
+    methods = ("twtr", "slerp", "cubic", "auto")
     rows = []
     for name, rmap, clip in clips_at_30_fps(SHARED / "assets" / "bvh"):
         size = float(np.ptp(clip.global_transforms()[1].reshape(-1, 3), axis=0).max())
         for every in SPACINGS:
-            reps = {m: complete_clip(clip, KeySpec(every=every), method).report for m, method in methods.items()}
-            rows.append({"clip": name, "map": rmap, "frames": clip.num_frames, "every": every, "size": size,
+            reps = {m: complete_clip(clip, KeySpec(every=every), m, checkpoint=args.checkpoint).report for m in methods}
+            rows.append({"clip": name, "map": rmap, "frames": clip.num_frames, "every": every, "size": size, "auto_chose": reps["auto"]["method"],
                          **{f"error_{m}": r["position_error"] for m, r in reps.items()},
                          **{f"sliding_{m}": r["checks"]["foot_sliding"] for m, r in reps.items()}})
     table = Table(title=f"TWTR vs SLERP on the shared BVH characters at 30 fps ({platform.machine()}, {len(rows)} runs)")
@@ -84,7 +84,10 @@ def main() -> None:
                "sliding_no_worse": int(sum(r["sliding_twtr"] <= r["sliding_slerp"] for r in rows)),
                "geomean_sliding_ratio": float(np.exp(np.mean([np.log(r["sliding_twtr"] / r["sliding_slerp"]) for r in rows]))),
                "geomean_sliding_cubic_ratio": float(np.exp(np.mean([np.log(r["sliding_cubic"] / r["sliding_slerp"]) for r in rows]))),
-               "geomean_by_spacing": {e: float(np.exp(np.log([r["ratio"] for r in rows if r["every"] == e]).mean())) for e in SPACINGS}}
+               "geomean_by_spacing": {e: float(np.exp(np.log([r["ratio"] for r in rows if r["every"] == e]).mean())) for e in SPACINGS},
+               "geomean_auto_ratio": float(np.exp(np.mean([np.log(r["error_auto"] / r["error_slerp"]) for r in rows]))),
+               "auto_better_or_even": int(sum(r["error_auto"] <= r["error_slerp"] * 1.0001 for r in rows)),
+               "auto_chose": {m: sum(r["auto_chose"] == m for r in rows) for m in ("twtr", "cubic", "slerp")}}
     Console().print(summary)
     if args.json:
         Path(args.json).write_text(json.dumps({"rows": rows, "summary": summary}, indent=2))

@@ -306,17 +306,20 @@ def test_the_report_says_when_a_method_on_lafan1_does_worse_than_slerp(bandai_cl
     assert good["heldout_check"]["ratio"] < 1.0 and "notes" not in good
 
 
-def test_auto_is_twtr_where_a_map_fits_and_slerp_where_none_does(cli, bandai_clips, tmp_path):
+def test_auto_is_the_method_that_fills_the_held_out_keys_best(cli, bandai_clips, tmp_path):
     res = cli("complete", bandai_clips[0], "-o", tmp_path / "a.bvh", "--every", "10", "--method", "auto", "--json")
     report = json.loads(res.stdout)
-    assert res.exit_code == 0 and report["method_requested"] == "auto" and report["method"] in ("twtr", "slerp")
-    assert (report["method"] == "twtr") == (report["heldout_check"]["ratio"] <= 1.0)  # slerp only when twtr lost on the held-out keys
+    assert res.exit_code == 0 and report["method_requested"] == "auto"
+    error = report["heldout_check"]["position_error"]
+    assert set(error) == {"twtr", "cubic", "slerp"} and report["method"] == min(error, key=error.get)
+    assert any(n.startswith(f"auto: {report['method']} filled") for n in report["notes"])
     crab = ASSETS / "bvh" / "ganimator_Crabnew_Crab-dance-long.bvh"
     res = cli("complete", crab, "-o", tmp_path / "crab.bvh", "--every", "10", "--method", "auto", "--json")
     assert res.exit_code == 0, res.output
     report = json.loads(res.stdout)
-    assert report["method"] == "slerp" and "no retarget map fits" in report["notes"][0]
-    assert "note:" in res.stderr and "used slerp" in res.stderr
+    error = report["heldout_check"]["position_error"]
+    assert set(error) == {"cubic", "slerp"} and report["method"] == min(error, key=error.get)  # no map: no twtr
+    assert "no retarget map fits" in report["notes"][0] and "chose between cubic and slerp" in res.stderr
     res = cli("complete", crab, "-o", tmp_path / "crab2.bvh", "--every", "10", "--method", "twtr")
     assert res.exit_code == 1 and "no retarget map fits" in res.output and not (tmp_path / "crab2.bvh").exists()
     res = cli("complete", crab, "-o", tmp_path / "crab3.bvh", "--every", "10", "--json")

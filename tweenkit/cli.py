@@ -211,7 +211,7 @@ def run_batch(task: str, inputs: list[Path], output: Path | None, batch: dict, o
 def complete(
     inputs: Inputs,
     output: Output,
-    method: Annotated[Optional[str], typer.Option("--method", "-m", help="zerovel, lerp, slerp, cubic, twtr, or auto: twtr where a retarget map fits and it beats slerp on the clip's own held-out keys, else slerp (said on stderr). Default: slerp.")] = None,
+    method: Annotated[Optional[str], typer.Option("--method", "-m", help="zerovel, lerp, slerp, cubic, twtr, or auto: whichever of twtr (where a retarget map fits), cubic and slerp fills the clip's own held-out keys best (said on stderr). Default: slerp.")] = None,
     keys: Annotated[Optional[str], typer.Option("--keys", help="Key frame indices, e.g. 0,15,30 (USD/glTF: every sample is a key unless this says otherwise).")] = None,
     every: Annotated[Optional[int], typer.Option("--every", help="Every Nth frame is a key, plus the last.")] = None,
     context: Annotated[Optional[int], typer.Option("--context", help="Benchmark style: K context keys ...")] = None,

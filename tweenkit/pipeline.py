@@ -25,7 +25,7 @@ from tweenkit.methods import Keyframes, Method, get_method
 from tweenkit.methods.baselines import Slerp
 from tweenkit.report import completion_report, feet_and_up
 from tweenkit.report_html import Sheet, report_page
-from tweenkit.retarget import Retargeter, retargeter_for, skeleton_retargeter
+from tweenkit.retarget import Retargeter, retargeter_for
 from tweenkit.timeline import BetweenKeys, key_output_frames
 
 
@@ -139,10 +139,12 @@ def _own_rate(clip: Clip) -> float:
     return rate * max(1, round(default / rate))
 
 
-def heldout_check(clip: Clip, key_idx: np.ndarray, method: Method, rt: Retargeter) -> dict[str, Any] | None:
-    """How ``method`` does against SLERP on this very clip, with no ground truth: every other key (up to
-    CHECK_KEYS of them) is left out, filled from the keys around it by both, and compared with the
-    real key pose (mean joint position error, the clip's units). None with fewer than 3 keys."""
+def heldout_check(clip: Clip, key_idx: np.ndarray, methods: list[Method], rt: Retargeter | None) -> dict[str, Any] | None:
+    """How each of ``methods`` does on this very clip, with no ground truth: every other key (up to
+    CHECK_KEYS of them) is left out, filled from the keys around it, and compared with the real key
+    pose (mean joint position error, the clip's units). SLERP is measured too when not among them;
+    ``ratio`` is the first method's error over SLERP's, ``best`` the method with the lowest error.
+    ``rt`` retargets the methods on LaFAN1. None with fewer than 3 keys."""
     keys = key_idx[: 2 * CHECK_KEYS + 1]
     if len(keys) < 3:
         return None
@@ -153,26 +155,34 @@ def heldout_check(clip: Clip, key_idx: np.ndarray, method: Method, rt: Retargete
     times = clip.frame_times[held]
     _, truth = clip.frames(held).global_transforms()
     error = {}
-    for name, m in ((method.name, method), ("slerp", Slerp())):
+    for m in methods + ([] if any(m.name == "slerp" for m in methods) else [Slerp()]):
         rot, pos, _ = retargeted_fill(clip, kept, m, times, rt) if m.needs_lafan1 else fill(clip, kept, m, times)
         _, got = forward_kinematics(rot, pos, clip.skeleton.parents)
-        error[name] = float(np.linalg.norm(got - truth, axis=-1).mean())
-    ratio = error[method.name] / max(error["slerp"], 1e-12)
-    return {"held_out_keys": int(len(held)), "position_error": error, "ratio": round(ratio, 4)}
+        error[m.name] = float(np.linalg.norm(got - truth, axis=-1).mean())
+    ratio = error[methods[0].name] / max(error["slerp"], 1e-12)
+    best = min((m.name for m in methods), key=error.__getitem__)
+    return {"held_out_keys": int(len(held)), "position_error": error, "ratio": round(ratio, 4), "best": best}
 
 
-def _choose_method(clip: Clip, method: str | Method | None, checkpoint: str | Path | None,
-                   map_choice: str | Path | None, notes: list[str]) -> Method:
-    """The method asked for (None: DEFAULT_METHOD). "auto" is TWTR, or SLERP for a skeleton no map fits."""
-    method = DEFAULT_METHOD if method is None else method
-    if method != "auto":
-        return get_method(method, checkpoint) if isinstance(method, str) else method
+def _auto(clip: Clip, key_idx: np.ndarray, checkpoint: str | Path | None, map_choice: str | Path | None,
+          notes: list[str]) -> tuple[Method, dict[str, Any] | None, Retargeter | None]:
+    """``--method auto``: TWTR (where a map fits), cubic or SLERP, whichever fills the clip's held-out
+    keys best; TWTR, or cubic where no map fits, when there are too few keys to hold any out.
+    Returns the method, the check, and the clip's retargeter (None where no map fits)."""
+    candidates: list[Method] = [get_method("cubic"), Slerp()]
+    rt = None
     try:
-        skeleton_retargeter(clip.skeleton, map_choice, clip=clip)
+        rt = retargeter_for(clip, map_choice, frames=key_idx)
+        candidates.insert(0, get_method("twtr", checkpoint))
     except RetargetError as e:
-        notes.append(f"twtr needs a retarget map and {e.message}: used slerp")
-        return Slerp()
-    return get_method("twtr", checkpoint)
+        notes.append(f"twtr needs a retarget map and {e.message}: chose between cubic and slerp")
+    check = heldout_check(clip, key_idx, candidates, rt)
+    if check is None:
+        return candidates[0], None, rt
+    e = check["position_error"]
+    notes.append(f"auto: {check['best']} filled {check['held_out_keys']} held-out keys best (joint position error "
+                 + ", ".join(f"{name} {v:.3g}" for name, v in e.items()) + ")")
+    return next(m for m in candidates if m.name == check["best"]), check, rt
 
 
 def complete_clip(
@@ -191,8 +201,8 @@ def complete_clip(
 
     A clip whose every frame is a key (``clip.meta.keyed``: USD samples, glTF keys) needs no
     key option; its output is sampled at ``fps``, by default the file's own rate.
-    ``method`` None is DEFAULT_METHOD; "auto" is TWTR where a retarget map fits and TWTR does better
-    than SLERP on the clip's held-out keys, else SLERP (said in ``notes``).
+    ``method`` None is DEFAULT_METHOD; "auto" is whichever of TWTR (where a retarget map fits), cubic
+    and SLERP fills the clip's held-out keys best (:func:`_auto`, said in ``notes``).
     ``map_choice`` names the retarget map for methods on LaFAN1 (default: detected). A method on
     LaFAN1 is checked against SLERP on held-out keys (:func:`heldout_check`); a loss is in ``notes``."""
     start = time.perf_counter()
@@ -206,23 +216,23 @@ def complete_clip(
     else:
         key_idx = np.asarray(keys, dtype=np.int64)
     notes: list[str] = []
-    m = _choose_method(clip, method, checkpoint, map_choice, notes)
-    times, out_fps = _output_times(clip, key_idx, fps, exact_key_times)
     check = rt = None
+    if method == "auto":
+        m, check, rt = _auto(clip, key_idx, checkpoint, map_choice, notes)
+    else:
+        m = DEFAULT_METHOD if method is None else method
+        m = get_method(m, checkpoint) if isinstance(m, str) else m
+    times, out_fps = _output_times(clip, key_idx, fps, exact_key_times)
     if m.needs_lafan1:
-        rt = retargeter_for(clip, map_choice, frames=key_idx)
+        rt = rt or retargeter_for(clip, map_choice, frames=key_idx)
         rot, pos, out_keys = retargeted_fill(clip, key_idx, m, times, rt)
-        check = heldout_check(clip, key_idx, m, rt)
-        if check and check["ratio"] > 1.0:
-            e = check["position_error"]
-            worse = (f"{m.name} did worse than slerp on {check['held_out_keys']} held-out keys of this clip "
-                     f"(joint position error {e[m.name]:.3g} vs {e['slerp']:.3g})")
-            if method == "auto":
-                notes.append(f"{worse}: used slerp")
-                m = Slerp()
-                rot, pos, out_keys = fill(clip, key_idx, m, times)
-            else:
-                notes.append(f"{worse}: the retarget map may not suit this character; --method slerp may be better")
+        if method != "auto":
+            check = heldout_check(clip, key_idx, [m], rt)
+            if check and check["ratio"] > 1.0:
+                e = check["position_error"]
+                notes.append(f"{m.name} did worse than slerp on {check['held_out_keys']} held-out keys of this clip "
+                             f"(joint position error {e[m.name]:.3g} vs {e['slerp']:.3g}): the retarget map may not suit "
+                             "this character; --method slerp may be better")
     else:
         rot, pos, out_keys = fill(clip, key_idx, m, times)
     bvh = _bvh_reference(clip.meta.bvh, key_idx, clip.frame_times[key_idx], times) if clip.meta.bvh else None

@@ -133,7 +133,7 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
     def complete(
         file: Annotated[Optional[UploadFile], File(description="The clip (any format tweenkit reads).")] = None,
         path: Annotated[Optional[str], Form(description="Instead of a file: a path under the server's --root.")] = None,
-        method: Annotated[Optional[str], Form(description="zerovel, lerp, slerp, twtr or auto (default slerp).")] = None,
+        method: Annotated[Optional[str], Form(description="zerovel, lerp, slerp, cubic, twtr or auto (default slerp).")] = None,
         every: Annotated[Optional[int], Form(description="Every Nth frame is a key, plus the last.")] = None,
         keys: Annotated[Optional[str], Form(description="Key frame indices, e.g. 0,15,30.")] = None,
         fps: Annotated[Optional[float], Form(description="Output rate (resample).")] = None,

@@ -9,7 +9,7 @@ from tweenkit.methods.base import Keyframes, Method
 from tweenkit.methods.baselines import Cubic, Lerp, Slerp, ZeroVelocity
 
 BASELINES = {"zerovel": ZeroVelocity, "lerp": Lerp, "slerp": Slerp, "cubic": Cubic}
-METHOD_NAMES = ("zerovel", "lerp", "slerp", "cubic", "twtr")  # and "auto" in complete: TWTR or SLERP, whichever the clip's keys favour
+METHOD_NAMES = ("zerovel", "lerp", "slerp", "cubic", "twtr")  # and "auto" in complete: TWTR, cubic or SLERP, whichever the clip's keys favour
 
 
 def get_method(name: str, checkpoint: str | Path | None = None) -> Method:
