@@ -50,11 +50,13 @@ bench: $(STAMP)
 
 DATA = --data ../shared/data/bandai-namco-motion-2.zip --split ../shared/data/bandai-namco-motion-2.split.json
 
-# The packaged model: stage 1 on SLERP-filled windows, stage 2 fine-tuned on cubic-filled ones, then calibrated.
+# The packaged model: stage 1 on SLERP-filled windows, stage 2 fine-tuned on cubic-filled ones,
+# stage 3 fine-tuned with other postures and reversed windows, then calibrated on such postures.
 train: $(STAMP)
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr --config configs/twtr_cpu.toml
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_cubic --config configs/twtr_cubic.toml --init runs/twtr
-	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_cubic
+	$(BIN)/tweenkit train $(DATA) -o runs/twtr_posture --config configs/twtr_posture.toml --init runs/twtr_cubic
+	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_posture --posture
 
 clean:
 	rm -rf $(VENV) build *.egg-info node_modules tweenkit/web/dist

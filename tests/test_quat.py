@@ -80,3 +80,16 @@ def test_euler_at_gimbal_lock_is_still_the_same_rotation(order):
     assert np.all(quat.angle(q, back) < 1e-6)
     rnd = quat.normalize(rng.normal(size=(500, 4)))
     assert np.all(quat.angle(rnd, quat.from_euler(quat.to_euler(rnd, order), order)) < 1e-9)
+
+
+def test_from_matrix_matches_scipy_and_to_matrix_inverts_it():
+    r = Rotation.random(500, random_state=7)
+    turns = [Rotation.from_rotvec(a * np.pi * np.eye(3)[i]) for i in range(3) for a in (1.0, -1.0, 1.0 - 1e-9)]  # 180 degrees
+    r = Rotation.concatenate([r, *turns, Rotation.identity()])
+    m = r.as_matrix()
+    q = quat.from_matrix(m)
+    want = r.as_quat(scalar_first=True)
+    assert np.allclose(np.abs(np.sum(q * want, axis=-1)), 1.0, atol=1e-12)  # the same rotation (q and -q)
+    assert np.allclose(np.linalg.norm(q, axis=-1), 1.0) and (q[:, 0] >= 0).all()
+    np.testing.assert_allclose(quat.to_matrix(q), m, atol=1e-12)
+    assert quat.from_matrix(m.reshape(5, 102, 3, 3)).shape == (5, 102, 4)

@@ -326,16 +326,19 @@ def test_auto_is_the_method_that_fills_the_held_out_keys_best(cli, bandai_clips,
     assert res.exit_code == 0 and json.loads(res.stdout)["method"] == "slerp"  # the default
 
 
-@pytest.mark.parametrize("file, bound", [("ganimator_Joe_Walk-In-Circle.bvh", 0.6), ("xia_neutral_01_000.bvh", 0.7)])
-def test_twtr_beats_slerp_on_walks_of_rigs_it_never_saw(file, bound):
-    """What holds of the asset figures (docs/benchmarks.md): on a Mixamo and a CMU walk, keys every 15 at
-    30 fps, TWTR's joint position error is well below SLERP's (0.49 and 0.57 measured), with less foot sliding."""
+@pytest.mark.parametrize("file, every, bound", [("ganimator_Joe_Walk-In-Circle.bvh", 15, 0.6), ("xia_neutral_01_000.bvh", 15, 0.65),
+                                                ("bvhpython_test_mocapbank.bvh", 5, 0.65)])
+def test_twtr_beats_slerp_on_characters_it_never_saw(file, every, bound):
+    """What holds of the asset figures (docs/benchmarks.md) at 30 fps: on a Mixamo and a CMU walk, keys
+    every 15, and on a low-hipped idle of a Biovision rig, keys every 5, TWTR's joint position error is
+    well below SLERP's (0.49, 0.52 and 0.52 measured; the idle was 1.88 before the posture augmentation),
+    with less foot sliding."""
     from tweenkit import formats
     from tweenkit.keys import KeySpec
     from tweenkit.pipeline import complete_clip
 
     clip = complete_clip(formats.read(ASSETS / "bvh" / file), KeySpec(), "slerp", fps=30, exact_key_times=False).clip
-    twtr = complete_clip(clip, KeySpec(every=15), "twtr").report
-    slerp = complete_clip(clip, KeySpec(every=15), "slerp").report
+    twtr = complete_clip(clip, KeySpec(every=every), "twtr").report
+    slerp = complete_clip(clip, KeySpec(every=every), "slerp").report
     assert twtr["position_error"] < bound * slerp["position_error"], (twtr["position_error"], slerp["position_error"])
     assert twtr["checks"]["foot_sliding"] <= slerp["checks"]["foot_sliding"]

@@ -11,8 +11,8 @@ Convention
 
 The core operations (``mul``, ``conj``, ``rotate``, ``normalize``) are written with
 elementwise arithmetic only, so the same function serves numpy arrays and torch tensors;
-torch is never imported here. Conversions to and from Euler angles and matrices go
-through scipy's ``Rotation`` and are numpy only.
+torch is never imported here. Conversions to and from Euler angles and matrices are closed
+forms, numpy only.
 """
 from __future__ import annotations
 
@@ -190,12 +190,25 @@ def to_euler(q: np.ndarray, order: str, reference: np.ndarray | None = None) -> 
 
 
 def from_matrix(m: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``(..., 3, 3)`` to quaternions."""
-    from scipy.spatial.transform import Rotation
+    """Rotation matrices ``(..., 3, 3)`` to unit quaternions, w >= 0.
 
+    Closed form, each from the largest of 4w^2, 4x^2, 4y^2, 4z^2 (the diagonal's sums), so
+    no division is by a small number (scipy's Rotation does the same; importing
+    scipy.spatial costs half a second of every command's start)."""
     m = np.asarray(m, dtype=np.float64)
-    q = Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat(scalar_first=True)
-    return q.reshape(m.shape[:-2] + (4,))
+    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    diag = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], axis=-1)
+    zy, yz, xz, zx, yx, xy = m[..., 2, 1] - m[..., 1, 2], m[..., 2, 1] + m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], \
+        m[..., 0, 2] + m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1], m[..., 1, 0] + m[..., 0, 1]
+    rows = np.stack([
+        np.stack([diag[..., 0], zy, xz, yx], axis=-1),  # 4w * (w, x, y, z)
+        np.stack([zy, diag[..., 1], xy, zx], axis=-1),  # 4x * (w, x, y, z)
+        np.stack([xz, xy, diag[..., 2], yz], axis=-1),  # 4y * ...
+        np.stack([yx, zx, yz, diag[..., 3]], axis=-1),  # 4z * ...
+    ], axis=-2)
+    best = np.take_along_axis(rows, np.argmax(diag, axis=-1)[..., None, None], axis=-2)[..., 0, :]
+    q = normalize(best)
+    return np.where(q[..., :1] < 0, -q, q)
 
 
 def _matrix_entry(q: np.ndarray, r: int, c: int) -> np.ndarray:
