@@ -11,8 +11,9 @@ All functions take and return batches ``rot (B, T, J, 4)`` local quaternions and
   leave it after retargeting (hip height ratio).
 * :func:`posture`: the same motion with another carriage: every joint turned by a small random
   constant and the legs crouched in the sagittal plane (thigh forward, knee back twice as far,
-  the feet keeping their orientation), the hips lowered as far as the feet rose; other characters' clips sit lower
-  and hold their limbs otherwise than the ten Bandai-Namco actions (``docs/benchmarks.md``).
+  the feet keeping their orientation), the hips lowered as far as the feet rose; other
+  characters' clips sit lower and hold their limbs otherwise than the ten Bandai-Namco actions
+  (``docs/benchmarks.md``).
 * :func:`reverse`: the window played backwards.
 """
 from __future__ import annotations
