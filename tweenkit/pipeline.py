@@ -82,12 +82,18 @@ def fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.ndarray) -> 
     out_idx = key_output_frames(keys.times, times)
     on_grid = np.abs(times[out_idx] - keys.times) < 1e-6
     out_idx, src = out_idx[on_grid], key_idx[on_grid]
-    every = np.ones((len(keys.times), clip.skeleton.num_joints), dtype=bool)
-    own_rot = (every if keys.mask is None else keys.mask)[on_grid][..., None]
-    own_pos = (every if keys.position_mask is None else keys.position_mask)[on_grid][..., None]
-    rot[out_idx] = np.where(own_rot, clip.rotations[src], rot[out_idx])  # each channel's own keys, as they were
-    pos[out_idx] = np.where(own_pos, clip.positions[src], pos[out_idx])
+    _put_keys(rot, out_idx, clip.rotations, src, None if keys.mask is None else keys.mask[on_grid])
+    _put_keys(pos, out_idx, clip.positions, src, None if keys.position_mask is None else keys.position_mask[on_grid])
     return rot, pos, out_idx
+
+
+def _put_keys(out: np.ndarray, out_idx: np.ndarray, values: np.ndarray, src: np.ndarray, own: np.ndarray | None) -> None:
+    """``out[out_idx] = values[src]`` for each joint's own keys (``own`` (K, J); None: every joint's),
+    as they were; without a mask no temporary of the keys' size is made (a long clip's peak)."""
+    if own is None:
+        out[out_idx] = values[src]
+    else:
+        out[out_idx] = np.where(own[..., None], values[src], out[out_idx])
 
 
 def retargeted_fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.ndarray,
