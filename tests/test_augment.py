@@ -65,9 +65,7 @@ def test_posture_jitter_turns_every_joint_but_the_root_by_its_constant(walk):
     jitter = np.random.default_rng(0).normal(0.0, 5.0, (1, 22, 3))
     j_rot, _ = augment.posture(rot, root, SKELETON, TPOSE, np.zeros(1), jitter)
     turned = np.degrees(quat.angle(j_rot, rot))[0]  # (T, J)
-    feet = [J["LeftFoot"], J["RightFoot"]]  # a crouch of 0 leaves their orientation jittered as their own
-    others = [j for j in range(1, 22) if j not in feet]
-    np.testing.assert_allclose(turned[:, others], np.broadcast_to(np.linalg.norm(jitter[0, others], axis=-1), turned[:, others].shape), atol=1e-4)
+    np.testing.assert_allclose(turned[:, 1:], np.broadcast_to(np.linalg.norm(jitter[0, 1:], axis=-1), turned[:, 1:].shape), atol=1e-4)
     assert turned[:, 0].max() < 1e-6
 
 
@@ -89,3 +87,7 @@ def test_the_sampler_applies_posture_and_reverse_when_asked(lafan_walk):
     assert plain.gt_rot.shape == crouched.gt_rot.shape
     drop = plain.window.canon_root[..., 1] - crouched.window.canon_root[..., 1]
     assert drop.min() > 3.0
+    backwards = augment.Augment(mirror=0.0, retime=0.0, scale_root=0.0, reverse=1.0)
+    reversed_ = WindowSampler(data, seed=3, aug=backwards, tpose=TPOSE).sample(8)
+    # the same windows (the draws come first), played backwards: heights do not depend on the canonical turn
+    np.testing.assert_allclose(reversed_.window.canon_root[..., 1], plain.window.canon_root[:, ::-1, 1], atol=1e-9)

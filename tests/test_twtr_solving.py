@@ -102,7 +102,7 @@ def test_calibrate_posture_needs_a_checkpoint_trained_with_postures(cli, tmp_pat
     shutil.copytree(DEFAULT_CHECKPOINT, folder)
     _with_posture(folder, 0.0)
     res = cli("calibrate", "--data", ZIP, "--split", SPLIT, "-c", folder, "--posture")
-    assert res.exit_code == 2 and "posture augmentation" in res.output  # a usage error and str(folder) in res.output
+    assert res.exit_code == 2 and "posture augmentation" in res.output and folder.name in res.output  # a usage error
     assert "Traceback" not in res.output and len(res.output.strip().splitlines()) == 1
 
 

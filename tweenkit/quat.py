@@ -134,7 +134,7 @@ def angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return 2.0 * np.arctan2(np.linalg.norm(d[..., 1:], axis=-1), np.abs(d[..., 0]))
 
 
-# --- conversions (numpy + scipy) -------------------------------------------------------
+# --- conversions (numpy) -------------------------------------------------------
 
 
 AXES = {"X": 0, "Y": 1, "Z": 2}
@@ -194,7 +194,7 @@ def from_matrix(m: np.ndarray) -> np.ndarray:
 
     Closed form, each from the largest of 4w^2, 4x^2, 4y^2, 4z^2 (the diagonal's sums), so
     no division is by a small number (scipy's Rotation does the same; importing
-    scipy.spatial costs half a second of every command's start)."""
+    scipy.spatial.transform costs 0.33 s of every command that retargets)."""
     m = np.asarray(m, dtype=np.float64)
     m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
     diag = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], axis=-1)

@@ -83,17 +83,7 @@ def scale_root(root: np.ndarray, factor: np.ndarray) -> np.ndarray:
 
 _FEET = ("LeftFoot", "LeftToe", "RightFoot", "RightToe")
 _CROUCH = {"UpLeg": -1.0, "Leg": 2.0}  # turns about the lateral axis, in units of the thigh's
-
-
-def _lateral_axes(skeleton: Skeleton, tpose: np.ndarray) -> np.ndarray:
-    """(J, 3) the character's left direction in the T-pose, in each joint's own frame."""
-    pos = np.zeros((len(skeleton.names), 3))
-    for j in range(1, len(pos)):
-        pos[j] = pos[skeleton.parents[j]] + quat.rotate(tpose[skeleton.parents[j]], skeleton.offsets[j])
-    index = {n: i for i, n in enumerate(skeleton.names)}
-    left = pos[index["LeftUpLeg"]] - pos[index["RightUpLeg"]]
-    left = left / np.linalg.norm(left)
-    return quat.rotate(quat.conj(tpose), np.broadcast_to(left, pos.shape))
+_LEFT = np.array([1.0, 0.0, 0.0])  # the canonical T-pose faces +Z, its left along +X (the axis mirror reflects)
 
 
 def _axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -114,7 +104,8 @@ def posture(rot: np.ndarray, root: np.ndarray, skeleton: Skeleton, tpose: np.nda
         for part, k in _CROUCH.items():
             if n in ("Left" + part, "Right" + part):
                 angle[:, i] = k * np.radians(crouch)
-    turn = _axis_angle(np.broadcast_to(_lateral_axes(skeleton, tpose), (B, J, 3)), angle)
+    lateral = quat.rotate(quat.conj(tpose), np.broadcast_to(_LEFT, (J, 3)))  # in each joint's own T-pose frame
+    turn = _axis_angle(np.broadcast_to(lateral, (B, J, 3)), angle)
     v = np.radians(jitter)
     size = np.linalg.norm(v, axis=-1)
     jit = _axis_angle(v / np.maximum(size, 1e-12)[..., None], size)

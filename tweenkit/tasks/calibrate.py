@@ -35,9 +35,9 @@ def _layout(name: str, gap: int) -> tuple[int, np.ndarray]:
 
 
 def best_weight(method: TwtrMethod, data: LafanSet, layout: tuple[int, np.ndarray], windows: int, seed: int,
-                aug: Augment | None = None) -> float:
-    """The weight in STEPS whose ``windows`` validation windows have the lowest geometric mean error."""
-    tpose = skeleton_retargeter(data.skeleton, "lafan1").t_rot if aug else None
+                aug: Augment | None = None, tpose: np.ndarray | None = None) -> float:
+    """The weight in STEPS whose ``windows`` validation windows have the lowest geometric mean error
+    (``aug`` and the skeleton's canonical T-pose ``tpose``: windows augmented first)."""
     sampler = WindowSampler(data, seed=seed, interpolation=method.model.config.interpolation, aug=aug, tpose=tpose)
     batch = sampler.sample(windows, layout)
     w = batch.window  # the windows are in their canonical frame already, so predict's answer is too
@@ -74,13 +74,14 @@ def calibrate(folder: str | Path, data: LafanSet, windows: int = 256, seed: int 
     if not folder.is_dir():
         raise UsageError("name the checkpoint's folder", folder)
     aug = posture_only(info, folder) if posture else None
+    tpose = skeleton_retargeter(data.skeleton, "lafan1").t_rot if aug else None
     method = TwtrMethod(model)  # uncalibrated: the network's whole correction
     table = {}
     settings = [("context", g) for g in CONTEXT_GAPS] + [("sparse", g) for g in SPARSE_GAPS]
     for i, (name, gap) in enumerate(settings):
         table.setdefault(name, {"gap": [], "weight": []})
         table[name]["gap"].append(gap)
-        table[name]["weight"].append(best_weight(method, data, _layout(name, gap), windows, seed + i, aug))
+        table[name]["weight"].append(best_weight(method, data, _layout(name, gap), windows, seed + i, aug, tpose))
         if progress:
             progress(i + 1, len(settings))
     info["correction_weights"] = table
