@@ -63,6 +63,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--frames", type=int, default=100_000)
     parser.add_argument("--methods", default="slerp,twtr")
+    parser.add_argument("--foot-lock", action="store_true", help="also each method with --foot-lock")
     a = parser.parse_args()
     clip = long_clip(a.frames)
     arrays = (clip.rotations.nbytes + clip.positions.nbytes) / 2**20  # MiB
@@ -77,9 +78,10 @@ def main() -> None:
         rss, secs, code = peak_rss(["--help"])
         table.add_row("baseline: tweenkit --help", f"{rss:.0f}", f"{rss * 1.048576:.0f}", f"{rss / arrays:.1f}", f"{secs:.1f}", str(code))
         for method in a.methods.split(","):
-            out = Path(tmp) / f"out_{method}.bvh"
-            rss, secs, code = peak_rss(["complete", str(src), "-o", str(out), "--every", "10", "--method", method, "--force"])
-            table.add_row(f"complete --method {method}", f"{rss:.0f}", f"{rss * 1.048576:.0f}", f"{rss / arrays:.1f}", f"{secs:.1f}", str(code))
+            for extra in ([], ["--foot-lock"]) if a.foot_lock else ([],):
+                out = Path(tmp) / f"out_{method}.bvh"
+                rss, secs, code = peak_rss(["complete", str(src), "-o", str(out), "--every", "10", "--method", method, "--force", *extra])
+                table.add_row(" ".join(["complete --method", method, *extra]), f"{rss:.0f}", f"{rss * 1.048576:.0f}", f"{rss / arrays:.1f}", f"{secs:.1f}", str(code))
     Console().print(table)
     print(f"clip: {size:.0f} MB of BVH text, {arrays:.0f} MiB of float64 rotations and positions")
 

@@ -113,11 +113,13 @@ def test_a_clip_under_the_servers_root_opens_by_path_and_the_report_downloads(br
     page.locator("select.root-file").select_option("mocap/walk.bvh")
     page.wait_for_function("window.tweenkit.state.session !== null")
     assert page.evaluate("window.tweenkit.state.session.name") == "mocap/walk.bvh"
+    page.locator("input.foot-lock").check()
     generate(page, 1)
     with page.expect_download() as info:
         page.locator("a.download-report").click()
     report = json.loads(Path(info.value.path()).read_text())
     assert report["method"] == "slerp" and report["checks"]["keyframe_error_deg"] == 0.0
+    assert report["foot_lock"]["legs"] == 2 and report["foot_lock"]["frames_changed"] > 0  # the box asked for it
 
 
 def test_the_api_page_needs_nothing_from_outside(browser, server):

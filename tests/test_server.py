@@ -52,6 +52,13 @@ def test_a_bvh_upload_comes_back_completed_with_its_keys_exact(client, tmp_path)
     assert res.headers["content-disposition"].endswith('_tweened.bvh"')
 
 
+def test_foot_lock_is_a_form_field(client, tmp_path):
+    _, plain = read_answer(post(client, MIXAMO, method="slerp", every=15), "plain.bvh", tmp_path)
+    _, locked = read_answer(post(client, MIXAMO, method="slerp", every=15, foot_lock="true"), "locked.bvh", tmp_path)
+    assert "foot_lock" not in plain and locked["foot_lock"]["frames_changed"] > 0
+    assert locked["checks"]["foot_sliding"] < plain["checks"]["foot_sliding"]
+
+
 @pytest.mark.parametrize("asset, form", [
     ("gltf/Fox.glb", {"method": "slerp"}),
     ("gltf/CesiumMan_embedded.gltf", {"method": "slerp", "fps": 60}),

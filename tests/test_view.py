@@ -181,7 +181,7 @@ def test_a_gltf_clip_is_shown_y_up_whatever_its_shape_suggests(monkeypatch):
     from tweenkit import report
 
     for clip in formats.load(ASSETS / "gltf" / "Fox.glb").clips:
-        monkeypatch.setattr(report, "_FEET", {})  # each clip judged on itself (Run's shape alone says Z up)
+        monkeypatch.setattr(report, "_RIGS", {})  # each clip judged on itself (Run's shape alone says Z up)
         assert clip.meta.up == "Y" and feet_and_up(clip)[1] == 1
         shown = clip_data(ViewClip(clip.meta.name, clip, np.zeros(0, dtype=np.int64)), "#000")
         pos = np.frombuffer(base64.b64decode(shown["positions"]), "<f4").reshape(clip.num_frames, -1, 3)

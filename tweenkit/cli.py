@@ -218,6 +218,7 @@ def complete(
     gap: Annotated[Optional[int], typer.Option("--gap", help="... then G unknown frames and one target key, repeated.")] = None,
     fps: Annotated[Optional[float], typer.Option("--fps", help="Resample: output at F frames per second over the key range; with no key option every input frame is a key (USD default: the stage's rate; glTF: 30).")] = None,
     smooth: Annotated[int, typer.Option("--smooth", help="Moving-average window (frames) applied to generated frames; keys stay exact.")] = 0,
+    foot_lock: Annotated[bool, typer.Option("--foot-lock", help="Hold feet that rest on the ground in place between keys (leg IK on the retarget map's legs); keys stay exact.")] = False,
     map_choice: MapChoice = None,
     report: ReportFile = None,
     report_html: Annotated[Optional[Path], typer.Option("--report-html", help="Also write a page of pictures: stills of ground truth / keys / output across the longest gap, error and foot-contact plots.")] = None,
@@ -242,7 +243,7 @@ def complete(
         from tweenkit.pipeline import complete as do_complete
 
         spec = KeySpec(parse_keys(keys) if keys is not None else None, every, context, gap)
-        options = dict(keys=spec, method=method, map_choice=map_choice, fps=fps, smooth=smooth, stats_path=stats,
+        options = dict(keys=spec, method=method, map_choice=map_choice, fps=fps, smooth=smooth, foot_lock=foot_lock, stats_path=stats,
                        checkpoint=checkpoint, force=force, read_options=read_options, write_options=write_options)
         if not _single_file(inputs, output, batch) or fail_on:
             if report_html:

@@ -1,4 +1,4 @@
-"""``complete()``: read -> (retarget) -> fill -> (smooth) -> (retarget back) -> write + report.
+"""``complete()``: read -> (retarget) -> fill -> (retarget back) -> (smooth) -> (lock feet) -> write + report.
 
 The CLI's ``complete``, ``convert`` and ``retarget`` commands are thin wrappers over
 :func:`complete`, :func:`convert` and :func:`retarget_file`; scripts call them directly or use
@@ -23,9 +23,10 @@ from tweenkit.keys import KeySpec
 from tweenkit.meta import BvhLayout
 from tweenkit.methods import Keyframes, Method, get_method
 from tweenkit.methods.baselines import Slerp
-from tweenkit.report import completion_report, feet_and_up
+from tweenkit.methods.foot_lock import legs_of, lock_feet
+from tweenkit.report import completion_report, feet_and_up, mapped_joints, up_axis
 from tweenkit.report_html import Sheet, report_page
-from tweenkit.retarget import Retargeter, retargeter_for
+from tweenkit.retarget import RetargetMap, Retargeter, find_map, retargeter_for
 from tweenkit.timeline import BetweenKeys, key_output_frames
 
 
@@ -199,6 +200,7 @@ def complete_clip(
     map_choice: str | Path | None = None,
     fps: float | None = None,
     smooth: int = 0,
+    foot_lock: bool = False,
     stats: metrics.PositionStats | None = None,
     checkpoint: str | Path | None = None,
     exact_key_times: bool = True,
@@ -209,7 +211,9 @@ def complete_clip(
     key option; its output is sampled at ``fps``, by default the file's own rate.
     ``method`` None is DEFAULT_METHOD; "auto" is whichever of TWTR (where a retarget map fits), cubic
     and SLERP fills the clip's held-out keys best (:func:`_auto`, said in ``notes``).
-    ``map_choice`` names the retarget map for methods on LaFAN1 (default: detected). A method on
+    ``map_choice`` names the retarget map for methods on LaFAN1 (default: detected). ``smooth`` is a
+    moving-average window over the generated frames; ``foot_lock`` holds planted feet in place
+    (:mod:`tweenkit.methods.foot_lock`; the legs are the retarget map's). A method on
     LaFAN1 is checked against SLERP on held-out keys (:func:`heldout_check`); a loss is in ``notes``."""
     start = time.perf_counter()
     keyed = clip.meta.keyed
@@ -248,12 +252,19 @@ def complete_clip(
         from tweenkit.methods.smoothing import smooth_clip
 
         out = smooth_clip(out, out_keys, smooth)
+    locked = None
+    if foot_lock:  # on the map the method used, else the one asked for, else the clip's own
+        rmap = rt.map if rt else find_map(clip.skeleton, map_choice, clip=clip) if map_choice else None
+        locked = _lock_feet(out, out_keys, rmap, notes)
+        out = locked[0] if locked else out
     generated = np.setdiff1d(np.arange(out.num_frames), out_keys)
     dense = fps is None and len(key_idx) < clip.num_frames
     result = Completion(out, out_keys, generated, clip if dense else None, m.name, time.perf_counter() - start, notes=notes)
     result.report = report(result, stats)
     if method == "auto":
         result.report["method_requested"] = "auto"
+    if locked:
+        result.report["foot_lock"] = {"legs": locked[1], "frames_changed": locked[2]}
     if rt is not None:
         result.report["retarget"] = {"map": rt.map.name, "found": rt.map.found, "twist_deg": rt.twist_deg}
     if check:
@@ -261,6 +272,18 @@ def complete_clip(
     if notes:
         result.report["notes"] = notes
     return result
+
+
+def _lock_feet(clip: Clip, key_frames: np.ndarray, rmap: RetargetMap | None, notes: list[str]) -> tuple[Clip, int, int] | None:
+    """:func:`lock_feet` on the legs ``rmap`` (None: the clip's own map, :func:`mapped_joints`) names:
+    the clip, how many legs and how many frames were changed; None (and a note) where no map names them."""
+    joints, up = (rmap.source_indices(clip.skeleton), up_axis(rmap, clip)) if rmap else mapped_joints(clip)
+    legs = legs_of(joints)
+    if not legs:
+        notes.append("--foot-lock needs the legs a retarget map names, and none fits this skeleton: feet left as generated")
+        return None
+    out, changed = lock_feet(clip, key_frames, legs, up, in_place=True)  # the clip's arrays are complete_clip's own
+    return out, len(legs), changed
 
 
 def _bvh_reference(layout: BvhLayout, key_idx: np.ndarray, key_times: np.ndarray, times: np.ndarray) -> BvhLayout:
@@ -322,6 +345,7 @@ def complete(
     map_choice: str | Path | None = None,
     fps: float | None = None,
     smooth: int = 0,
+    foot_lock: bool = False,
     report_path: str | Path | None = None,
     report_html_path: str | Path | None = None,
     stats_path: str | Path | None = None,
@@ -339,7 +363,7 @@ def complete(
     exact = formats.extension(output) != "bvh"  # BVH frames are evenly spaced; other formats keep off-grid keys
     spec = keys or KeySpec()
     with about(input):
-        done = [complete_clip(c, spec, method, map_choice=map_choice, fps=fps, smooth=smooth, stats=stats,
+        done = [complete_clip(c, spec, method, map_choice=map_choice, fps=fps, smooth=smooth, foot_lock=foot_lock, stats=stats,
                               checkpoint=checkpoint, exact_key_times=exact) for c in doc.clips]
     head = {"input": str(input), "output": str(output), "key_spec": spec.describe(), "source": doc.info}
     if len(done) == 1:

@@ -13,7 +13,7 @@ import numpy as np
 from tweenkit import metrics, quat
 from tweenkit.clip import Clip, forward_kinematics
 from tweenkit.errors import RetargetError
-from tweenkit.retarget.maps import find_map
+from tweenkit.retarget.maps import RetargetMap, find_map
 from tweenkit.timeline import blocks
 
 
@@ -147,23 +147,34 @@ class _Runs:
                 self.pending = ([], [])
 
 
-_FEET: dict[tuple, tuple[list[int], int]] = {}  # per skeleton: a server or a batch measures the same rig again and again
+_RIGS: dict[tuple, tuple[dict[str, int], int]] = {}  # per skeleton: a server or a batch measures the same rig again and again
+
+
+def mapped_joints(clip: Clip) -> tuple[dict[str, int], int]:
+    """The LaFAN1 joints the clip's retarget map finds in its skeleton (name -> joint index; empty where
+    no map fits, by name or by shape, judged on the first clip of the skeleton) and its up axis
+    (1: Y, 2: Z): the map's, except that a clip whose format fixes Y up (``clip.meta.up``) is Y up."""
+    sk = clip.skeleton
+    key = (tuple(sk.names), sk.parents.tobytes(), sk.offsets.tobytes(), clip.meta.up)
+    if key not in _RIGS:
+        if len(_RIGS) > 256:
+            _RIGS.clear()
+        try:
+            rmap = find_map(sk, clip=clip)
+            _RIGS[key] = rmap.source_indices(sk), up_axis(rmap, clip)
+        except RetargetError:
+            _RIGS[key] = {}, 1
+    return _RIGS[key]
+
+
+def up_axis(rmap: RetargetMap, clip: Clip) -> int:
+    """The clip's up axis by its map (1: Y, 2: Z); Y where the clip's format fixes it."""
+    return 2 if rmap.up == "Z" and clip.meta.up != "Y" else 1
 
 
 def feet_and_up(clip: Clip) -> tuple[list[int], int]:
-    """The clip's foot and toe joints and its up axis (1: Y, 2: Z): the retarget map's when one fits
-    (by name or by shape, judged on the first clip of the skeleton), else the joints named foot,
-    toe or ankle, Y up. A clip whose format fixes Y up (``clip.meta.up``) is Y up whatever the map says."""
-    sk = clip.skeleton
-    key = (tuple(sk.names), sk.parents.tobytes(), sk.offsets.tobytes(), clip.meta.up)
-    if key not in _FEET:
-        if len(_FEET) > 256:
-            _FEET.clear()
-        try:
-            rmap = find_map(sk, clip=clip)
-            joints = rmap.source_indices(sk)  # LaFAN1 name -> joint index
-            feet = [joints[n] for n in ("LeftFoot", "LeftToe", "RightFoot", "RightToe") if n in joints]
-            _FEET[key] = feet or metrics.foot_joints(sk.names), 2 if rmap.up == "Z" and clip.meta.up != "Y" else 1
-        except RetargetError:
-            _FEET[key] = metrics.foot_joints(sk.names), 1
-    return _FEET[key]
+    """The clip's foot and toe joints and its up axis (:func:`mapped_joints`); where no map names
+    them, the joints named foot, toe or ankle."""
+    joints, up = mapped_joints(clip)
+    feet = [joints[n] for n in ("LeftFoot", "LeftToe", "RightFoot", "RightToe") if n in joints]
+    return feet or metrics.foot_joints(clip.skeleton.names), up

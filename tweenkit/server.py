@@ -7,11 +7,11 @@ Endpoints (the OpenAPI page is at ``/docs``, the schema at ``/openapi.json``):
   undo, download).
 * ``GET /api/files``: the clips under ``--root``.
 * ``POST /api/sessions``: open a clip for the page (``file`` or ``path``, ``every``); ``POST
-  /api/sessions/{id}/generate`` (JSON: ``keys``, ``method``, ``smooth``, ``poses``); ``GET
+  /api/sessions/{id}/generate`` (JSON: ``keys``, ``method``, ``smooth``, ``foot_lock``, ``poses``); ``GET
   /api/sessions/{id}/results/{n}``: result n in the input's format, the report in the header.
 * ``POST /api/complete``: multipart ``file`` (any format tweenkit reads; a .gltf must embed its
   buffers), or ``path`` (a file under the server's ``--root``), and form fields ``method``,
-  ``every`` or ``keys``, ``fps``, ``smooth``. The answer is the completed file in the input's
+  ``every`` or ``keys``, ``fps``, ``smooth``, ``foot_lock``. The answer is the completed file in the input's
   format (same extension); the report is JSON in the ``X-Tweenkit-Report`` header.
 
 A bad request or a bad file gets a 4xx JSON ``{"error": "..."}`` (400 bad options, 413 too
@@ -101,7 +101,7 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
         """Complete the session's clip from these keys and key poses; the result is kept for download."""
         session = _session(sessions, session_id)
         try:
-            return session.generate(request.keys, request.method, request.smooth, request.poses)
+            return session.generate(request.keys, request.method, request.smooth, request.poses, request.foot_lock)
         except TweenkitError as e:
             raise _http_error(e, session.name) from None
 
@@ -138,6 +138,7 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
         keys: Annotated[Optional[str], Form(description="Key frame indices, e.g. 0,15,30.")] = None,
         fps: Annotated[Optional[float], Form(description="Output rate (resample).")] = None,
         smooth: Annotated[int, Form(description="Moving-average window on generated frames.")] = 0,
+        foot_lock: Annotated[bool, Form(description="Hold planted feet in place between keys (leg IK).")] = False,
     ) -> Response:
         """Complete one clip from its keys and answer with the result in the same format."""
         work = Path(tempfile.mkdtemp(prefix="tweenkit-serve-"))
@@ -146,7 +147,7 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
             out = work / f"out_{Path(name).name}"
             spec = KeySpec(keys=parse_keys(keys) if keys else None, every=every)
             result = complete_file(source, out, keys=spec, method=method or None, fps=fps, smooth=smooth,
-                                   checkpoint=checkpoint, force=True)
+                                   foot_lock=foot_lock, checkpoint=checkpoint, force=True)
             data = out.read_bytes()
         except TweenkitError as e:
             raise _http_error(e, name_of(file, path)) from None
@@ -159,13 +160,14 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
 
 
 class GenerateRequest(BaseModel):
-    """What the generator page sends: the keys, the method, smoothing, and edited key poses
-    (frame -> one local rotation per joint, w first)."""
+    """What the generator page sends: the keys, the method, smoothing, edited key poses (frame -> one
+    local rotation per joint, w first) and whether to lock planted feet."""
 
     keys: list[int]
     method: Optional[str] = None
     smooth: int = 0
     poses: dict[int, list[list[float]]] = {}
+    foot_lock: bool = False
 
 
 def _session(sessions: Sessions, session_id: str) -> Session:

@@ -57,9 +57,10 @@ class Session:
         }
 
     def generate(self, keys: list[int], method: str | None, smooth: int = 0,
-                 poses: dict[int, list[list[float]]] | None = None) -> dict[str, Any]:
+                 poses: dict[int, list[list[float]]] | None = None, foot_lock: bool = False) -> dict[str, Any]:
         """Complete the clip from ``keys``, with ``poses`` (frame -> J local rotations, w first) replacing
-        the rotations of those key frames; the result is kept and described for the page."""
+        the rotations of those key frames (``smooth``, ``foot_lock``: :func:`complete_clip`'s); the
+        result is kept and described for the page."""
         c = self.clip
         frames = np.unique(np.asarray(keys, dtype=np.int64))
         if len(frames) < 2 or frames[0] < 0 or frames[-1] >= c.num_frames:
@@ -74,7 +75,7 @@ class Session:
                 raise UsageError(f"the pose at frame {frame} is not {c.skeleton.num_joints} rotations")
             rotations[frame] = quat.normalize(q)
         edited = c.replace(rotations=rotations)
-        done = complete_clip(edited, frames, method, smooth=smooth)
+        done = complete_clip(edited, frames, method, smooth=smooth, foot_lock=foot_lock)
         with self.lock:
             self.results.append(done)
             index = len(self.results) - 1

@@ -250,7 +250,8 @@ $(".generate").addEventListener("click", () => busy(async () => {
   if (!state.session) return;
   snapshot();
   const poses = Object.fromEntries([...state.edits].filter(([f]) => state.keys.includes(f)).map(([f, q]) => [f, Array.from({ length: q.length / 4 }, (_, j) => Array.from(q.slice(j * 4, j * 4 + 4)))]));
-  const body = { keys: state.keys, method: $(".method").value, smooth: Number($(".smooth").value) || 0, poses };
+  const body = { keys: state.keys, method: $(".method").value, smooth: Number($(".smooth").value) || 0,
+                 foot_lock: $(".foot-lock").checked, poses };
   const r = await request(`/api/sessions/${state.session.id}/generate`, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) });
   state.results.push({ index: r.result, clip: clipFromJson(r.clip), report: r.report });
   show();

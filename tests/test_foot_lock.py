@@ -1,0 +1,71 @@
+"""Foot-contact clean-up (``--foot-lock``): planted feet stay put, keys and everything but the legs unchanged."""
+import json
+
+import numpy as np
+
+from helpers import ASSETS
+from tweenkit import formats, quat
+from tweenkit.keys import KeySpec
+from tweenkit.methods.foot_lock import legs_of, lock_feet
+from tweenkit.pipeline import complete_clip
+from tweenkit.report import mapped_joints
+
+def _swaying_stance(bandai_clips):
+    """A real standing pose (Bandai-Namco, both feet on the ground) as keys at frames 0 and 20; between
+    them the whole body sways 5 cm sideways and back, the feet sliding with it (as an in-between might)."""
+    clip = formats.read(bandai_clips[0]).frames(np.zeros(21, dtype=np.int64))
+    positions = clip.positions.copy()
+    positions[:, 0, 0] += 5.0 * np.sin(np.pi * np.arange(21) / 20)
+    return clip.replace(positions=positions, times=None)
+
+
+def test_a_planted_foot_is_held_where_the_keys_put_it(bandai_clips):
+    clip = _swaying_stance(bandai_clips)
+    sk = clip.skeleton
+    joints, up = mapped_joints(clip)
+    legs = legs_of(joints)
+    keys = np.array([0, 20])
+    out, changed = lock_feet(clip, keys, legs, up)
+    grot_before, before = clip.global_transforms()
+    grot, after = out.global_transforms()
+    assert changed == 19 and len(legs) == 2 and up == 1
+    leg_joints = {j for leg in legs for j in (leg.hip, leg.knee, leg.ankle)}
+    for j in [joints[n] for n in ("LeftFoot", "LeftToe", "RightFoot", "RightToe")]:
+        assert np.abs(before[:, j, 0] - before[0, j, 0]).max() > 4.9  # it slid with the body
+        assert np.abs(after[:, j] - after[0, j]).max() < 1e-4  # now it stays where the keys have it (cm)
+        assert np.allclose(quat.angle(grot[:, j], grot_before[:, j]), 0.0, atol=1e-6)  # the foot keeps its orientation
+    assert np.degrees(quat.angle(out.rotations[10, legs[0].hip], clip.rotations[10, legs[0].hip])) > 2.0  # the leg swings to reach
+    others = [j for j in range(sk.num_joints) if j not in leg_joints]
+    assert np.array_equal(out.rotations[:, others], clip.rotations[:, others])
+    assert np.array_equal(out.positions, clip.positions)  # joints turn, nothing is stretched or moved
+    assert np.array_equal(out.rotations[keys], clip.rotations[keys])
+
+
+def test_foot_lock_on_a_real_walk_slides_less_and_keeps_the_keys(cli, tmp_path):
+    """A Mixamo walk at 60 fps (no part of training), keys every 30: TWTR's feet slide, locked ones less."""
+    clip = formats.read(ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh")
+    plain = complete_clip(clip, KeySpec(every=30), "twtr")
+    locked = complete_clip(clip, KeySpec(every=30), "twtr", foot_lock=True)
+    keys = plain.key_frames
+    assert locked.report["foot_lock"]["legs"] == 2 and locked.report["foot_lock"]["frames_changed"] > 0
+    assert np.array_equal(locked.clip.rotations[keys], clip.rotations[keys])
+    assert np.array_equal(locked.clip.positions, plain.clip.positions)
+    assert locked.report["checks"]["keyframe_error_deg"] == 0.0
+    assert locked.report["checks"]["foot_sliding"] < 0.9 * plain.report["checks"]["foot_sliding"]
+    assert locked.report["position_error"] < plain.report["position_error"]
+    assert locked.report["checks"]["bone_length_drift"] < 1e-5
+    changed = np.nonzero(np.any(locked.clip.rotations != plain.clip.rotations, axis=(0, 2)))[0]
+    assert 0 < len(changed) <= 6  # hips, knees and ankles only
+    res = cli("complete", ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh", "-o", tmp_path / "w.bvh", "--every", "15", "--foot-lock", "--json")
+    assert res.exit_code == 0 and json.loads(res.stdout)["foot_lock"]["frames_changed"] > 0
+
+
+def test_foot_lock_without_a_map_says_so_and_leaves_the_feet(cli, tmp_path):
+    crab = ASSETS / "bvh" / "ganimator_Crabnew_Crab-dance-long.bvh"
+    res = cli("complete", crab, "-o", tmp_path / "crab.bvh", "--every", "10", "--foot-lock", "--json")
+    assert res.exit_code == 0, res.output
+    report = json.loads(res.stdout)
+    assert "foot_lock" not in report and any("--foot-lock needs the legs" in n for n in report["notes"])
+    assert "--foot-lock needs the legs" in res.stderr
+    plain = cli("complete", crab, "-o", tmp_path / "crab2.bvh", "--every", "10")
+    assert plain.exit_code == 0 and (tmp_path / "crab.bvh").read_bytes() == (tmp_path / "crab2.bvh").read_bytes()

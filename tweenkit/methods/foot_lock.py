@@ -1,0 +1,196 @@
+"""Foot-contact clean-up: a foot that rests on the ground between keys stays where it was put.
+
+A frame's ankle or toe is *planted* when it is within ``PLANT_HEIGHT`` leg lengths of that joint's
+lowest point in the clip and moves (horizontally) slower than ``PLANT_SPEED`` leg lengths a second.
+Each run of planted frames gets one place on the ground: the joint's place at the keys inside the
+run (linearly between two of them), else its mean place over the run. Each generated frame's
+foot is moved horizontally by the weighted mean of its planted joints' distances from their places,
+the weights fading in and out over ``FADE_S`` seconds around each run and to zero at any key
+outside it, so no key moves and nothing jumps. The leg reaches the moved ankle by two-bone IK: the
+knee bends in its own plane, the hip swings the leg, the foot keeps its global orientation.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tweenkit import quat
+from tweenkit.clip import Clip, forward_kinematics
+from tweenkit.metrics import runs
+from tweenkit.timeline import blocks
+
+PLANT_HEIGHT = 0.06  # leg lengths above the joint's lowest point
+PLANT_SPEED = 1.0  # leg lengths per second, horizontal
+FADE_S = 0.1  # seconds over which a correction fades in and out
+
+
+@dataclass(frozen=True)
+class Leg:
+    """A leg's joints on the clip's skeleton: hip (thigh), knee, ankle, and the toe (or None)."""
+
+    hip: int
+    knee: int
+    ankle: int
+    toe: int | None
+
+
+def legs_of(joints: dict[str, int]) -> list[Leg]:
+    """The legs named by a retarget map's LaFAN1 joints (``RetargetMap.source_indices``)."""
+    out = []
+    for side in ("Left", "Right"):
+        names = [f"{side}{n}" for n in ("UpLeg", "Leg", "Foot")]
+        if all(n in joints for n in names):
+            out.append(Leg(*(joints[n] for n in names), joints.get(f"{side}Toe")))
+    return out
+
+
+def lock_feet(clip: Clip, key_frames: np.ndarray, legs: list[Leg], up: int, in_place: bool = False) -> tuple[Clip, int]:
+    """``clip`` with planted feet held in place between keys (module docstring); returns the clip and
+    how many frames were changed. ``up`` is the vertical axis (1: Y, 2: Z); ``in_place`` changes
+    ``clip.rotations`` itself instead of a copy."""
+    parents = clip.skeleton.parents
+    legs = [leg for leg in legs if parents[leg.hip] >= 0]
+    if clip.num_frames < 3 or not legs:
+        return clip, 0
+    g = _Globals.of(clip, [j for leg in legs for j in (leg.hip, leg.knee, leg.ankle, leg.toe, parents[leg.hip],
+                                                       parents[leg.knee], parents[leg.ankle]) if j is not None])
+    flat = [a for a in range(3) if a != up]
+    t = clip.frame_times
+    is_key = np.zeros(clip.num_frames, dtype=bool)
+    is_key[key_frames] = True
+    fade = max(1, int(round(FADE_S / max(float(np.median(np.diff(t))), 1e-9))))
+    rot = clip.rotations if in_place else clip.rotations.copy()
+    changed = np.zeros(clip.num_frames, dtype=bool)
+    for leg in legs:
+        length = float(np.median(np.linalg.norm(g.pos(leg.knee) - g.pos(leg.hip), axis=-1)
+                                 + np.linalg.norm(g.pos(leg.ankle) - g.pos(leg.knee), axis=-1)))
+        if length <= 1e-9:
+            continue
+        shift, weight = np.zeros((clip.num_frames, 3)), np.zeros(clip.num_frames)
+        for j in (leg.ankle, leg.toe):
+            if j is not None:
+                d, w = _pull(g.pos(j), t, is_key, up, flat, length, fade)
+                shift += w[:, None] * d
+                weight += w
+        shift /= np.maximum(weight, 1.0)[:, None]
+        moved = ~is_key & (np.linalg.norm(shift, axis=-1) > 1e-6 * length)
+        if moved.any():
+            frames = np.nonzero(moved)[0]
+            _two_bone_ik(rot, g, parents, leg, frames, g.pos(leg.ankle, frames) + shift[moved])
+            changed |= moved
+    return clip.replace(rotations=rot), int(changed.sum())
+
+
+@dataclass
+class _Globals:
+    """Global rotations and positions of a few joints over the whole clip."""
+
+    rotations: np.ndarray  # (T, n, 4)
+    positions: np.ndarray  # (T, n, 3)
+    column: dict[int, int]  # joint index -> n
+
+    @classmethod
+    def of(cls, clip: Clip, joints: list[int]) -> "_Globals":
+        """``joints``' globals, worked out a block of frames at a time (all joints' would double a long clip's memory)."""
+        joints = sorted(set(joints))
+        T = clip.num_frames
+        grot, gpos = np.empty((T, len(joints), 4)), np.empty((T, len(joints), 3))
+        for b in blocks(T):
+            r, p = forward_kinematics(clip.rotations[b], clip.positions[b], clip.skeleton.parents)
+            grot[b], gpos[b] = r[:, joints], p[:, joints]
+        return cls(grot, gpos, {j: i for i, j in enumerate(joints)})
+
+    def rot(self, joint: int, frames: np.ndarray | slice = slice(None)) -> np.ndarray:
+        return self.rotations[frames, self.column[joint]]
+
+    def pos(self, joint: int, frames: np.ndarray | slice = slice(None)) -> np.ndarray:
+        return self.positions[frames, self.column[joint]]
+
+
+def _pull(p: np.ndarray, t: np.ndarray, is_key: np.ndarray, up: int, flat: list[int], length: float,
+          fade: int) -> tuple[np.ndarray, np.ndarray]:
+    """For one joint's global positions ``p`` (T, 3): the horizontal move to its planted place, (T, 3),
+    and the weight of that move, (T,)."""
+    T = len(p)
+    speed = np.linalg.norm(np.gradient(p[:, flat], t, axis=0), axis=-1)
+    low = p[:, up] - p[:, up].min() < PLANT_HEIGHT * length
+    planted = _close(low & (speed < PLANT_SPEED * length), low, fade)
+    move, inside = np.zeros((T, 3)), np.zeros(T, dtype=bool)
+    for run in runs(planted):
+        keys = run[is_key[run]]
+        place = np.empty((len(run), 2))
+        for a in range(2):
+            place[:, a] = np.interp(run, keys, p[keys, flat[a]]) if len(keys) else p[run, flat[a]].mean()
+        move[run[:, None], flat] = place - p[run][:, flat]
+        inside[run] = True
+    if not inside.any():
+        return move, np.zeros(T)
+    near, dist = _nearest(inside)
+    weight = _smoothstep(1.0 - dist / (fade + 1))  # fading out of each run, its edge's move held
+    keys_out = is_key & ~inside
+    if keys_out.any():
+        weight *= _smoothstep(_nearest(keys_out)[1] / (fade + 1))  # and to zero at keys outside a run
+    return move[near], weight
+
+
+def _close(planted: np.ndarray, low: np.ndarray, fade: int) -> np.ndarray:
+    """``planted`` with its gaps of up to ``fade`` frames filled where the joint stays low: one contact
+    whose speed flickers over the threshold is one run, with one place."""
+    out = planted.copy()
+    idx = np.nonzero(planted)[0]
+    for a, b in zip(idx[:-1], idx[1:]):
+        if 1 < b - a <= fade + 1 and low[a:b].all():
+            out[a:b] = True
+    return out
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    """0 below 0, 1 above 1, and 3x^2 - 2x^3 between: a fade with no kink at its ends."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def _nearest(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For every frame, the nearest frame where ``mask`` holds (it must hold somewhere) and the distance to it."""
+    idx = np.nonzero(mask)[0]
+    frames = np.arange(len(mask))
+    after = idx[np.clip(np.searchsorted(idx, frames), 0, len(idx) - 1)]
+    before = idx[np.clip(np.searchsorted(idx, frames, side="right") - 1, 0, len(idx) - 1)]
+    near = np.where(np.abs(frames - before) <= np.abs(after - frames), before, after)
+    return near, np.abs(frames - near)
+
+
+def _two_bone_ik(rot: np.ndarray, g: _Globals, parents: np.ndarray, leg: Leg, frames: np.ndarray, target: np.ndarray) -> None:
+    """Set the local rotations ``rot`` of ``leg``'s hip, knee and ankle at ``frames`` so that the ankle
+    reaches ``target`` (as near as the leg allows) and the foot keeps its global rotation."""
+    H, K, A = g.pos(leg.hip, frames), g.pos(leg.knee, frames), g.pos(leg.ankle, frames)
+    knee = g.rot(leg.knee, frames)
+    thigh, shin = K - H, A - K
+    l1, l2 = np.linalg.norm(thigh, axis=-1), np.linalg.norm(shin, axis=-1)
+    reach = np.clip(np.linalg.norm(target - H, axis=-1), np.abs(l1 - l2) + 1e-6 * (l1 + l2), (l1 + l2) * (1 - 1e-4))
+    # The knee's bend axis, from its own plane; where the leg is straight, the axis it has elsewhere.
+    axis = np.cross(thigh, shin)
+    norm = np.linalg.norm(axis, axis=-1)
+    good = norm > 1e-4 * l1 * l2
+    local = quat.rotate(quat.conj(knee), axis / np.maximum(norm, 1e-12)[:, None])
+    fallback = local[good].mean(axis=0) if good.any() else np.array([1.0, 0.0, 0.0])
+    local[~good] = fallback / max(np.linalg.norm(fallback), 1e-12)
+    axis = quat.rotate(knee, local)
+    bend_now = np.arccos(np.clip(np.sum(thigh * shin, axis=-1) / (l1 * l2), -1.0, 1.0))
+    bend_new = np.pi - np.arccos(np.clip((l1**2 + l2**2 - reach**2) / (2 * l1 * l2), -1.0, 1.0))
+    knee_turn = _axis_angle(axis, bend_new - bend_now)
+    swing = quat.between(K + quat.rotate(knee_turn, shin) - H, target - H)
+    g_hip = quat.mul(swing, g.rot(leg.hip, frames))
+    g_knee_parent = quat.mul(swing, g.rot(parents[leg.knee], frames))
+    g_knee = quat.mul(swing, quat.mul(knee_turn, knee))
+    g_ankle_parent = quat.mul(g_knee, quat.mul(quat.conj(knee), g.rot(parents[leg.ankle], frames)))
+    rot[frames, leg.hip] = quat.normalize(quat.mul(quat.conj(g.rot(parents[leg.hip], frames)), g_hip))
+    rot[frames, leg.knee] = quat.normalize(quat.mul(quat.conj(g_knee_parent), g_knee))
+    rot[frames, leg.ankle] = quat.normalize(quat.mul(quat.conj(g_ankle_parent), g.rot(leg.ankle, frames)))
+
+
+def _axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Quaternions turning by ``angle`` (radians) about unit ``axis``."""
+    half = 0.5 * angle[..., None]
+    return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
