@@ -137,12 +137,14 @@ def _pull(p: np.ndarray, t: np.ndarray, is_key: np.ndarray, up: int, flat: list[
 def _close(planted: np.ndarray, low: np.ndarray, fade: int) -> np.ndarray:
     """``planted`` with its gaps of up to ``fade`` frames filled where the joint stays low: one contact
     whose speed flickers over the threshold is one run, with one place."""
-    out = planted.copy()
     idx = np.nonzero(planted)[0]
-    for a, b in zip(idx[:-1], idx[1:]):
-        if 1 < b - a <= fade + 1 and low[a:b].all():
-            out[a:b] = True
-    return out
+    a, b = idx[:-1], idx[1:]  # each gap runs from after a to before b
+    not_low = np.r_[0, np.cumsum(~low)]
+    filled = (b - a > 1) & (b - a <= fade + 1) & (not_low[b] == not_low[a])
+    edges = np.zeros(len(planted) + 1, dtype=np.int64)
+    np.add.at(edges, a[filled] + 1, 1)
+    np.add.at(edges, b[filled], -1)
+    return planted | (np.cumsum(edges[:-1]) > 0)
 
 
 def _smoothstep(x: np.ndarray) -> np.ndarray:
