@@ -1,5 +1,6 @@
 """`tweenkit complete` on real clips: layout kept, keys exact, SLERP correct, errors clean."""
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -128,8 +129,10 @@ def test_console_script_and_help(tmp_path):
     exe = Path(sys.executable).with_name("tweenkit")
     assert exe.exists()
     help_text = subprocess.run([exe, "complete", "--help"], capture_output=True, text=True, check=True).stdout
-    for opt in ("--method", "--keys", "--every", "--context", "--gap", "--fps", "--report", "--smooth", "--force"):
+    for opt in ("--method", "--keys", "--every", "--context", "--gap", "--fps", "--report", "--smooth", "--foot-lock", "--force"):
         assert opt in help_text
+    train_help = subprocess.run([exe, "train", "--help"], capture_output=True, text=True, check=True, env={**os.environ, "COLUMNS": "200"}).stdout
+    assert "[train], [model], [mix] and [augment]" in train_help  # brackets are not taken for markup
     src = write(tmp_path, TINY, "ok.bvh")
     run = subprocess.run([exe, "complete", src, "-o", tmp_path / "o.bvh", "--every", "9"], capture_output=True, text=True)
     assert run.returncode == 0 and (tmp_path / "o.bvh").exists()

@@ -480,7 +480,7 @@ def train(
     data: Data,
     output: Annotated[Path, typer.Option("--output", "-o", help="Checkpoint folder; an existing one is resumed.")],
     split: Split = None,
-    config: Annotated[Optional[Path], typer.Option("--config", help="TOML with [train], [model], [mix] and [augment] settings.")] = None,
+    config: Annotated[Optional[Path], typer.Option("--config", help="TOML with \\[train], \\[model], \\[mix] and \\[augment] settings.")] = None,
     steps: Annotated[Optional[int], typer.Option("--steps", help="Override the number of training steps.")] = None,
     init: Annotated[Optional[Path], typer.Option("--init", help="Start a new run from this checkpoint's weights (fine-tuning); ignored when resuming.")] = None,
     workers: Workers = 2,
