@@ -2,6 +2,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from helpers import ASSETS
 from tweenkit import formats, quat
@@ -10,27 +11,34 @@ from tweenkit.methods.foot_lock import legs_of, lock_feet
 from tweenkit.pipeline import complete_clip
 from tweenkit.report import mapped_joints
 
-def _swaying_stance(bandai_clips):
+def _swaying_stance(bandai_clips, up: int):
     """A real standing pose (Bandai-Namco, both feet on the ground) as keys at frames 0 and 20; between
-    them the whole body sways 5 cm sideways and back, the feet sliding with it (as an in-between might)."""
+    them the whole body sways 5 cm sideways and back, the feet sliding with it (as an in-between might).
+    ``up`` 2: the whole clip turned to stand along Z."""
     clip = formats.read(bandai_clips[0]).frames(np.zeros(21, dtype=np.int64))
-    positions = clip.positions.copy()
+    rotations, positions = clip.rotations.copy(), clip.positions.copy()
     positions[:, 0, 0] += 5.0 * np.sin(np.pi * np.arange(21) / 20)
-    return clip.replace(positions=positions, times=None)
+    if up == 2:  # Y up -> Z up: +90 degrees about X
+        turn = quat.from_euler(np.array([90.0, 0.0, 0.0]), "xyz")
+        rotations[:, 0] = quat.mul(turn, rotations[:, 0])
+        positions[:, 0] = quat.rotate(turn, positions[:, 0])
+    return clip.replace(rotations=rotations, positions=positions, times=None)
 
 
-def test_a_planted_foot_is_held_where_the_keys_put_it(bandai_clips):
-    clip = _swaying_stance(bandai_clips)
+@pytest.mark.parametrize("up", [1, 2])
+def test_a_planted_foot_is_held_where_the_keys_put_it(bandai_clips, up):
+    clip = _swaying_stance(bandai_clips, up)
     sk = clip.skeleton
-    joints, up = mapped_joints(clip)
+    joints = mapped_joints(formats.read(bandai_clips[0]))[0]
     legs = legs_of(joints)
     keys = np.array([0, 20])
     out, changed = lock_feet(clip, keys, legs, up)
     grot_before, before = clip.global_transforms()
     grot, after = out.global_transforms()
-    assert changed == 19 and len(legs) == 2 and up == 1
+    assert changed == 19 and len(legs) == 2
     leg_joints = {j for leg in legs for j in (leg.hip, leg.knee, leg.ankle)}
     for j in [joints[n] for n in ("LeftFoot", "LeftToe", "RightFoot", "RightToe")]:
+        assert np.ptp(before[:, j, up]) < 1e-6  # standing: the feet keep their height along up
         assert np.abs(before[:, j, 0] - before[0, j, 0]).max() > 4.9  # it slid with the body
         assert np.abs(after[:, j] - after[0, j]).max() < 1e-4  # now it stays where the keys have it (cm)
         assert np.allclose(quat.angle(grot[:, j], grot_before[:, j]), 0.0, atol=1e-6)  # the foot keeps its orientation
@@ -69,3 +77,17 @@ def test_foot_lock_without_a_map_says_so_and_leaves_the_feet(cli, tmp_path):
     assert "--foot-lock needs the legs" in res.stderr
     plain = cli("complete", crab, "-o", tmp_path / "crab2.bvh", "--every", "10")
     assert plain.exit_code == 0 and (tmp_path / "crab.bvh").read_bytes() == (tmp_path / "crab2.bvh").read_bytes()
+
+
+def test_foot_lock_on_a_gltf_keeps_its_keys(tmp_path):
+    """A keyed glTF (every sample a key, the keys at their own times), resampled to 60 fps with the lock."""
+    from tweenkit.pipeline import complete
+
+    res = complete(ASSETS / "gltf" / "CesiumMan_embedded.gltf", tmp_path / "walk.glb", fps=60.0, method="slerp", foot_lock=True)
+    report = res.report
+    assert report["foot_lock"]["legs"] == 2 and report["foot_lock"]["frames_changed"] > 0
+    assert report["checks"]["keyframe_error_deg"] == 0.0
+    src, done = formats.read(ASSETS / "gltf" / "CesiumMan_embedded.gltf"), formats.read(tmp_path / "walk.glb")
+    at = np.searchsorted(done.frame_times, src.frame_times - 1e-6)
+    assert np.allclose(done.frame_times[at], src.frame_times, atol=1e-5)
+    assert np.allclose(np.abs(np.sum(done.rotations[at] * src.rotations, axis=-1)), 1.0, atol=1e-6)  # every key as it was
