@@ -51,12 +51,14 @@ bench: $(STAMP)
 DATA = --data ../shared/data/bandai-namco-motion-2.zip --split ../shared/data/bandai-namco-motion-2.split.json
 
 # The packaged model: stage 1 on SLERP-filled windows, stage 2 fine-tuned on cubic-filled ones,
-# stage 3 fine-tuned with other postures and reversed windows, then calibrated on such postures.
+# stage 3 fine-tuned with other postures and reversed windows, stage 4 fine-tuned longer at a
+# lower learning rate, then calibrated on such postures.
 train: $(STAMP)
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr --config configs/twtr_cpu.toml
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_cubic --config configs/twtr_cubic.toml --init runs/twtr
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_posture --config configs/twtr_posture.toml --init runs/twtr_cubic
-	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_posture --posture
+	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage4 --config configs/twtr_stage4.toml --init runs/twtr_posture
+	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage4 --posture
 
 clean:
 	rm -rf $(VENV) build *.egg-info node_modules tweenkit/web/dist

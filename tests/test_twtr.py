@@ -302,8 +302,10 @@ def test_the_report_says_when_a_method_on_lafan1_does_worse_than_slerp(bandai_cl
     check = done.report["heldout_check"]
     assert check["held_out_keys"] >= 3 and check["ratio"] > 1.0
     assert any("did worse than slerp" in n for n in done.report["notes"]) and done.notes
-    good = complete_clip(clip, KeySpec(every=10), "twtr").report
-    assert good["heldout_check"]["ratio"] < 1.0 and "notes" not in good
+    for path in (bandai_clips[2], bandai_clips[4]):  # a raised hand (little motion), a walk
+        rep = complete_clip(read(path), KeySpec(every=10), "twtr").report
+        assert ("notes" in rep) == (rep["heldout_check"]["ratio"] > 1.0)  # said exactly when it lost
+    assert rep["heldout_check"]["ratio"] < 0.5 and "notes" not in rep  # on the walk TWTR is well ahead
 
 
 def test_auto_is_the_method_that_fills_the_held_out_keys_best(cli, bandai_clips, tmp_path):
