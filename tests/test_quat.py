@@ -93,3 +93,14 @@ def test_from_matrix_matches_scipy_and_to_matrix_inverts_it():
     assert np.allclose(np.linalg.norm(q, axis=-1), 1.0) and (q[:, 0] >= 0).all()
     np.testing.assert_allclose(quat.to_matrix(q), m, atol=1e-12)
     assert quat.from_matrix(m.reshape(5, 102, 3, 3)).shape == (5, 102, 4)
+
+
+def test_from_axis_angle_matches_scipy():
+    rng = np.random.default_rng(3)
+    axis = rng.normal(size=(20, 3))
+    axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+    angle = rng.uniform(-np.pi, np.pi, size=20)
+    q = quat.from_axis_angle(axis, angle)
+    m = Rotation.from_rotvec(axis * angle[:, None]).as_matrix()
+    v = rng.normal(size=(20, 3))
+    assert np.allclose(quat.rotate(q, v), np.einsum("nij,nj->ni", m, v), atol=1e-12)

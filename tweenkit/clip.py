@@ -160,14 +160,18 @@ def forward_kinematics(rotations, positions, parents) -> tuple:
     return np.stack(grot, axis=-2), np.stack(gpos, axis=-2)
 
 
-def forward_kinematics_blocks(rotations: np.ndarray, positions: np.ndarray, parents, dtype=np.float32) -> tuple[np.ndarray, np.ndarray]:
+def forward_kinematics_blocks(rotations: np.ndarray, positions: np.ndarray, parents, dtype=np.float32,
+                              joints: list[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`forward_kinematics` of a (T, J, ...) clip a block of frames at a time, into arrays of
     ``dtype`` (float32 for metrics: a long clip's globals then take half the memory, and no
-    temporary is bigger than a block)."""
+    temporary is bigger than a block); with ``joints``, those joints' globals alone, (T, n, ...)."""
     T, J = rotations.shape[:2]
-    grot, gpos = np.empty((T, J, 4), dtype=dtype), np.empty((T, J, 3), dtype=dtype)
+    cols = slice(None) if joints is None else joints
+    n = J if joints is None else len(joints)
+    grot, gpos = np.empty((T, n, 4), dtype=dtype), np.empty((T, n, 3), dtype=dtype)
     for b in blocks(T):
-        grot[b], gpos[b] = forward_kinematics(rotations[b], positions[b], parents)
+        r, p = forward_kinematics(rotations[b], positions[b], parents)
+        grot[b], gpos[b] = r[:, cols], p[:, cols]
     return grot, gpos
 
 

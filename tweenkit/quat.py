@@ -128,6 +128,12 @@ def between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return normalize(np.concatenate([w, xyz], axis=-1))
 
 
+def from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Quaternions turning by ``angle`` (radians, ``(...)``) about unit ``axis`` (``(..., 3)``)."""
+    half = 0.5 * np.asarray(angle)[..., None]
+    return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
+
+
 def angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Rotation angle (radians) between unit quaternions, sign-independent."""
     d = mul(conj(a), b)

@@ -16,9 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tweenkit import quat
-from tweenkit.clip import Clip, forward_kinematics
+from tweenkit.clip import Clip, forward_kinematics_blocks
 from tweenkit.metrics import runs
-from tweenkit.timeline import blocks
 
 PLANT_HEIGHT = 0.06  # leg lengths above the joint's lowest point
 PLANT_SPEED = 1.0  # leg lengths per second, horizontal
@@ -92,13 +91,9 @@ class _Globals:
 
     @classmethod
     def of(cls, clip: Clip, joints: list[int]) -> "_Globals":
-        """``joints``' globals, worked out a block of frames at a time (all joints' would double a long clip's memory)."""
+        """``joints``' globals alone (all joints' would double a long clip's memory)."""
         joints = sorted(set(joints))
-        T = clip.num_frames
-        grot, gpos = np.empty((T, len(joints), 4)), np.empty((T, len(joints), 3))
-        for b in blocks(T):
-            r, p = forward_kinematics(clip.rotations[b], clip.positions[b], clip.skeleton.parents)
-            grot[b], gpos[b] = r[:, joints], p[:, joints]
+        grot, gpos = forward_kinematics_blocks(clip.rotations, clip.positions, clip.skeleton.parents, np.float64, joints)
         return cls(grot, gpos, {j: i for i, j in enumerate(joints)})
 
     def rot(self, joint: int, frames: np.ndarray | slice = slice(None)) -> np.ndarray:
@@ -181,7 +176,7 @@ def _two_bone_ik(rot: np.ndarray, g: _Globals, parents: np.ndarray, leg: Leg, fr
     axis = quat.rotate(knee, local)
     bend_now = np.arccos(np.clip(np.sum(thigh * shin, axis=-1) / (l1 * l2), -1.0, 1.0))
     bend_new = np.pi - np.arccos(np.clip((l1**2 + l2**2 - reach**2) / (2 * l1 * l2), -1.0, 1.0))
-    knee_turn = _axis_angle(axis, bend_new - bend_now)
+    knee_turn = quat.from_axis_angle(axis, bend_new - bend_now)
     swing = quat.between(K + quat.rotate(knee_turn, shin) - H, target - H)
     g_hip = quat.mul(swing, g.rot(leg.hip, frames))
     g_knee_parent = quat.mul(swing, g.rot(parents[leg.knee], frames))
@@ -190,9 +185,3 @@ def _two_bone_ik(rot: np.ndarray, g: _Globals, parents: np.ndarray, leg: Leg, fr
     rot[frames, leg.hip] = quat.normalize(quat.mul(quat.conj(g.rot(parents[leg.hip], frames)), g_hip))
     rot[frames, leg.knee] = quat.normalize(quat.mul(quat.conj(g_knee_parent), g_knee))
     rot[frames, leg.ankle] = quat.normalize(quat.mul(quat.conj(g_ankle_parent), g.rot(leg.ankle, frames)))
-
-
-def _axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Quaternions turning by ``angle`` (radians) about unit ``axis``."""
-    half = 0.5 * angle[..., None]
-    return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)

@@ -86,11 +86,6 @@ _CROUCH = {"UpLeg": -1.0, "Leg": 2.0}  # turns about the lateral axis, in units 
 _LEFT = np.array([1.0, 0.0, 0.0])  # the canonical T-pose faces +Z, its left along +X (the axis mirror reflects)
 
 
-def _axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    half = angle[..., None] / 2
-    return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
-
-
 def posture(rot: np.ndarray, root: np.ndarray, skeleton: Skeleton, tpose: np.ndarray, crouch: np.ndarray,
             jitter: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each window ``b`` with every joint but the root turned by the rotation vector ``jitter[b, j]``
@@ -105,10 +100,10 @@ def posture(rot: np.ndarray, root: np.ndarray, skeleton: Skeleton, tpose: np.nda
             if n in ("Left" + part, "Right" + part):
                 angle[:, i] = k * np.radians(crouch)
     lateral = quat.rotate(quat.conj(tpose), np.broadcast_to(_LEFT, (J, 3)))  # in each joint's own T-pose frame
-    turn = _axis_angle(np.broadcast_to(lateral, (B, J, 3)), angle)
+    turn = quat.from_axis_angle(np.broadcast_to(lateral, (B, J, 3)), angle)
     v = np.radians(jitter)
     size = np.linalg.norm(v, axis=-1)
-    jit = _axis_angle(v / np.maximum(size, 1e-12)[..., None], size)
+    jit = quat.from_axis_angle(v / np.maximum(size, 1e-12)[..., None], size)
     jit[:, 0] = [1.0, 0.0, 0.0, 0.0]
     offsets = np.broadcast_to(skeleton.offsets, rot.shape[:-1] + (3,)).copy()
     offsets[:, :, 0] = 0.0
