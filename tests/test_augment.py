@@ -91,3 +91,50 @@ def test_the_sampler_applies_posture_and_reverse_when_asked(lafan_walk):
     reversed_ = WindowSampler(data, seed=3, aug=backwards, tpose=TPOSE).sample(8)
     # the same windows (the draws come first), played backwards: heights do not depend on the canonical turn
     np.testing.assert_allclose(reversed_.window.canon_root[..., 1], plain.window.canon_root[:, ::-1, 1], atol=1e-9)
+
+
+def test_a_warped_speed_swings_about_its_mean_and_never_runs_backwards():
+    offsets = augment.warped_offsets(61, 1.0, 0.4, 1.0, 0.0)
+    steps = np.diff(offsets)
+    assert steps.min() > 0.6 and steps.max() > 1.4  # exp(-0.4) = 0.67, exp(0.4) = 1.49
+    assert abs(offsets[-1] - 60.0) < 3.0  # one whole period: the swings cancel nearly
+    np.testing.assert_allclose(augment.warped_offsets(31, 1.25, 0.0, 1.0, 0.3), np.arange(31) * 1.25)
+
+
+def test_retime_at_whole_frames_gives_the_frames_themselves(lafan_walk):
+    rot, root, _ = lafan_walk
+    q, p = augment.retime(rot, root, np.array([3, 10]), np.arange(20, dtype=float))
+    np.testing.assert_allclose(q[1], rot[10:30], atol=1e-12)
+    np.testing.assert_allclose(p[0], root[3:23])
+
+
+def test_splice_takes_the_upper_body_from_the_donor_and_keeps_the_legs(walk):
+    rot, _ = walk
+    upper = augment.upper_body(SKELETON)
+    assert [SKELETON.names[j] for j in np.flatnonzero(upper)][:3] == ["Spine", "Spine1", "Spine2"] and upper.sum() == 13
+    donor = rot[:, ::-1].copy()
+    both = np.concatenate([rot, rot])
+    out = augment.splice(both, np.concatenate([donor, donor]), upper, np.array([True, False]))
+    np.testing.assert_array_equal(out[0][:, upper], donor[0][:, upper])
+    np.testing.assert_array_equal(out[0][:, ~upper], rot[0][:, ~upper])
+    np.testing.assert_array_equal(out[1], rot[0])
+
+
+def test_the_sampler_splices_and_warps_when_asked(lafan_walk):
+    rot, root, _ = lafan_walk
+    positions = np.broadcast_to(SKELETON.offsets, rot.shape[:-1] + (3,)).copy()
+    positions[:, 0] = root
+    data = LafanSet(["walk"], [rot], [positions], SKELETON)
+    off = dict(mirror=0.0, scale_root=0.0)
+    upper = augment.upper_body(SKELETON)
+    spliced = WindowSampler(data, seed=3, aug=augment.Augment(retime=0.0, splice=1.0, **off), tpose=TPOSE).sample(8, (41, np.r_[True, np.zeros(39, bool), True]))
+    plain = WindowSampler(data, seed=3, aug=augment.Augment(retime=0.0, **off), tpose=TPOSE).sample(8, (41, np.r_[True, np.zeros(39, bool), True]))
+    np.testing.assert_allclose(spliced.gt_rot[..., ~upper, :], plain.gt_rot[..., ~upper, :], atol=1e-9)
+    assert np.degrees(quat.angle(spliced.gt_rot[..., upper, :], plain.gt_rot[..., upper, :])).mean() > 1.0
+    swing = {}
+    for w in (0.0, 0.4):
+        aug = augment.Augment(retime=1.0, speeds=(1.0, 1.0), warp=1.0, warp_range=(w, w), **off)
+        b = WindowSampler(data, seed=3, aug=aug, tpose=TPOSE).sample(8, (41, np.r_[True, np.zeros(39, bool), True]))
+        speed = np.linalg.norm(np.diff(b.gt_root[..., [0, 2]], axis=1), axis=-1)
+        swing[w] = np.median(speed.max(1) / np.maximum(speed.min(1), 1e-6))
+    assert swing[0.4] > 1.3 * swing[0.0]  # the walk's pace swings more along each window (2.35 against 1.67)

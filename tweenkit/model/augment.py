@@ -6,7 +6,12 @@ All functions take and return batches ``rot (B, T, J, 4)`` local quaternions and
 * :func:`mirror`: left and right swapped, reflected across the lateral (X) plane, in the
   canonical T-pose terms of :mod:`tweenkit.retarget.twist` (``D = G Rt^-1``), so the
   mirrored clip is a valid clip on the same skeleton with the same conventions.
-* :func:`retime`: the same motion played 0.8-1.25x as fast (SLERP between frames).
+* :func:`retime`: the same motion played 0.8-1.25x as fast (SLERP between frames), and with
+  :func:`warped_offsets` at a speed that rises and falls along the window (motions other than
+  the ten actions speed up and slow down within a gap: dances, punches).
+* :func:`splice`: one window's upper body (the Spine's subtree) on another's legs and root, so
+  the model sees arms and torso doing something else than the legs (a boxer's guard on a
+  walk), which the ten actions rarely show.
 * :func:`scale_root`: the root path scaled, as a character with other proportions would
   leave it after retargeting (hip height ratio).
 * :func:`posture`: the same motion with another carriage: every joint turned by a small random
@@ -41,6 +46,9 @@ class Augment:
     crouch: tuple[float, float] = (0.0, 25.0)  # thigh flexion, degrees, uniform (the knee bends twice as far)
     jitter: float = 5.0  # standard deviation of each joint's constant turn, degrees, per axis
     reverse: float = 0.0
+    warp: float = 0.0  # probability that a retimed batch's speed also varies along the window
+    warp_range: tuple[float, float] = (0.1, 0.4)  # amplitude of the log speed's swing, uniform
+    splice: float = 0.0  # probability of each window getting another window's upper body
 
 
 def mirror_pairs(names: list[str]) -> np.ndarray:
@@ -65,9 +73,18 @@ def mirror(rot: np.ndarray, root: np.ndarray, skeleton: Skeleton, tpose: np.ndar
     return quat.make_continuous(local, axis=1), root * np.array([-1.0, 1.0, 1.0])
 
 
-def retime(rot: np.ndarray, root: np.ndarray, start: np.ndarray, speed: float, length: int) -> tuple[np.ndarray, np.ndarray]:
-    """``length`` frames from ``start (B,)`` at ``speed`` source frames per frame: from (N, J, 4) / (N, 3) arrays."""
-    t = start[:, None] + np.arange(length)[None] * speed
+def warped_offsets(length: int, speed: float, amplitude: float, cycles: float, phase: float) -> np.ndarray:
+    """Source-frame offsets (length,) of a window played at ``speed`` x exp(``amplitude`` sin(...)),
+    the sine going through ``cycles`` periods over the window from ``phase``."""
+    u = np.arange(length - 1) / max(length - 1, 1)
+    step = speed * np.exp(amplitude * np.sin(2.0 * np.pi * cycles * u + phase))
+    return np.r_[0.0, np.cumsum(step)]
+
+
+def retime(rot: np.ndarray, root: np.ndarray, start: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The frames at source offsets ``offsets (T,)`` from ``start (B,)`` (``np.arange(T) * speed`` for
+    a constant speed): from (N, J, 4) / (N, 3) arrays, SLERP between frames."""
+    t = start[:, None] + offsets[None]
     i0 = np.floor(t).astype(np.int64)
     i1 = np.minimum(i0 + 1, len(rot) - 1)
     a = (t - i0)[..., None]
@@ -119,6 +136,19 @@ def posture(rot: np.ndarray, root: np.ndarray, skeleton: Skeleton, tpose: np.nda
     _, after = forward_kinematics(out, offsets, parents)
     rise = after[:, :, feet, 1].min(-1).mean(-1) - before[:, :, feet, 1].min(-1).mean(-1)
     return out, root - rise[:, None, None] * np.array([0.0, 1.0, 0.0])
+
+
+def upper_body(skeleton: Skeleton, top: str = "Spine") -> np.ndarray:
+    """(J,) mask of ``top`` and every joint below it."""
+    mask = np.zeros(len(skeleton.names), dtype=bool)
+    for j, parent in enumerate(skeleton.parents):  # parents come before their children
+        mask[j] = skeleton.names[j] == top or (parent >= 0 and mask[parent])
+    return mask
+
+
+def splice(rot: np.ndarray, donor: np.ndarray, joints: np.ndarray, which: np.ndarray) -> np.ndarray:
+    """The windows ``which (B,)`` with the local rotations of ``joints (J,)`` taken from ``donor``."""
+    return np.where((which[:, None, None] & joints[None, None, :])[..., None], donor, rot)
 
 
 def reverse(rot: np.ndarray, root: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

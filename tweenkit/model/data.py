@@ -63,7 +63,8 @@ def sparse_layout(k: int, gaps: int) -> tuple[int, np.ndarray]:
 
 class WindowSampler:
     """Batches of windows from ``data``; with ``aug`` (and the skeleton's canonical ``tpose (J, 4)``
-    global rotations, for mirroring) each batch may be mirrored, retimed, given another posture, reversed and its root path scaled."""
+    global rotations, for mirroring) each batch may be retimed (its speed
+    warped), spliced, mirrored, given another posture, reversed and its root path scaled."""
 
     def __init__(self, data: LafanSet, seed: int = 0, mix: LayoutMix | None = None, interpolation: str = "slerp",
                  aug: augment.Augment | None = None, tpose: np.ndarray | None = None):
@@ -88,25 +89,45 @@ class WindowSampler:
         n = int(self.rng.choice(np.arange(5, 45), p=self.n_weights)) if kind == 0 else int(self.rng.integers(45, 89))
         return transition_layout(n)
 
+    def _offsets(self, T: int) -> np.ndarray:
+        """Source-frame offsets (T,) of a window's frames: a retimed batch's at its speed, warped or not."""
+        aug = self.aug
+        if not (aug and self.rng.random() < aug.retime):
+            return np.arange(T, dtype=float)
+        speed = float(self.rng.uniform(*aug.speeds))
+        if aug.warp and self.rng.random() < aug.warp:
+            amplitude, cycles, phase = self.rng.uniform(*aug.warp_range), self.rng.uniform(0.5, 2.0), self.rng.uniform(0, 2 * np.pi)
+            return augment.warped_offsets(T, speed, amplitude, cycles, phase)
+        return np.arange(T) * speed
+
+    def _starts(self, batch: int, counts: np.ndarray) -> np.ndarray:
+        """``batch`` window starts in the concatenated clips, each clip by how many windows it holds (``counts``)."""
+        clip = self.rng.choice(len(counts), size=batch, p=counts / counts.sum())
+        return self.starts[clip] + (self.rng.random(batch) * counts[clip]).astype(np.int64)
+
+    def _frames(self, start: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rotations and roots of the windows from ``start (B,)`` at ``offsets (T,)``."""
+        if np.array_equal(offsets, np.arange(len(offsets))):
+            idx = start[:, None] + np.arange(len(offsets))[None]
+            return self.rot[idx], self.root[idx]
+        return augment.retime(self.rot, self.root, start, offsets)
+
     def sample(self, batch: int, layout: tuple[int, np.ndarray] | None = None) -> Batch:
         """``batch`` windows of one layout: ``layout`` (length, key mask) or one drawn from the mix."""
         T, known_1 = layout or self.layout()
         aug = self.aug
-        speed = float(self.rng.uniform(*aug.speeds)) if aug and self.rng.random() < aug.retime else 1.0
-        span = int(np.ceil((T - 1) * speed)) + 1
+        offsets = self._offsets(T)
+        span = int(np.ceil(offsets[-1])) + 1
         counts = np.maximum(self.lengths - span + 1, 0)
         if counts.sum() == 0:
-            (T, known_1), speed = transition_layout(5), 1.0
-            span = T
+            T, known_1 = transition_layout(5)
+            offsets = np.arange(T, dtype=float)
             counts = np.maximum(self.lengths - T + 1, 0)
-        clip = self.rng.choice(len(counts), size=batch, p=counts / counts.sum())
-        offset = (self.rng.random(batch) * counts[clip]).astype(np.int64)
-        start = self.starts[clip] + offset
-        if speed == 1.0:
-            idx = start[:, None] + np.arange(T)[None]
-            rot, root = self.rot[idx], self.root[idx]
-        else:
-            rot, root = augment.retime(self.rot, self.root, start, speed, T)
+        rot, root = self._frames(self._starts(batch, counts), offsets)
+        if aug and aug.splice:
+            which = self.rng.random(batch) < aug.splice
+            donor, _ = self._frames(self._starts(batch, counts), offsets)
+            rot = augment.splice(rot, donor, augment.upper_body(self.skeleton), which)
         if aug and self.tpose is not None and self.rng.random() < aug.mirror:
             rot, root = augment.mirror(rot, root, self.skeleton, self.tpose)
         if aug and aug.posture and self.tpose is not None and self.rng.random() < aug.posture:
