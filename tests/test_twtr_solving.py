@@ -57,8 +57,8 @@ def test_correction_weights_go_from_the_input_filling_to_the_whole_network(lafan
         assert np.degrees(quat.angle(TwtrMethod(model, bare).fill(k, times)[0], want_q)).max() > 0.5  # the network does differ
 
 
-@pytest.mark.parametrize("posture", [False, True])
-def test_calibrate_writes_a_weight_per_layout_and_gap(tmp_path, monkeypatch, posture):
+@pytest.mark.parametrize("posture,unfamiliar", [(False, 0.0), (True, 0.0), (True, 0.5)])
+def test_calibrate_writes_a_weight_per_layout_and_gap(tmp_path, monkeypatch, posture, unfamiliar):
     import shutil
 
     from helpers import split_names, ZIP, SPLIT
@@ -76,11 +76,12 @@ def test_calibrate_writes_a_weight_per_layout_and_gap(tmp_path, monkeypatch, pos
     folder = tmp_path / "ck"
     shutil.copytree(DEFAULT_CHECKPOINT, folder)
     _with_posture(folder, 0.5)
-    table = cal.calibrate(folder, val, windows=16, posture=posture)
+    table = cal.calibrate(folder, val, windows=16, posture=posture, unfamiliar_share=unfamiliar)
     info = json.loads((folder / "config.json").read_text())
     assert info["correction_weights"] == table and set(table) == {"context", "sparse"}
     assert table["context"]["gap"] == [3, 20] and all(0.0 <= w <= 1.0 for t in table.values() for w in t["weight"])
     assert info["calibration"]["windows"] == 16 and info["calibration"]["posture"] is posture
+    assert info["calibration"]["unfamiliar"] == unfamiliar
     assert TwtrMethod.load(folder).calibrated
 
 
@@ -104,6 +105,27 @@ def test_calibrate_posture_needs_a_checkpoint_trained_with_postures(cli, tmp_pat
     res = cli("calibrate", "--data", ZIP, "--split", SPLIT, "-c", folder, "--posture")
     assert res.exit_code == 2 and "posture augmentation" in res.output and folder.name in res.output  # a usage error
     assert "Traceback" not in res.output and len(res.output.strip().splitlines()) == 1
+
+
+def test_the_calibration_weight_is_chosen_by_the_geometric_mean_over_windows():
+    from tweenkit.tasks.calibrate import STEPS, best_weight
+
+    errors = np.ones((len(STEPS), 4))
+    errors[0] = [0.5, 0.5, 0.5, 3.0]  # no correction: three windows halve their error, one triples it
+    errors[-1] = [1.0, 1.0, 1.0, 0.4]  # the whole correction: better in the mean (0.85 against 1.125)
+    assert best_weight(errors) == 0.0
+
+
+def test_calibrate_unfamiliar_needs_posture(cli, tmp_path):
+    import shutil
+
+    from helpers import SPLIT, ZIP
+
+    need_shared()
+    folder = tmp_path / "ck"
+    shutil.copytree(DEFAULT_CHECKPOINT, folder)
+    res = cli("calibrate", "--data", ZIP, "--split", SPLIT, "-c", folder, "--unfamiliar", "0.5")
+    assert res.exit_code == 2 and "--unfamiliar needs --posture" in res.output and "Traceback" not in res.output
 
 
 def test_calibrate_names_a_missing_checkpoint_before_reading_any_data(cli, tmp_path):

@@ -511,6 +511,7 @@ def calibrate(
     split: Split = None,
     windows: Annotated[int, typer.Option("--windows", help="Validation windows per gap length.")] = 256,
     posture: Annotated[bool, typer.Option("--posture", help="Give every window another posture first (the checkpoint's training settings).")] = False,
+    unfamiliar: Annotated[float, typer.Option("--unfamiliar", min=0.0, max=1.0, help="With --posture: this share of the windows also gets another window's upper body and a speed swinging along it (motion unlike the training actions).")] = 0.0,
     workers: Workers = 2,
 ) -> None:
     """Fit how much of TWTR's correction to keep per gap length, on the validation split.
@@ -525,6 +526,8 @@ def calibrate(
         from tweenkit.tasks.lafan1_cache import load_split
 
         _, info = load(output)  # a bad checkpoint (or --posture without settings) is said before the split is read
+        if unfamiliar and not posture:
+            raise UsageError("--unfamiliar needs --posture (its windows are given other postures too)")
         if posture:
             posture_only(info, output)
         ds = open_dataset(data, split)
@@ -532,7 +535,8 @@ def calibrate(
             raise UsageError("the split has no val clips to calibrate on", split or data)
         val = load_split(ds, "val", workers)
         with _progress() as update:
-            table = do_calibrate(output, val, windows, progress=lambda i, n: update("calibrating", i, n), posture=posture)
+            table = do_calibrate(output, val, windows, progress=lambda i, n: update("calibrating", i, n), posture=posture,
+                                 unfamiliar_share=unfamiliar)
         say(f"{output}: correction weights by gap: {describe(table)}")
 
     run(body)

@@ -12,6 +12,7 @@ training settings), as users' characters have (``docs/benchmarks.md``).
 """
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -34,10 +35,11 @@ def _layout(name: str, gap: int) -> tuple[int, np.ndarray]:
     return transition_layout(gap) if name == "context" else sparse_layout(gap, 3)
 
 
-def best_weight(method: TwtrMethod, data: LafanSet, layout: tuple[int, np.ndarray], windows: int, seed: int,
-                aug: Augment | None = None, tpose: np.ndarray | None = None) -> float:
-    """The weight in STEPS whose ``windows`` validation windows have the lowest geometric mean error
-    (``aug`` and the skeleton's canonical T-pose ``tpose``: windows augmented first)."""
+def window_errors(method: TwtrMethod, data: LafanSet, layout: tuple[int, np.ndarray], windows: int, seed: int,
+                  aug: Augment | None = None, tpose: np.ndarray | None = None) -> np.ndarray:
+    """(len(STEPS), windows): each validation window's mean global joint position error over its
+    unknown frames at each weight in STEPS (``aug`` and the skeleton's canonical T-pose ``tpose``:
+    the windows augmented first)."""
     sampler = WindowSampler(data, seed=seed, interpolation=method.model.config.interpolation, aug=aug, tpose=tpose)
     batch = sampler.sample(windows, layout)
     w = batch.window  # the windows are in their canonical frame already, so predict's answer is too
@@ -53,8 +55,12 @@ def best_weight(method: TwtrMethod, data: LafanSet, layout: tuple[int, np.ndarra
         _, got = forward_kinematics(rot, offsets, data.skeleton.parents)
         e = np.linalg.norm(got - truth, axis=-1).mean(-1)  # (B, T)
         per_window.append((e * unknown).sum(1) / unknown.sum(1))
-    errors = np.array(per_window)  # (steps, B)
-    score = np.log(np.maximum(errors, 1e-3 * np.median(errors))).mean(1)  # the geometric mean over windows
+    return np.array(per_window)
+
+
+def best_weight(errors: np.ndarray) -> float:
+    """The weight in STEPS whose windows' errors ``(len(STEPS), B)`` have the lowest geometric mean."""
+    score = np.log(np.maximum(errors, 1e-3 * np.median(errors))).mean(1)
     return float(STEPS[int(np.argmin(score))])
 
 
@@ -66,14 +72,23 @@ def posture_only(info: dict, folder: Path) -> Augment:
     return Augment(mirror=0.0, retime=0.0, scale_root=0.0, posture=1.0, crouch=tuple(trained["crouch"]), jitter=trained["jitter"])
 
 
+def unfamiliar(posture: Augment) -> Augment:
+    """``posture``, and every window given another window's upper body and a speed that swings
+    along it: motion the ten actions do not show, as users' clips (dances, fights) often are."""
+    return replace(posture, retime=1.0, warp=1.0, splice=1.0)
+
+
 def calibrate(folder: str | Path, data: LafanSet, windows: int = 256, seed: int = 0,
-              progress=None, posture: bool = False) -> dict:
-    """Fit the ``correction_weights`` table of the checkpoint in ``folder`` on ``data`` and write it there."""
+              progress=None, posture: bool = False, unfamiliar_share: float = 0.0) -> dict:
+    """Fit the ``correction_weights`` table of the checkpoint in ``folder`` on ``data`` and write it
+    there; with ``unfamiliar_share`` that share of the windows is made :func:`unfamiliar` (with ``posture``)."""
     folder = Path(folder)
     model, info = checkpoint.load(folder)
     if not folder.is_dir():
         raise UsageError("name the checkpoint's folder", folder)
     aug = posture_only(info, folder) if posture else None
+    n_unfamiliar = int(round(windows * unfamiliar_share)) if aug else 0
+    parts = [(n, a) for n, a in ((windows - n_unfamiliar, aug), (n_unfamiliar, unfamiliar(aug) if aug else None)) if n]
     tpose = skeleton_retargeter(data.skeleton, "lafan1").t_rot if aug else None
     method = TwtrMethod(model)  # uncalibrated: the network's whole correction
     table = {}
@@ -81,11 +96,13 @@ def calibrate(folder: str | Path, data: LafanSet, windows: int = 256, seed: int 
     for i, (name, gap) in enumerate(settings):
         table.setdefault(name, {"gap": [], "weight": []})
         table[name]["gap"].append(gap)
-        table[name]["weight"].append(best_weight(method, data, _layout(name, gap), windows, seed + i, aug, tpose))
+        errors = [window_errors(method, data, _layout(name, gap), n, seed + i + 1000 * k, a, tpose) for k, (n, a) in enumerate(parts)]
+        table[name]["weight"].append(best_weight(np.concatenate(errors, axis=1)))
         if progress:
             progress(i + 1, len(settings))
     info["correction_weights"] = table
-    info["calibration"] = {"windows": windows, "seed": seed, "clips": len(data.names), "posture": posture}
+    info["calibration"] = {"windows": windows, "seed": seed, "clips": len(data.names), "posture": posture,
+                           "unfamiliar": n_unfamiliar / windows}
     write_json(info, folder / checkpoint.CONFIG)
     return table
 
