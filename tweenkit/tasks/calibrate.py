@@ -8,7 +8,9 @@ decide). The table is written into the checkpoint's ``config.json``. Where the n
 beat its own input filling (short gaps between lone keys, where the cubic curves are nearly
 right) the weight falls and the completion keeps the curves. With ``posture`` every window is
 first given another carriage (:func:`tweenkit.model.augment.posture`, the checkpoint's own
-training settings), as users' characters have (``docs/benchmarks.md``).
+training settings), as users' characters have (``docs/benchmarks.md``); with ``unfamiliar_share``
+that share of them is also spliced and speed-warped (:func:`unfamiliar`), motion the network
+has not seen, so the weights serve such motion too.
 """
 from __future__ import annotations
 
