@@ -143,6 +143,25 @@ def test_the_envelope_scales_each_correction_by_its_place_in_the_gap():
     assert torch.allclose(p_shaped - p, e * (p_plain - p), atol=1e-4) and (p_plain - p).abs().amin(-1)[0, 2:5].gt(0).all()
 
 
+def test_padded_frames_are_masked_as_key_padding_masks_would_and_change_nothing(monkeypatch):
+    """The decoder's attention masks (used because torch's key-padding check imports sympy, 0.4 s)
+    mask exactly what key padding masks do; a window's answer does not depend on the padding after it."""
+    torch.manual_seed(0)
+    model = Twtr(TINY).eval()
+    kind = torch.tensor([[0, 0, 1, 1, 1, 0, 1, 1, 0, 2, 2, 2], [0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0]])
+    B, T = kind.shape
+    q = torch.nn.functional.normalize(torch.randn(B, T, TINY.joints, 4), dim=-1)
+    p, v, tta = torch.randn(B, T, 3) * 50, torch.randn(B, T, 3), torch.arange(T, 0, -1).float().expand(B, T)
+    with torch.no_grad():
+        got = model(q, p, v, tta, kind)
+        alone = model(q[:1, :9], p[:1, :9], v[:1, :9], tta[:1, :9], kind[:1, :9])  # the first window without its padding
+        monkeypatch.setattr(model, "_padding_masks", lambda pad: {k: pad for k in ("src_key_padding_mask", "tgt_key_padding_mask", "memory_key_padding_mask")})
+        want = model(q, p, v, tta, kind)
+    for g, w, a in zip(got, want, alone):
+        assert torch.allclose(g, w, atol=1e-5)
+        assert torch.allclose(g[:1, :9], a, atol=1e-5)
+
+
 def test_checkpoint_round_trip_and_errors(tmp_path):
     model = Twtr(TINY)
     checkpoint.save(model, {"model": TINY.to_dict()}, tmp_path / "ok")

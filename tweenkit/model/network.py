@@ -126,6 +126,16 @@ class Twtr(nn.Module):
                 module.dropout = c.attention_dropout
         self.dec_p, self.dec_v, self.dec_q = ffn(c.embed_p, 8, 3), ffn(c.embed_v, 8, 3), ffn(c.embed_q, 16, 4)
 
+    def _padding_masks(self, pad: torch.Tensor) -> dict:
+        """The transformer's masks for padded frames ``pad (B, T)``, none when nothing is padded. The
+        decoder gets them as attention masks, the same masking as key padding masks, whose check in
+        torch imports sympy on its first call (0.4 s of a one-clip ``complete``)."""
+        if not bool(pad.any()):
+            return {}
+        B, T = pad.shape
+        blocked = pad[:, None, None, :].expand(B, self.config.heads, T, T).reshape(B * self.config.heads, T, T)
+        return {"src_key_padding_mask": pad, "tgt_mask": blocked, "memory_mask": blocked}
+
     def forward(self, q: torch.Tensor, p: torch.Tensor, v: torch.Tensor, tta: torch.Tensor, kind: torch.Tensor):
         """q (B, T, J, 4) interpolated local quaternions, p/v (B, T, 3) root position/velocity (cm),
         tta (B, T), kind (B, T) long. Returns q (normalised), p, v of the same shapes."""
@@ -134,8 +144,7 @@ class Twtr(nn.Module):
         ps, vs = p / POS_SCALE, v / VEL_SCALE
         tokens = torch.cat([self.enc_p(ps), self.enc_v(vs), self.enc_q(q).reshape(B, T, -1)], dim=-1)
         tokens = tokens * self.content_scale + tta_encoding(tta, c.d_model, c.basis) + self.kind(kind)
-        pad = kind == 2
-        out = self.transformer(tokens, tokens, src_key_padding_mask=pad, tgt_key_padding_mask=pad, memory_key_padding_mask=pad)
+        out = self.transformer(tokens, tokens, **self._padding_masks(kind == 2))
         dp, dv = out[..., : c.embed_p], out[..., c.embed_p : c.embed_p + c.embed_v]
         dq = out[..., c.embed_p + c.embed_v :].reshape(B, T, c.joints, c.embed_q)
         op, ov, oq = self.dec_p(dp), self.dec_v(dv), self.dec_q(dq)
