@@ -76,7 +76,13 @@ def test_calibrate_writes_a_weight_per_layout_and_gap(tmp_path, monkeypatch, pos
     folder = tmp_path / "ck"
     shutil.copytree(DEFAULT_CHECKPOINT, folder)
     _with_posture(folder, 0.5)
+    made = []  # (windows, augmentation) of every part of every setting
+    errors = cal.window_errors
+    monkeypatch.setattr(cal, "window_errors", lambda m, d, lay, n, seed, aug, tpose: made.append((n, aug)) or errors(m, d, lay, n, seed, aug, tpose))
     table = cal.calibrate(folder, val, windows=16, posture=posture, unfamiliar_share=unfamiliar)
+    parts = {(n, None if a is None else (a.posture, a.splice, a.warp)) for n, a in made}
+    want = {(16, None)} if not posture else {(16, (1.0, 0.0, 0.0))} if not unfamiliar else {(8, (1.0, 0.0, 0.0)), (8, (1.0, 1.0, 1.0))}
+    assert parts == want and len(made) == 4 * len(want)  # every one of the 4 settings from each part
     info = json.loads((folder / "config.json").read_text())
     assert info["correction_weights"] == table and set(table) == {"context", "sparse"}
     assert table["context"]["gap"] == [3, 20] and all(0.0 <= w <= 1.0 for t in table.values() for w in t["weight"])

@@ -521,15 +521,12 @@ def calibrate(
 
     def body() -> None:
         from tweenkit.model.checkpoint import load
-        from tweenkit.tasks.calibrate import calibrate as do_calibrate, describe, posture_only
+        from tweenkit.tasks.calibrate import calibrate as do_calibrate, describe, window_parts
         from tweenkit.tasks.datasets import open_dataset
         from tweenkit.tasks.lafan1_cache import load_split
 
-        _, info = load(output)  # a bad checkpoint (or --posture without settings) is said before the split is read
-        if unfamiliar and not posture:
-            raise UsageError("--unfamiliar needs --posture (its windows are given other postures too)")
-        if posture:
-            posture_only(info, output)
+        _, info = load(output)  # a bad checkpoint (or options it cannot take) is said before the split is read
+        window_parts(info, output, windows, posture, unfamiliar)
         ds = open_dataset(data, split)
         if "val" not in ds.splits:
             raise UsageError("the split has no val clips to calibrate on", split or data)

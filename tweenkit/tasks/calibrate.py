@@ -80,6 +80,18 @@ def unfamiliar(posture: Augment) -> Augment:
     return replace(posture, retime=1.0, warp=1.0, splice=1.0)
 
 
+def window_parts(info: dict, folder: Path, windows: int, posture: bool, unfamiliar_share: float) -> list[tuple[int, Augment | None]]:
+    """How the ``windows`` validation windows of each setting are made: (count, augmentation) per part,
+    the unfamiliar share's last. Says what does not fit before any data is read."""
+    if unfamiliar_share and not posture:
+        raise UsageError("--unfamiliar needs --posture (its windows are given other postures too)", folder)
+    if not posture:
+        return [(windows, None)]
+    aug = posture_only(info, folder)
+    n = int(round(windows * unfamiliar_share))
+    return [(count, a) for count, a in ((windows - n, aug), (n, unfamiliar(aug))) if count]
+
+
 def calibrate(folder: str | Path, data: LafanSet, windows: int = 256, seed: int = 0,
               progress=None, posture: bool = False, unfamiliar_share: float = 0.0) -> dict:
     """Fit the ``correction_weights`` table of the checkpoint in ``folder`` on ``data`` and write it
@@ -88,10 +100,8 @@ def calibrate(folder: str | Path, data: LafanSet, windows: int = 256, seed: int 
     model, info = checkpoint.load(folder)
     if not folder.is_dir():
         raise UsageError("name the checkpoint's folder", folder)
-    aug = posture_only(info, folder) if posture else None
-    n_unfamiliar = int(round(windows * unfamiliar_share)) if aug else 0
-    parts = [(n, a) for n, a in ((windows - n_unfamiliar, aug), (n_unfamiliar, unfamiliar(aug) if aug else None)) if n]
-    tpose = skeleton_retargeter(data.skeleton, "lafan1").t_rot if aug else None
+    parts = window_parts(info, folder, windows, posture, unfamiliar_share)
+    tpose = skeleton_retargeter(data.skeleton, "lafan1").t_rot if posture else None
     method = TwtrMethod(model)  # uncalibrated: the network's whole correction
     table = {}
     settings = [("context", g) for g in CONTEXT_GAPS] + [("sparse", g) for g in SPARSE_GAPS]
@@ -104,7 +114,7 @@ def calibrate(folder: str | Path, data: LafanSet, windows: int = 256, seed: int 
             progress(i + 1, len(settings))
     info["correction_weights"] = table
     info["calibration"] = {"windows": windows, "seed": seed, "clips": len(data.names), "posture": posture,
-                           "unfamiliar": n_unfamiliar / windows}
+                           "unfamiliar": sum(n for n, a in parts if a and a.splice) / windows}
     write_json(info, folder / checkpoint.CONFIG)
     return table
 
