@@ -10,6 +10,8 @@ import pytest
 
 from helpers import ASSETS, ROOT, need_shared
 
+TRAIN_ONLY = {"torch", "torchgen", "functorch", "safetensors", "onnx", "onnxscript", "onnx_ir"}  # tweenkit[train]: torch and what exports
+
 
 @pytest.mark.slow
 def test_wheel_installed_elsewhere_completes_a_mixamo_clip_with_twtr(tmp_path):
@@ -19,14 +21,21 @@ def test_wheel_installed_elsewhere_completes_a_mixamo_clip_with_twtr(tmp_path):
                            capture_output=True, text=True, timeout=300)
     assert build.returncode == 0, build.stderr[-2000:]
     wheel = next(dist.glob("tweenkit-*.whl"))
-    # A fresh environment that sees this one's dependencies (torch, usd-core, ...) but not its
-    # editable tweenkit: a .pth naming the site-packages folder adds it as a plain path entry.
+    # A fresh environment that sees this one's dependencies (usd-core, onnxruntime, ...) but neither
+    # its editable tweenkit nor the training extra (torch, safetensors, onnx, onnxscript): a .pth
+    # names a folder of links to everything else in this site-packages.
     env_dir = tmp_path / "env"
     venv.create(env_dir, with_pip=True)
     python = env_dir / "bin" / "python"
     site = Path(subprocess.run([python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                                capture_output=True, text=True, check=True).stdout.strip())
-    (site / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    deps = tmp_path / "deps"
+    deps.mkdir()
+    for entry in Path(sysconfig.get_paths()["purelib"]).iterdir():
+        package = entry.name.lower().split("-")[0].removesuffix(".py")
+        if package not in TRAIN_ONLY and not entry.name.endswith(".pth") and "tweenkit" not in package:
+            (deps / entry.name).symlink_to(entry)
+    (site / "deps.pth").write_text(f"{deps}\n")
     install = subprocess.run([python, "-m", "pip", "install", "--no-deps", "-q", wheel], capture_output=True, text=True, timeout=300)
     assert install.returncode == 0, install.stderr[-2000:]
 
@@ -48,3 +57,9 @@ def test_wheel_installed_elsewhere_completes_a_mixamo_clip_with_twtr(tmp_path):
                           capture_output=True, text=True, cwd=elsewhere, env=clean_env, timeout=300)
     assert view.returncode == 0, view.stderr[-2000:]
     assert "WebGLRenderer" in page.read_text() or "webgl" in page.read_text()  # the bundled three.js, from the wheel
+    no_torch = subprocess.run([python, "-c", "import importlib.util as u; print(u.find_spec('torch'))"],
+                              capture_output=True, text=True, cwd=elsewhere, env=clean_env, check=True).stdout
+    assert no_torch.strip() == "None"  # what ran above ran without torch
+    train = subprocess.run([env_dir / "bin" / "tweenkit", "train", "--data", elsewhere, "-o", elsewhere / "run"],
+                           capture_output=True, text=True, cwd=elsewhere, env=clean_env, timeout=300)
+    assert train.returncode == 2 and "pip install 'tweenkit[train]'" in train.stderr, train.stderr

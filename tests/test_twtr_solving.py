@@ -88,7 +88,7 @@ def test_calibrate_writes_a_weight_per_layout_and_gap(tmp_path, monkeypatch, pos
     assert table["context"]["gap"] == [3, 20] and all(0.0 <= w <= 1.0 for t in table.values() for w in t["weight"])
     assert info["calibration"]["windows"] == 16 and info["calibration"]["posture"] is posture
     assert info["calibration"]["unfamiliar"] == unfamiliar
-    assert TwtrMethod.load(folder).calibrated
+    assert TwtrMethod.load(folder).info["correction_weights"] == table  # model.onnx carries the table too
 
 
 def _with_posture(folder, p: float) -> None:

@@ -21,7 +21,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from tweenkit.errors import TweenkitError, UsageError
+from tweenkit.errors import TweenkitError, UsageError, require_extra
 from tweenkit.version import __version__
 
 EXIT_HELP = "Exit codes: 0 success, 1 bad input file, 2 bad usage, 130 interrupted."
@@ -93,7 +93,8 @@ Force = Annotated[bool, typer.Option("--force", "-f", help="Overwrite existing o
 JsonOut = Annotated[bool, typer.Option("--json", help="Print the report as JSON on stdout.")]
 ReportFile = Annotated[Optional[Path], typer.Option("--report", help="Write the JSON report here.")]
 MapChoice = Annotated[Optional[str], typer.Option("--map", help="Retarget map name, TOML path, or 'auto' (found from the skeleton's shape). Default: detected from the joint names, else from the shape.")]
-Checkpoint = Annotated[Optional[Path], typer.Option("--checkpoint", help="TWTR weights (default: the packaged model).")]
+Checkpoint = Annotated[Optional[Path], typer.Option("--checkpoint", help="TWTR model: a checkpoint folder or a .onnx file (default: the packaged model).")]
+Runtime = Annotated[str, typer.Option("--runtime", help="What runs TWTR: onnx (ONNX Runtime) or torch (needs tweenkit[train]).")]
 Data = Annotated[Path, typer.Option("--data", help="Folder or zip of BVH clips (LaFAN1 layout, or any with --split).")]
 Split = Annotated[Optional[Path], typer.Option("--split", help="Split JSON (not needed for LaFAN1's own layout).")]
 Workers = Annotated[int, typer.Option("--workers", help="Processes for loading and retargeting.")]
@@ -224,6 +225,7 @@ def complete(
     report_html: Annotated[Optional[Path], typer.Option("--report-html", help="Also write a page of pictures: stills of ground truth / keys / output across the longest gap, error and foot-contact plots.")] = None,
     stats: Annotated[Optional[Path], typer.Option("--stats", help="JSON with position mean/std for L2P (default: the clip's own).")] = None,
     checkpoint: Checkpoint = None,
+    runtime: Runtime = "onnx",
     fail_on: Annotated[Optional[list[str]], typer.Option("--fail-on", help="A quality gate, e.g. 'foot_sliding>2.0' (any report figure; repeatable): a file whose report breaks it fails.")] = None,
     force: Force = False,
     json_out: JsonOut = False,
@@ -244,7 +246,7 @@ def complete(
 
         spec = KeySpec(parse_keys(keys) if keys is not None else None, every, context, gap)
         options = dict(keys=spec, method=method, map_choice=map_choice, fps=fps, smooth=smooth, foot_lock=foot_lock, stats_path=stats,
-                       checkpoint=checkpoint, force=force, read_options=read_options, write_options=write_options)
+                       checkpoint=checkpoint, runtime=runtime, force=force, read_options=read_options, write_options=write_options)
         if not _single_file(inputs, output, batch) or fail_on:
             if report_html:
                 raise UsageError("--report-html takes one input file (a batch writes --summary and --junit)")
@@ -346,6 +348,7 @@ def benchmark(
     methods: Annotated[str, typer.Option("--methods", help="Comma-separated methods, any that complete accepts.")] = "zerovel,slerp",
     lengths: Annotated[str, typer.Option("--lengths", help="Transition lengths.")] = "5,15,30,45",
     checkpoint: Checkpoint = None,
+    runtime: Runtime = "onnx",
     report: ReportFile = None,
     json_out: JsonOut = False,
     workers: Workers = 2,
@@ -362,7 +365,7 @@ def benchmark(
 
         with _progress() as update:
             result = run_benchmark(data, split, [m.strip() for m in methods.split(",") if m.strip()], parse_keys(lengths),
-                                   checkpoint=checkpoint, progress=update, workers=workers)
+                                   checkpoint=checkpoint, runtime=runtime, progress=update, workers=workers)
         if report:
             write_json(result.to_json(), report)
         if json_out:
@@ -491,6 +494,7 @@ def train(
     """
 
     def body() -> None:
+        require_extra("torch", "train", "tweenkit train")
         from tweenkit.tasks.train import TrainConfig, train as do_train
 
         cfg = TrainConfig.from_file(config)
@@ -520,6 +524,7 @@ def calibrate(
     """
 
     def body() -> None:
+        require_extra("torch", "train", "tweenkit calibrate")
         from tweenkit.model.checkpoint import load
         from tweenkit.tasks.calibrate import calibrate as do_calibrate, describe, window_parts
         from tweenkit.tasks.datasets import open_dataset
@@ -539,6 +544,32 @@ def calibrate(
     run(body)
 
 
+@app.command("export-onnx")
+def export_onnx(
+    checkpoint: Annotated[Path, typer.Argument(help="A checkpoint folder (model.safetensors + config.json).", show_default=False)],
+    output: Annotated[Optional[Path], typer.Option("--output", "-o", help="The ONNX file (default: model.onnx in the checkpoint's folder).")] = None,
+    force: Force = False,
+) -> None:
+    """Export a TWTR checkpoint as one ONNX file (dynamic batch and window length; config, calibration and version in its metadata), the model completing runs by default.
+
+    Example: tweenkit export-onnx runs/twtr -o twtr.onnx   then   tweenkit complete walk.bvh -o done.bvh --method twtr --checkpoint twtr.onnx
+    """
+
+    def body() -> None:
+        require_extra("torch", "train", "tweenkit export-onnx")
+        require_extra("onnxscript", "train", "tweenkit export-onnx")
+        from tweenkit.model.checkpoint import onnx_path
+        from tweenkit.model.export import export_checkpoint
+
+        target = output or onnx_path(checkpoint)
+        if target.exists() and not force and output is not None:
+            raise UsageError("output exists (use --force to overwrite)", target)
+        written = export_checkpoint(checkpoint, target)
+        say(f"{written}: {written.stat().st_size / 1e6:.1f} MB")
+
+    run(body)
+
+
 @app.command()
 def view(
     clips: Annotated[list[Path], typer.Argument(help="Clips to play in sync (any format tweenkit reads).", show_default=False)],
@@ -549,6 +580,7 @@ def view(
     keys: Annotated[Optional[str], typer.Option("--keys", help="Key frame indices, e.g. 0,15,30.")] = None,
     every: Annotated[Optional[int], typer.Option("--every", help="Every Nth frame is a key, plus the last.")] = None,
     checkpoint: Checkpoint = None,
+    runtime: Runtime = "onnx",
     host: Annotated[str, typer.Option("--host", help="Without -o: address to serve the page on.")] = "127.0.0.1",
     port: Annotated[int, typer.Option("--port", help="Without -o: port (0: a free one).")] = 0,
     no_browser: Annotated[bool, typer.Option("--no-browser", help="Without -o: do not open a browser.")] = False,
@@ -572,7 +604,7 @@ def view(
         else:
             from tweenkit import formats
 
-            shown = viewer.variants(formats.load(clips[0]), spec, [m for m in methods.split(",") if m], smooth, checkpoint)
+            shown = viewer.variants(formats.load(clips[0]), spec, [m for m in methods.split(",") if m], smooth, checkpoint, runtime)
         html = viewer.view_page(shown, title=f"tweenkit view: {', '.join(c.name for c in clips)}")
         if output is not None:
             if output.exists() and not force:
@@ -602,6 +634,7 @@ def serve(
     root: Annotated[Optional[Path], typer.Option("--root", help="A folder whose files requests may name by path (besides uploads).")] = None,
     max_upload_mb: Annotated[float, typer.Option("--max-upload-mb", help="Largest upload accepted (a larger one gets 413).")] = 64.0,
     checkpoint: Checkpoint = None,
+    runtime: Runtime = "onnx",
 ) -> None:
     """Serve the motion generator (the page at /: edit keys and key poses, generate, compare, undo, download) and the HTTP API (POST /api/complete; OpenAPI page at /docs).
 
@@ -614,7 +647,7 @@ def serve(
         if root is not None and not root.is_dir():
             raise UsageError("not a folder", root)
         print(f"tweenkit {__version__}: the motion generator on http://{host}:{port}/ (API page: http://{host}:{port}/docs; Ctrl-C stops)", file=sys.stderr)
-        run_server(host, port, root=root, max_upload_mb=max_upload_mb, checkpoint=checkpoint)
+        run_server(host, port, root=root, max_upload_mb=max_upload_mb, checkpoint=checkpoint, runtime=runtime)
 
     run(body)
 

@@ -44,6 +44,18 @@ class UsageError(TweenkitError):
     exit_code = 2
 
 
+class MissingExtraError(UsageError):
+    """A command needs an optional dependency that is not installed (exit 2)."""
+
+
+def require_extra(module: str, extra: str, what: str) -> None:
+    """Raise :class:`MissingExtraError` naming the extra to install unless ``module`` can be imported."""
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        raise MissingExtraError(f"{what} needs {module}, which is not installed: pip install 'tweenkit[{extra}]'")
+
+
 @contextmanager
 def about(path: str | Path) -> Iterator[None]:
     """Errors raised inside without a file name get ``path``'s."""

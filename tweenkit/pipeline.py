@@ -171,7 +171,7 @@ def heldout_check(clip: Clip, key_idx: np.ndarray, methods: list[Method], rt: Re
     return {"held_out_keys": int(len(held)), "position_error": error, "ratio": round(ratio, 4), "best": best}
 
 
-def _auto(clip: Clip, key_idx: np.ndarray, checkpoint: str | Path | None, map_choice: str | Path | None,
+def _auto(clip: Clip, key_idx: np.ndarray, checkpoint: str | Path | None, runtime: str, map_choice: str | Path | None,
           notes: list[str]) -> tuple[Method, dict[str, Any] | None, Retargeter | None]:
     """``--method auto``: TWTR (where a map fits), cubic or SLERP, whichever fills the clip's held-out
     keys best; TWTR, or cubic where no map fits, when there are too few keys to hold any out.
@@ -180,7 +180,7 @@ def _auto(clip: Clip, key_idx: np.ndarray, checkpoint: str | Path | None, map_ch
     rt = None
     try:
         rt = retargeter_for(clip, map_choice, frames=key_idx)
-        candidates.insert(0, get_method("twtr", checkpoint))
+        candidates.insert(0, get_method("twtr", checkpoint, runtime))
     except RetargetError as e:
         notes.append(f"twtr needs a retarget map and {e.message}: chose between cubic and slerp")
     check = heldout_check(clip, key_idx, candidates, rt)
@@ -203,6 +203,7 @@ def complete_clip(
     foot_lock: bool = False,
     stats: metrics.PositionStats | None = None,
     checkpoint: str | Path | None = None,
+    runtime: str = "onnx",
     exact_key_times: bool = True,
 ) -> Completion:
     """Complete ``clip`` from its key frames. ``keys`` is a KeySpec or an index array.
@@ -211,6 +212,7 @@ def complete_clip(
     key option; its output is sampled at ``fps``, by default the file's own rate.
     ``method`` None is DEFAULT_METHOD; "auto" is whichever of TWTR (where a retarget map fits), cubic
     and SLERP fills the clip's held-out keys best (:func:`_auto`, said in ``notes``).
+    ``checkpoint`` and ``runtime`` pick TWTR's model and what runs it (ONNX Runtime or torch).
     ``map_choice`` names the retarget map for methods on LaFAN1 (default: detected). ``smooth`` is a
     moving-average window over the generated frames; ``foot_lock`` holds planted feet in place
     (:mod:`tweenkit.methods.foot_lock`; the legs are the retarget map's). A method on
@@ -228,10 +230,10 @@ def complete_clip(
     notes: list[str] = []
     check = rt = None
     if method == "auto":
-        m, check, rt = _auto(clip, key_idx, checkpoint, map_choice, notes)
+        m, check, rt = _auto(clip, key_idx, checkpoint, runtime, map_choice, notes)
     else:
         m = DEFAULT_METHOD if method is None else method
-        m = get_method(m, checkpoint) if isinstance(m, str) else m
+        m = get_method(m, checkpoint, runtime) if isinstance(m, str) else m
     times, out_fps = _output_times(clip, key_idx, fps, exact_key_times)
     if m.needs_lafan1:
         rt = rt or retargeter_for(clip, map_choice, frames=key_idx)
@@ -350,6 +352,7 @@ def complete(
     report_html_path: str | Path | None = None,
     stats_path: str | Path | None = None,
     checkpoint: str | Path | None = None,
+    runtime: str = "onnx",
     force: bool = False,
     read_options: ReadOptions | None = None,
     write_options: WriteOptions | None = None,
@@ -364,7 +367,7 @@ def complete(
     spec = keys or KeySpec()
     with about(input):
         done = [complete_clip(c, spec, method, map_choice=map_choice, fps=fps, smooth=smooth, foot_lock=foot_lock, stats=stats,
-                              checkpoint=checkpoint, exact_key_times=exact) for c in doc.clips]
+                              checkpoint=checkpoint, runtime=runtime, exact_key_times=exact) for c in doc.clips]
     head = {"input": str(input), "output": str(output), "key_spec": spec.describe(), "source": doc.info}
     if len(done) == 1:
         report = {**head, **done[0].report}

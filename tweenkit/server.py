@@ -55,7 +55,8 @@ REPORT_HEADER = "X-Tweenkit-Report"
 MEDIA_TYPES = {"glb": "model/gltf-binary", "gltf": "model/gltf+json", "bvh": "text/plain", "usdz": "model/vnd.usdz+zip"}
 
 
-def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, checkpoint: Path | None = None) -> FastAPI:
+def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, checkpoint: Path | None = None,
+               runtime: str = "onnx") -> FastAPI:
     """The FastAPI application. ``root``: the folder whose files ``path`` may name (None: uploads only)."""
     app = FastAPI(title="tweenkit", version=__version__, docs_url=None, redoc_url=None,
                   description="Fill in the missing frames of skeletal animation (BVH, USD, glTF).")
@@ -147,7 +148,7 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
             out = work / f"out_{Path(name).name}"
             spec = KeySpec(keys=parse_keys(keys) if keys else None, every=every)
             result = complete_file(source, out, keys=spec, method=method or None, fps=fps, smooth=smooth,
-                                   foot_lock=foot_lock, checkpoint=checkpoint, force=True)
+                                   foot_lock=foot_lock, checkpoint=checkpoint, runtime=runtime, force=True)
             data = out.read_bytes()
         except TweenkitError as e:
             raise _http_error(e, name_of(file, path)) from None

@@ -65,7 +65,7 @@ def mesh_of(doc: Document) -> Mesh | None:
 
 
 def variants(doc: Document, keys: KeySpec, methods: Sequence[str], smooth: int = 0,
-             checkpoint: str | Path | None = None) -> list[ViewClip]:
+             checkpoint: str | Path | None = None, runtime: str = "onnx") -> list[ViewClip]:
     """Ground truth, keys, each method and (with ``smooth``) the last method smoothed, as in the paper's
     figure 2, of the document's first clip (each with the document's skinned mesh, if it has one)."""
     clip, look = doc.clips[0], {"mesh": mesh_of(doc)}
@@ -73,10 +73,10 @@ def variants(doc: Document, keys: KeySpec, methods: Sequence[str], smooth: int =
     held = complete_clip(clip, key_idx, ZeroVelocity())
     out = [ViewClip("ground truth", clip, held.key_frames, **look), ViewClip("keys", held.clip, held.key_frames, **look)]
     for name in methods:
-        done = complete_clip(clip, key_idx, name, checkpoint=checkpoint)
+        done = complete_clip(clip, key_idx, name, checkpoint=checkpoint, runtime=runtime)
         out.append(ViewClip(name, done.clip, done.key_frames, **look))
     if smooth and methods:
-        done = complete_clip(clip, key_idx, methods[-1], smooth=smooth, checkpoint=checkpoint)
+        done = complete_clip(clip, key_idx, methods[-1], smooth=smooth, checkpoint=checkpoint, runtime=runtime)
         out.append(ViewClip(f"{methods[-1]} smoothed ({smooth})", done.clip, done.key_frames, **look))
     return with_errors(out, clip)
 

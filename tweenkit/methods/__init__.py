@@ -12,21 +12,22 @@ BASELINES = {"zerovel": ZeroVelocity, "lerp": Lerp, "slerp": Slerp, "cubic": Cub
 METHOD_NAMES = ("zerovel", "lerp", "slerp", "cubic", "twtr")  # and "auto" in complete: TWTR, cubic or SLERP, whichever the clip's keys favour
 
 
-def get_method(name: str, checkpoint: str | Path | None = None) -> Method:
-    """The method called ``name``; ``checkpoint`` selects TWTR weights (default: the packaged model)."""
+def get_method(name: str, checkpoint: str | Path | None = None, runtime: str = "onnx") -> Method:
+    """The method called ``name``; ``checkpoint`` selects TWTR weights (default: the packaged model),
+    ``runtime`` what runs them (``onnx``: ONNX Runtime, ``torch``)."""
     if name in BASELINES:
         return BASELINES[name]()
     if name == "twtr":
-        return _twtr(str(Path(checkpoint).resolve()) if checkpoint else None)
+        return _twtr(str(Path(checkpoint).resolve()) if checkpoint else None, runtime)
     raise UsageError(f"unknown method {name!r} (choose from {', '.join(METHOD_NAMES)})")
 
 
 @functools.lru_cache(maxsize=4)
-def _twtr(checkpoint: str | None) -> Method:
-    """TWTR weights are loaded once per process and checkpoint (a batch worker reuses them file after file)."""
+def _twtr(checkpoint: str | None, runtime: str) -> Method:
+    """TWTR is loaded once per process, checkpoint and runtime (a batch worker reuses it file after file)."""
     from tweenkit.methods.twtr import TwtrMethod
 
-    return TwtrMethod.load(checkpoint)
+    return TwtrMethod.load(checkpoint, runtime)
 
 
 __all__ = ["Keyframes", "Method", "get_method", "METHOD_NAMES", "BASELINES"]

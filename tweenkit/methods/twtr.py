@@ -14,6 +14,7 @@ to keep per gap, fitted on validation windows (:mod:`tweenkit.model.correction`)
 """
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,27 +24,29 @@ from tweenkit import quat
 from tweenkit.methods.base import Keyframes, Method
 from tweenkit.methods.baselines import Cubic, Slerp
 from tweenkit.model import correction
+from tweenkit.model.checkpoint import load_network
+from tweenkit.model.config import Network
 from tweenkit.model.features import make_window, uncanonicalize
 from tweenkit.timeline import blocks, key_output_frames, segments
 
 CONTEXT = 10
 MAX_WINDOW = 100
+CHUNK = 256  # windows assembled at once from a clip
 NETWORK_FPS = 30.0  # the training data's rate
 
 
 @dataclass
 class TwtrMethod:
-    model: object
+    model: Network
     info: dict = field(default_factory=dict)
     name: str = "twtr"
     needs_lafan1: bool = True
-    batch_size: int = 256
+    batch_size: int = 32  # windows per network call: at 32 a batch's activations stay in the caches
 
     @classmethod
-    def load(cls, checkpoint: str | Path | None = None) -> "TwtrMethod":
-        from tweenkit.model.checkpoint import load
-
-        model, info = load(checkpoint)
+    def load(cls, checkpoint: str | Path | None = None, runtime: str = "onnx") -> "TwtrMethod":
+        """The checkpoint's network through ``runtime``: ONNX Runtime (its ``model.onnx``) or torch."""
+        model, info = load_network(checkpoint, runtime)
         return cls(model, info)
 
     @property
@@ -63,22 +66,25 @@ class TwtrMethod:
         return np.where(k[..., None, None], rot, q), np.where(k[..., None], root, p)
 
     def _solve(self, rot: np.ndarray, root: np.ndarray, known: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The network's answer for every frame of each window, in batches."""
-        import torch
+        """The network's answer for every frame of each window, in batches, as many at once as the
+        network runs concurrently (ONNX Runtime and numpy let go of the interpreter while they work)."""
+        batches = [slice(s, s + self.batch_size) for s in range(0, len(rot), self.batch_size)]
 
-        out_q, out_p = [], []
-        for s in range(0, len(rot), self.batch_size):
-            sl = slice(s, s + self.batch_size)
+        def solve(sl: slice) -> tuple[np.ndarray, np.ndarray]:
             w = make_window(rot[sl], root[sl], known[sl], valid[sl], self.model.config.interpolation)
-            with torch.no_grad():
-                q, p, _ = self.model(*(torch.as_tensor(x, dtype=torch.float32) for x in (w.rot, w.root, w.vel, w.tta)), torch.as_tensor(w.kind))
-            q, p = q.double().numpy(), p.double().numpy()
+            q, p, _ = self.model.run(w.rot, w.root, w.vel, w.tta, w.kind)
+            q, p = q.astype(np.float64), p.astype(np.float64)
             if self.calibrated:
                 q, p = correction.blend(w.rot, w.root, q, p, correction.weights_for(self.info["correction_weights"], known[sl] & valid[sl]))
-            q, p = uncanonicalize(q, p, w.yaw, w.origin, w.sign)
-            out_q.append(q)
-            out_p.append(p)
-        return np.concatenate(out_q), np.concatenate(out_p)
+            return uncanonicalize(q, p, w.yaw, w.origin, w.sign)
+
+        workers = min(getattr(self.model, "concurrency", 1), len(batches))
+        if workers > 1:
+            with ThreadPoolExecutor(workers) as pool:
+                parts = list(pool.map(solve, batches))
+        else:
+            parts = [solve(sl) for sl in batches]
+        return np.concatenate([q for q, _ in parts]), np.concatenate([p for _, p in parts])
 
     def fill_batch(self, rot: np.ndarray, pos: np.ndarray, known_idx: np.ndarray, trans_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Benchmark windows: frames ``trans_idx`` from keys ``known_idx`` (context, then the target)."""
@@ -117,8 +123,8 @@ class TwtrMethod:
         known[kf] = True
         rot[kf], pos[kf] = keys.rotations, keys.positions
         all_spans = gap_windows(kf)
-        for c in range(0, len(all_spans), self.batch_size):  # a batch of windows at a time: a long clip's stay small
-            spans = all_spans[c : c + self.batch_size]
+        for c in range(0, len(all_spans), CHUNK):  # a chunk of windows at a time: a long clip's stay small
+            spans = all_spans[c : c + CHUNK]
             L = max(e - s + 1 for s, _, _, e in spans)
             w_rot = np.empty((len(spans), L, J, 4))
             w_root = np.empty((len(spans), L, 3))

@@ -1,8 +1,11 @@
-"""Checkpoints: ``model.safetensors`` (weights only, never unpickled) + ``config.json``.
+"""Checkpoints: ``model.safetensors`` (weights only, never unpickled) + ``config.json``, and
+``model.onnx``, the same network for ONNX Runtime with the config in its metadata.
 
-``config.json`` holds the model settings, the tweenkit version, the training settings and
-step, and the validation history. A checkpoint is a folder with both files; a path to
-the ``.safetensors`` file works too (the JSON lies beside it).
+``config.json`` holds the model settings, the tweenkit version that wrote it, the training
+settings and step, and the validation history. A checkpoint is a folder with these files; a
+path to the ``.safetensors`` file works too (the JSON lies beside it), and a path to an
+``.onnx`` file is a whole model by itself. Completing runs the ONNX file (no torch needed);
+training, calibrating and exporting need the torch weights (``pip install 'tweenkit[train]'``).
 """
 from __future__ import annotations
 
@@ -10,10 +13,12 @@ import json
 from pathlib import Path
 
 from tweenkit.atomic import atomic_path, write_json
-from tweenkit.errors import CheckpointError
+from tweenkit.errors import CheckpointError, UsageError, require_extra
+from tweenkit.version import __version__
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "data" / "twtr_default"
-WEIGHTS, CONFIG, OPTIMIZER = "model.safetensors", "config.json", "optimizer.safetensors"
+WEIGHTS, CONFIG, OPTIMIZER, ONNX = "model.safetensors", "config.json", "optimizer.safetensors", "model.onnx"
+RUNTIMES = ("onnx", "torch")
 
 
 def resolve(path: str | Path | None) -> tuple[Path, Path]:
@@ -37,15 +42,46 @@ def save(model, info: dict, folder: str | Path, optimizer_tensors: dict | None =
             save_file(tensors(optimizer_tensors), str(tmp))
     with atomic_path(folder / WEIGHTS) as tmp:
         save_file(tensors(model.state_dict()), str(tmp), metadata={"format": "tweenkit-twtr"})
-    write_json(info, folder / CONFIG)
+    write_json({**info, "version": __version__}, folder / CONFIG)
+
+
+def onnx_path(path: str | Path | None) -> Path:
+    """The ONNX file of a checkpoint: the path itself if it is one, else ``model.onnx`` in its folder."""
+    p = Path(path) if path else DEFAULT_CHECKPOINT
+    if p.suffix.lower() == ".onnx":
+        return p
+    return (p if p.is_dir() else p.parent) / ONNX
+
+
+def load_network(path: str | Path | None = None, runtime: str = "onnx"):
+    """The network of a checkpoint for inference and its config dict, through ONNX Runtime (the
+    checkpoint's ``model.onnx``) or torch (its weights)."""
+    if runtime not in RUNTIMES:
+        raise UsageError(f"unknown runtime {runtime!r} (choose from {', '.join(RUNTIMES)})")
+    if runtime == "torch":
+        require_extra("torch", "train", "--runtime torch")
+        return load(path)
+    given = Path(path) if path else DEFAULT_CHECKPOINT
+    if not given.exists():
+        raise CheckpointError("no such checkpoint", given)
+    onnx = onnx_path(given)
+    if not onnx.exists():
+        raise CheckpointError(f"no {ONNX} in this checkpoint (write it with `tweenkit export-onnx`, or use --runtime torch)", given)
+    from tweenkit.model import onnx_runtime
+
+    return onnx_runtime.load(onnx)
 
 
 def load(path: str | Path | None = None):
-    """The model in eval mode and its config dict. Raises CheckpointError on any mismatch."""
+    """The torch model in eval mode and its config dict. Raises CheckpointError on any mismatch."""
+    require_extra("torch", "train", "loading torch weights")
+    if path is not None and Path(path).suffix.lower() == ".onnx":
+        raise CheckpointError("an ONNX file holds no torch weights: name the checkpoint folder", path)
     from safetensors import SafetensorError
     from safetensors.torch import load_file
 
-    from tweenkit.model.network import Twtr, TwtrConfig
+    from tweenkit.model.config import TwtrConfig
+    from tweenkit.model.network import Twtr
 
     weights, config_path = resolve(path)
     if not weights.exists():
@@ -57,6 +93,8 @@ def load(path: str | Path | None = None):
         raise CheckpointError("checkpoint has no config.json beside its weights", config_path) from None
     except (ValueError, KeyError, TypeError) as e:
         raise CheckpointError(f"config.json is not a TWTR config ({e})", config_path) from None
+    if info.get("version", __version__).split(".")[0] != __version__.split(".")[0]:
+        raise CheckpointError(f"written by tweenkit {info['version']}, which this version {__version__} cannot read", config_path)
     try:
         state = load_file(str(weights))
     except (SafetensorError, OSError, ValueError) as e:

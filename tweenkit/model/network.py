@@ -30,48 +30,14 @@ from __future__ import annotations
 import math
 import warnings
 
-from dataclasses import asdict, dataclass, fields
-
+import numpy as np
 import torch
 from torch import nn
 
+from tweenkit.model.config import TwtrConfig
+
 POS_SCALE = 100.0  # cm -> network units (m)
 VEL_SCALE = 5.0  # cm/frame -> network units
-
-
-@dataclass
-class TwtrConfig:
-    joints: int = 22
-    embed_p: int = 16
-    embed_v: int = 16
-    embed_q: int = 8
-    heads: int = 8
-    encoder_layers: int = 2
-    decoder_layers: int = 2
-    feedforward: int = 512
-    dropout: float = 0.2
-    attention_dropout: float = 0.0
-    residual: bool = True
-    residual_scale: float = 0.05
-    pre_norm: bool = True
-    interpolation: str = "slerp"
-    envelope: bool = False  # corrections scaled by 4u(1-u) across each gap: nil at the keys
-    basis: float = 10000.0
-
-    @property
-    def d_model(self) -> int:
-        return self.embed_p + self.embed_v + self.joints * self.embed_q
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict) -> "TwtrConfig":
-        names = {f.name for f in fields(cls)}
-        unknown = set(data) - names
-        if unknown:
-            raise ValueError(f"unknown model settings: {', '.join(sorted(unknown))}")
-        return cls(**data)
 
 
 def ffn(inp: int, hidden: int, out: int) -> nn.Sequential:
@@ -84,20 +50,21 @@ def tta_encoding(tta: torch.Tensor, d: int, basis: float) -> torch.Tensor:
     i = torch.arange(0, d, 2, dtype=tta.dtype, device=tta.device)
     freq = torch.pow(torch.tensor(basis, dtype=tta.dtype, device=tta.device), -i / d)
     angles = tta[..., None] * freq
-    enc = torch.zeros(*tta.shape, d, dtype=tta.dtype, device=tta.device)
-    enc[..., 0::2] = torch.sin(angles)
-    enc[..., 1::2] = torch.cos(angles[..., : d // 2])
-    return enc
+    enc = torch.stack([torch.sin(angles), torch.cos(angles)], dim=-1)  # interleaved: sin at even places, cos at odd
+    return enc.reshape(*tta.shape, -1)[..., :d]
 
 
 def gap_envelope(kind: torch.Tensor) -> torch.Tensor:
     """4u(1-u) for every frame, u its fraction of the way between the keys (kind 0) around it (B, T):
-    0 at the keys, 1 halfway. Frames before the first or after the last key get 0."""
+    0 at the keys, 1 halfway. Frames before the first or after the last key get 0. The keys around
+    each frame come from a (B, T, T) comparison rather than a running max, which ONNX lacks."""
     T = kind.shape[1]
-    idx = torch.arange(T, device=kind.device).expand_as(kind)
-    key = kind == 0
-    prev = torch.cummax(torch.where(key, idx, torch.full_like(idx, -1)), dim=1).values
-    nxt = torch.flip(torch.cummin(torch.flip(torch.where(key, idx, torch.full_like(idx, T)), [1]), dim=1).values, [1])
+    idx = torch.arange(T, device=kind.device)
+    key = (kind == 0)[:, None, :]  # (B, 1, T): frame s is a key
+    before = idx[None, :] <= idx[:, None]  # (T, T): s <= t
+    after = idx[None, :] >= idx[:, None]
+    prev = torch.where(key & before, idx, -1).amax(dim=-1)
+    nxt = torch.where(key & after, idx, T).amin(dim=-1)
     inside = (prev >= 0) & (nxt < T)
     u = (idx - prev).to(torch.float32) / (nxt - prev).clamp_min(1).to(torch.float32)
     return torch.where(inside, 4 * u * (1 - u), torch.zeros_like(u))
@@ -136,15 +103,18 @@ class Twtr(nn.Module):
         blocked = pad[:, None, None, :].expand(B, self.config.heads, T, T).reshape(B * self.config.heads, T, T)
         return {"src_key_padding_mask": pad, "tgt_mask": blocked, "memory_mask": blocked}
 
-    def forward(self, q: torch.Tensor, p: torch.Tensor, v: torch.Tensor, tta: torch.Tensor, kind: torch.Tensor):
-        """q (B, T, J, 4) interpolated local quaternions, p/v (B, T, 3) root position/velocity (cm),
-        tta (B, T), kind (B, T) long. Returns q (normalised), p, v of the same shapes."""
+    def embed(self, q: torch.Tensor, p: torch.Tensor, v: torch.Tensor, tta: torch.Tensor, kind: torch.Tensor) -> torch.Tensor:
+        """The input tokens (B, T, d_model): encoded pose, time to arrival and frame kind."""
+        c = self.config
+        B, T = q.shape[:2]
+        tokens = torch.cat([self.enc_p(p / POS_SCALE), self.enc_v(v / VEL_SCALE), self.enc_q(q).reshape(B, T, -1)], dim=-1)
+        return tokens * self.content_scale + tta_encoding(tta, c.d_model, c.basis) + self.kind(kind)
+
+    def decode(self, out: torch.Tensor, q: torch.Tensor, p: torch.Tensor, v: torch.Tensor, kind: torch.Tensor):
+        """The transformer's output tokens -> q (normalised), p, v, as corrections to the input with ``residual``."""
         c = self.config
         B, T = q.shape[:2]
         ps, vs = p / POS_SCALE, v / VEL_SCALE
-        tokens = torch.cat([self.enc_p(ps), self.enc_v(vs), self.enc_q(q).reshape(B, T, -1)], dim=-1)
-        tokens = tokens * self.content_scale + tta_encoding(tta, c.d_model, c.basis) + self.kind(kind)
-        out = self.transformer(tokens, tokens, **self._padding_masks(kind == 2))
         dp, dv = out[..., : c.embed_p], out[..., c.embed_p : c.embed_p + c.embed_v]
         dq = out[..., c.embed_p + c.embed_v :].reshape(B, T, c.joints, c.embed_q)
         op, ov, oq = self.dec_p(dp), self.dec_v(dv), self.dec_q(dq)
@@ -154,4 +124,16 @@ class Twtr(nn.Module):
             op, ov, oq = scale * op + ps, r * ov + vs, scale[..., None] * oq + q
         oq = oq / oq.norm(dim=-1, keepdim=True).clamp_min(1e-8)
         return oq, op * POS_SCALE, ov * VEL_SCALE
+
+    def forward(self, q: torch.Tensor, p: torch.Tensor, v: torch.Tensor, tta: torch.Tensor, kind: torch.Tensor):
+        """q (B, T, J, 4) interpolated local quaternions, p/v (B, T, 3) root position/velocity (cm),
+        tta (B, T), kind (B, T) long. Returns q (normalised), p, v of the same shapes."""
+        tokens = self.embed(q, p, v, tta, kind)
+        return self.decode(self.transformer(tokens, tokens, **self._padding_masks(kind == 2)), q, p, v, kind)
+
+    def run(self, rot: np.ndarray, root: np.ndarray, vel: np.ndarray, tta: np.ndarray, kind: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The :class:`tweenkit.model.config.Network` call: numpy in, numpy out (float64), no gradients."""
+        with torch.no_grad():
+            out = self(*(torch.as_tensor(x, dtype=torch.float32) for x in (rot, root, vel, tta)), torch.as_tensor(kind))
+        return tuple(x.double().numpy() for x in out)
 

@@ -81,6 +81,7 @@ def run_benchmark(
     methods: list[str] = ("zerovel", "slerp"),
     lengths: list[int] = (5, 15, 30, 45),
     checkpoint: str | Path | None = None,
+    runtime: str = "onnx",
     progress: Callable[[str, int, int], None] | None = None,
     workers: int = 2,
 ) -> BenchmarkResult:
@@ -88,7 +89,7 @@ def run_benchmark(
     for n in lengths:
         if n < 1 or n + N_PAST + N_FUTURE > TEST_WINDOW:
             raise UsageError(f"transition length {n} does not fit a {TEST_WINDOW}-frame window (1-{TEST_WINDOW - N_PAST - N_FUTURE})")
-    ms = [get_method(m, checkpoint) for m in methods]  # unknown names fail before any loading
+    ms = [get_method(m, checkpoint, runtime) for m in methods]  # unknown names fail before any loading
     ds = open_dataset(data, split)
     train = load_split(ds, "train", workers, (lambda d, t: progress("train clips", d, t)) if progress else None)
     test = load_split(ds, "test", workers, (lambda d, t: progress("test clips", d, t)) if progress else None)

@@ -116,6 +116,15 @@ def calibrate(folder: str | Path, data: LafanSet, windows: int = 256, seed: int 
     info["calibration"] = {"windows": windows, "seed": seed, "clips": len(data.names), "posture": posture,
                            "unfamiliar": sum(n for n, a in parts if a and a.splice) / windows}
     write_json(info, folder / checkpoint.CONFIG)
+    onnx = folder / checkpoint.ONNX
+    if onnx.exists():  # the ONNX file carries the table too: one file is a whole model
+        from tweenkit.model.export import update_metadata
+
+        update_metadata(onnx, info)
+    else:
+        from tweenkit.model.export import export_onnx
+
+        export_onnx(model, info, onnx)
     return table
 
 

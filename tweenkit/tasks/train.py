@@ -24,7 +24,7 @@ from tweenkit.errors import UsageError
 from tweenkit.model import checkpoint
 from tweenkit.model.augment import Augment
 from tweenkit.model.data import LafanSet, LayoutMix
-from tweenkit.model.network import TwtrConfig
+from tweenkit.model.config import TwtrConfig
 from tweenkit.retarget import skeleton_retargeter
 from tweenkit.tasks.benchmark import evaluate
 from tweenkit.tasks.datasets import open_dataset
@@ -44,6 +44,7 @@ class TrainConfig:
     val_windows: int = 256
     threads: int = 0
     relative_loss: bool = False  # each window's loss over its input filling's (tweenkit.model.losses)
+    onnx: bool = True  # export model.onnx at the end (what completing runs; tweenkit.model.export)
     model: TwtrConfig = field(default_factory=TwtrConfig)
     mix: LayoutMix = field(default_factory=LayoutMix)
     augment: Augment | None = None  # None: no augmentation (the first packaged model's setting)
@@ -176,10 +177,8 @@ def train(
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     step, history = 0, []
     if (out / checkpoint.CONFIG).exists() and (out / checkpoint.WEIGHTS).exists():
-        from safetensors.torch import load_file
-
-        info = json.loads((out / checkpoint.CONFIG).read_text())
-        model.load_state_dict(load_file(str(out / checkpoint.WEIGHTS)))
+        saved, info = checkpoint.load(out)  # the same checks as any load: a corrupt or foreign checkpoint is said
+        model.load_state_dict(saved.state_dict())
         _load_optimizer(opt, out)
         step, history = int(info.get("step", 0)), info.get("history", [])
     elif init:
@@ -237,6 +236,10 @@ def train(
             with open(out / "log.jsonl", "a") as f:
                 f.write(json.dumps(record) + "\n")
             last = record
+    if rank == 0 and cfg.onnx and (out / checkpoint.WEIGHTS).exists():
+        from tweenkit.model.export import export_checkpoint
+
+        export_checkpoint(out)
     if world > 1:
         import torch.distributed as dist
 
