@@ -1,10 +1,10 @@
 """Peak memory of `tweenkit complete` on a very long clip: a 100,000-frame, 22-joint BVH.
 
-Run: .venv/bin/python bench/memory.py [--frames 100000]   (uses ../shared; prints a table)
+Run: .venv/bin/python bench/memory.py [--frames 100000] [--every 10,30]   (uses ../shared; prints a table)
 
 The clip is a Bandai-Namco test walk retargeted onto the LaFAN1 skeleton and repeated to the
 length asked for (written to a temporary folder). Each row is one `tweenkit complete` process,
-keys every 10 frames; peak RSS is the process's high-water mark as GNU time (/usr/bin/time) reads it,
+at each key spacing asked for; peak RSS is the process's high-water mark as GNU time (/usr/bin/time) reads it,
 beside the size of the clip's float64 arrays and the file, so the ratio is what the run costs
 per byte of motion. The baseline row is the same program doing nothing but `tweenkit --help`.
 """
@@ -21,17 +21,15 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-SHARED = ROOT.parent / "shared"
+from rich.console import Console
+from rich.table import Table
 
-from rich.console import Console  # noqa: E402
-from rich.table import Table  # noqa: E402
+from tweenkit import formats
+from tweenkit.clip import Clip
+from tweenkit.formats.bvh import parse_bvh
+from tweenkit.retarget import retargeter_for
 
-from tweenkit import formats  # noqa: E402
-from tweenkit.clip import Clip  # noqa: E402
-from tweenkit.formats.bvh import parse_bvh  # noqa: E402
-from tweenkit.retarget import retargeter_for  # noqa: E402
+SHARED = Path(__file__).resolve().parents[2] / "shared"
 
 EXE = Path(sys.executable).with_name("tweenkit")
 
@@ -63,11 +61,12 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--frames", type=int, default=100_000)
     parser.add_argument("--methods", default="slerp,twtr")
+    parser.add_argument("--every", default="10,30", help="key spacings, one row each")
     parser.add_argument("--foot-lock", action="store_true", help="also each method with --foot-lock")
     a = parser.parse_args()
     clip = long_clip(a.frames)
     arrays = (clip.rotations.nbytes + clip.positions.nbytes) / 2**20  # MiB
-    table = Table(title=f"tweenkit complete on a {a.frames:,}-frame, {clip.skeleton.num_joints}-joint BVH, keys every 10 "
+    table = Table(title=f"tweenkit complete on a {a.frames:,}-frame, {clip.skeleton.num_joints}-joint BVH "
                         f"({platform.machine()}, {os.cpu_count()} cores)")
     for col in ("run", "peak RSS MiB", "peak RSS MB", "x clip arrays", "seconds", "exit"):
         table.add_column(col, justify="left" if col == "run" else "right")
@@ -77,11 +76,13 @@ def main() -> None:
         size = src.stat().st_size / 1e6
         rss, secs, code = peak_rss(["--help"])
         table.add_row("baseline: tweenkit --help", f"{rss:.0f}", f"{rss * 1.048576:.0f}", f"{rss / arrays:.1f}", f"{secs:.1f}", str(code))
-        for method in a.methods.split(","):
-            for extra in ([], ["--foot-lock"]) if a.foot_lock else ([],):
-                out = Path(tmp) / f"out_{method}.bvh"
-                rss, secs, code = peak_rss(["complete", str(src), "-o", str(out), "--every", "10", "--method", method, "--force", *extra])
-                table.add_row(" ".join(["complete --method", method, *extra]), f"{rss:.0f}", f"{rss * 1.048576:.0f}", f"{rss / arrays:.1f}", f"{secs:.1f}", str(code))
+        for every in a.every.split(","):
+            for method in a.methods.split(","):
+                for extra in ([], ["--foot-lock"]) if a.foot_lock else ([],):
+                    out = Path(tmp) / f"out_{method}.bvh"
+                    args = ["complete", str(src), "-o", str(out), "--every", every, "--method", method, "--force", *extra]
+                    rss, secs, code = peak_rss(args)
+                    table.add_row(" ".join(args[4:8] + args[9:]), f"{rss:.0f}", f"{rss * 1.048576:.0f}", f"{rss / arrays:.1f}", f"{secs:.1f}", str(code))
     Console().print(table)
     print(f"clip: {size:.0f} MB of BVH text, {arrays:.0f} MiB of float64 rotations and positions")
 

@@ -1,16 +1,18 @@
-"""TWTR inference speed next to SLERP.
+"""TWTR inference speed, ONNX Runtime and torch, next to SLERP, in one run.
 
-Run: .venv/bin/python bench/twtr_inference.py [--checkpoint PATH]
-1. Generated frames per second in batches: benchmark windows (10 context frames, 30
-   unknown, 1 target) from the Bandai-Namco test split, batch 256.
-2. `tweenkit complete` of a 1,000-frame clip with --every 15 as a whole command
-   (interpreter start, imports, model load, retargeting, writing), TWTR and SLERP.
+Run: .venv/bin/python bench/twtr_inference.py [--checkpoint PATH] [--runs 5]
+1. Generated frames per second in batches: 512 benchmark windows (10 context frames, 30
+   unknown, 1 target) from the Bandai-Namco test split, as `benchmark` fills them.
+2. `tweenkit complete` of a 1,000-frame clip with --every 10 as a whole command (interpreter
+   start, imports, model load, retargeting, writing): TWTR through ONNX Runtime, through torch
+   (`--runtime torch`), and SLERP, taking turns; the median of ``--runs`` runs of each.
 """
 from __future__ import annotations
 
 import argparse
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -21,68 +23,68 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared"
-sys.path.insert(0, str(ROOT))
+from tweenkit.formats.bvh import bvh_text, read_bvh
+from tweenkit.methods.baselines import Slerp
+from tweenkit.methods.twtr import TwtrMethod
+from tweenkit.tasks.benchmark import fill_windows
+from tweenkit.tasks.datasets import open_dataset
+from tweenkit.tasks.lafan1_cache import load_split
+from tweenkit.tasks.protocol import evaluation_windows
+
+SHARED = Path(__file__).resolve().parents[2] / "shared"
+RUNS = {"twtr onnx": ["--method", "twtr"], "twtr torch": ["--method", "twtr", "--runtime", "torch"], "slerp": ["--method", "slerp"]}
 
 
-def frames_per_second(checkpoint) -> tuple[float, float]:
+def frames_per_second(checkpoint) -> dict[str, float]:
     import torch
 
-    from tweenkit.methods.baselines import Slerp
-    from tweenkit.methods.twtr import TwtrMethod
-    from tweenkit.tasks.benchmark import fill_windows
-    from tweenkit.tasks.datasets import open_dataset
-    from tweenkit.tasks.lafan1_cache import load_split
-    from tweenkit.tasks.protocol import evaluation_windows
-
-    torch.set_num_threads(2)
+    torch.set_num_threads(os.cpu_count() or 1)
     ds = open_dataset(SHARED / "data" / "bandai-namco-motion-2.zip", SHARED / "data" / "bandai-namco-motion-2.split.json")
-    test = load_split(ds, "test")
-    rot, pos = evaluation_windows(test)
+    rot, pos = evaluation_windows(load_split(ds, "test"))
     rot, pos = rot[:512], pos[:512]
     known, trans = np.r_[np.arange(10), [40]], np.arange(10, 40)
-    out = []
-    for method in (TwtrMethod.load(checkpoint), Slerp()):
-        fill_windows(method, rot[:8], pos[:8], known, trans)  # warm-up
-        t = time.perf_counter()
-        fill_windows(method, rot, pos, known, trans)
-        out.append(len(rot) * len(trans) / (time.perf_counter() - t))
-    return out[0], out[1]
+    methods = {"twtr onnx": TwtrMethod.load(checkpoint), "twtr torch": TwtrMethod.load(checkpoint, "torch"), "slerp": Slerp()}
+    out = {}
+    for name, method in methods.items():
+        fill_windows(method, rot[:32], pos[:32], known, trans)  # warm-up
+        best = 1e9
+        for _ in range(3):
+            t = time.perf_counter()
+            fill_windows(method, rot, pos, known, trans)
+            best = min(best, time.perf_counter() - t)
+        out[name] = len(rot) * len(trans) / best
+    return out
 
 
-def whole_command(checkpoint) -> tuple[float, float]:
-    from tweenkit.formats.bvh import bvh_text, read_bvh
-
+def whole_command(checkpoint, runs: int) -> dict[str, float]:
     clip = read_bvh(SHARED / "assets" / "bvh" / "ganimator_Joe_Salsa-Dancing-6.bvh")
-    sub = clip.frames(slice(0, 1000))
     exe = str(Path(sys.executable).with_name("tweenkit"))
-    times = []
+    times: dict[str, list[float]] = {name: [] for name in RUNS}
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "salsa1000.bvh"
-        src.write_text(bvh_text(sub))
-        for method in ("twtr", "slerp"):
-            extra = ["--checkpoint", str(checkpoint)] if checkpoint and method == "twtr" else []
-            best = 1e9
-            for _ in range(3):
+        src.write_text(bvh_text(clip.frames(slice(0, 1000))))
+        for _ in range(runs):  # taking turns, so a slow spell of the machine hits every row alike
+            for name, extra in RUNS.items():
+                ck = ["--checkpoint", str(checkpoint)] if checkpoint and name != "slerp" else []
                 t = time.perf_counter()
-                subprocess.run([exe, "-q", "complete", str(src), "-o", str(Path(tmp) / f"{method}.bvh"), "--every", "15", "--method", method, "--force", *extra], check=True)
-                best = min(best, time.perf_counter() - t)
-            times.append(best)
-    return times[0], times[1]
+                subprocess.run([exe, "-q", "complete", str(src), "-o", str(Path(tmp) / "out.bvh"), "--every", "10", "--force", *extra, *ck], check=True)
+                times[name].append(time.perf_counter() - t)
+    return {name: statistics.median(t) for name, t in times.items()}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--checkpoint", default=None)
+    ap.add_argument("--runs", type=int, default=5)
     args = ap.parse_args()
-    twtr_fps, slerp_fps = frames_per_second(args.checkpoint)
-    twtr_s, slerp_s = whole_command(args.checkpoint)
-    table = Table(title=f"TWTR inference ({os.cpu_count()} cores, {platform.machine()}, torch threads 2)")
-    for col in ("measure", "twtr", "slerp", "target"):
+    fps = frames_per_second(args.checkpoint)
+    wall = whole_command(args.checkpoint, args.runs)
+    table = Table(title=f"TWTR inference ({os.cpu_count()} cores, {platform.machine()}, {platform.processor() or 'cpu'})")
+    for col in ("measure", *RUNS, "onnx / slerp", "target"):
         table.add_column(col, justify="right")
-    table.add_row("generated frames/s, batches of 256", f"{twtr_fps:,.0f}", f"{slerp_fps:,.0f}", ">= 10,000 (twtr)")
-    table.add_row("complete 1,000 frames --every 15, wall s", f"{twtr_s:.2f}", f"{slerp_s:.2f}", "<= 3 s (twtr)")
+    table.add_row("generated frames/s, 512 windows", *(f"{fps[n]:,.0f}" for n in RUNS), "", ">= 30,000 (goal 50,000)")
+    table.add_row(f"complete 1,000 frames --every 10, median wall s of {args.runs}", *(f"{wall[n]:.2f}" for n in RUNS),
+                  f"{wall['twtr onnx'] / wall['slerp']:.2f}x", "<= 0.9 s and <= 1.6x slerp")
     Console().print(table)
 
 

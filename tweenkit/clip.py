@@ -6,6 +6,7 @@ clips are Y-up centimetres. Quaternions follow :mod:`tweenkit.quat` (w first).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -142,7 +143,37 @@ def forward_kinematics(rotations, positions, parents) -> tuple:
 
     rotations : (..., J, 4) local quaternions; positions : (..., J, 3) local translations;
     parents : (J,) with parents before children. Returns global (rotations, positions).
+    numpy works a generation of joints at a time (all joints at one depth in one product).
     """
+    if type(rotations).__module__.startswith("torch"):
+        return _forward_kinematics_torch(rotations, positions, parents)
+    parents = np.asarray(parents)
+    grot = np.empty(np.shape(rotations), dtype=np.float64)
+    gpos = np.empty(np.shape(positions), dtype=np.float64)
+    roots, *generations = _generations(parents.tobytes(), parents.dtype.str)
+    grot[..., roots, :], gpos[..., roots, :] = rotations[..., roots, :], positions[..., roots, :]
+    for joints in generations:
+        up = parents[joints]
+        above = grot[..., up, :]
+        grot[..., joints, :] = quat.mul(above, rotations[..., joints, :])
+        gpos[..., joints, :] = gpos[..., up, :] + quat.rotate(above, positions[..., joints, :])
+    return grot, gpos
+
+
+@functools.lru_cache(maxsize=64)
+def _generations(parents: bytes, dtype: str) -> list[np.ndarray]:
+    """Joint indices by depth: the roots, their children, their grandchildren, ..."""
+    par = np.frombuffer(parents, dtype=dtype)
+    depth = np.zeros(len(par), dtype=np.int64)
+    for j, p in enumerate(par):
+        depth[j] = depth[p] + 1 if p >= 0 else 0
+    return [np.flatnonzero(depth == d) for d in range(int(depth.max()) + 1 if len(par) else 0)]
+
+
+def _forward_kinematics_torch(rotations, positions, parents) -> tuple:
+    """:func:`forward_kinematics` for torch tensors, joint by joint (differentiable, no in-place writes)."""
+    import torch
+
     grot = [rotations[..., 0, :]]
     gpos = [positions[..., 0, :]]
     for j in range(1, len(parents)):
@@ -153,11 +184,7 @@ def forward_kinematics(rotations, positions, parents) -> tuple:
             continue
         grot.append(quat.mul(grot[p], rotations[..., j, :]))
         gpos.append(gpos[p] + quat.rotate(grot[p], positions[..., j, :]))
-    if type(rotations).__module__.startswith("torch"):
-        import torch
-
-        return torch.stack(grot, dim=-2), torch.stack(gpos, dim=-2)
-    return np.stack(grot, axis=-2), np.stack(gpos, axis=-2)
+    return torch.stack(grot, dim=-2), torch.stack(gpos, dim=-2)
 
 
 def forward_kinematics_blocks(rotations: np.ndarray, positions: np.ndarray, parents, dtype=np.float32,

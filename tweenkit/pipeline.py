@@ -21,7 +21,7 @@ from tweenkit.errors import FormatError, RetargetError, UsageError, about
 from tweenkit.formats import ReadOptions, WriteOptions
 from tweenkit.keys import KeySpec
 from tweenkit.meta import BvhLayout
-from tweenkit.methods import Keyframes, Method, get_method
+from tweenkit.methods import Keyframes, Method, get_method, preload
 from tweenkit.methods.baselines import Slerp
 from tweenkit.methods.foot_lock import legs_of, lock_feet
 from tweenkit.report import completion_report, feet_and_up, mapped_joints, up_axis
@@ -361,6 +361,7 @@ def complete(
     report and, with ``report_html_path``, a page of pictures of it (:mod:`tweenkit.report_html`)."""
     input, output = Path(input), Path(output)
     _check_paths(input, output, force)
+    preload(method, checkpoint, runtime)
     stats = load_stats(stats_path) if stats_path else None
     doc = formats.load(input, read_options)
     exact = formats.extension(output) != "bvh"  # BVH frames are evenly spaced; other formats keep off-grid keys

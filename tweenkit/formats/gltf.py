@@ -650,7 +650,7 @@ def _bone_mesh(clip: Clip) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     return np.asarray(mesh.vertices), np.asarray(mesh.vertex_normals), np.concatenate(owners), np.asarray(mesh.faces)
 
 
-def _create(clip: Clip, tmp: Path, final: Path) -> None:
+def _create(clip: Clip, tmp: Path, final: Path, name: str) -> None:
     import pygltflib as gl
 
     sk = clip.skeleton
@@ -706,7 +706,7 @@ def _create(clip: Clip, tmp: Path, final: Path) -> None:
         if euler is not None:
             entry["angles"] = add(np.asarray(euler).reshape(-1, 3).astype(np.float32), gl.VEC3)
         extras[BVH_EXTRAS_KEY] = entry
-    doc.animations = [gl.Animation(name=clip.meta.name or "animation", samplers=samplers, channels=channels, extras=extras)]
+    doc.animations = [gl.Animation(name=name, samplers=samplers, channels=channels, extras=extras)]
     data = blob.padded()
     doc.buffers = [gl.Buffer(byteLength=len(data))]
     plain = {**json.loads(doc.to_json()), "bufferViews": blob.doc["bufferViews"], "accessors": blob.doc["accessors"]}
@@ -720,7 +720,8 @@ def save_gltf(doc: Document, path: Path, final: Path, keep_original: bool = Fals
     elif keep_original:
         raise UsageError("--keep-original needs a glTF input to keep", final)
     else:
-        _create(doc.single(final), path, final)
+        clip = doc.single(final)  # the animation is named after the clip, else the file it came from (a BVH's stem)
+        _create(clip, path, final, clip.meta.name or (Path(doc.path).stem if doc.path else final.stem))
 
 
 readers = {"gltf": load_gltf, "glb": load_gltf}

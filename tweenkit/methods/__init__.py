@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import functools
+import threading
 from pathlib import Path
 
 from tweenkit.errors import UsageError
@@ -22,12 +23,36 @@ def get_method(name: str, checkpoint: str | Path | None = None, runtime: str = "
     raise UsageError(f"unknown method {name!r} (choose from {', '.join(METHOD_NAMES)})")
 
 
-@functools.lru_cache(maxsize=4)
+_LOADING = threading.Lock()
+
+
 def _twtr(checkpoint: str | None, runtime: str) -> Method:
+    with _LOADING:  # a load already under way (preload) is waited for, not repeated
+        return _load_twtr(checkpoint, runtime)
+
+
+@functools.lru_cache(maxsize=4)
+def _load_twtr(checkpoint: str | None, runtime: str) -> Method:
     """TWTR is loaded once per process, checkpoint and runtime (a batch worker reuses it file after file)."""
     from tweenkit.methods.twtr import TwtrMethod
 
     return TwtrMethod.load(checkpoint, runtime)
 
 
-__all__ = ["Keyframes", "Method", "get_method", "METHOD_NAMES", "BASELINES"]
+def preload(name: str | None, checkpoint: str | Path | None = None, runtime: str = "onnx") -> None:
+    """Start loading TWTR in the background when ``name`` may need it, so that its import and session
+    creation overlap reading and retargeting the clip (about 40 ms of a one-file ``complete``).
+    A failure is left for the call that needs the model to raise."""
+    if name not in ("twtr", "auto"):
+        return
+
+    def load() -> None:
+        try:
+            get_method("twtr", checkpoint, runtime)
+        except Exception:  # said again, properly, by the call that needs it
+            pass
+
+    threading.Thread(target=load, name="tweenkit-preload", daemon=True).start()
+
+
+__all__ = ["Keyframes", "Method", "get_method", "preload", "METHOD_NAMES", "BASELINES"]

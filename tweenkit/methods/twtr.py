@@ -31,7 +31,7 @@ from tweenkit.timeline import blocks, key_output_frames, segments
 
 CONTEXT = 10
 MAX_WINDOW = 100
-CHUNK = 256  # windows assembled at once from a clip
+CHUNK = 64  # windows assembled at once from a clip
 NETWORK_FPS = 30.0  # the training data's rate
 
 

@@ -58,27 +58,42 @@ Z_UP_TO_Y_UP = quat.from_euler(np.array([-90.0, 0.0, 0.0]), "XYZ")
 
 
 def _tpose(skeleton: Skeleton, roles: dict[int, tuple], root_rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Solve local rotations so each role's bone points its way. Returns global rotations, positions (J, ...)."""
+    """Solve local rotations so each role's bone points its way. Returns global rotations, positions (J, ...).
+    Joints are solved in order, parents first: each sees the globals its ancestors' solved rotations give,
+    worked out only along the bones it needs (its own, to its child, to its twist joints)."""
     local = skeleton.rest_rotations.copy()
     local[0] = quat.mul(root_rotation, local[0])
-    parents = skeleton.parents
-    for j in range(skeleton.num_joints):
-        if j not in roles:
-            continue
+    parents, offsets = skeleton.parents, skeleton.offsets
+    final: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # joints before the one being solved: their globals are settled
+
+    def globals_of(k: int, fresh: dict) -> tuple[np.ndarray, np.ndarray]:
+        if k in final or k in fresh:
+            return final.get(k) or fresh[k]
+        if parents[k] < 0:
+            fresh[k] = (local[k], offsets[k])
+        else:
+            g, p = globals_of(int(parents[k]), fresh)
+            fresh[k] = (quat.mul(g, local[k]), p + quat.rotate(g, offsets[k]))
+        return fresh[k]
+
+    for j in sorted(roles):
+        for k in range(len(final), j):
+            final[k] = globals_of(k, {})
         child, direction, twist = roles[j]
-        g, p = forward_kinematics(local, skeleton.offsets, parents)
-        v = p[child] - p[j]
+        fresh: dict = {}
+        g_j, p_j = globals_of(j, fresh)
+        v = globals_of(child, fresh)[1] - p_j
         if np.linalg.norm(v) < 1e-9:
             continue
-        s = p[twist[0]] - p[twist[1]] if twist is not None else None
+        s = globals_of(twist[0], fresh)[1] - globals_of(twist[1], fresh)[1] if twist is not None else None
         if s is not None and np.linalg.norm(np.cross(v, s)) > 1e-3 * np.linalg.norm(v) * np.linalg.norm(s):
             r = quat.from_two_axes(direction, LEFT, v, s)
         else:
             r = quat.between(v, direction)
-        new_global = quat.mul(r, g[j])
-        parent_g = g[parents[j]] if parents[j] >= 0 else quat.IDENTITY
+        new_global = quat.mul(r, g_j)
+        parent_g = globals_of(int(parents[j]), fresh)[0] if parents[j] >= 0 else quat.IDENTITY
         local[j] = quat.mul(quat.conj(parent_g), new_global)
-    return forward_kinematics(local, skeleton.offsets, parents)
+    return forward_kinematics(local, offsets, parents)
 
 
 def _hip_height(global_pos: np.ndarray, hips: int, feet: list[int]) -> float:
