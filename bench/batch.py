@@ -1,7 +1,8 @@
 """Batch mode on the whole Bandai-Namco set, next to one process per file (examples/batch_complete.sh).
 
 Extracts the 2,902 clips to a temporary folder, then times, in one run:
-  * ``tweenkit complete FOLDER -o OUT --method slerp --every 10 --jobs 2`` (and ``--method twtr``),
+  * ``tweenkit complete FOLDER -o OUT --method slerp --every 10 --jobs 2`` (and ``--method twtr``, through
+    ONNX Runtime and through torch),
     with the peak resident memory of the whole process tree (sampled from /proc every 0.2 s);
   * the shell loop of ``examples/batch_complete.sh`` on a sample of the same files, per file.
 
@@ -26,6 +27,7 @@ from rich.table import Table
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 TWEENKIT = Path(sys.executable).with_name("tweenkit")
+RUNS = {"slerp": ["--method", "slerp"], "twtr": ["--method", "twtr"], "twtr torch": ["--method", "twtr", "--runtime", "torch"]}
 
 
 def tree_rss_kb(pid: int) -> int:
@@ -75,11 +77,11 @@ def main() -> None:
                 (data / Path(m).name).parent.mkdir(parents=True, exist_ok=True)
                 (data / Path(m).name).write_bytes(z.read(m))
         rows = []
-        for method in ("slerp", "twtr"):
-            out = Path(tmp) / f"out_{method}"
-            secs, peak, rc = timed([str(TWEENKIT), "-q", "complete", str(data), "-o", str(out), "--method", method, "--every", "10",
-                                    "--jobs", str(args.jobs), "--summary", str(Path(tmp) / f"{method}.json")])
-            rows.append((f"tweenkit complete FOLDER --method {method} --jobs {args.jobs}", len(members), secs, peak, rc))
+        for run, extra in RUNS.items():
+            out = Path(tmp) / f"out_{run.replace(' ', '_')}"
+            secs, peak, rc = timed([str(TWEENKIT), "-q", "complete", str(data), "-o", str(out), *extra, "--every", "10",
+                                    "--jobs", str(args.jobs), "--summary", str(Path(tmp) / "summary.json")])
+            rows.append((f"tweenkit complete FOLDER {' '.join(extra)} --jobs {args.jobs}", len(members), secs, peak, rc))
         sample = Path(tmp) / "sample"
         sample.mkdir()
         for f in sorted(data.glob("*.bvh"))[:: max(1, len(members) // args.sample)][: args.sample]:

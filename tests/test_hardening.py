@@ -190,12 +190,27 @@ def test_a_bvh_joint_with_four_rotation_channels(cli, tmp_path):
     one_error_line(cli("complete", src, "-o", tmp_path / "o.bvh", "--every", "1"), 1, str(src), "'Leg' lists a channel twice")
 
 
-def test_a_frame_time_past_the_float_range_is_blamed_on_the_input(cli, tmp_path):
-    src = tmp_path / "slow.bvh"
-    src.write_text(TINY.replace("Frame Time: 0.0333333", "Frame Time: 1e309"))
+@pytest.mark.parametrize("old, new, words", [
+    ("Frame Time: 0.0333333", "Frame Time: 1e309", ("line 18", "Frame Time 1e309", "not a plausible rate")),
+    ("Frame Time: 0.0333333", "Frame Time: 1e-300", ("line 18", "not a plausible rate")),  # 1e300 fps: the report's jerk overflowed
+    ("OFFSET 0 -10 0", "OFFSET -1e309 0.000015 -0.001136", ("line 12", "'-1e309' is not finite")),  # an End Site's: it was written back as -inf
+    ("OFFSET 0 -1.5e1 0", "OFFSET 0 nan 0", ("line 8", "'nan' is not finite")),
+    ("1.5e0 2 3 -10 20 190 5 6 7", "1.5e0 2 3 -10 20 1e309 5 6 7", ("frame 1", "'1e309' is not finite")),
+    ("1.5e0 2 3 -10 20 190 5 6 7", "1.5e0 2 3 -10 20 1e300 5 6 7", ("frame 1", "'1e300'", "beyond any pose's values")),
+])
+def test_bvh_numbers_that_are_not_finite_or_plausible(old, new, words, cli, tmp_path):
+    src = tmp_path / "bad.bvh"
+    src.write_text(TINY.replace(old, new))
     out = tmp_path / "o.bvh"
-    one_error_line(cli("complete", src, "-o", out, "--every", "1"), 1, str(src), "sample times", "not finite")
-    assert str(out) not in cli("complete", src, "-o", out, "--every", "1").output
+    one_error_line(cli("complete", src, "-o", out, "--every", "1"), 1, str(src), *words)
+    assert not out.exists()
+
+
+def test_a_usd_rate_past_any_motions_is_refused(cli, tmp_path):
+    text = (ASSETS / "usd" / "pixar_testUsdImagingGLSkeleton_skeleton.usda").read_text()
+    src = tmp_path / "fast.usda"
+    src.write_text(text.replace("#usda 1.0\n(", "#usda 1.0\n(\n    timeCodesPerSecond = 1e300", 1))
+    one_error_line(cli("complete", src, "-o", tmp_path / "o.usda", "--method", "slerp"), 1, str(src), "frames per second", "not plausible")
 
 
 ARM = ASSETS / "usd" / "pixar_skinnedArm.usda"  # Shoulder/Elbow/Hand, the Elbow animated

@@ -77,6 +77,7 @@ def _describe(e: Exception) -> str:
     return f"{type(e).__name__}: {text}"[:200] if text else type(e).__name__
 
 
+MIN_RATE, MAX_RATE = 1 / 3600, 1e5  # a frame an hour to 100,000 fps: past either, the times are no motion's
 LARGEST = 1e30  # a length beyond this (cm) overflows the 32-bit floats files store once units are converted
 
 
@@ -91,6 +92,8 @@ def _check_finite(clip: Clip) -> None:
     for what, values in (("translations", clip.positions), ("rest offsets", clip.skeleton.offsets)):
         if values.size and np.abs(values).max() > LARGEST:
             raise FormatError(f"{what}{where} reach {np.abs(values).max():.3g} cm, beyond what a file's 32-bit floats can hold")
+    if not MIN_RATE <= clip.fps <= MAX_RATE:
+        raise FormatError(f"a rate of {clip.fps:.3g} frames per second{where} is not plausible ({MIN_RATE:.2g} to {MAX_RATE:,.0f})")
 
 
 def read(path: str | Path, options: ReadOptions | None = None, **choices: Any) -> Clip:

@@ -12,6 +12,7 @@ reproduces every value.
 from __future__ import annotations
 
 import io
+import math
 import re
 import warnings
 from pathlib import Path
@@ -31,6 +32,8 @@ ROTATION_CHANNELS = {"xrotation": "X", "yrotation": "Y", "zrotation": "Z"}
 _FRAME_TIME = re.compile(rb"^[ \t]*Frame Time:[^\n]*$", re.IGNORECASE | re.MULTILINE)
 _FIRST_WORD = re.compile(rb"\s*(\S+)")
 SAME_ROTATION_RAD = 1e-6  # ~6e-5 degrees: float32 quaternions and angles agree to a few 1e-7
+MIN_FRAME_TIME, MAX_FRAME_TIME = 1e-5, 3600.0  # 100,000 fps to a frame an hour: past either, the times are no motion's
+LARGEST_VALUE = 1e30  # a channel value beyond this is no pose's (and sums of such overflow)
 _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 
 
@@ -117,9 +120,13 @@ def _parse_hierarchy(lines: list[str], path: Path):
 
 def _floats(tokens: list[str], path: Path, where: str) -> list[float]:
     try:
-        return [float(t) for t in tokens]
+        values = [float(t) for t in tokens]
     except ValueError:
         raise FormatError(f"{where}: non-numeric value", path) from None
+    for t, v in zip(tokens, values):
+        if not math.isfinite(v):
+            raise FormatError(f"{where}: {t[:24]!r} is not finite", path)
+    return values
 
 
 def _parse_motion(lines: list[str], start: int, body: io.BytesIO, num_channels: int, path: Path):
@@ -129,7 +136,8 @@ def _parse_motion(lines: list[str], start: int, body: io.BytesIO, num_channels: 
     block that does not parse cleanly is walked line by line, to name the bad frame.
     """
     header: dict[str, str] = {}
-    for raw in lines[start:]:
+    time_line = start
+    for i, raw in enumerate(lines[start:], start):
         line = raw.strip()
         if not line:
             continue
@@ -137,6 +145,7 @@ def _parse_motion(lines: list[str], start: int, body: io.BytesIO, num_channels: 
             header["frames"] = line.split(":", 1)[1].strip()
         elif line.lower().startswith("frame time:"):
             header["time"] = line.split(":", 1)[1].strip()
+            time_line = i + 1
         else:
             raise FormatError(f"expected 'Frames:' and 'Frame Time:' after MOTION, got {line[:40]!r}", path)
     if "frames" not in header or "time" not in header:
@@ -148,6 +157,9 @@ def _parse_motion(lines: list[str], start: int, body: io.BytesIO, num_channels: 
         raise FormatError("MOTION header: Frames must be an integer and Frame Time a number", path) from None
     if frames < 1 or not frame_time > 0:
         raise FormatError(f"MOTION header: {frames} frames at frame time {header['time']}", path)
+    if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
+        raise FormatError(f"line {time_line}: Frame Time {header['time'][:24]} is not a plausible rate "
+                          f"({1 / MAX_FRAME_TIME:g} to {1 / MIN_FRAME_TIME:,.0f} frames per second)", path)
     if num_channels == 0:
         return np.zeros((frames, 0)), header["time"]
     return parse_block(body, frames, num_channels, path), header["time"]
@@ -168,8 +180,8 @@ def parse_block(body: str | bytes | io.BytesIO, frames: int, num_channels: int, 
             data = np.loadtxt(stream, dtype=np.float64, ndmin=2)
         except (ValueError, UserWarning):
             data = None
-    # One sum is finite exactly when every value is (BVH values are far from overflowing).
-    if data is not None and data.shape[0] >= frames and data.shape[1] == num_channels and np.isfinite(data.sum()):
+    # NaN fails the comparison, so this passes exactly when every value is finite and of plausible size.
+    if data is not None and data.shape[0] >= frames and data.shape[1] == num_channels and (data.size == 0 or np.abs(data).max() <= LARGEST_VALUE):
         return data
     stream.seek(start)
     text = stream.read()
@@ -190,7 +202,9 @@ def _diagnose(rows: list[str], num_channels: int, path: Path) -> None:
         for t in tokens:
             if not _NUMBER.match(t):
                 raise FormatError(f"frame {k}: non-numeric value {t[:20]!r}", path)
-    raise FormatError("MOTION block holds non-finite values", path)
+            if not math.isfinite(float(t)) or abs(float(t)) > LARGEST_VALUE:
+                raise FormatError(f"frame {k}: {t[:20]!r} is not finite or beyond any pose's values ({LARGEST_VALUE:g})", path)
+    raise FormatError("MOTION block holds values that are not finite", path)
 
 
 def read_bvh(path: str | Path) -> Clip:
