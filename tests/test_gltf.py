@@ -327,3 +327,14 @@ def test_a_joint_keyed_less_often_is_interpolated_on_its_own_keys(bandai_clips, 
     expected = quat.slerp(np.repeat(q0[None], inside.sum(), 0), np.repeat(q1[None], inside.sum(), 0), a)
     assert np.degrees(quat.angle(clip.rotations[inside, j], expected)).max() < 1e-3  # SLERP between its own two keys
     assert_keys_kept(src, out, [(0, 0)])
+
+
+def test_a_bvh_written_as_gltf_names_its_animation_after_the_file(cli, tmp_path):
+    """Blender shows the action as NAME_Hips: the clip's name, not a generic 'animation'."""
+    import pygltflib
+
+    src = ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"
+    out = tmp_path / "walk.glb"
+    res = cli("convert", src, "-o", out)
+    assert res.exit_code == 0, res.output
+    assert [a.name for a in pygltflib.GLTF2().load(str(out)).animations] == ["ganimator_Joe_Walk-In-Circle"]

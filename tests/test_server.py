@@ -107,7 +107,8 @@ def test_a_path_outside_the_root_is_refused(client):
     assert res.status_code == 404 and "no such file" in res.json()["error"]
 
 
-def test_twenty_concurrent_requests_on_a_300_frame_clip(client, tmp_path):
+def test_twenty_concurrent_requests_on_a_300_frame_clip(tmp_path):
+    client = TestClient(create_app(workers=2, queue_depth=18))  # room for all twenty: two at work, the rest in line
     clip = formats.read(MIXAMO)
     short = tmp_path / "short.bvh"
     formats.write(clip.frames(np.arange(min(300, clip.num_frames))), short)
@@ -123,6 +124,45 @@ def test_twenty_concurrent_requests_on_a_300_frame_clip(client, tmp_path):
     assert all(code == 200 for code, _, _ in results)
     assert len({body for _, _, body in results}) == 1  # the same request gives the same file, whatever runs beside it
     print(f"20 concurrent TWTR requests: median {statistics.median(t for _, t, _ in results):.2f} s")
+
+
+def test_past_the_queue_a_request_gets_503_with_retry_after_and_the_server_goes_on(monkeypatch, tmp_path):
+    """One worker, one place in line: a third request at once is refused at once, not held."""
+    import threading
+
+    import tweenkit.server as server
+
+    release, started = threading.Event(), threading.Semaphore(0)
+    real = server.complete_file
+
+    def held(*args, **kwargs):
+        started.release()
+        release.wait(30)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(server, "complete_file", held)
+    client = TestClient(create_app(workers=1, queue_depth=1))
+    health = client.get("/api/health").json()
+    assert (health["workers"], health["queue_depth"], health["in_flight"]) == (1, 1, 0)
+    with ThreadPoolExecutor(2) as pool:
+        first = pool.submit(post, client, MIXAMO, every=10)
+        assert started.acquire(timeout=30)  # the first is at work
+        second = pool.submit(post, client, MIXAMO, every=10)
+        deadline = time.monotonic() + 10
+        while client.get("/api/health").json()["in_flight"] < 2 and time.monotonic() < deadline:
+            time.sleep(0.02)  # the second is in line
+        busy = post(client, MIXAMO, every=10)
+        assert busy.status_code == 503 and busy.headers["retry-after"] == "2" and "busy" in busy.json()["error"], busy.text
+        release.set()
+        for done in (first, second):
+            read_answer(done.result(timeout=60), "queued.bvh", tmp_path)
+    read_answer(post(client, MIXAMO, every=10), "after.bvh", tmp_path)  # and it goes on serving
+    assert client.get("/api/health").json()["in_flight"] == 0
+
+
+def test_an_unknown_method_is_named_before_the_missing_keys(client):
+    res = client.post("/api/complete", files={"file": ("walk.bvh", MIXAMO.read_bytes())}, data={"method": "nope"})
+    assert res.status_code == 400 and "unknown method 'nope'" in res.json()["error"] and "auto" in res.json()["error"], res.text
 
 
 def test_tweenkit_serve_binds_localhost_and_answers():

@@ -633,6 +633,8 @@ def serve(
     port: Annotated[int, typer.Option("--port", help="Port to listen on.")] = 8000,
     root: Annotated[Optional[Path], typer.Option("--root", help="A folder whose files requests may name by path (besides uploads).")] = None,
     max_upload_mb: Annotated[float, typer.Option("--max-upload-mb", help="Largest upload accepted (a larger one gets 413).")] = 64.0,
+    workers: Annotated[Optional[int], typer.Option("--workers", help="Requests worked on at once (default: the CPU count).")] = None,
+    queue_depth: Annotated[int, typer.Option("--queue-depth", help="Requests that may wait for a worker; past them, 503 with Retry-After.")] = 8,
     checkpoint: Checkpoint = None,
     runtime: Runtime = "onnx",
 ) -> None:
@@ -647,7 +649,8 @@ def serve(
         if root is not None and not root.is_dir():
             raise UsageError("not a folder", root)
         print(f"tweenkit {__version__}: the motion generator on http://{host}:{port}/ (API page: http://{host}:{port}/docs; Ctrl-C stops)", file=sys.stderr)
-        run_server(host, port, root=root, max_upload_mb=max_upload_mb, checkpoint=checkpoint, runtime=runtime)
+        run_server(host, port, root=root, max_upload_mb=max_upload_mb, checkpoint=checkpoint, runtime=runtime,
+                   workers=workers, queue_depth=queue_depth)
 
     run(body)
 

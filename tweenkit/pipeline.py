@@ -21,7 +21,7 @@ from tweenkit.errors import FormatError, RetargetError, UsageError, about
 from tweenkit.formats import ReadOptions, WriteOptions
 from tweenkit.keys import KeySpec
 from tweenkit.meta import BvhLayout
-from tweenkit.methods import Keyframes, Method, get_method, preload
+from tweenkit.methods import Keyframes, Method, check_method, get_method, preload
 from tweenkit.methods.baselines import Slerp
 from tweenkit.methods.foot_lock import legs_of, lock_feet
 from tweenkit.report import completion_report, feet_and_up, mapped_joints, up_axis
@@ -218,6 +218,8 @@ def complete_clip(
     (:mod:`tweenkit.methods.foot_lock`; the legs are the retarget map's). A method on
     LaFAN1 is checked against SLERP on held-out keys (:func:`heldout_check`); a loss is in ``notes``."""
     start = time.perf_counter()
+    if isinstance(method, str) or method is None:
+        check_method(method)  # before the keys: the method is the first thing a user chooses
     keyed = clip.meta.keyed
     if isinstance(keys, KeySpec):
         if keys.is_empty() and fps is None and not keyed:

@@ -17,16 +17,23 @@ Endpoints (the OpenAPI page is at ``/docs``, the schema at ``/openapi.json``):
 A bad request or a bad file gets a 4xx JSON ``{"error": "..."}`` (400 bad options, 413 too
 large, 422 unreadable file) and the server goes on serving. Each request works in its own
 temporary folder; the TWTR model is loaded once per server process.
+
+Work is bounded (:class:`WorkQueue`): ``workers`` requests are worked on at once, up to
+``queue_depth`` more wait their turn in order, and past that a request gets 503 with
+``Retry-After`` at once; ``/api/health`` states both limits. A waiting request whose client has
+gone is dropped before it starts.
 """
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import urllib.request
 from contextlib import contextmanager
@@ -34,6 +41,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Iterator, Optional
 
+import anyio
 from fastapi import FastAPI, File, Form, HTTPException, Request, UploadFile
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse, Response
@@ -43,29 +51,70 @@ from pydantic import BaseModel
 from tweenkit import formats
 from tweenkit.errors import TweenkitError, UsageError
 from tweenkit.keys import KeySpec, parse_keys
-from tweenkit.methods import METHOD_NAMES
+from tweenkit.methods import METHOD_NAMES, check_method
 from tweenkit.pipeline import complete as complete_file
 from tweenkit.sessions import DEFAULT_EVERY, Session, Sessions
 from tweenkit.viewer import page
 from tweenkit.version import __version__
 
 MAX_UPLOAD_MB = 64
+QUEUE_DEPTH = 8  # requests that may wait for a worker; past them, 503
+RETRY_AFTER_S = 2
 MAX_LISTED = 1000  # files /api/files lists under --root
 REPORT_HEADER = "X-Tweenkit-Report"
 MEDIA_TYPES = {"glb": "model/gltf-binary", "gltf": "model/gltf+json", "bvh": "text/plain", "usdz": "model/vnd.usdz+zip"}
 
 
+class WorkQueue:
+    """At most ``workers`` jobs at once, ``depth`` more waiting in order, the rest refused with 503.
+    Thread primitives, not the event loop's, so it holds whatever loop or thread a request comes on."""
+
+    def __init__(self, workers: int, depth: int):
+        if workers < 1 or depth < 0:
+            raise UsageError(f"--workers must be at least 1 and --queue-depth at least 0 (got {workers} and {depth})")
+        self.workers, self.depth = workers, depth
+        self.admitted = 0  # running + waiting
+        self._count = threading.Lock()
+        self._slots = threading.Semaphore(workers)
+
+    async def run(self, request: Request, job: Any) -> Any:
+        """``job()`` on a worker thread once one of the ``workers`` slots is free; 503 when the line is full."""
+        with self._count:
+            full = self.admitted >= self.workers + self.depth
+            self.admitted += 0 if full else 1
+        if full:
+            raise HTTPException(503, f"busy: {self.workers} requests are being worked on and {self.depth} are waiting; try again shortly",
+                                headers={"Retry-After": str(RETRY_AFTER_S)})
+
+        def in_turn() -> Any:
+            with self._slots:
+                if anyio.from_thread.run(request.is_disconnected):  # gone while it waited: nobody wants the answer
+                    raise HTTPException(499, "the client went away before its request was started")
+                return job()
+
+        try:
+            return await anyio.to_thread.run_sync(in_turn)
+        finally:
+            with self._count:
+                self.admitted -= 1
+
+    def describe(self) -> dict[str, int]:
+        return {"workers": self.workers, "queue_depth": self.depth, "in_flight": self.admitted}
+
+
 def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, checkpoint: Path | None = None,
-               runtime: str = "onnx") -> FastAPI:
-    """The FastAPI application. ``root``: the folder whose files ``path`` may name (None: uploads only)."""
+               runtime: str = "onnx", workers: int | None = None, queue_depth: int = QUEUE_DEPTH) -> FastAPI:
+    """The FastAPI application. ``root``: the folder whose files ``path`` may name (None: uploads only);
+    ``workers`` (default: the CPU count) and ``queue_depth`` bound the work in flight."""
     app = FastAPI(title="tweenkit", version=__version__, docs_url=None, redoc_url=None,
                   description="Fill in the missing frames of skeletal animation (BVH, USD, glTF).")
     app.mount("/static", StaticFiles(directory=str(resources.files("tweenkit") / "web" / "dist")), name="static")
     limit = int(max_upload_mb * 1024 * 1024)
+    queue = WorkQueue(workers or os.cpu_count() or 1, queue_depth)
 
     @app.exception_handler(HTTPException)
     async def http_error(_: Request, e: HTTPException) -> JSONResponse:
-        return JSONResponse({"error": str(e.detail)}, status_code=e.status_code)
+        return JSONResponse({"error": str(e.detail)}, status_code=e.status_code, headers=getattr(e, "headers", None))
 
     sessions = Sessions()
 
@@ -82,29 +131,38 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
         return {"root": str(root), "files": found[:MAX_LISTED]}
 
     @app.post("/api/sessions")
-    def open_session(
+    async def open_session(
+        request: Request,
         file: Annotated[Optional[UploadFile], File(description="The clip (any format tweenkit reads).")] = None,
         path: Annotated[Optional[str], Form(description="Instead of a file: a path under the server's --root.")] = None,
         every: Annotated[int, Form(description="The first keys: every Nth frame, plus the last.")] = DEFAULT_EVERY,
     ) -> dict[str, Any]:
         """Open a clip for editing: its local pose per frame and its first keys."""
-        work = Path(tempfile.mkdtemp(prefix="tweenkit-serve-"))
-        try:
-            source, name = _input(work, file, path, root, limit)
-            return sessions.open(source, name, every).describe()
-        except TweenkitError as e:
-            raise _http_error(e, name_of(file, path)) from None
-        finally:
-            shutil.rmtree(work, ignore_errors=True)
+
+        def job() -> dict[str, Any]:
+            work = Path(tempfile.mkdtemp(prefix="tweenkit-serve-"))
+            try:
+                source, name = _input(work, file, path, root, limit)
+                return sessions.open(source, name, every).describe()
+            except TweenkitError as e:
+                raise _http_error(e, name_of(file, path)) from None
+            finally:
+                shutil.rmtree(work, ignore_errors=True)
+
+        return await queue.run(request, job)
 
     @app.post("/api/sessions/{session_id}/generate")
-    def generate(session_id: str, request: GenerateRequest) -> dict[str, Any]:
+    async def generate(session_id: str, body: GenerateRequest, request: Request) -> dict[str, Any]:
         """Complete the session's clip from these keys and key poses; the result is kept for download."""
         session = _session(sessions, session_id)
-        try:
-            return session.generate(request.keys, request.method, request.smooth, request.poses, request.foot_lock)
-        except TweenkitError as e:
-            raise _http_error(e, session.name) from None
+
+        def job() -> dict[str, Any]:
+            try:
+                return session.generate(body.keys, body.method, body.smooth, body.poses, body.foot_lock)
+            except TweenkitError as e:
+                raise _http_error(e, session.name) from None
+
+        return await queue.run(request, job)
 
     @app.get("/api/sessions/{session_id}/results/{index}", responses={200: {"description": f"The file; the report in {REPORT_HEADER}."}})
     def download(session_id: str, index: int) -> Response:
@@ -128,10 +186,13 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
     def health() -> dict[str, Any]:
         """Liveness and what this server offers."""
         return {"status": "ok", "version": __version__, "methods": list(METHOD_NAMES) + ["auto"],
-                "formats": sorted(formats.READERS), "max_upload_mb": max_upload_mb, "root": str(root) if root else None}
+                "formats": sorted(formats.READERS), "max_upload_mb": max_upload_mb, "root": str(root) if root else None,
+                **queue.describe()}
 
-    @app.post("/api/complete", responses={200: {"description": f"The completed file; the report in the {REPORT_HEADER} header."}})
-    def complete(
+    @app.post("/api/complete", responses={200: {"description": f"The completed file; the report in the {REPORT_HEADER} header."},
+                                           503: {"description": "Busy: the queue is full; try again after Retry-After seconds."}})
+    async def complete(
+        request: Request,
         file: Annotated[Optional[UploadFile], File(description="The clip (any format tweenkit reads).")] = None,
         path: Annotated[Optional[str], Form(description="Instead of a file: a path under the server's --root.")] = None,
         method: Annotated[Optional[str], Form(description="zerovel, lerp, slerp, cubic, twtr or auto (default slerp).")] = None,
@@ -142,20 +203,25 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
         foot_lock: Annotated[bool, Form(description="Hold planted feet in place between keys (leg IK).")] = False,
     ) -> Response:
         """Complete one clip from its keys and answer with the result in the same format."""
-        work = Path(tempfile.mkdtemp(prefix="tweenkit-serve-"))
-        try:
-            source, name = _input(work, file, path, root, limit)
-            out = work / f"out_{Path(name).name}"
-            spec = KeySpec(keys=parse_keys(keys) if keys else None, every=every)
-            result = complete_file(source, out, keys=spec, method=method or None, fps=fps, smooth=smooth,
-                                   foot_lock=foot_lock, checkpoint=checkpoint, runtime=runtime, force=True)
-            data = out.read_bytes()
-        except TweenkitError as e:
-            raise _http_error(e, name_of(file, path)) from None
-        finally:
-            shutil.rmtree(work, ignore_errors=True)
-        download = f"{Path(name).stem}_tweened{Path(name).suffix}"
-        return _file_answer(data, download, {**result.report, "input": name, "output": download})
+
+        def job() -> Response:
+            work = Path(tempfile.mkdtemp(prefix="tweenkit-serve-"))
+            try:
+                check_method(method)  # the form's first choice is answered first
+                source, name = _input(work, file, path, root, limit)
+                out = work / f"out_{Path(name).name}"
+                spec = KeySpec(keys=parse_keys(keys) if keys else None, every=every)
+                result = complete_file(source, out, keys=spec, method=method or None, fps=fps, smooth=smooth,
+                                       foot_lock=foot_lock, checkpoint=checkpoint, runtime=runtime, force=True)
+                data = out.read_bytes()
+            except TweenkitError as e:
+                raise _http_error(e, name_of(file, path)) from None
+            finally:
+                shutil.rmtree(work, ignore_errors=True)
+            download = f"{Path(name).stem}_tweened{Path(name).suffix}"
+            return _file_answer(data, download, {**result.report, "input": name, "output": download})
+
+        return await queue.run(request, job)
 
     return app
 

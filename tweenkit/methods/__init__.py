@@ -13,6 +13,12 @@ BASELINES = {"zerovel": ZeroVelocity, "lerp": Lerp, "slerp": Slerp, "cubic": Cub
 METHOD_NAMES = ("zerovel", "lerp", "slerp", "cubic", "twtr")  # and "auto" in complete: TWTR, cubic or SLERP, whichever the clip's keys favour
 
 
+def check_method(name: str | None) -> None:
+    """A usage error naming the choices unless ``name`` is a method ``complete`` takes (None: the default)."""
+    if name is not None and name not in BASELINES and name not in ("twtr", "auto"):
+        raise UsageError(f"unknown method {name!r} (choose from {', '.join((*METHOD_NAMES, 'auto'))})")
+
+
 def get_method(name: str, checkpoint: str | Path | None = None, runtime: str = "onnx") -> Method:
     """The method called ``name``; ``checkpoint`` selects TWTR weights (default: the packaged model),
     ``runtime`` what runs them (``onnx``: ONNX Runtime, ``torch``)."""
@@ -55,4 +61,4 @@ def preload(name: str | None, checkpoint: str | Path | None = None, runtime: str
     threading.Thread(target=load, name="tweenkit-preload", daemon=True).start()
 
 
-__all__ = ["Keyframes", "Method", "get_method", "preload", "METHOD_NAMES", "BASELINES"]
+__all__ = ["Keyframes", "Method", "check_method", "get_method", "preload", "METHOD_NAMES", "BASELINES"]
