@@ -1,64 +1,90 @@
-"""`tweenkit serve` under load: 20 concurrent POST /api/complete requests on a 300-frame clip.
+"""`tweenkit serve` under load: 30 concurrent TWTR requests on a 753-frame clip, peak memory and time.
 
 Run: .venv/bin/python bench/server.py   (uses ../shared; prints a table)
 
-A real server process (uvicorn on 127.0.0.1, a free port) gets 20 requests at once from 20
-threads, for SLERP and for TWTR (keys every 10). The baseline is one request alone to the same
-server, so the last column says how much slower a request gets when 19 others share the CPU.
+A real server process (uvicorn on 127.0.0.1, a free port) gets 30 POST /api/complete requests at
+once from 30 threads (keys every 10), twice: with the work queue opened wide (``--workers 30
+--queue-depth 30``: every request worked on at once, as before the queue existed) and with the
+defaults (``--workers`` the CPU count, ``--queue-depth 8``), where a client turned away with 503
+waits ``Retry-After`` seconds and sends again. Peak RSS is the server process's, sampled from
+/proc every 20 ms; one request alone is the baseline for the times.
 """
 from __future__ import annotations
 
 import os
 import platform
 import statistics
-import sys
 import tempfile
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import numpy as np
+import httpx2 as httpx
+from rich.console import Console
+from rich.table import Table
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-SHARED = ROOT.parent / "shared"
+from tweenkit import formats
+from tweenkit.server import started
 
-import httpx2 as httpx  # noqa: E402
-from rich.console import Console  # noqa: E402
-from rich.table import Table  # noqa: E402
-
-from tweenkit import formats  # noqa: E402
-from tweenkit.server import started  # noqa: E402
-
+SHARED = Path(__file__).resolve().parents[2] / "shared"
 CLIP = SHARED / "assets" / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"
+CONCURRENT, FRAMES = 30, 753
+SETUPS = {"wide open (--workers 30 --queue-depth 30)": ["--workers", "30", "--queue-depth", "30"], "defaults": []}
+
+
+def rss_mib(pid: int) -> float:
+    return int(Path(f"/proc/{pid}/statm").read_text().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def load(url: str, pid: int, data: bytes) -> dict:
+    """One request alone, then CONCURRENT at once (each retried after a 503's Retry-After)."""
+    peak, done = [rss_mib(pid)], threading.Event()
+
+    def sample() -> None:
+        while not done.is_set():
+            peak[0] = max(peak[0], rss_mib(pid))
+            time.sleep(0.02)
+
+    with httpx.Client(timeout=600) as http:
+        def one(_=None) -> tuple[float, int]:
+            start, refused = time.perf_counter(), 0
+            while True:
+                res = http.post(url + "/api/complete", files={"file": ("walk.bvh", data)}, data={"every": "10", "method": "twtr"})
+                if res.status_code != 503:
+                    assert res.status_code == 200, res.text
+                    return time.perf_counter() - start, refused
+                refused += 1
+                time.sleep(float(res.headers["retry-after"]))
+
+        one()  # the model loads on the first TWTR request
+        alone = statistics.median(one()[0] for _ in range(3))
+        threading.Thread(target=sample, daemon=True).start()
+        start = time.perf_counter()
+        with ThreadPoolExecutor(CONCURRENT) as pool:
+            results = list(pool.map(one, range(CONCURRENT)))
+        total = time.perf_counter() - start
+        done.set()
+    times = [t for t, _ in results]
+    return {"alone": alone, "total": total, "median": statistics.median(times), "max": max(times),
+            "refused": sum(r for _, r in results), "peak": peak[0]}
 
 
 def main() -> None:
-    with started() as (url, _):
-        with tempfile.TemporaryDirectory() as tmp:
-            clip = formats.read(CLIP)
-            short = Path(tmp) / "walk300.bvh"
-            formats.write(clip.frames(np.arange(300)), short)
-            data = short.read_bytes()
-        table = Table(title=f"20 concurrent requests, 300-frame clip, keys every 10 ({platform.machine()}, {os.cpu_count()} cores)")
-        for col in ("method", "one request alone s", "20 at once: median s", "max s", "all 200", "median / alone"):
-            table.add_column(col, justify="left" if col == "method" else "right")
-        with httpx.Client(timeout=300) as http:
-            def one(method: str) -> tuple[int, float]:
-                start = time.perf_counter()
-                res = http.post(url + "/api/complete", files={"file": ("walk300.bvh", data)}, data={"every": "10", "method": method})
-                return res.status_code, time.perf_counter() - start
-
-            for method in ("slerp", "twtr"):
-                one(method)  # warm: the model loads on the first TWTR request
-                alone = statistics.median(one(method)[1] for _ in range(3))
-                with ThreadPoolExecutor(20) as pool:
-                    results = list(pool.map(one, [method] * 20))
-                times = [t for _, t in results]
-                med = statistics.median(times)
-                table.add_row(method, f"{alone:.2f}", f"{med:.2f}", f"{max(times):.2f}",
-                              "yes" if all(c == 200 for c, _ in results) else "no", f"{med / alone:.1f}")
-        Console().print(table)
+    with tempfile.TemporaryDirectory() as tmp:
+        clip = formats.read(CLIP)
+        src = Path(tmp) / "walk.bvh"
+        formats.write(clip.frames(slice(0, FRAMES)), src)
+        data = src.read_bytes()
+    table = Table(title=f"{CONCURRENT} concurrent TWTR requests, {FRAMES}-frame clip, keys every 10 "
+                        f"({platform.machine()}, {os.cpu_count()} cores)")
+    for col in ("server", "one alone s", "all 30 done s", "median s", "max s", "503s (retried)", "peak RSS MiB"):
+        table.add_column(col, justify="left" if col == "server" else "right")
+    for name, options in SETUPS.items():
+        with started(*options) as (url, proc):
+            r = load(url, proc.pid, data)
+        table.add_row(name, f"{r['alone']:.2f}", f"{r['total']:.1f}", f"{r['median']:.1f}", f"{r['max']:.1f}", str(r["refused"]), f"{r['peak']:.0f}")
+    Console(width=150).print(table)
 
 
 if __name__ == "__main__":
