@@ -25,8 +25,27 @@ def server(tmp_path_factory):
 def open_clip(browser, server):
     page = open_page(browser, server + "/")
     page.locator("input.file").set_input_files(str(MIXAMO))
-    page.wait_for_function("window.tweenkit.state.session !== null")
+    page.wait_for_function(f"window.tweenkit.state.session?.name === '{MIXAMO.name}'")  # not the clip the page opened itself
     return page
+
+
+def test_the_page_opens_on_the_first_clip_under_the_root(browser, server):
+    page = open_page(browser, server + "/")
+    page.wait_for_function("window.tweenkit.state.session !== null", timeout=30_000)
+    assert page.evaluate("window.tweenkit.state.session.name") == "mocap/walk.bvh"
+    assert page.evaluate("window.tweenkit.player.views.length") >= 1 and page.locator(".root-file").input_value() == "mocap/walk.bvh"
+    assert not page.errors
+
+
+def test_without_a_root_the_page_opens_on_the_bundled_example(browser):
+    with started() as (url, _):
+        page = open_page(browser, url + "/")
+        page.wait_for_function("window.tweenkit.state.session !== null", timeout=30_000)
+        s = page.evaluate("({name: window.tweenkit.state.session.name, frames: window.tweenkit.state.session.frames, keys: window.tweenkit.state.keys})")
+        screenshot(page, "generator_example")
+        assert not page.errors
+    assert s["name"] == "walk_turn_left_keys.bvh" and s["frames"] == 161  # 17 keys at 3 fps, played at 30
+    assert s["keys"] == list(range(0, 161, 10))
 
 
 def go_to(page, frame: int) -> None:

@@ -187,3 +187,33 @@ def test_a_gltf_clip_is_shown_y_up_whatever_its_shape_suggests(monkeypatch):
         pos = np.frombuffer(base64.b64decode(shown["positions"]), "<f4").reshape(clip.num_frames, -1, 3)
         expected = forward_kinematics(clip.rotations, clip.positions, clip.skeleton.parents)[1] / 100
         assert np.allclose(pos, expected, atol=1e-4)
+
+
+def _drawn_height(page) -> float:
+    """The share of the canvas's height the joints of every clip span at the current frame."""
+    return page.evaluate("""(() => { const p = window.tweenkit.player; let lo = Infinity, hi = -Infinity;
+        p.views.forEach((v, c) => { for (let j = 0; j < v.clip.joints; j++) { const y = p.screenPosition(c, j).y; lo = Math.min(lo, y); hi = Math.max(hi, y); } });
+        return (hi - lo) / p.canvas.clientHeight; })()""")
+
+
+def test_the_first_frame_frames_the_characters_and_keeps_them_framed_on_resize(browser, tmp_path):
+    """`view walk.bvh --every 15`: four characters side by side fill at least half the canvas's height
+    (they once filled a seventh, far down a long grid), and still do after the window changes shape."""
+    from typer.testing import CliRunner
+
+    from tweenkit.cli import app
+
+    out = tmp_path / "walk15.html"
+    res = CliRunner().invoke(app, ["view", str(MIXAMO), "--every", "15", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    page = open_page(browser, out.as_uri())
+    page.wait_for_timeout(300)
+    assert page.evaluate("window.tweenkit.player.views.length") == 4
+    assert _drawn_height(page) >= 0.5, _drawn_height(page)
+    for width, height in ((900, 900), (1600, 700)):
+        page.set_viewport_size({"width": width, "height": height})
+        page.wait_for_timeout(300)
+        share = _drawn_height(page)
+        assert 0.3 <= share <= 1.0, (width, height, share)  # all of them in view, none lost off the edge
+    screenshot(page, "view_framed")
+    assert not page.errors

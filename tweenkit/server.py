@@ -136,10 +136,13 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
         file: Annotated[Optional[UploadFile], File(description="The clip (any format tweenkit reads).")] = None,
         path: Annotated[Optional[str], Form(description="Instead of a file: a path under the server's --root.")] = None,
         every: Annotated[int, Form(description="The first keys: every Nth frame, plus the last.")] = DEFAULT_EVERY,
+        example: Annotated[bool, Form(description="Instead of a file: the bundled example (a walk's key poses, on cubic curves at 30 fps).")] = False,
     ) -> dict[str, Any]:
         """Open a clip for editing: its local pose per frame and its first keys."""
 
         def job() -> dict[str, Any]:
+            if example:
+                return sessions.open_example().describe()
             work = Path(tempfile.mkdtemp(prefix="tweenkit-serve-"))
             try:
                 source, name = _input(work, file, path, root, limit)

@@ -27,6 +27,7 @@ from tweenkit.report import feet_and_up
 from tweenkit.viewer import ViewClip, clip_data, encode_floats, with_errors
 
 DEFAULT_EVERY = 10
+EXAMPLE = Path(__file__).resolve().parent / "data" / "examples" / "walk_turn_left_keys.bvh"  # 17 key poses at 3 fps
 MAX_SESSIONS = 16  # the oldest goes when a new one would pass this
 
 
@@ -106,12 +107,21 @@ class Sessions:
         if len(document.clips) > 1:
             document = document.with_clips(document.clips[:1])
         keys = KeySpec(every=every).resolve(document.clips[0].num_frames)
-        session = Session(uuid.uuid4().hex, name, document, keys)
+        return self._add(Session(uuid.uuid4().hex, name, document, keys))
+
+    def _add(self, session: Session) -> Session:
         with self.lock:
             self.items[session.id] = session
             while len(self.items) > self.limit:
                 self.items.popitem(last=False)
         return session
+
+    def open_example(self) -> Session:
+        """A session on the bundled example: its key poses (3 fps) played at 30 fps on the cubic curves
+        through them, the keys where they were, so that the page has a clip to edit at once."""
+        keys_only = formats.read(EXAMPLE)
+        done = complete_clip(keys_only, np.arange(keys_only.num_frames), "cubic", fps=30.0)
+        return self._add(Session(uuid.uuid4().hex, EXAMPLE.name, Document(EXAMPLE, "bvh", [done.clip]), done.key_frames))
 
     def get(self, session_id: str) -> Session:
         with self.lock:

@@ -179,11 +179,15 @@ async function busy(work) {
   }
 }
 
+let opening = 0; // the newest open wins: a clip the user picks is not replaced by the first one the page opened itself
+
 async function openClip(field, value) {
+  const mine = ++opening;
   const form = new FormData();
   form.append(field, value);
   form.append("every", $(".every").value);
   const s = await request("/api/sessions", { method: "POST", body: form });
+  if (mine !== opening) return;
   Object.assign(state, { session: s, rot: decodeFloats(s.rotations), pos: decodeFloats(s.positions), keys: s.keys, edits: new Map(), results: [], history: [] });
   $(".joint").replaceChildren(...s.joints.map((n, j) => new Option(n, String(j))));
   state.selected = 0;
@@ -194,9 +198,13 @@ async function openClip(field, value) {
 
 $(".file").addEventListener("change", () => busy(() => openClip("file", $(".file").files[0])));
 $(".root-file").addEventListener("change", () => $(".root-file").value && busy(() => openClip("path", $(".root-file").value)));
+// Something to edit at once: the first clip under --root, else the bundled example.
 request("/api/files").then(({ files }) => {
   $(".root-files").hidden = !files.length;
   $(".root-file").append(...files.map((f) => new Option(f, f)));
+  if (opening) return;
+  if (files.length) $(".root-file").value = files[0];
+  busy(() => (files.length ? openClip("path", files[0]) : openClip("example", "true")));
 });
 
 $(".joint").addEventListener("change", () => {

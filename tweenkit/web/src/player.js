@@ -108,6 +108,18 @@ class SkeletonView {
     return box;
   }
 
+  // How far any joint gets from the root across the ground, over the clip (every frame up to 500 of them):
+  // the room the body itself needs, wherever its path takes it.
+  reach() {
+    const p = this.clip.positions, J = this.clip.joints, step = Math.max(1, Math.floor(this.clip.frames / 500));
+    let r = 0;
+    for (let f = 0; f < this.clip.frames; f += step) {
+      const root = f * J * 3;
+      for (let j = 1; j < J; j++) r = Math.max(r, Math.hypot(p[root + j * 3] - p[root], p[root + j * 3 + 2] - p[root + 2]));
+    }
+    return r;
+  }
+
   dispose(scene) {
     if (this.mesh) scene.remove(this.mesh);
     for (const mesh of [this.joints, this.limbs]) {
@@ -128,6 +140,8 @@ export class Player {
     this.camera = new THREE.PerspectiveCamera(45, 1, 0.01, 500);
     this.controls = new OrbitControls(this.camera, this.canvas);
     this.controls.addEventListener("change", () => (this.dirty = true));
+    this.controls.addEventListener("start", () => (this.framed = null)); // the user's own view from then on
+    this.framed = null; // the box the camera is fitted to (kept fitted on resize until the user moves it)
     this.dirty = true; // drawn only when something changed: an idle page costs nothing
     this.scene.add(new THREE.HemisphereLight(0xffffff, 0x8899aa, 1.6));
     this.sun = new THREE.DirectionalLight(0xffffff, 2.0);
@@ -185,10 +199,12 @@ export class Player {
   setLayout(layout, frameCamera = false) {
     this.layout = layout;
     const boxes = this.views.map((v) => v.bounds());
-    const width = Math.max(0.5, ...boxes.map((b) => b.max.x - b.min.x)) * 1.3;
+    // Side by side, each clip in a lane as wide as its body needs (not as wide as its path: variants of one
+    // motion follow one path, so lanes that wide never collide, and the characters stay large in view).
+    const width = Math.max(0.5, ...this.views.map((v) => 2 * v.reach())) * 1.15;
     this.views.forEach((v, i) => {
-      const centre = (boxes[i].min.x + boxes[i].max.x) / 2;
-      v.offset.set(layout === "side" ? (i - (this.views.length - 1) / 2) * width - centre : 0, 0, 0);
+      const start = v.clip.frames ? v.clip.positions[0] : 0; // each lane starts where its clip's root starts
+      v.offset.set(layout === "side" ? (i - (this.views.length - 1) / 2) * width - start : 0, 0, 0);
     });
     const all = new THREE.Box3();
     this.views.forEach((v, i) => all.union(boxes[i].clone().translate(v.offset)));
@@ -213,13 +229,29 @@ export class Player {
       const now = new THREE.Box3(), f = Math.floor(this.frame), p = new THREE.Vector3();
       for (const v of this.views) for (let j = 0; j < v.clip.joints; j++) now.expandByPoint(v.joint(Math.min(f, v.clip.frames - 1), j, p));
       if (now.isEmpty()) now.copy(all);
-      const c = now.getCenter(new THREE.Vector3()), s = now.getSize(new THREE.Vector3());
-      const reach = Math.max(s.x * 0.9, s.y * 1.6, 1.5);
-      this.camera.position.set(c.x, c.y + reach * 0.25, now.max.z + reach * 1.2);
-      this.controls.target.copy(c);
-      this.controls.update();
+      this.framed = now;
+      this.fitCamera();
     }
     this.show();
+  }
+
+  // The camera a little above the framed box, looking at its centre from the front, as close as lets
+  // the whole box fill about 90% of the canvas's height or width, whichever binds first.
+  fitCamera() {
+    const box = this.framed;
+    if (!box) return;
+    const c = box.getCenter(new THREE.Vector3()), s = box.getSize(new THREE.Vector3());
+    const half = Math.tan(THREE.MathUtils.degToRad(this.camera.fov) / 2), fill = 0.9;
+    const tall = Math.max(s.y, 0.1) / 2 / (half * fill), wide = Math.max(s.x, 0.1) / 2 / (half * this.camera.aspect * fill);
+    const distance = Math.max(tall, wide) + s.z / 2;
+    const dir = new THREE.Vector3(0, 0.12, 1).normalize(); // from slightly above: the feet on the ground are seen
+    this.camera.position.copy(c).addScaledVector(dir, distance);
+    this.camera.near = Math.max(0.01, distance / 100);
+    this.camera.far = Math.max(500, distance * 20);
+    this.camera.updateProjectionMatrix();
+    this.controls.target.copy(c);
+    this.controls.update();
+    this.dirty = true;
   }
 
   drawTimeline() {
@@ -344,6 +376,7 @@ export class Player {
     this.renderer.setSize(w, h, false);
     this.camera.aspect = w / h;
     this.camera.updateProjectionMatrix();
+    this.fitCamera();
     this.dirty = true;
   }
 
