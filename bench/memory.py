@@ -83,7 +83,7 @@ def main() -> None:
                     args = ["complete", str(src), "-o", str(out), "--every", every, "--method", method, "--force", *extra]
                     rss, secs, code = peak_rss(args)
                     table.add_row(" ".join(args[4:8] + args[9:]), f"{rss:.0f}", f"{rss * 1.048576:.0f}", f"{rss / arrays:.1f}", f"{secs:.1f}", str(code))
-    Console().print(table)
+    Console(width=150).print(table)
     print(f"clip: {size:.0f} MB of BVH text, {arrays:.0f} MiB of float64 rotations and positions")
 
 

@@ -85,7 +85,7 @@ def main() -> None:
     table.add_row("generated frames/s, 512 windows", *(f"{fps[n]:,.0f}" for n in RUNS), "", ">= 30,000 (goal 50,000)")
     table.add_row(f"complete 1,000 frames --every 10, median wall s of {args.runs}", *(f"{wall[n]:.2f}" for n in RUNS),
                   f"{wall['twtr onnx'] / wall['slerp']:.2f}x", "<= 0.9 s and <= 1.6x slerp")
-    Console().print(table)
+    Console(width=170).print(table)
 
 
 if __name__ == "__main__":
