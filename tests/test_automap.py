@@ -120,3 +120,76 @@ def test_foot_contacts_on_a_z_up_skeleton(cli, tmp_path):
 
     checks = json.loads(res.stdout)["checks"]
     assert checks["foot_sliding_ground_truth"] > 1.0 and checks["foot_sliding"] > 1.0  # a treadmill walk slides at every contact
+
+
+def _keys_kept(src, out) -> float:
+    """The largest angle (degrees) between an input key and the output at its time."""
+    before, after = formats.read(src), formats.read(out)
+    keys = np.searchsorted(after.frame_times, before.frame_times - 1e-6)
+    assert np.abs(after.frame_times[keys] - before.frame_times).max() < 1e-5
+    return float(np.degrees(quat.angle(after.rotations[keys], before.rotations)).max())
+
+
+BRAINSTEM_MISSING = {"Spine1", "Spine2", "Neck", "LeftShoulder", "RightShoulder"}  # and the hand of the arm without one
+
+
+@pytest.mark.parametrize("as_usd", [False, True])
+def test_brainstem_a_robot_lacking_joints_completes_with_twtr(as_usd, cli, tmp_path):
+    """18 unnamed joints, no spine chain, one arm two joints long: mapped from what is there."""
+    src = ASSETS / "gltf" / "BrainStem.glb"
+    if as_usd:
+        usd = tmp_path / "brainstem.usda"
+        assert cli("convert", src, "-o", usd).exit_code == 0
+        src = usd
+    out = tmp_path / f"done{src.suffix}"
+    res = cli("complete", src, "-o", out, "--method", "twtr", "--map", "auto", "--report", tmp_path / "r.json")
+    assert res.exit_code == 0, res.output
+    report = __import__("json").loads((tmp_path / "r.json").read_text())
+    report = report["clips"][0] if "clips" in report else report
+    missing = set(report["retarget"]["missing"])
+    assert BRAINSTEM_MISSING <= missing and missing - BRAINSTEM_MISSING <= {"LeftHand", "RightHand"} and len(missing) == 6
+    assert report["method"] == "twtr" and report["frames_generated"] > 0
+    assert _keys_kept(src, out) < 1e-3
+
+
+def without(clip: Clip, drop: set[str]) -> Clip:
+    """The character with joints ``drop`` taken out of its hierarchy: their children hang from the nearest
+    kept ancestor, at their rest offsets from it, and every kept joint keeps its global rotation."""
+    sk = clip.skeleton
+    keep = [j for j, n in enumerate(sk.names) if n not in drop]
+    new = {j: i for i, j in enumerate(keep)}
+
+    def kept_parent(j: int) -> int:
+        p = sk.parents[j]
+        while p >= 0 and p not in new:
+            p = sk.parents[p]
+        return p
+
+    parents = np.array([new.get(kept_parent(j), -1) for j in keep])
+    rest = sk.rest_pose().global_transforms()[1][0]
+    offsets = np.array([rest[j] - rest[kept_parent(j)] if kept_parent(j) >= 0 else sk.offsets[j] for j in keep])
+    grot, _ = clip.global_transforms()
+    grot = grot[:, keep]
+    local = grot.copy()
+    child = parents >= 0
+    local[:, child] = quat.mul(quat.conj(grot[:, parents[child]]), grot[:, child])
+    pos = np.broadcast_to(offsets, (clip.num_frames, len(keep), 3)).copy()
+    pos[:, 0] = clip.positions[:, keep[0]]
+    skeleton = Skeleton([sk.names[j] for j in keep], parents, offsets)
+    return Clip(skeleton, local, pos, fps=clip.fps, translated=clip.translated[keep])
+
+
+def test_a_rig_without_toes_and_clavicles_completes_with_twtr(cli, tmp_path):
+    clip = formats.read(ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh").frames(slice(0, 300))
+    drop = {n for n in clip.skeleton.names if any(k in n for k in ("Toe", "Shoulder"))}
+    assert len(drop) >= 4
+    src, out = tmp_path / "no_toes.bvh", tmp_path / "no_toes_done.bvh"
+    formats.write(without(clip, drop), src)
+    res = cli("complete", src, "-o", out, "--method", "twtr", "--every", "10", "--report", tmp_path / "r.json")
+    assert res.exit_code == 0, res.output
+    report = __import__("json").loads((tmp_path / "r.json").read_text())
+    assert report["retarget"]["found"] == "by shape"
+    assert {"LeftToe", "RightToe", "LeftShoulder", "RightShoulder"} <= set(report["retarget"]["missing"])
+    a, b = raw_block(src.read_text()), raw_block(out.read_text())
+    keys = sorted(set(range(0, len(a), 10)) | {len(a) - 1})
+    assert np.abs(a[keys] - b[keys]).max() < 1e-4 and np.abs(a - b).max() > 1e-3

@@ -270,7 +270,7 @@ def complete_clip(
     if locked:
         result.report["foot_lock"] = {"legs": locked[1], "frames_changed": locked[2]}
     if rt is not None:
-        result.report["retarget"] = {"map": rt.map.name, "found": rt.map.found, "twist_deg": rt.twist_deg}
+        result.report["retarget"] = {"map": rt.map.name, "found": rt.map.found, "twist_deg": rt.twist_deg, "missing": rt.missing}
     if check:
         result.report["heldout_check"] = check
     if notes:

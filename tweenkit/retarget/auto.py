@@ -99,6 +99,22 @@ def _pair(tree: _Tree, branches: list[int]) -> list[int]:
     return list(best)
 
 
+def _arm_pair(tree: _Tree, branches: list[int], poses: np.ndarray) -> list[int]:
+    """The two arms among the chest's long branches: the pair whose ends get farthest apart in the
+    clip's frames, weighed by the square of how alike their lengths are. Length alone pairs a robot's short arm
+    with its head; distance alone, a clap's hands with the head."""
+    if len(branches) < 2:
+        raise RetargetError("no chest: no joint up the body where two arms branch off")
+    ends = {b: tree.main_chain(b)[-1] for b in branches}
+    size = {b: tree.bone(b) + tree.reach[b] for b in branches}
+
+    def score(a: int, b: int) -> float:
+        apart = float(np.linalg.norm(poses[:, ends[a]] - poses[:, ends[b]], axis=-1).max())
+        return apart * (min(size[a], size[b]) / max(size[a], size[b], 1e-9)) ** 2
+
+    return list(max(((a, b) for i, a in enumerate(branches) for b in branches[i + 1:]), key=lambda ab: score(*ab)))
+
+
 def _leg(tree: _Tree, chain: list[int], height: float) -> dict[str, int]:
     """UpLeg, Leg, Foot (and Toe) along a leg's chain, from the hip down (see the module docstring)."""
     if len(chain) < 3:
@@ -118,7 +134,9 @@ def _leg(tree: _Tree, chain: list[int], height: float) -> dict[str, int]:
 
 def _arm(tree: _Tree, chain: list[int], height: float) -> dict[str, int]:
     """Hand, ForeArm, Arm (and Shoulder) along an arm's chain, from the hand back: the hand is where
-    the fingers fork (or the arm's end), the elbow and the shoulder a segment's length before it."""
+    the fingers fork (or the arm's end), the elbow and the shoulder a segment's length before it.
+    An arm too short a chain for all three (a robot's upper arm and forearm, no wrist) is mapped
+    from its root outwards instead: Arm, ForeArm, and a Hand only where a joint lies past the elbow."""
     ends = [k for k in range(len(chain)) if not tree.end_marker(chain[k])]
     along = np.cumsum([0.0] + [tree.bone(j) for j in chain[1:]])  # path length from the arm's first joint
     hand = next((k for k in range(len(chain)) if len(tree.children[chain[k]]) >= 2 and along[k] > ARM_REACH * height),
@@ -128,10 +146,26 @@ def _arm(tree: _Tree, chain: list[int], height: float) -> dict[str, int]:
     for name in ("ForeArm", "Arm"):
         at = next((k for k in range(at - 1, -1, -1) if tree.distance(chain[k], chain[at]) > SEGMENT[1] * height), None)
         if at is None:
-            raise RetargetError(f"an arm starts after its {name.lower()}")
+            return _short_arm(tree, chain, height)
         out[name] = chain[at]
     if at > 0:
         out["Shoulder"] = chain[at - 1]
+    return out
+
+
+def _short_arm(tree: _Tree, chain: list[int], height: float) -> dict[str, int]:
+    """Arm at the chain's root, ForeArm a segment's length on, Hand a segment further where there is one
+    that is not a fork of fingers' tips; fewer than two joints a segment apart is no arm."""
+    fork = next((k for k in range(len(chain)) if len(tree.children[chain[k]]) >= 2), len(chain) - 1)
+    chain = chain[: fork + 1]  # the fingers' tips past a fork are no hand
+    out, at = {"Arm": chain[0]}, 0
+    for name in ("ForeArm", "Hand"):
+        at = next((k for k in range(at + 1, len(chain)) if tree.distance(chain[k], chain[at]) > SEGMENT[1] * height), None)
+        if at is None:
+            if name == "ForeArm":
+                raise RetargetError("an arm of a single joint: no elbow to bend")
+            break
+        out[name] = chain[at]
     return out
 
 
@@ -189,7 +223,7 @@ def detect(skeleton: Skeleton, poses: np.ndarray, rest: np.ndarray | None = None
         raise RetargetError(f"{len(others)} legs branch from the pelvis: not a biped")
     legs = _pair(tree, others)
     arm_branches = tree.long_children(chest)
-    arms = _pair(tree, arm_branches)
+    arms = _arm_pair(tree, arm_branches, poses)
     neck_branch = [c for c in tree.children[chest] if c not in arms]
     leg_chains = [tree.main_chain(b) for b in legs]
     arm_chains = [tree.main_chain(b) for b in arms]

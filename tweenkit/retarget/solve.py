@@ -188,6 +188,12 @@ class Retargeter:
         """(22, 3) each LaFAN1 joint's bone direction in the T-pose; NaN for a leaf (toes, head, hands)."""
         return np.array([CHAIN[n][1] if n in CHAIN else [np.nan] * 3 for n in self.target.names])
 
+    @property
+    def missing(self) -> list[str]:
+        """The LaFAN1 joints the source lacks: the network gets them from the calibrated rest pose
+        (their parents carry them), and nothing is written back for them."""
+        return [n for t, n in enumerate(self.target.names) if t not in self.pairs]
+
     def calibrated(self, clip: Clip) -> "Retargeter":
         """A copy whose offsets also bring each joint's twist to the canonical one, judged from ``clip``'s motion.
 
