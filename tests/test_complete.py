@@ -194,3 +194,18 @@ def test_angles_unwrap_the_same_across_block_edges(monkeypatch, tmp_path):
     assert whole == blocks
     angles = np.loadtxt(whole.split("Frame Time:")[1].splitlines()[1:])
     assert len(angles) > 20 and np.abs(np.diff(angles, axis=0)).max() < 180  # no jump of a turn anywhere
+
+
+def test_work_called_off_stops_and_leaves_no_output(tmp_path):
+    import threading
+
+    from tweenkit import cancel
+    from tweenkit.keys import KeySpec
+    from tweenkit.pipeline import complete
+
+    flag = threading.Event()
+    flag.set()
+    out = tmp_path / "o.bvh"
+    with cancel.watching(flag), pytest.raises(cancel.Cancelled):
+        complete(ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh", out, keys=KeySpec(every=10), method="twtr")
+    assert not out.exists() and not list(tmp_path.iterdir())

@@ -10,7 +10,7 @@ from fastapi.testclient import TestClient
 
 from helpers import ASSETS
 from tweenkit import formats
-from tweenkit.server import REPORT_HEADER, create_app
+from tweenkit.server import REPORT_HEADER, create_app, started
 
 MIXAMO = ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"
 
@@ -132,11 +132,11 @@ def test_past_the_queue_a_request_gets_503_with_retry_after_and_the_server_goes_
 
     import tweenkit.server as server
 
-    release, started = threading.Event(), threading.Semaphore(0)
+    release, at_work = threading.Event(), threading.Semaphore(0)
     real = server.complete_file
 
     def held(*args, **kwargs):
-        started.release()
+        at_work.release()
         release.wait(30)
         return real(*args, **kwargs)
 
@@ -146,7 +146,7 @@ def test_past_the_queue_a_request_gets_503_with_retry_after_and_the_server_goes_
     assert (health["workers"], health["queue_depth"], health["in_flight"]) == (1, 1, 0)
     with ThreadPoolExecutor(2) as pool:
         first = pool.submit(post, client, MIXAMO, every=10)
-        assert started.acquire(timeout=30)  # the first is at work
+        assert at_work.acquire(timeout=30)  # the first is at work
         second = pool.submit(post, client, MIXAMO, every=10)
         deadline = time.monotonic() + 10
         while client.get("/api/health").json()["in_flight"] < 2 and time.monotonic() < deadline:
@@ -177,3 +177,25 @@ def test_tweenkit_serve_binds_localhost_and_answers():
         docs = urllib.request.urlopen(url + "/docs", timeout=5).read().decode()
         assert "swagger" in docs.lower()
     assert url in proc.stderr.read()
+
+
+def test_work_whose_client_went_away_is_stopped(tmp_path):
+    """A long TWTR request whose client hangs up half a second in stops at its next stage: the server
+    counts it as cancelled, frees its place and goes on serving."""
+    import httpx2 as httpx
+
+    clip = formats.read(MIXAMO)
+    reps = 40  # about 30,000 frames: many seconds of TWTR on two cores
+    long = clip.replace(rotations=np.tile(clip.rotations, (reps, 1, 1)), positions=np.tile(clip.positions, (reps, 1, 1)), meta=clip.meta.replace(bvh=None))
+    src = tmp_path / "long.bvh"
+    formats.write(long, src)
+    data = src.read_bytes()
+    with started() as (url, _):
+        with pytest.raises(httpx.TimeoutException):
+            httpx.post(url + "/api/complete", files={"file": ("long.bvh", data)}, data={"every": "10", "method": "twtr"}, timeout=3.0)
+        deadline = time.monotonic() + 120
+        while (health := httpx.get(url + "/api/health").json())["in_flight"] and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert health["cancelled"] == 1 and health["in_flight"] == 0, health
+        res = httpx.post(url + "/api/complete", files={"file": ("walk.bvh", MIXAMO.read_bytes())}, data={"every": "10"}, timeout=120)
+        assert res.status_code == 200

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from tweenkit import formats, metrics, quat
+from tweenkit import cancel, formats, metrics, quat
 from tweenkit.atomic import together, write_json, write_text
 from tweenkit.clip import Clip, forward_kinematics
 from tweenkit.errors import FormatError, RetargetError, UsageError, about
@@ -237,9 +237,11 @@ def complete_clip(
         m = DEFAULT_METHOD if method is None else method
         m = get_method(m, checkpoint, runtime) if isinstance(m, str) else m
     times, out_fps = _output_times(clip, key_idx, fps, exact_key_times)
+    cancel.check()
     if m.needs_lafan1:
         rt = rt or retargeter_for(clip, map_choice, frames=key_idx)
         rot, pos, out_keys = retargeted_fill(clip, key_idx, m, times, rt)
+        cancel.check()
         if method != "auto":
             check = heldout_check(clip, key_idx, [m], rt)
             if check and check["ratio"] > 1.0:
@@ -376,6 +378,7 @@ def complete(
         report = {**head, **done[0].report}
     else:
         report = {**head, "clips": [{"name": c.meta.name, **d.report} for c, d in zip(doc.clips, done)]}
+    cancel.check()
     with together():  # the output, its sidecar and the report appear together or not at all
         formats.save(doc.with_clips([d.clip for d in done]), output, write_options)
         if report_path:

@@ -20,8 +20,8 @@ temporary folder; the TWTR model is loaded once per server process.
 
 Work is bounded (:class:`WorkQueue`): ``workers`` requests are worked on at once, up to
 ``queue_depth`` more wait their turn in order, and past that a request gets 503 with
-``Retry-After`` at once; ``/api/health`` states both limits. A waiting request whose client has
-gone is dropped before it starts.
+``Retry-After`` at once; ``/api/health`` states both limits. A request whose client has gone is
+dropped if it has not started, and otherwise stops at its next stage (:mod:`tweenkit.cancel`).
 """
 from __future__ import annotations
 
@@ -48,7 +48,7 @@ from fastapi.responses import HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel
 
-from tweenkit import formats
+from tweenkit import cancel, formats
 from tweenkit.errors import TweenkitError, UsageError
 from tweenkit.keys import KeySpec, parse_keys
 from tweenkit.methods import METHOD_NAMES, check_method
@@ -60,6 +60,7 @@ from tweenkit.version import __version__
 MAX_UPLOAD_MB = 64
 QUEUE_DEPTH = 8  # requests that may wait for a worker; past them, 503
 RETRY_AFTER_S = 2
+WATCH_S = 0.2  # how often a request's connection is looked at while it waits or works
 MAX_LISTED = 1000  # files /api/files lists under --root
 REPORT_HEADER = "X-Tweenkit-Report"
 MEDIA_TYPES = {"glb": "model/gltf-binary", "gltf": "model/gltf+json", "bvh": "text/plain", "usdz": "model/vnd.usdz+zip"}
@@ -74,6 +75,7 @@ class WorkQueue:
             raise UsageError(f"--workers must be at least 1 and --queue-depth at least 0 (got {workers} and {depth})")
         self.workers, self.depth = workers, depth
         self.admitted = 0  # running + waiting
+        self.cancelled = 0  # requests stopped because their client went away
         self._count = threading.Lock()
         self._slots = threading.Semaphore(workers)
 
@@ -86,20 +88,43 @@ class WorkQueue:
             raise HTTPException(503, f"busy: {self.workers} requests are being worked on and {self.depth} are waiting; try again shortly",
                                 headers={"Retry-After": str(RETRY_AFTER_S)})
 
+        gone = threading.Event()  # set when the client goes away: the work stops at its next stage
+
         def in_turn() -> Any:
             with self._slots:
-                if anyio.from_thread.run(request.is_disconnected):  # gone while it waited: nobody wants the answer
+                if gone.is_set():
                     raise HTTPException(499, "the client went away before its request was started")
-                return job()
+                with cancel.watching(gone):
+                    return job()
 
+        async def watch() -> None:
+            while not gone.is_set():
+                if await request.is_disconnected():
+                    gone.set()
+                await anyio.sleep(WATCH_S)
+
+        outcome: dict[str, Any] = {}
         try:
-            return await anyio.to_thread.run_sync(in_turn)
+            async with anyio.create_task_group() as group:
+                group.start_soon(watch)
+                try:
+                    outcome["value"] = await anyio.to_thread.run_sync(in_turn)
+                except BaseException as e:  # raised again below, as itself rather than in a group
+                    outcome["error"] = e
+                finally:
+                    group.cancel_scope.cancel()
         finally:
             with self._count:
                 self.admitted -= 1
+        if "error" in outcome:
+            if getattr(outcome["error"], "status_code", None) == 499:
+                with self._count:
+                    self.cancelled += 1
+            raise outcome["error"]
+        return outcome["value"]
 
     def describe(self) -> dict[str, int]:
-        return {"workers": self.workers, "queue_depth": self.depth, "in_flight": self.admitted}
+        return {"workers": self.workers, "queue_depth": self.depth, "in_flight": self.admitted, "cancelled": self.cancelled}
 
 
 def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, checkpoint: Path | None = None,
@@ -248,8 +273,10 @@ def _session(sessions: Sessions, session_id: str) -> Session:
 
 
 def _http_error(e: TweenkitError, name: str) -> HTTPException:
-    """A library error as a 4xx, named by the client's file name, not the server's temporary path."""
-    return HTTPException(400 if isinstance(e, UsageError) else 422, f"{name}: {e.message}")
+    """A library error as a 4xx, named by the client's file name, not the server's temporary path
+    (499, nginx's "client closed request", for work called off because its client went away)."""
+    status = 499 if isinstance(e, cancel.Cancelled) else 400 if isinstance(e, UsageError) else 422
+    return HTTPException(status, f"{name}: {e.message}")
 
 
 def _file_answer(data: bytes, filename: str, report: dict[str, Any]) -> Response:

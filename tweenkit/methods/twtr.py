@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tweenkit import quat
+from tweenkit import cancel, quat
 from tweenkit.methods.base import Keyframes, Method
 from tweenkit.methods.baselines import Cubic, Slerp
 from tweenkit.model import correction
@@ -124,6 +124,7 @@ class TwtrMethod:
         rot[kf], pos[kf] = keys.rotations, keys.positions
         all_spans = gap_windows(kf)
         for c in range(0, len(all_spans), CHUNK):  # a chunk of windows at a time: a long clip's stay small
+            cancel.check()
             spans = all_spans[c : c + CHUNK]
             L = max(e - s + 1 for s, _, _, e in spans)
             w_rot = np.empty((len(spans), L, J, 4))
