@@ -150,7 +150,7 @@ def forward_kinematics(rotations, positions, parents) -> tuple:
     parents = np.asarray(parents)
     grot = np.empty(np.shape(rotations), dtype=np.float64)
     gpos = np.empty(np.shape(positions), dtype=np.float64)
-    roots, *generations = _generations(parents.tobytes(), parents.dtype.str)
+    roots, *generations = joint_generations(parents)
     grot[..., roots, :], gpos[..., roots, :] = rotations[..., roots, :], positions[..., roots, :]
     for joints in generations:
         up = parents[joints]
@@ -160,9 +160,14 @@ def forward_kinematics(rotations, positions, parents) -> tuple:
     return grot, gpos
 
 
+def joint_generations(parents: np.ndarray) -> list[np.ndarray]:
+    """Joint indices by depth: the roots, their children, their grandchildren, ... (cached per hierarchy)."""
+    parents = np.asarray(parents)
+    return _generations(parents.tobytes(), parents.dtype.str)
+
+
 @functools.lru_cache(maxsize=64)
 def _generations(parents: bytes, dtype: str) -> list[np.ndarray]:
-    """Joint indices by depth: the roots, their children, their grandchildren, ..."""
     par = np.frombuffer(parents, dtype=dtype)
     depth = np.zeros(len(par), dtype=np.int64)
     for j, p in enumerate(par):

@@ -27,7 +27,7 @@ IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 def _stack(parts: list, like: Array) -> Array:
     if isinstance(like, np.ndarray) or np.isscalar(like):
-        out = np.empty(np.broadcast_shapes(*(np.shape(p) for p in parts)) + (len(parts),))
+        out = np.empty(np.broadcast(*parts).shape + (len(parts),))
         for i, p in enumerate(parts):
             out[..., i] = p
         return out

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from tweenkit import quat
-from tweenkit.clip import Clip, Skeleton, forward_kinematics, inverse_kinematics
+from tweenkit.clip import Clip, Skeleton, forward_kinematics, inverse_kinematics, joint_generations
 from tweenkit.meta import ClipMeta
 from tweenkit.timeline import blocks
 from tweenkit.retarget.maps import RetargetMap
@@ -271,20 +271,23 @@ class Retargeter:
         hips_t = self.target.index("Hips")
         hips_s = self.pairs[hips_t]
         hips_world = quat.rotate(inv_axis, pt[:, hips_t] / self.ratio) / self.scale
-        sk = self.source
+        parents = self.source.parents
         T = rotations.shape[0]
         rot = fallback_rot.copy()
         pos = fallback_pos.copy()
-        g = np.zeros((T, sk.num_joints, 4))
-        p = np.zeros((T, sk.num_joints, 3))
-        for j in range(sk.num_joints):
-            par = int(sk.parents[j])
-            pg = g[:, par] if par >= 0 else np.broadcast_to(quat.IDENTITY, (T, 4))
-            pp = p[:, par] if par >= 0 else np.zeros((T, 3))
-            if j in mapped:
-                rot[:, j] = quat.mul(quat.conj(pg), mapped[j])
-            if j == hips_s:
-                pos[:, j] = quat.rotate(quat.conj(pg), hips_world - pp)
-            g[:, j] = quat.mul(pg, rot[:, j])
-            p[:, j] = pp + quat.rotate(pg, pos[:, j])
+        g = np.zeros((T, len(parents), 4))
+        p = np.zeros((T, len(parents), 3))
+        for js in joint_generations(parents):  # a generation of joints at a time, parents first
+            par = parents[js]
+            root = (par < 0)[None, :, None]
+            pg = np.where(root, quat.IDENTITY, g[:, np.maximum(par, 0)])
+            pp = np.where(root, 0.0, p[:, np.maximum(par, 0)])
+            here = [k for k, j in enumerate(js) if j in mapped]
+            if here:
+                rot[:, js[here]] = quat.mul(quat.conj(pg[:, here]), np.stack([mapped[j] for j in js[here]], axis=1))
+            if hips_s in js:
+                k = int(np.flatnonzero(js == hips_s)[0])
+                pos[:, hips_s] = quat.rotate(quat.conj(pg[:, k]), hips_world - pp[:, k])
+            g[:, js] = quat.mul(pg, rot[:, js])
+            p[:, js] = pp + quat.rotate(pg, pos[:, js])
         return quat.normalize(rot), pos
