@@ -141,3 +141,51 @@ def test_calibrate_names_a_missing_checkpoint_before_reading_any_data(cli, tmp_p
     res = cli("calibrate", "--data", ZIP, "--split", SPLIT, "-c", tmp_path / "nowhere")
     assert res.exit_code == 1 and "nowhere" in res.output and "no such checkpoint" in res.output
     assert "Traceback" not in res.output and len(res.output.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("asset", ["ganimator_Joe_Walk-In-Circle.bvh", "cmu_01_01_assimp.bvh"])
+def test_a_held_pose_comes_back_held(asset):
+    """Keys that stand still imply no motion: 90 frames of one pose, keys every 30, come back within
+    0.5 degrees and 0.1 cm of the key at every generated frame (before the stillness share, the
+    network moved Joe by 5.4 degrees and 3.8 cm)."""
+    from helpers import ASSETS
+    from tweenkit import formats
+    from tweenkit.keys import KeySpec
+    from tweenkit.pipeline import complete_clip
+
+    need_shared()
+    clip = formats.read(ASSETS / "bvh" / asset)
+    frame = clip.num_frames // 2
+    held = clip.replace(rotations=np.repeat(clip.rotations[frame : frame + 1], 91, 0), positions=np.repeat(clip.positions[frame : frame + 1], 91, 0),
+                        meta=clip.meta.replace(bvh=None), times=None)
+    done = complete_clip(held, KeySpec(every=30), "twtr").clip
+    assert done.num_frames == 91
+    _, want = held.global_transforms()
+    _, got = done.global_transforms()
+    assert np.degrees(quat.angle(done.rotations, held.rotations)).max() < 0.5
+    assert np.linalg.norm(got - want, axis=-1).max() < 0.1 * _cm(clip)
+
+
+def _cm(clip) -> float:
+    """One centimetre in the clip's units (BVH rigs here are in cm or inches; the map's unit scale says)."""
+    from tweenkit.retarget import skeleton_retargeter
+
+    return 1.0 / skeleton_retargeter(clip.skeleton).scale
+
+
+def test_each_joints_share_of_the_correction_follows_how_far_its_keys_move():
+    from tweenkit.model import correction
+
+    T, J = 31, 3
+    rot = np.tile(quat.IDENTITY, (2, T, J, 1))
+    root = np.zeros((2, T, 3))
+    known = np.zeros((2, T), dtype=bool)
+    known[:, [0, 15, 30]] = True
+    axis = np.array([0.0, 0.0, 1.0])
+    rot[0, 30, 1] = quat.from_axis_angle(axis, np.radians(0.2))  # joint 1 barely moves: still
+    rot[0, 30, 2] = quat.from_axis_angle(axis, np.radians(10.0))  # joint 2 moves: all of it
+    rot[1, 15, 0] = quat.from_axis_angle(axis, np.radians(1.75))  # halfway between STILL and MOVING
+    root[1, 30] = [1.75, 0.0, 0.0]
+    root[1, 20] = [50.0, 0.0, 0.0]  # not a key: the keys' motion is what counts
+    moving, travelling = correction.stillness(rot, root, known)
+    assert np.allclose(moving, [[0.0, 0.0, 1.0], [0.5, 0.0, 0.0]]) and np.allclose(travelling, [0.0, 0.5])

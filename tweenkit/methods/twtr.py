@@ -74,8 +74,11 @@ class TwtrMethod:
             w = make_window(rot[sl], root[sl], known[sl], valid[sl], self.model.config.interpolation)
             q, p, _ = self.model.run(w.rot, w.root, w.vel, w.tta, w.kind)
             q, p = q.astype(np.float64), p.astype(np.float64)
-            if self.calibrated:
-                q, p = correction.blend(w.rot, w.root, q, p, correction.weights_for(self.info["correction_weights"], known[sl] & valid[sl]))
+            keys = known[sl] & valid[sl]
+            weight = correction.weights_for(self.info["correction_weights"], keys) if self.calibrated else np.ones(keys.shape)
+            moving, travelling = correction.stillness(w.rot, w.root, keys)
+            if self.calibrated or moving.min() < 1.0 or travelling.min() < 1.0:
+                q, p = correction.blend(w.rot, w.root, q, p, weight[..., None] * moving[:, None], weight * travelling[:, None])
             return uncanonicalize(q, p, w.yaw, w.origin, w.sign)
 
         workers = min(getattr(self.model, "concurrency", 1), len(batches))

@@ -7,6 +7,11 @@ output is its input filling moved that fraction of the way to the network's (SLE
 rotations, linear for the root): 1 is the network, 0 the interpolation. Weights are fitted on
 validation windows (:mod:`tweenkit.tasks.calibrate`), never on the clips a model is judged on;
 between the fitted lengths they are interpolated, beyond them held.
+
+Where the keys hold still, so do the in-betweens (:func:`stillness`): each joint's share of the
+correction also shrinks with how far that joint's keys in the window move (its rotation; the
+root's path for the root position), from all of it at ``MOVING`` down to none at ``STILL``.
+A held pose comes back as the input filling holds it, exactly; moving joints are untouched.
 """
 from __future__ import annotations
 
@@ -16,6 +21,8 @@ from tweenkit import quat
 from tweenkit.model.features import next_known, previous_known
 
 LAYOUTS = ("context", "sparse")
+STILL = {"degrees": 0.5, "cm": 0.5}  # keys that move less than this imply no motion: no correction
+MOVING = {"degrees": 3.0, "cm": 3.0}  # keys that move this much or more: the whole correction
 
 
 def gap_layout(known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -40,8 +47,27 @@ def weights_for(table: dict, known: np.ndarray) -> np.ndarray:
     return out
 
 
+def stillness(rot: np.ndarray, root: np.ndarray, known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How much each joint's keys in a window move, as a share of the correction to keep: (B, J) for
+    the rotations and (B,) for the root position, 0 for keys that hold still, 1 for keys that move.
+    A joint's motion is the largest angle between its rotation at any key and at the window's first
+    key; the root's, the largest distance between its positions there (cm)."""
+    first = np.argmax(known, axis=1)
+    b = np.arange(len(rot))
+    turn = np.where(known[..., None], quat.angle(rot, rot[b, first][:, None]), 0.0).max(axis=1)  # (B, J)
+    shift = np.where(known, np.linalg.norm(root - root[b, first][:, None], axis=-1), 0.0).max(axis=1)  # (B,)
+
+    def share(motion: np.ndarray, unit: str) -> np.ndarray:
+        return np.clip((motion - STILL[unit]) / (MOVING[unit] - STILL[unit]), 0.0, 1.0)
+
+    return share(np.degrees(turn), "degrees"), share(shift, "cm")
+
+
 def blend(in_rot: np.ndarray, in_root: np.ndarray, net_rot: np.ndarray, net_root: np.ndarray,
-          w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The input filling moved ``w (B, T)`` of the way to the network's output."""
-    rot = quat.slerp(in_rot, net_rot, np.broadcast_to(w[..., None], net_rot.shape[:-1]))
-    return rot, in_root + w[..., None] * (net_root - in_root)
+          w: np.ndarray, w_root: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The input filling moved ``w`` of the way to the network's output: ``w (B, T)`` for every joint,
+    or ``(B, T, J)`` per joint with the root position's own ``w_root (B, T)``."""
+    w_rot = w if w.ndim == net_rot.ndim - 1 else np.broadcast_to(w[..., None], net_rot.shape[:-1])
+    w_root = w if w_root is None else w_root
+    rot = quat.slerp(in_rot, net_rot, w_rot)
+    return rot, in_root + w_root[..., None] * (net_root - in_root)
