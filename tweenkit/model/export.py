@@ -27,12 +27,12 @@ from torch import nn
 
 from tweenkit.atomic import atomic_path
 from tweenkit.model.network import Twtr
+from tweenkit.model.onnx_runtime import INPUTS, METADATA_KEY
 from tweenkit.version import __version__
 
 OPSET = 23
-INPUTS = ("rot", "root", "vel", "tta", "kind")
 OUTPUTS = ("out_rot", "out_root", "out_vel")
-METADATA_KEY, VERSION_KEY = "tweenkit", "tweenkit_version"
+VERSION_KEY = "tweenkit_version"
 
 
 @torch.library.custom_op("tweenkit::attention", mutates_args=())

@@ -19,7 +19,7 @@ import numpy as np
 from tweenkit.errors import CheckpointError
 from tweenkit.model.config import TwtrConfig
 
-METADATA_KEY = "tweenkit"  # as tweenkit.model.export writes it
+METADATA_KEY = "tweenkit"  # the checkpoint's config.json, as tweenkit.model.export writes it
 INPUTS = ("rot", "root", "vel", "tta", "kind")
 
 
