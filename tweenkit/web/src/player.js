@@ -108,6 +108,16 @@ class SkeletonView {
     return box;
   }
 
+  // The first joint of the body itself: past a chain of single-child joints above it (a placement root
+  // left at the origin while the character walks away), which framing leaves out.
+  bodyStart() {
+    const children = new Array(this.clip.joints).fill(0);
+    this.clip.parents.forEach((p) => p >= 0 && children[p]++);
+    let j = 0;
+    while (j < this.clip.joints - 1 && children[j] === 1 && this.clip.parents[j + 1] === j) j++;
+    return j;
+  }
+
   // How far any joint gets from the root across the ground, over the clip (every frame up to 500 of them):
   // the room the body itself needs, wherever its path takes it.
   reach() {
@@ -227,7 +237,7 @@ export class Player {
     cam.updateProjectionMatrix();
     if (frameCamera) { // on the characters where they stand now, not on everywhere they go
       const now = new THREE.Box3(), f = Math.floor(this.frame), p = new THREE.Vector3();
-      for (const v of this.views) for (let j = 0; j < v.clip.joints; j++) now.expandByPoint(v.joint(Math.min(f, v.clip.frames - 1), j, p));
+      for (const v of this.views) for (let j = v.bodyStart(); j < v.clip.joints; j++) now.expandByPoint(v.joint(Math.min(f, v.clip.frames - 1), j, p));
       if (now.isEmpty()) now.copy(all);
       this.framed = now;
       this.fitCamera();
