@@ -22,11 +22,12 @@ def check_method(name: str | None) -> None:
 def get_method(name: str, checkpoint: str | Path | None = None, runtime: str = "onnx") -> Method:
     """The method called ``name``; ``checkpoint`` selects TWTR weights (default: the packaged model),
     ``runtime`` what runs them (``onnx``: ONNX Runtime, ``torch``)."""
+    check_method(name)
     if name in BASELINES:
         return BASELINES[name]()
     if name == "twtr":
         return _twtr(str(Path(checkpoint).resolve()) if checkpoint else None, runtime)
-    raise UsageError(f"unknown method {name!r} (choose from {', '.join(METHOD_NAMES)})")
+    raise UsageError("auto chooses a method for each clip: it is for complete, not here")
 
 
 _LOADING = threading.Lock()

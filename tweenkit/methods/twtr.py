@@ -81,7 +81,7 @@ class TwtrMethod:
                 q, p = correction.blend(w.rot, w.root, q, p, weight[..., None] * moving[:, None], weight * travelling[:, None])
             return uncanonicalize(q, p, w.yaw, w.origin, w.sign)
 
-        workers = min(getattr(self.model, "concurrency", 1), len(batches))
+        workers = min(self.model.concurrency, len(batches))
         if workers > 1:
             with ThreadPoolExecutor(workers) as pool:
                 parts = list(pool.map(solve, batches))

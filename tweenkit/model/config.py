@@ -53,5 +53,6 @@ class Network(Protocol):
     :meth:`tweenkit.model.network.Twtr.forward`), returning rotations, root positions and velocities."""
 
     config: TwtrConfig
+    concurrency: int  # calls that may run at once (each on one thread)
 
     def run(self, rot: np.ndarray, root: np.ndarray, vel: np.ndarray, tta: np.ndarray, kind: np.ndarray) -> tuple[np.ndarray, ...]: ...

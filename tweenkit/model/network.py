@@ -71,6 +71,7 @@ def gap_envelope(kind: torch.Tensor) -> torch.Tensor:
 
 
 class Twtr(nn.Module):
+    concurrency = 1  # torch parallelises each call itself
     def __init__(self, config: TwtrConfig):
         super().__init__()
         self.config = c = config

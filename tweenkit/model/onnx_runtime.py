@@ -3,8 +3,9 @@
 One ``InferenceSession`` per process and file (:func:`load` is cached), on the CPU execution
 provider with one thread per call: callers run batches concurrently instead, as many as
 ``OMP_NUM_THREADS`` says (batch workers set 1: one process per core), else the machine's cores
-(on two cores, two one-thread calls at once did 10-20% more windows than one two-thread call). The file's metadata carries the checkpoint's ``config.json``, so
-the model settings and the calibration table come from the file itself.
+(on two cores, two one-thread calls at once did 10-20% more windows than one two-thread call).
+The file's metadata carries the checkpoint's ``config.json``, so the model settings and the
+calibration table come from the file itself.
 """
 from __future__ import annotations
 
@@ -38,7 +39,7 @@ class OnnxNetwork:
 
 
 def threads() -> int:
-    """Intra-op threads: ``OMP_NUM_THREADS`` where set, else the CPU count."""
+    """How many one-thread calls may run at once: ``OMP_NUM_THREADS`` where set, else the CPU count."""
     try:
         return max(1, int(os.environ["OMP_NUM_THREADS"]))
     except (KeyError, ValueError):
