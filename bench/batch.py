@@ -4,13 +4,16 @@ Extracts the 2,902 clips to a temporary folder, then times, in one run:
   * ``tweenkit complete FOLDER -o OUT --method slerp --every 10 --jobs 2`` (and ``--method twtr``, through
     ONNX Runtime and through torch),
     with the peak resident memory of the whole process tree (sampled from /proc every 0.2 s);
+  * SLERP on a Dask cluster: ``--scheduler local:2``, and a ``dask scheduler`` with two one-thread
+    ``dask worker`` processes started beforehand (their memory is not in the figure);
   * the shell loop of ``examples/batch_complete.sh`` on a sample of the same files, per file.
 
-    .venv/bin/python bench/batch.py [--sample 30] [--jobs 2]
+    .venv/bin/python bench/batch.py [--sample 30] [--jobs 2] [--runs slerp,dask-local,dask-scheduler]
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import shutil
@@ -27,7 +30,8 @@ from rich.table import Table
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 TWEENKIT = Path(sys.executable).with_name("tweenkit")
-RUNS = {"slerp": ["--method", "slerp"], "twtr": ["--method", "twtr"], "twtr torch": ["--method", "twtr", "--runtime", "torch"]}
+RUNS = {"slerp": ["--method", "slerp"], "twtr": ["--method", "twtr"], "twtr-torch": ["--method", "twtr", "--runtime", "torch"],
+        "dask-local": ["--method", "slerp", "--scheduler", "local:{jobs}"], "dask-scheduler": ["--method", "slerp", "--scheduler", "{address}"]}
 
 
 def tree_rss_kb(pid: int) -> int:
@@ -64,11 +68,31 @@ def timed(cmd: list[str]) -> tuple[float, int, int]:
     return time.perf_counter() - start, peak // 1024, proc.returncode
 
 
+def start_dask(folder: Path, workers: int) -> tuple[str, list[subprocess.Popen]]:
+    """A scheduler and ``workers`` one-thread workers on 127.0.0.1, as a user starts them by hand."""
+    dask = Path(sys.executable).with_name("dask")
+    file, quiet = folder / "scheduler.json", {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", file], **quiet)]
+    while not file.exists():
+        time.sleep(0.2)
+    procs += [subprocess.Popen([dask, "worker", "--scheduler-file", file, "--nthreads", "1", "--no-dashboard"], **quiet) for _ in range(workers)]
+    from distributed import Client
+
+    address = json.loads(file.read_text())["address"]
+    with Client(address) as client:
+        client.wait_for_workers(workers)
+    return address, procs
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sample", type=int, default=30, help="files for the one-process-per-file loop")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--runs", default=",".join(RUNS), help=f"which runs, in order (of {', '.join(RUNS)})")
     args = ap.parse_args()
+    chosen = args.runs.split(",")
+    if unknown := set(chosen) - set(RUNS):
+        ap.error(f"unknown runs: {', '.join(sorted(unknown))}")
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "bandai"
         with zipfile.ZipFile(SHARED / "data" / "bandai-namco-motion-2.zip") as z:
@@ -77,11 +101,18 @@ def main() -> None:
                 (data / Path(m).name).parent.mkdir(parents=True, exist_ok=True)
                 (data / Path(m).name).write_bytes(z.read(m))
         rows = []
-        for run, extra in RUNS.items():
-            out = Path(tmp) / f"out_{run.replace(' ', '_')}"
-            secs, peak, rc = timed([str(TWEENKIT), "-q", "complete", str(data), "-o", str(out), *extra, "--every", "10",
-                                    "--jobs", str(args.jobs), "--summary", str(Path(tmp) / "summary.json")])
-            rows.append((f"tweenkit complete FOLDER {' '.join(extra)} --jobs {args.jobs}", len(members), secs, peak, rc))
+        address, procs = start_dask(Path(tmp), args.jobs) if "dask-scheduler" in chosen else ("", [])
+        try:
+            for k, run in enumerate(chosen):
+                extra = [a.format(jobs=args.jobs, address=address) for a in RUNS[run]]
+                extra += [] if "--scheduler" in extra else ["--jobs", str(args.jobs)]
+                secs, peak, rc = timed([str(TWEENKIT), "-q", "complete", str(data), "-o", str(Path(tmp) / f"out_{k}_{run}"), *extra,
+                                        "--every", "10", "--summary", str(Path(tmp) / "summary.json")])
+                shown = " ".join(extra).replace(address, "ADDRESS") if address else " ".join(extra)
+                rows.append((f"tweenkit complete FOLDER {shown}", len(members), secs, peak, rc))
+        finally:
+            for p in procs:
+                p.terminate()
         sample = Path(tmp) / "sample"
         sample.mkdir()
         for f in sorted(data.glob("*.bvh"))[:: max(1, len(members) // args.sample)][: args.sample]:

@@ -2,12 +2,13 @@
 from __future__ import annotations
 
 import os
+import shutil
 import zipfile
 from pathlib import Path
 
 import pytest
 
-from helpers import ZIP, need_shared, split_names
+from helpers import ASSETS, ZIP, need_shared, split_names
 
 
 @pytest.fixture(scope="session")
@@ -25,6 +26,28 @@ def bandai_dir(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def bandai_clips(bandai_dir) -> list[Path]:
     return sorted(bandai_dir.glob("*.bvh"))
+
+
+def make_library(clips: list[Path], parent: Path) -> Path:
+    """An asset library under ``parent``: real clips in a tree, a USDZ figure, and three broken files."""
+    root = parent / "library"
+    (root / "walks").mkdir(parents=True)
+    (root / "broken").mkdir()
+    for i, src in enumerate(clips[:4]):
+        shutil.copy(src, root / ("walks" if i % 2 else ".") / src.name)
+    shutil.copy(ASSETS / "usd" / "RiggedFigure_usdwg.usdz", root / "figure.usdz")
+    text = clips[4].read_text()
+    (root / "broken" / "truncated.bvh").write_text(text[: len(text) // 3])
+    (root / "broken" / "not_a_glb.glb").write_text("this is not a binary glTF file")
+    lines = text.splitlines()
+    lines[-1] = " ".join(["1e309"] + lines[-1].split()[1:])  # overflows to infinity
+    (root / "broken" / "infinite.bvh").write_text("\n".join(lines) + "\n")
+    return root
+
+
+@pytest.fixture
+def library(bandai_clips, tmp_path) -> Path:
+    return make_library(bandai_clips, tmp_path)
 
 
 @pytest.fixture(scope="session")

@@ -16,24 +16,6 @@ from tweenkit import batch
 from tweenkit.keys import KeySpec
 
 
-@pytest.fixture
-def library(bandai_clips, tmp_path) -> Path:
-    """An asset library: real clips in a tree, and three broken files."""
-    root = tmp_path / "library"
-    (root / "walks").mkdir(parents=True)
-    (root / "broken").mkdir()
-    for i, src in enumerate(bandai_clips[:4]):
-        shutil.copy(src, root / ("walks" if i % 2 else ".") / src.name)
-    shutil.copy(ASSETS / "usd" / "RiggedFigure_usdwg.usdz", root / "figure.usdz")
-    text = bandai_clips[4].read_text()
-    (root / "broken" / "truncated.bvh").write_text(text[: len(text) // 3])
-    (root / "broken" / "not_a_glb.glb").write_text("this is not a binary glTF file")
-    lines = text.splitlines()
-    lines[-1] = " ".join(["1e309"] + lines[-1].split()[1:])  # overflows to infinity
-    (root / "broken" / "infinite.bvh").write_text("\n".join(lines) + "\n")
-    return root
-
-
 def test_folder_with_broken_files(cli, library, tmp_path):
     out, summary, junit = tmp_path / "out", tmp_path / "s.json", tmp_path / "j.xml"
     res = cli("complete", library, "-o", out, "--every", "10", "--method", "slerp", "--jobs", "2", "--summary", summary, "--junit", junit)

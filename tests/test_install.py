@@ -11,6 +11,7 @@ import pytest
 from helpers import ASSETS, ROOT, need_shared
 
 TRAIN_ONLY = {"torch", "torchgen", "functorch", "safetensors", "onnx", "onnxscript", "onnx_ir"}  # tweenkit[train]: torch and what exports
+DASK_ONLY = {"dask", "distributed"}  # tweenkit[dask]
 
 
 @pytest.mark.slow
@@ -22,7 +23,7 @@ def test_wheel_installed_elsewhere_completes_a_mixamo_clip_with_twtr(tmp_path):
     assert build.returncode == 0, build.stderr[-2000:]
     wheel = next(dist.glob("tweenkit-*.whl"))
     # A fresh environment that sees this one's dependencies (usd-core, onnxruntime, ...) but neither
-    # its editable tweenkit nor the training extra (torch, safetensors, onnx, onnxscript): a .pth
+    # its editable tweenkit nor the training extra (torch, safetensors, onnx, onnxscript) and the dask extra (dask, distributed): a .pth
     # names a folder of links to everything else in this site-packages.
     env_dir = tmp_path / "env"
     venv.create(env_dir, with_pip=True)
@@ -33,7 +34,7 @@ def test_wheel_installed_elsewhere_completes_a_mixamo_clip_with_twtr(tmp_path):
     deps.mkdir()
     for entry in Path(sysconfig.get_paths()["purelib"]).iterdir():
         package = entry.name.lower().split("-")[0].removesuffix(".py")
-        if package not in TRAIN_ONLY and not entry.name.endswith(".pth") and "tweenkit" not in package:
+        if package not in TRAIN_ONLY | DASK_ONLY and not entry.name.endswith(".pth") and "tweenkit" not in package:
             (deps / entry.name).symlink_to(entry)
     (site / "deps.pth").write_text(f"{deps}\n")
     install = subprocess.run([python, "-m", "pip", "install", "--no-deps", "-q", wheel], capture_output=True, text=True, timeout=300)
@@ -63,3 +64,6 @@ def test_wheel_installed_elsewhere_completes_a_mixamo_clip_with_twtr(tmp_path):
     train = subprocess.run([env_dir / "bin" / "tweenkit", "train", "--data", elsewhere, "-o", elsewhere / "run"],
                            capture_output=True, text=True, cwd=elsewhere, env=clean_env, timeout=300)
     assert train.returncode == 2 and "pip install 'tweenkit[train]'" in train.stderr, train.stderr
+    dask = subprocess.run([env_dir / "bin" / "tweenkit", "complete", elsewhere, "-o", elsewhere / "out", "--every", "10", "--scheduler", "local:2"],
+                          capture_output=True, text=True, cwd=elsewhere, env=clean_env, timeout=300)
+    assert dask.returncode == 2 and dask.stderr.strip().splitlines() == ["error: --scheduler needs distributed, which is not installed: pip install 'tweenkit[dask]'"], dask.stderr

@@ -14,6 +14,7 @@ the summary JSON and JUnit XML that CI systems read.
 """
 from __future__ import annotations
 
+import functools
 import glob
 import hashlib
 import json
@@ -28,7 +29,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from tweenkit import formats
+from tweenkit import cancel, cluster, formats
 from tweenkit.atomic import write_json, write_text
 from tweenkit.errors import TweenkitError, UsageError
 
@@ -171,6 +172,10 @@ class Record:
     seconds: float = 0.0
     report: dict = field(default_factory=dict)
 
+    @classmethod
+    def of(cls, job: "Job", status: str, error: str | None = None, seconds: float = 0.0, report: dict | None = None) -> "Record":
+        return cls(str(job.input), str(job.output) if job.output else None, status, error, seconds, report or {})
+
 
 def _process(task: str, job: Job, options: dict, gates: list[Gate]) -> Record:
     from tweenkit import checks, pipeline
@@ -189,7 +194,15 @@ def _process(task: str, job: Job, options: dict, gates: list[Gate]) -> Record:
         status = "failed" if error else "completed"
     except TweenkitError as e:
         report, status, error = {}, "failed", str(e)
-    return Record(str(job.input), str(job.output) if job.output else None, status, error, round(time.perf_counter() - start, 4), report)
+    return Record.of(job, status, error, round(time.perf_counter() - start, 4), report)
+
+
+def _remote(task: str, options: dict, gates: list[Gate], job: Job, flag_name: str) -> Record:
+    """One file on a Dask worker (:mod:`tweenkit.cluster`): stopped at its next stage once the run is called off."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")  # one thread per task: the worker runs as many as it has threads
+    with cancel.watching(cluster.flag(flag_name)):
+        cancel.check()  # a file not started when the run was called off is not started
+        return _process(task, job, options, gates)
 
 
 def _worker(task: str, options: dict, gates: list[Gate], conn) -> None:
@@ -257,8 +270,9 @@ class BatchResult:
 
 def run(task: str, jobs: list[Job], *, options: dict | None = None, gates: list[Gate] = (), workers: int | None = None,
         skip_existing: bool = False, out_dir: str | Path | None = None,
-        progress: Callable[[Record, int, int], None] | None = None) -> BatchResult:
-    """Process ``jobs`` with ``workers`` processes (default: the CPU count). ``options`` are the keyword
+        progress: Callable[[Record, int, int], None] | None = None, client: Any = None) -> BatchResult:
+    """Process ``jobs`` with ``workers`` processes (default: the CPU count), or on the Dask cluster of
+    ``client`` (a ``distributed.Client``; :mod:`tweenkit.cluster`). ``options`` are the keyword
     arguments of the task's pipeline function (``keys=``, ``method=``, ``force=`` ...). ``progress`` is
     called after each file with its record, the files done and the total. Ctrl-C stops the workers,
     removes what they had half written and raises KeyboardInterrupt."""
@@ -272,7 +286,7 @@ def run(task: str, jobs: list[Job], *, options: dict | None = None, gates: list[
     for job in jobs:
         key = str(Path(job.output).relative_to(out_dir)) if job.output and out_dir else None
         if skip_existing and key and job.output.exists() and job.input.exists() and manifest.get(key) == _fingerprint(task, options, job.input):
-            records[job.index] = Record(str(job.input), str(job.output), "skipped")
+            records[job.index] = Record.of(job, "skipped")
         else:
             todo.append(job)
     if skip_existing:
@@ -287,7 +301,10 @@ def run(task: str, jobs: list[Job], *, options: dict | None = None, gates: list[
             progress(record, done, len(jobs))
 
     try:
-        _pool(task, todo, options, list(gates), workers or os.cpu_count() or 1, finish)
+        if client is not None:
+            _on_cluster(client, task, todo, options, list(gates), finish)
+        else:
+            _pool(task, todo, options, list(gates), workers or os.cpu_count() or 1, finish)
     finally:
         if out_dir and task != "check":
             _update_manifest(Path(out_dir), task, options, [j for j in jobs if j.index in records], records)
@@ -346,8 +363,7 @@ def _pool(task: str, jobs: list[Job], options: dict, gates: list[Gate], workers:
                     except (EOFError, OSError):  # it died while answering
                         record = None
                 if record is None and (conn in ready or proc.sentinel in ready) and not proc.is_alive():
-                    record = Record(str(job.input), str(job.output) if job.output else None, "failed",
-                                    f"{job.input}: the worker processing it died (exit code {proc.exitcode})")
+                    record = Record.of(job, "failed", f"{job.input}: {cluster.DIED} (exit code {proc.exitcode})")
                     conn.close()
                     start(wid)
                 if record is not None:
@@ -363,6 +379,35 @@ def _pool(task: str, jobs: list[Job], options: dict, gates: list[Gate], workers:
         raise
     for proc, _, _ in slots.values():
         proc.join(5)
+
+
+def _on_cluster(client: Any, task: str, jobs: list[Job], options: dict, gates: list[Gate],
+                finish: Callable[[int, Record], None]) -> None:
+    """Run ``jobs`` on a Dask cluster. Workers get absolute paths (theirs is another working folder);
+    records and messages name the files as the user did."""
+    if not jobs:
+        return
+    cluster.check_visible(client, jobs[0].input.absolute())
+    absolute = [Job(j.index, j.input.absolute(), j.output.absolute() if j.output else None, j.rel) for j in jobs]
+    spelled = {j.index: j for j in jobs}
+
+    def as_given(job: Job, record: Record) -> Record:
+        given = spelled[job.index]
+        error = record.error
+        for path, own in ((job.input, given.input), (job.output, given.output)):
+            if path is not None and error:
+                error = error.replace(str(path), str(own))
+        return Record.of(given, record.status, error, record.seconds, record.report)
+
+    def lost(job: Job, why: str) -> None:
+        finish(job.index, as_given(job, Record.of(job, "failed", f"{job.input}: {why}")))
+
+    def cleanup(job: Job) -> None:
+        if job.output is not None:
+            _remove_partial(job.output)
+
+    fn = functools.partial(_remote, task, options, gates)
+    cluster.run_on(client, fn, absolute, lambda job, record: finish(job.index, as_given(job, record)), lost, cleanup)
 
 
 def _remove_partial(output: Path) -> None:

@@ -8,6 +8,7 @@ to stderr; an error is one line, ``error: FILE: message``, with a traceback only
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import inspect
 import json
@@ -114,6 +115,7 @@ _FORMAT_OPTIONS = {  # name -> (annotation, default, read or write)
 _BATCH_OPTIONS = {  # name -> (annotation, default)
     "to": (Annotated[Optional[str], typer.Option("--to", help="Batch: output format (bvh, usda, usdc, usdz, gltf, glb; default: each input's own).")], None),
     "jobs": (Annotated[Optional[int], typer.Option("--jobs", "-j", help="Batch: worker processes (default: the CPU count).")], None),
+    "scheduler": (Annotated[Optional[str], typer.Option("--scheduler", help="Batch on a Dask cluster: a scheduler's address (tcp://host:8786) or local:N (N worker processes for this command); needs tweenkit[dask].")], None),
     "summary": (Annotated[Optional[Path], typer.Option("--summary", help="Write one JSON record per file (input, output, status, error, report, seconds).")], None),
     "junit": (Annotated[Optional[Path], typer.Option("--junit", help="Write JUnit XML, one test case per file (for GitLab, Jenkins, GitHub Actions).")], None),
     "shard": (Annotated[Optional[str], typer.Option("--shard", help="Only shard I/N of the inputs (the same files on every machine), for a CI matrix.")], None),
@@ -170,6 +172,8 @@ def run_batch(task: str, inputs: list[Path], output: Path | None, batch: dict, o
 
     if task == "check" and (batch.get("to") or batch.get("skip_existing")):
         raise UsageError("check writes nothing: --to and --skip-existing do not apply")
+    if batch.get("scheduler") and batch.get("jobs"):
+        raise UsageError("--jobs is for worker processes on this machine; with --scheduler the cluster's workers do the files")
     parsed_gates = [b.Gate.parse(g) for g in gates]
     found = b.shard(b.find_inputs(inputs), batch.get("shard"))
     if task == "check":
@@ -190,8 +194,9 @@ def run_batch(task: str, inputs: list[Path], output: Path | None, batch: dict, o
             if tty:
                 update("files", done, total)
 
-        result = b.run(task, jobs, options=options, gates=parsed_gates, workers=batch.get("jobs"),
-                       skip_existing=bool(batch.get("skip_existing")), out_dir=out_dir, progress=progress)
+        with _cluster(batch.get("scheduler")) as client:
+            result = b.run(task, jobs, options=options, gates=parsed_gates, workers=batch.get("jobs"),
+                           skip_existing=bool(batch.get("skip_existing")), out_dir=out_dir, progress=progress, client=client)
     if batch.get("summary"):
         result.write_summary(batch["summary"])
     if batch.get("junit"):
@@ -201,6 +206,18 @@ def run_batch(task: str, inputs: list[Path], output: Path | None, batch: dict, o
     say(result.summary_line())
     if result.failed:
         raise typer.Exit(1)
+
+
+@contextlib.contextmanager
+def _cluster(scheduler: str | None):
+    """The Dask client of ``--scheduler`` (None without it)."""
+    if not scheduler:
+        yield None
+        return
+    from tweenkit.cluster import connect
+
+    with connect(scheduler) as client:
+        yield client
 
 
 # --- commands ------------------------------------------------------------------------------

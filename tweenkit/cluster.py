@@ -1,0 +1,215 @@
+"""Running a batch's files on a Dask cluster (``--scheduler``; the extra ``tweenkit[dask]``).
+
+``--scheduler local:N`` starts a ``LocalCluster`` of N one-thread worker processes for the
+command and closes it after; ``--scheduler tcp://host:8786`` uses a running scheduler
+(``dask scheduler`` and ``dask worker ... --nthreads 1``, dask-kubernetes, dask-jobqueue).
+This module knows nothing of what a file's task is: :func:`run_on` runs ``fn(job)`` for each
+job and hands each result to the caller as it arrives. Workers read and write the files
+themselves, so they must see the same paths as this machine (a shared filesystem):
+:func:`check_visible` asks one worker before anything runs.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import pickle
+import queue
+import re
+import time
+import uuid
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Callable, Iterator, Sequence
+
+from tweenkit.errors import UsageError, require_extra
+
+LOCAL = re.compile(r"^local(?::(\d+))?$")
+CONNECT_TIMEOUT_S = 10
+CANCEL_WAIT_S = 30  # after Ctrl-C: how long files under way get to stop at their next check
+DIED = "the worker processing it died"
+FLAG_POLL_S = 0.5
+PROGRESS_S = 0.5  # how often finished files are collected for the progress bar
+CHUNK = 16
+
+# A local cluster's scheduler hands a task whose worker died straight back to run_on, which runs the
+# file the worker died on once more on its own and the task's other files again; each worker holds
+# one task at a time, so a death touches only the task it was on.
+LOCAL_CONFIG = {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}
+
+
+def parse(spec: str) -> tuple[str, int | None]:
+    """``local:N`` -> ("local", N) (N None: the CPU count); an address -> (address, None)."""
+    m = LOCAL.match(spec.strip())
+    if m:
+        n = int(m[1]) if m[1] else os.cpu_count() or 1
+        if n < 1:
+            raise UsageError(f"--scheduler {spec!r}: a local cluster needs at least one worker")
+        return "local", n
+    if not re.match(r"^[a-z]+://[^\s]+$", spec.strip()) and ":" not in spec:
+        raise UsageError(f"--scheduler takes a Dask scheduler's address (tcp://host:8786) or local:N, not {spec!r}")
+    return spec.strip(), None
+
+
+def local_cluster(workers: int) -> Any:
+    """A ``LocalCluster`` of ``workers`` one-thread processes on 127.0.0.1, quiet; its HTTP server on
+    a free port (the dashboard, where bokeh is installed)."""
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set(LOCAL_CONFIG):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=":0",
+                            silence_logs=logging.ERROR, env={"OMP_NUM_THREADS": "1"})
+
+
+@contextmanager
+def connect(spec: str) -> Iterator[Any]:
+    """A ``distributed.Client`` for ``--scheduler spec``, closed (with a local cluster) on leaving."""
+    require_extra("distributed", "dask", "--scheduler")
+    from distributed import Client
+
+    address, n = parse(spec)
+    if address == "local":
+        cluster = local_cluster(n)
+        client = Client(cluster)
+    else:
+        cluster = None
+        try:
+            client = Client(address, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError, ValueError) as e:
+            raise UsageError(f"cannot reach the Dask scheduler at {address} ({str(e).splitlines()[0] if str(e) else type(e).__name__})") from None
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _exists(path: str) -> bool:
+    return Path(path).exists()
+
+
+def check_visible(client: Any, path: Path) -> None:
+    """Raise a one-line error unless a worker sees ``path`` (the first input) as this machine does."""
+    if path.exists() and not client.submit(_exists, str(path), pure=False).result():
+        raise UsageError(f"the Dask workers cannot see {path}: give paths on a filesystem they share with this machine")
+
+
+class _Flag:
+    """A cancellation flag for :mod:`tweenkit.cancel` that a worker reads from the scheduler, at most
+    every FLAG_POLL_S (a file looks at it several times; asking each time slowed short files)."""
+
+    _seen: dict[str, tuple[float, bool]] = {}  # name -> (when asked, answer), per worker process
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def is_set(self) -> bool:
+        from distributed import Event
+
+        when, answer = self._seen.get(self.name, (-FLAG_POLL_S, False))
+        if not answer and time.monotonic() - when >= FLAG_POLL_S:
+            answer = Event(self.name).is_set()
+            self._seen[self.name] = (time.monotonic(), answer)
+        return answer
+
+
+def flag(name: str) -> _Flag:
+    """The flag a task polls to learn that the run was called off (set by :func:`run_on` on Ctrl-C)."""
+    return _Flag(name)
+
+
+def _run_chunk(fn: Callable[[Any, str], Any], name: str, jobs: list[Any]) -> None:
+    """``fn(job, name)`` for each job in turn, on a worker. Each result is sent on as soon as it is
+    made (an event of topic ``name``, on the worker's stream to the scheduler, ahead of the task's
+    end), so the first job of a dead worker's task without one is the job it died on."""
+    from distributed import get_worker
+
+    worker = get_worker()
+    for job in jobs:
+        try:
+            worker.log_event(name, (job.index, True, pickle.dumps(fn(job, name))))
+        except Exception as e:  # a bug, not a bad file: this file fails, the others go on
+            worker.log_event(name, (job.index, False, f"{type(e).__name__}: {e}"))
+
+
+def chunk_size(files: int, threads: int) -> int:
+    """Files per task: about eight tasks per worker thread, at most CHUNK (a task costs the
+    scheduler a few milliseconds; a short file takes about twenty)."""
+    return max(1, min(CHUNK, -(-files // max(1, threads * 8))))
+
+
+def run_on(client: Any, fn: Callable[[Any, str], Any], jobs: Sequence[Any], done: Callable[[Any, Any], None],
+           lost: Callable[[Any, str], None], cleanup: Callable[[Any], None]) -> None:
+    """Run ``fn(job, flag_name)`` for each job on the cluster, a few jobs per task; ``done(job, result)``
+    for each as it finishes, ``lost(job, why)`` for one that raised, or whose worker died on it twice
+    (the second time on its own). On an interrupt the flag is set, the tasks cancelled,
+    ``cleanup(job)`` called for every job not done, and the interrupt raised again."""
+    from distributed import Event, wait
+    from distributed.scheduler import KilledWorker
+
+    name = f"tweenkit-{uuid.uuid4().hex}"
+    event = Event(name, client=client)
+    arrived: queue.SimpleQueue = queue.SimpleQueue()  # filled on the client's event loop, read here
+    client.subscribe_topic(name, lambda e: arrived.put(e[1]))
+    by_index = {job.index: job for job in jobs}
+    recorded: set[int] = set()
+    retried: set[int] = set()
+    pending: dict[Any, list[Any]] = {}
+
+    def submit(group: list[Any]) -> None:
+        pending[client.submit(_run_chunk, fn, name, group, key=f"{name}-{group[0].index}-{len(pending)}", pure=False)] = group
+
+    def collect() -> None:
+        while not arrived.empty():
+            index, ok, value = arrived.get()
+            if index not in recorded:  # a file Dask ran again (its worker died later in the task) is taken once
+                recorded.add(index)
+                done(by_index[index], pickle.loads(value)) if ok else lost(by_index[index], value)
+
+    def settle(future: Any, group: list[Any]) -> None:
+        left = [j for j in group if j.index not in recorded]
+        if not left:
+            return
+        e = future.exception() if future.status == "error" else None
+        if not isinstance(e, KilledWorker):
+            for job in left:
+                recorded.add(job.index)
+                lost(job, f"{type(e).__name__}: {e}" if e else "its result never came back")
+            return
+        first, rest = left[0], left[1:]  # the worker died on the first file without a result
+        if first.index in retried:
+            recorded.add(first.index)
+            lost(first, DIED)
+        else:
+            retried.add(first.index)
+            submit([first])
+        if rest:
+            submit(rest)
+
+    size = chunk_size(len(jobs), sum(client.nthreads().values()))
+    for i in range(0, len(jobs), size):
+        submit(list(jobs[i:i + size]))
+    try:
+        while pending:
+            try:
+                finished, _ = wait(list(pending), timeout=PROGRESS_S, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # none finished yet: collect what files did
+                finished = set()
+            collect()
+            for future in finished:
+                settle(future, pending.pop(future))
+                future.release()
+    except BaseException:
+        event.set()
+        try:
+            wait(list(pending), timeout=CANCEL_WAIT_S)
+        except Exception:  # a timeout or a lost connection: clean up all the same
+            pass
+        client.cancel(list(pending))
+        for job in (j for j in jobs if j.index not in recorded):
+            cleanup(job)
+        event.clear()  # the scheduler forgets the flag
+        raise
+    finally:
+        client.unsubscribe_topic(name)
