@@ -34,7 +34,12 @@ CHUNK = 16
 # A local cluster's scheduler hands a task whose worker died straight back to run_on, which runs the
 # file the worker died on once more on its own and the task's other files again; each worker holds
 # one task at a time, so a death touches only the task it was on.
-LOCAL_CONFIG = {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}
+# Dask's statistical profiler samples every worker thread's stack every 10 ms, and every process
+# wakes 50 times a second to see whether its event loop is stuck: on a small machine both took
+# CPU time from the files; off and slower here.
+LOCAL_CONFIG = {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0,
+                "distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+                "distributed.admin.system-monitor.interval": "2s"}
 
 
 def parse(spec: str) -> tuple[str, int | None]:
