@@ -70,8 +70,11 @@ def timed(cmd: list[str]) -> tuple[float, int, int]:
 
 def start_dask(folder: Path, workers: int) -> tuple[str, list[subprocess.Popen]]:
     """A scheduler and ``workers`` one-thread workers on 127.0.0.1, as a user starts them by hand."""
+    from tweenkit.cluster import tuning_environment
+
     dask = Path(sys.executable).with_name("dask")
-    file, quiet = folder / "scheduler.json", {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    env = {**os.environ, **tuning_environment()}  # the settings docs/cluster.md gives for clusters started by hand
+    file, quiet = folder / "scheduler.json", {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": env}
     procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", file], **quiet)]
     while not file.exists():
         time.sleep(0.2)

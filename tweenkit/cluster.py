@@ -34,12 +34,21 @@ CHUNK = 16
 # A local cluster's scheduler hands a task whose worker died straight back to run_on, which runs the
 # file the worker died on once more on its own and the task's other files again; each worker holds
 # one task at a time, so a death touches only the task it was on.
-# Dask's statistical profiler samples every worker thread's stack every 10 ms, and every process
-# wakes 50 times a second to see whether its event loop is stuck: on a small machine both took
-# CPU time from the files; off and slower here.
+# The machinery's own upkeep takes CPU time from the files on the machine they run on: Dask's
+# statistical profiler samples every worker thread's stack every 10 ms, every process wakes 50
+# times a second to see whether its event loop is stuck, memory is looked at 10 times a second,
+# and the scheduler weighs moving tasks between workers 10 times a second (with one task per
+# worker at a time there is nothing to move). Off, or slower, here.
 LOCAL_CONFIG = {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0,
                 "distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
-                "distributed.admin.system-monitor.interval": "2s"}
+                "distributed.admin.system-monitor.interval": "2s", "distributed.worker.memory.monitor-interval": "1s",
+                "distributed.scheduler.work-stealing": False}
+
+
+def tuning_environment() -> dict[str, str]:
+    """LOCAL_CONFIG as the environment variables that give a ``dask scheduler`` or ``dask worker``
+    started by hand the same settings."""
+    return {"DASK_" + key.upper().replace(".", "__").replace("-", "_"): str(value) for key, value in LOCAL_CONFIG.items()}
 
 
 def parse(spec: str) -> tuple[str, int | None]:
