@@ -34,9 +34,12 @@ $(CHROMIUM):
 demo: $(STAMP) $(WEB)
 	bash examples/complete_keys.sh
 
-# The layer contract in pyproject.toml ([tool.importlinter]), then every test, slowest listed.
+# The layer contract in pyproject.toml ([tool.importlinter]) and ruff's format and rules ([tool.ruff]);
+# make test runs it before every test, slowest listed.
 lint: $(STAMP)
 	$(BIN)/lint-imports
+	$(BIN)/ruff format --check tweenkit tests bench examples
+	$(BIN)/ruff check tweenkit tests bench examples
 
 test: $(STAMP) $(WEB) $(CHROMIUM) lint
 	$(BIN)/python -m pytest -q --durations=15

@@ -21,8 +21,9 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(ROOT))
 
+from tweenkit.options import CompletionOptions
 from tweenkit.formats.bvh import parse_bvh  # noqa: E402
-from tweenkit.keys import KeySpec  # noqa: E402
+from tweenkit.core.keys import KeySpec  # noqa: E402
 from tweenkit.pipeline import complete_clip  # noqa: E402
 from twtr_assets import SPACINGS, clips_at_30_fps  # noqa: E402
 
@@ -54,7 +55,7 @@ def main() -> None:
         size = float(np.ptp(clip.global_transforms()[1].reshape(-1, 3), axis=0).max())
         for every in SPACINGS:
             for method in ("slerp", "twtr"):
-                plain, locked = (complete_clip(clip, KeySpec(every=every), method, foot_lock=lock).report for lock in (False, True))
+                plain, locked = (complete_clip(clip, CompletionOptions(KeySpec(every=every), method, foot_lock=lock)).report for lock in (False, True))
                 if method == "slerp" and plain["position_error"] < 1e-3 * size:  # the frames between keys already are a SLERP of them
                     break
                 rows.append({"clip": name, "every": every, "method": method, "frames_changed": locked.get("foot_lock", {}).get("frames_changed", 0),

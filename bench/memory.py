@@ -25,7 +25,7 @@ from rich.console import Console
 from rich.table import Table
 
 from tweenkit import formats
-from tweenkit.clip import Clip
+from tweenkit.core.clip import Clip
 from tweenkit.formats.bvh import parse_bvh
 from tweenkit.retarget import retargeter_for
 

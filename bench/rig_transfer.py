@@ -29,11 +29,14 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(ROOT))
 
-from tweenkit import formats, quat  # noqa: E402
-from tweenkit.clip import Skeleton  # noqa: E402
+from tweenkit.options import CompletionOptions
+from tweenkit import formats  # noqa: E402
+
+from tweenkit.core import quat
+from tweenkit.core.clip import Skeleton  # noqa: E402
 from tweenkit.errors import TweenkitError  # noqa: E402
 from tweenkit.formats.bvh import parse_bvh  # noqa: E402
-from tweenkit.keys import KeySpec  # noqa: E402
+from tweenkit.core.keys import KeySpec  # noqa: E402
 from tweenkit.methods import get_method  # noqa: E402
 from tweenkit.pipeline import complete_clip  # noqa: E402
 from tweenkit.retarget import find_map, onto_skeleton, retargeter_for  # noqa: E402
@@ -96,7 +99,7 @@ def main() -> None:
             _, lafan_truth = lafan.global_transforms()
             for rig, source in [("bandai-namco", clip)] + [(m, onto_skeleton(lafan, sk, m)) for m, sk in rigs.items()]:
                 errors.setdefault(rig, []).append(
-                    [e for m in (twtr, slerp) for e in three_errors(complete_clip(source, spec, m), source, lafan_truth)])
+                    [e for m in (twtr, slerp) for e in three_errors(complete_clip(source, CompletionOptions(spec), method=m), source, lafan_truth)])
                 if rig != "bandai-namco":
                     trips.setdefault(rig, []).append(round_trip_error(lafan, source))
     kinds = ("all joints", "mapped joints", "on LaFAN1")

@@ -25,7 +25,7 @@ from rich.console import Console
 from rich.table import Table
 
 from tweenkit import formats
-from tweenkit.server import started
+from tweenkit.web.server import started
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 CLIP = SHARED / "assets" / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"

@@ -27,9 +27,10 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(ROOT))
 
+from tweenkit.options import CompletionOptions
 from tweenkit import formats  # noqa: E402
 from tweenkit.errors import RetargetError  # noqa: E402
-from tweenkit.keys import KeySpec  # noqa: E402
+from tweenkit.core.keys import KeySpec  # noqa: E402
 from tweenkit.pipeline import complete_clip  # noqa: E402
 from tweenkit.retarget import skeleton_retargeter  # noqa: E402
 
@@ -46,7 +47,7 @@ def clips_at_30_fps(folder: Path):
         except RetargetError:
             continue
         if abs(clip.fps - 30.0) > 1e-3:
-            clip = complete_clip(clip, KeySpec(), "slerp", fps=30.0, exact_key_times=False).clip
+            clip = complete_clip(clip, CompletionOptions(KeySpec(), "slerp", fps=30.0), exact_key_times=False).clip
         if clip.num_frames >= MIN_FRAMES:
             yield path.stem, rmap, clip
 
@@ -61,7 +62,7 @@ def main() -> None:
     for name, rmap, clip in clips_at_30_fps(SHARED / "assets" / "bvh"):
         size = float(np.ptp(clip.global_transforms()[1].reshape(-1, 3), axis=0).max())
         for every in SPACINGS:
-            reps = {run: complete_clip(clip, KeySpec(every=every), m, foot_lock=lock, checkpoint=args.checkpoint).report
+            reps = {run: complete_clip(clip, CompletionOptions(KeySpec(every=every), m, foot_lock=lock, checkpoint=args.checkpoint)).report
                     for run, (m, lock) in runs.items()}
             rows.append({"clip": name, "map": rmap, "frames": clip.num_frames, "every": every, "size": size, "auto_chose": reps["auto"]["method"],
                          **{f"error_{m}": r["position_error"] for m, r in reps.items()},

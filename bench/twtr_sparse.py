@@ -22,8 +22,9 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(ROOT))
 
+from tweenkit.options import CompletionOptions
 from tweenkit.formats.bvh import parse_bvh  # noqa: E402
-from tweenkit.keys import KeySpec  # noqa: E402
+from tweenkit.core.keys import KeySpec  # noqa: E402
 from tweenkit.methods import get_method  # noqa: E402
 from tweenkit.pipeline import complete_clip  # noqa: E402
 
@@ -46,7 +47,7 @@ def main() -> None:
                 if spec.gap and clip.num_frames < spec.context + spec.gap + 1:
                     continue
                 for m, method in methods.items():
-                    rep = complete_clip(clip, spec, method).report
+                    rep = complete_clip(clip, CompletionOptions(spec), method=method).report
                     rows[setting][m].append((rep["l2p"], rep["checks"]["foot_sliding"], rep["position_error"]))
     table = Table(title="TWTR vs SLERP on whole Bandai-Namco test clips (means over clips)")
     for col in ("keys", "clips", "L2P twtr", "L2P slerp", "ratio", "joint error cm twtr", "slerp", "foot sliding twtr", "slerp"):

@@ -15,7 +15,7 @@ for path in sorted(src.glob("*.bvh")):
         clip = tweenkit.read(path)
         rt = retargeter_for(clip)  # detects the retarget map from the joint names
         tweenkit.write(rt.to_lafan1(clip), dst / f"{path.stem}_lafan1.bvh")
-        done = tweenkit.complete_clip(clip, tweenkit.KeySpec(every=15), method="slerp")
+        done = tweenkit.complete_clip(clip, tweenkit.CompletionOptions(tweenkit.KeySpec(every=15), "slerp"))
         tweenkit.write(done.clip, dst / f"{path.stem}_completed.bvh")
         print(f"{path.name}: {rt.map.name} map, L2P {done.report['l2p']:.3f}")
     except tweenkit.TweenkitError as e:

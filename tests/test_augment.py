@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from tweenkit import quat
-from tweenkit.clip import Skeleton, forward_kinematics
+from tweenkit.core import quat
+from tweenkit.core.clip import Skeleton, forward_kinematics
 from tweenkit.model import augment
 from tweenkit.model.data import LafanSet, WindowSampler
 from tweenkit.retarget import skeleton_retargeter

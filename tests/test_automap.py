@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from helpers import ASSETS, ZIP, need_shared, raw_block, split_names, validate
-from tweenkit import formats, quat
-from tweenkit.clip import Clip, Skeleton
+from tweenkit import formats
+from tweenkit.core import quat
+from tweenkit.core.clip import Clip, Skeleton
 from tweenkit.formats.bvh import parse_bvh
 from tweenkit.retarget import auto_map, find_map, load_maps
 from tweenkit.retarget.maps import plain_name

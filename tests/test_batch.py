@@ -13,7 +13,8 @@ import pytest
 
 from helpers import ASSETS, raw_block
 from tweenkit import batch
-from tweenkit.keys import KeySpec
+from tweenkit.core.keys import KeySpec
+from tweenkit.options import CompletionOptions
 
 
 def test_folder_with_broken_files(cli, library, tmp_path):
@@ -49,7 +50,7 @@ def test_shards_cover_every_input_once(library):
 
 def test_skip_existing_redoes_only_failed_and_changed_files(library, tmp_path):
     out = tmp_path / "out"
-    options = {"keys": KeySpec(every=10), "method": "slerp"}
+    options = {"options": CompletionOptions(KeySpec(every=10), "slerp")}
 
     def once():
         jobs = batch.plan("complete", batch.find_inputs([library]), out)

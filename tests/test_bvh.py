@@ -97,5 +97,5 @@ def test_block_formatter_matches_printf():
 
     rng = np.random.default_rng(0)
     data = np.concatenate([rng.normal(size=(50, 7)) * 10.0 ** rng.integers(-6, 6, size=(50, 7)), np.array([[0.0, -0.0, -1e-9, 123456.5, -0.5, 9.9999996, 1e-7]])])
-    expected = "".join(" ".join("%.6f" % v for v in row) + "\n" for row in data).replace("-0.000000", "0.000000")
+    expected = "".join(" ".join(f"{v:.6f}" for v in row) + "\n" for row in data).replace("-0.000000", "0.000000")
     assert format_block(data) == expected

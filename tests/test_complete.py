@@ -1,4 +1,5 @@
 """`tweenkit complete` on real clips: layout kept, keys exact, SLERP correct, errors clean."""
+from tweenkit.options import CompletionOptions
 import json
 import os
 import subprocess
@@ -10,7 +11,7 @@ import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
 from helpers import ASSETS, TINY, header, raw_block
-from tweenkit import quat
+from tweenkit.core import quat
 from tweenkit.formats.bvh import read_bvh
 
 
@@ -144,7 +145,7 @@ def test_python_api(bandai_clips, tmp_path):
     import tweenkit
 
     clip = tweenkit.read(bandai_clips[1])
-    done = tweenkit.complete_clip(clip, tweenkit.KeySpec(every=15), method="slerp")
+    done = tweenkit.complete_clip(clip, tweenkit.CompletionOptions(tweenkit.KeySpec(every=15), "slerp"))
     keys = done.key_frames
     assert list(keys) == sorted(set(range(0, clip.num_frames, 15)) | {clip.num_frames - 1})
     assert np.degrees(quat.angle(done.clip.rotations[keys], clip.rotations[keys])).max() < 1e-6
@@ -153,20 +154,20 @@ def test_python_api(bandai_clips, tmp_path):
     assert back.num_frames == clip.num_frames
     assert np.degrees(quat.angle(back.rotations, done.clip.rotations)).max() < 1e-3
     # The file API and the clip API agree, and the figure is a plausible L2P (SLERP on a 15-frame gap).
-    file_report = tweenkit.complete(bandai_clips[1], tmp_path / "f.bvh", keys=tweenkit.KeySpec(every=15), method="slerp").report
+    file_report = tweenkit.complete(bandai_clips[1], tmp_path / "f.bvh", tweenkit.CompletionOptions(tweenkit.KeySpec(every=15), "slerp")).report
     assert file_report["l2p"] == pytest.approx(done.report["l2p"]) and 0.05 < done.report["l2p"] < 10
 
 
 def test_working_in_blocks_gives_the_same_files_and_reports_as_working_whole(monkeypatch, tmp_path, bandai_clips):
     """Long clips are read, filled, retargeted back, measured and written a block of frames at a
     time; with blocks of 7 frames a short clip crosses dozens of block edges and must come out the same."""
-    import tweenkit.timeline as timeline
+    import tweenkit.core.timeline as timeline
     from tweenkit import formats, pipeline
-    from tweenkit.keys import KeySpec
+    from tweenkit.core.keys import KeySpec
 
     def run(tag: str):
         out = tmp_path / f"{tag}.bvh"
-        result = pipeline.complete(bandai_clips[0], out, keys=KeySpec(every=10), method="twtr")
+        result = pipeline.complete(bandai_clips[0], out, CompletionOptions(KeySpec(every=10), "twtr"))
         return out.read_text(), result.report, formats.read(out)
 
     whole_text, whole_report, whole = run("whole")
@@ -184,7 +185,7 @@ def test_working_in_blocks_gives_the_same_files_and_reports_as_working_whole(mon
 
 def test_angles_unwrap_the_same_across_block_edges(monkeypatch, tmp_path):
     """A clip from glTF has no source angles to stay near: the BVH writer unwraps them, block after block."""
-    import tweenkit.timeline as timeline
+    import tweenkit.core.timeline as timeline
     from tweenkit import pipeline
 
     pipeline.convert(ASSETS / "gltf" / "CesiumMan_embedded.gltf", tmp_path / "whole.bvh")
@@ -200,12 +201,12 @@ def test_work_called_off_stops_and_leaves_no_output(tmp_path):
     import threading
 
     from tweenkit import cancel
-    from tweenkit.keys import KeySpec
+    from tweenkit.core.keys import KeySpec
     from tweenkit.pipeline import complete
 
     flag = threading.Event()
     flag.set()
     out = tmp_path / "o.bvh"
     with cancel.watching(flag), pytest.raises(cancel.Cancelled):
-        complete(ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh", out, keys=KeySpec(every=10), method="twtr")
+        complete(ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh", out, CompletionOptions(KeySpec(every=10), "twtr"))
     assert not out.exists() and not list(tmp_path.iterdir())

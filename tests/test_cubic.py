@@ -2,7 +2,8 @@
 import numpy as np
 
 from helpers import ASSETS, need_shared
-from tweenkit import quat
+from tweenkit.options import CompletionOptions
+from tweenkit.core import quat
 from tweenkit.methods.base import Keyframes
 from tweenkit.methods.baselines import Cubic, Slerp
 from tweenkit.model.features import interpolate
@@ -58,11 +59,11 @@ def test_twtr_windows_are_filled_with_the_cubic_baseline_curves():
 
 def test_cubic_beats_slerp_on_real_mocap_from_keys_every_5():
     from tweenkit import formats
-    from tweenkit.keys import KeySpec
+    from tweenkit.core.keys import KeySpec
     from tweenkit.pipeline import complete_clip
 
     need_shared()
     for name in ("cmu_01_01_assimp.bvh", "Boxing_Toes_assimp.bvh"):
         clip = formats.read(ASSETS / "bvh" / name)
-        errors = {m: complete_clip(clip, KeySpec(every=5), m).report["position_error"] for m in ("cubic", "slerp")}
+        errors = {m: complete_clip(clip, CompletionOptions(KeySpec(every=5), m)).report["position_error"] for m in ("cubic", "slerp")}
         assert errors["cubic"] < 0.8 * errors["slerp"], (name, errors)

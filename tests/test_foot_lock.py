@@ -5,11 +5,13 @@ import numpy as np
 import pytest
 
 from helpers import ASSETS
-from tweenkit import formats, quat
-from tweenkit.keys import KeySpec
+from tweenkit.options import CompletionOptions
+from tweenkit import formats
+from tweenkit.core import quat
+from tweenkit.core.keys import KeySpec
 from tweenkit.methods.foot_lock import legs_of, lock_feet
 from tweenkit.pipeline import complete_clip
-from tweenkit.report import mapped_joints
+from tweenkit.report.completion import mapped_joints
 
 def _swaying_stance(bandai_clips, up: int):
     """A real standing pose (Bandai-Namco, both feet on the ground) as keys at frames 0 and 20; between
@@ -52,8 +54,8 @@ def test_a_planted_foot_is_held_where_the_keys_put_it(bandai_clips, up):
 def test_foot_lock_on_a_real_walk_slides_less_and_keeps_the_keys(cli, tmp_path):
     """A Mixamo walk at 60 fps (no part of training), keys every 30: TWTR's feet slide, locked ones less."""
     clip = formats.read(ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh")
-    plain = complete_clip(clip, KeySpec(every=30), "twtr")
-    locked = complete_clip(clip, KeySpec(every=30), "twtr", foot_lock=True)
+    plain = complete_clip(clip, CompletionOptions(KeySpec(every=30), "twtr"))
+    locked = complete_clip(clip, CompletionOptions(KeySpec(every=30), "twtr", foot_lock=True))
     keys = plain.key_frames
     assert locked.report["foot_lock"]["legs"] == 2 and locked.report["foot_lock"]["frames_changed"] > 0
     assert np.array_equal(locked.clip.rotations[keys], clip.rotations[keys])

@@ -7,8 +7,9 @@ import pytest
 
 from browser import open_page, screenshot
 from helpers import ASSETS
-from tweenkit import formats, quat
-from tweenkit.server import started
+from tweenkit import formats
+from tweenkit.core import quat
+from tweenkit.web.server import started
 
 MIXAMO = ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"
 

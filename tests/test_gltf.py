@@ -10,7 +10,8 @@ import pytest
 import trimesh
 
 from helpers import ASSETS, hierarchy, raw_block, validate
-from tweenkit import formats, quat
+from tweenkit import formats
+from tweenkit.core import quat
 from tweenkit.formats import ReadOptions, WriteOptions
 from tweenkit.pipeline import complete
 

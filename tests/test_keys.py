@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from tweenkit.errors import UsageError
-from tweenkit.keys import KeySpec, context_gap_keys, every_keys, parse_keys
+from tweenkit.core.keys import KeySpec, context_gap_keys, every_keys, parse_keys
 
 
 def test_explicit_every_and_context_gap():

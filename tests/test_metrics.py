@@ -1,7 +1,7 @@
 """tweenkit's metrics against the LaFAN1 benchmark's definitions, written out here independently."""
 import numpy as np
 
-from tweenkit import metrics
+from tweenkit.core import metrics
 
 rng = np.random.default_rng(3)
 

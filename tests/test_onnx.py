@@ -5,9 +5,11 @@ import numpy as np
 import pytest
 
 from helpers import ASSETS, SHARED, need_shared
-from tweenkit import formats, quat
+from tweenkit.options import CompletionOptions
+from tweenkit import formats
+from tweenkit.core import quat
 from tweenkit.errors import CheckpointError, RetargetError
-from tweenkit.keys import KeySpec
+from tweenkit.core.keys import KeySpec
 from tweenkit.methods.twtr import TwtrMethod
 from tweenkit.model import checkpoint
 from tweenkit.model.onnx_runtime import OnnxNetwork
@@ -58,7 +60,7 @@ def _asset_clips():
         except RetargetError:
             continue
         if abs(clip.fps - 30.0) > 1e-3:
-            clip = complete_clip(clip, KeySpec(), "slerp", fps=30.0, exact_key_times=False).clip
+            clip = complete_clip(clip, CompletionOptions(KeySpec(), "slerp", fps=30.0), exact_key_times=False).clip
         if clip.num_frames >= 60:
             yield path.stem, clip
 
@@ -69,7 +71,7 @@ def test_onnx_matches_torch_on_every_shared_asset_run():
     runs = 0
     for name, clip in _asset_clips():
         for every in (5, 10, 15, 30):
-            a, b = (complete_clip(clip, KeySpec(every=every), "twtr", runtime=r).clip for r in ("onnx", "torch"))
+            a, b = (complete_clip(clip, CompletionOptions(KeySpec(every=every), "twtr", runtime=r)).clip for r in ("onnx", "torch"))
             rad, cm = _close(a.rotations, a.positions, b.rotations, b.positions)
             assert rad < RAD and cm < CM, (name, every, rad, cm)
             runs += 1

@@ -3,8 +3,8 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation, Slerp
 
-from tweenkit import quat
-from tweenkit.clip import Skeleton, forward_kinematics
+from tweenkit.core import quat
+from tweenkit.core.clip import Skeleton, forward_kinematics
 
 rng = np.random.default_rng(0)
 

@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from helpers import ASSETS, SPLIT, ZIP, need_shared, split_names
-from tweenkit import formats, metrics, quat
-from tweenkit.clip import Clip, Skeleton, forward_kinematics
+from tweenkit import formats
+from tweenkit.core import metrics, quat
+from tweenkit.core.clip import Clip, Skeleton, forward_kinematics
 from tweenkit.errors import RetargetError
 from tweenkit.formats.bvh import parse_bvh, read_bvh
 from tweenkit.retarget import find_map, load_maps, onto_skeleton, retargeter_for, skeleton_retargeter

@@ -10,7 +10,7 @@ from fastapi.testclient import TestClient
 
 from helpers import ASSETS
 from tweenkit import formats
-from tweenkit.server import REPORT_HEADER, create_app, started
+from tweenkit.web.server import REPORT_HEADER, create_app, started
 
 MIXAMO = ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"
 
@@ -130,7 +130,7 @@ def test_past_the_queue_a_request_gets_503_with_retry_after_and_the_server_goes_
     """One worker, one place in line: a third request at once is refused at once, not held."""
     import threading
 
-    import tweenkit.server as server
+    import tweenkit.web.server as server
 
     release, at_work = threading.Event(), threading.Semaphore(0)
     real = server.complete_file
@@ -169,7 +169,7 @@ def test_tweenkit_serve_binds_localhost_and_answers():
     import subprocess
     import urllib.request
 
-    from tweenkit.server import started
+    from tweenkit.web.server import started
 
     with started(stderr=subprocess.PIPE) as (url, proc):
         health = json.loads(urllib.request.urlopen(url + "/api/health", timeout=5).read())

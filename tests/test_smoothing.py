@@ -1,15 +1,16 @@
 import numpy as np
 
-from tweenkit import quat
+from tweenkit.options import CompletionOptions
+from tweenkit.core import quat
 from tweenkit.formats.bvh import read_bvh
-from tweenkit.keys import KeySpec
+from tweenkit.core.keys import KeySpec
 from tweenkit.pipeline import complete_clip
 
 
 def test_smoothing_keeps_keys_and_is_continuous(bandai_clips):
     clip = read_bvh(bandai_clips[2])
-    plain = complete_clip(clip, KeySpec(every=12), "zerovel")
-    smooth = complete_clip(clip, KeySpec(every=12), "zerovel", smooth=9)
+    plain = complete_clip(clip, CompletionOptions(KeySpec(every=12), "zerovel"))
+    smooth = complete_clip(clip, CompletionOptions(KeySpec(every=12), "zerovel", smooth=9))
     keys = plain.key_frames
     assert np.array_equal(smooth.clip.rotations[keys], clip.rotations[keys])
     assert np.array_equal(smooth.clip.positions[keys], clip.positions[keys])

@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from helpers import ASSETS, SPLIT, ZIP, need_shared, raw_block, split_names
+from tweenkit.options import CompletionOptions
 from tweenkit.errors import CheckpointError
 from tweenkit.model import checkpoint
 from tweenkit.model.network import Twtr, TwtrConfig
@@ -285,17 +286,18 @@ def test_a_new_run_starts_from_the_weights_init_names(lafan_small, tmp_path, mon
 def test_a_120_fps_clip_gives_the_same_twtr_result_as_its_30_fps_version():
     """The network runs at its 30 fps training rate whatever the file's: keys every 40 frames at 120 fps
     are the same 10-frame gaps to it as keys every 10 at 30 fps."""
-    from tweenkit import formats, quat
-    from tweenkit.keys import KeySpec
+    from tweenkit import formats
+    from tweenkit.core import quat
+    from tweenkit.core.keys import KeySpec
     from tweenkit.pipeline import complete_clip
 
     need_shared()
     clip = formats.read(ASSETS / "bvh" / "xia_neutral_01_000.bvh")
     assert abs(clip.fps - 120) < 0.01
-    at30 = complete_clip(clip, KeySpec(), "slerp", fps=30, exact_key_times=False).clip
+    at30 = complete_clip(clip, CompletionOptions(KeySpec(), "slerp", fps=30), exact_key_times=False).clip
     at120 = clip.frames(slice(0, (at30.num_frames - 1) * 4 + 1))
-    fast = complete_clip(at120, KeySpec(every=40), "twtr").clip
-    slow = complete_clip(at30, KeySpec(every=10), "twtr").clip
+    fast = complete_clip(at120, CompletionOptions(KeySpec(every=40), "twtr")).clip
+    slow = complete_clip(at30, CompletionOptions(KeySpec(every=10), "twtr")).clip
     assert np.degrees(quat.angle(fast.rotations[::4], slow.rotations)).max() < 0.5
     assert np.abs(fast.global_transforms()[1][::4] - slow.global_transforms()[1]).max() < 0.1  # cm
     # ... and between the 30 fps frames the 120 fps output is a smooth resampling, not a held pose.
@@ -306,7 +308,7 @@ def test_a_120_fps_clip_gives_the_same_twtr_result_as_its_30_fps_version():
 def test_the_report_says_when_a_method_on_lafan1_does_worse_than_slerp(bandai_clips):
     from dataclasses import dataclass
 
-    from tweenkit.keys import KeySpec
+    from tweenkit.core.keys import KeySpec
     from tweenkit.methods.baselines import ZeroVelocity
     from tweenkit.pipeline import complete_clip
     from tweenkit import read
@@ -317,12 +319,12 @@ def test_the_report_says_when_a_method_on_lafan1_does_worse_than_slerp(bandai_cl
         needs_lafan1: bool = True
 
     clip = read(bandai_clips[2])
-    done = complete_clip(clip, KeySpec(every=10), HoldOnLafan1())
+    done = complete_clip(clip, CompletionOptions(KeySpec(every=10)), method=HoldOnLafan1())
     check = done.report["heldout_check"]
     assert check["held_out_keys"] >= 3 and check["ratio"] > 1.0
     assert any("did worse than slerp" in n for n in done.report["notes"]) and done.notes
     for path in (bandai_clips[2], bandai_clips[4]):  # a raised hand (little motion), a walk
-        rep = complete_clip(read(path), KeySpec(every=10), "twtr").report
+        rep = complete_clip(read(path), CompletionOptions(KeySpec(every=10), "twtr")).report
         assert ("notes" in rep) == (rep["heldout_check"]["ratio"] > 1.0)  # said exactly when it lost
     assert rep["heldout_check"]["ratio"] < 0.5 and "notes" not in rep  # on the walk TWTR is well ahead
 
@@ -355,11 +357,11 @@ def test_twtr_beats_slerp_on_characters_it_never_saw(file, every, bound):
     well below SLERP's (0.49, 0.52 and 0.52 measured; the idle was 1.88 before the posture augmentation),
     with less foot sliding."""
     from tweenkit import formats
-    from tweenkit.keys import KeySpec
+    from tweenkit.core.keys import KeySpec
     from tweenkit.pipeline import complete_clip
 
-    clip = complete_clip(formats.read(ASSETS / "bvh" / file), KeySpec(), "slerp", fps=30, exact_key_times=False).clip
-    twtr = complete_clip(clip, KeySpec(every=every), "twtr").report
-    slerp = complete_clip(clip, KeySpec(every=every), "slerp").report
+    clip = complete_clip(formats.read(ASSETS / "bvh" / file), CompletionOptions(KeySpec(), "slerp", fps=30), exact_key_times=False).clip
+    twtr = complete_clip(clip, CompletionOptions(KeySpec(every=every), "twtr")).report
+    slerp = complete_clip(clip, CompletionOptions(KeySpec(every=every), "slerp")).report
     assert twtr["position_error"] < bound * slerp["position_error"], (twtr["position_error"], slerp["position_error"])
     assert twtr["checks"]["foot_sliding"] <= slerp["checks"]["foot_sliding"]

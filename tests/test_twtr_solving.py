@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from helpers import need_shared
-from tweenkit import quat
+from tweenkit.options import CompletionOptions
+from tweenkit.core import quat
 from tweenkit.methods.base import Keyframes
 from tweenkit.methods.twtr import TwtrMethod
 from tweenkit.model.checkpoint import DEFAULT_CHECKPOINT
@@ -150,7 +151,7 @@ def test_a_held_pose_comes_back_held(asset):
     network moved Joe by 5.4 degrees and 3.8 cm)."""
     from helpers import ASSETS
     from tweenkit import formats
-    from tweenkit.keys import KeySpec
+    from tweenkit.core.keys import KeySpec
     from tweenkit.pipeline import complete_clip
 
     need_shared()
@@ -158,7 +159,7 @@ def test_a_held_pose_comes_back_held(asset):
     frame = clip.num_frames // 2
     held = clip.replace(rotations=np.repeat(clip.rotations[frame : frame + 1], 91, 0), positions=np.repeat(clip.positions[frame : frame + 1], 91, 0),
                         meta=clip.meta.replace(bvh=None), times=None)
-    done = complete_clip(held, KeySpec(every=30), "twtr").clip
+    done = complete_clip(held, CompletionOptions(KeySpec(every=30), "twtr")).clip
     assert done.num_frames == 91
     _, want = held.global_transforms()
     _, got = done.global_transforms()

@@ -9,9 +9,11 @@ pxr = pytest.importorskip("pxr")
 from pxr import Ar, Sdf, Usd, UsdGeom, UsdSkel, UsdValidation  # noqa: E402
 
 from helpers import ASSETS, hierarchy, raw_block
-from tweenkit import formats, quat  # noqa: E402
+from tweenkit.options import CompletionOptions
+from tweenkit import formats  # noqa: E402
+from tweenkit.core import quat
 from tweenkit.formats.usd import usd_diagnostics  # noqa: E402
-from tweenkit.keys import KeySpec  # noqa: E402
+from tweenkit.core.keys import KeySpec  # noqa: E402
 from tweenkit.formats import WriteOptions  # noqa: E402
 from tweenkit.pipeline import complete  # noqa: E402
 
@@ -249,7 +251,7 @@ def test_twtr_on_a_usd_character(tmp_path):
     """TWTR retargets a USD rig (the Khronos figure map), fills, and comes back onto the stage."""
     path = ASSETS / "usd" / "CesiumMan_usdwg.usdz"
     out = tmp_path / "man.usdc"
-    rep = complete(path, out, method="twtr", keys=KeySpec(every=6)).report
+    rep = complete(path, out, CompletionOptions(KeySpec(every=6), "twtr")).report
     assert rep["method"] == "twtr" and rep["checks"]["keyframe_error_deg"] < 1e-9
     assert validation_errors(out) <= validation_errors(path)
     sa, sb = open_stage(path), open_stage(out)  # the stages must outlive their queries
@@ -311,7 +313,7 @@ def test_world_space_reading_bakes_the_placement_in_and_writing_takes_it_out(tmp
     assert np.ptp(p_own[0], axis=0).argmax() == 2 and np.ptp(p_world[0], axis=0).argmax() == 1  # lying down, then standing
     assert np.allclose(np.sort(np.ptp(p_own[0], axis=0)), np.sort(np.ptp(p_world[0], axis=0)), atol=1e-3)
     out = tmp_path / "world.usda"
-    rep = complete(src, out, keys=KeySpec(every=4), method="slerp", read_options=ReadOptions(world=True)).report
+    rep = complete(src, out, CompletionOptions(KeySpec(every=4), "slerp"), read_options=ReadOptions(world=True)).report
     assert rep["source"]["space"] == "world"
     back = formats.read(out)  # the stage keeps the skeleton-space animation
     keys = np.searchsorted(back.frame_times, own.frame_times[::4] - 1e-6)

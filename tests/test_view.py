@@ -97,7 +97,7 @@ def test_a_10000_frame_clip_plays_in_real_time(browser, tmp_path):
     import json
 
     from browser import ARTIFACTS
-    from tweenkit import viewer
+    from tweenkit.web import viewer
 
     clip = formats.read(MIXAMO)
     long = clip.frames(np.arange(10_000) % clip.num_frames)
@@ -174,9 +174,9 @@ def test_a_gltf_clip_is_shown_y_up_whatever_its_shape_suggests(monkeypatch):
     map would call the rig Z up (Fox's Run), and the report measures foot heights along Y."""
     import base64
 
-    from tweenkit.clip import forward_kinematics
-    from tweenkit.report import feet_and_up
-    from tweenkit.viewer import ViewClip, clip_data
+    from tweenkit.core.clip import forward_kinematics
+    from tweenkit.report.completion import feet_and_up
+    from tweenkit.web.viewer import ViewClip, clip_data
 
     from tweenkit import report
 

@@ -9,7 +9,7 @@ the summary JSON and JUnit XML that CI systems read.
 
     from tweenkit import batch
     jobs = batch.plan("complete", batch.find_inputs(["mocap/"]), "done/", to="glb")
-    result = batch.run("complete", jobs, options={"keys": KeySpec(every=10), "method": "slerp"})
+    result = batch.run("complete", jobs, options={"options": CompletionOptions(KeySpec(every=10), "slerp")})
     print(result.summary_line())
 """
 from __future__ import annotations
@@ -273,7 +273,7 @@ def run(task: str, jobs: list[Job], *, options: dict | None = None, gates: list[
         progress: Callable[[Record, int, int], None] | None = None, client: Any = None) -> BatchResult:
     """Process ``jobs`` with ``workers`` processes (default: the CPU count), or on the Dask cluster of
     ``client`` (a ``distributed.Client``; :mod:`tweenkit.cluster`). ``options`` are the keyword
-    arguments of the task's pipeline function (``keys=``, ``method=``, ``force=`` ...). ``progress`` is
+    arguments of the task's pipeline function (``options=`` a CompletionOptions, ``force=`` ...). ``progress`` is
     called after each file with its record, the files done and the total. Ctrl-C stops the workers,
     removes what they had half written and raises KeyboardInterrupt."""
     options = dict(options or {})
@@ -370,7 +370,7 @@ def _pool(task: str, jobs: list[Job], options: dict, gates: list[Gate], workers:
                     finish(job.index, record)
                     feed(wid)
     except BaseException:
-        for proc, _, job in slots.values():
+        for proc, _, _ in slots.values():
             proc.terminate()
         for proc, _, job in slots.values():
             proc.join(5)
@@ -420,3 +420,75 @@ def _remove_partial(output: Path) -> None:
         leftover.unlink(missing_ok=True)
 
 
+# --- the command line's batch runs ----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BatchSettings:
+    """How many files are run: output format, local processes or a Dask scheduler, the summary and
+    JUnit files, a shard, and whether up-to-date outputs are skipped."""
+
+    to: str | None = None
+    jobs: int | None = None
+    scheduler: str | None = None
+    summary: Path | None = None
+    junit: Path | None = None
+    shard: str | None = None
+    skip_existing: bool = False
+
+    def given(self) -> bool:
+        return any(v not in (None, False) for v in asdict(self).values())
+
+
+def is_single(inputs: list[Path], output: Path | None, settings: BatchSettings) -> bool:
+    """One input file to one output file, with no batch setting: the plain path (no pool, the full report)."""
+    plain = len(inputs) == 1 and not inputs[0].is_dir() and not is_pattern(inputs[0])
+    return plain and (output is None or not output.is_dir()) and not settings.given()
+
+
+def _jobs_for(task: str, inputs: list[Path], output: Path | None, shard_spec: str | None, to: str | None) -> tuple[list[Job], Path | None]:
+    """The jobs of a command's inputs, and the output folder (a single file named by -o is that file)."""
+    found = shard(find_inputs(inputs), shard_spec)
+    if task == "check":
+        return plan(task, found, None), None
+    if len(found) == 1 and output is not None and not output.is_dir() and not str(output).endswith(os.sep) and not inputs[0].is_dir():
+        return [Job(0, found[0][0], output, str(found[0][1]))], output.parent
+    return plan(task, found, output, to), output
+
+
+def run_files(task: str, inputs: list[Path], output: Path | None, settings: BatchSettings, options: dict,
+              gates: list[str] = (), json_out: bool = False) -> None:
+    """A command over many files: progress on stderr, a summary line, --summary/--junit; raises
+    ``typer.Exit(1)`` when any file failed."""
+    import typer
+
+    from tweenkit.console import error, on_terminal, progress, say
+
+    if task == "check" and (settings.to or settings.skip_existing):
+        raise UsageError("check writes nothing: --to and --skip-existing do not apply")
+    if settings.scheduler and settings.jobs:
+        raise UsageError("--jobs is for worker processes on this machine; with --scheduler the cluster's workers do the files")
+    parsed_gates = [Gate.parse(g) for g in gates]
+    jobs, out_dir = _jobs_for(task, inputs, output, settings.shard, settings.to)
+    tty = on_terminal()
+    with progress() as update:
+        def shown(record: Record, done: int, total: int) -> None:
+            if record.status == "failed":
+                error(record.error)
+            elif not tty:
+                say(f"{'ok' if record.status == 'completed' else record.status}: {record.input}" + (f" -> {record.output}" if record.output else ""))
+            if tty:
+                update("files", done, total)
+
+        with cluster.connected(settings.scheduler) as client:
+            result = run(task, jobs, options=options, gates=parsed_gates, workers=settings.jobs, skip_existing=settings.skip_existing,
+                         out_dir=out_dir, progress=shown, client=client)
+    if settings.summary:
+        result.write_summary(settings.summary)
+    if settings.junit:
+        result.write_junit(settings.junit)
+    if json_out:
+        print(json.dumps(result.to_json(), indent=2))
+    say(result.summary_line())
+    if result.failed:
+        raise typer.Exit(1)

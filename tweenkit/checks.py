@@ -13,8 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from tweenkit import formats, quat
-from tweenkit.clip import Clip
+from tweenkit import formats
+
+from tweenkit.core import quat
+from tweenkit.core.clip import Clip
 from tweenkit.formats import ReadOptions
 
 DENSE_STEP_S = 0.1
@@ -65,7 +67,7 @@ def check_file(path: str | Path, read_options: ReadOptions | None = None) -> dic
         found, noted = clip_problems(clip)
         name = clip.meta.name
         clips.append({"name": name, "frames": clip.num_frames, "joints": clip.skeleton.num_joints, "problems": found, "notes": noted})
-        label = (lambda p: f"{name}: {p}") if name and len(doc.clips) > 1 else (lambda p: p)
-        problems += map(label, found)
-        notes += map(label, noted)
+        prefix = f"{name}: " if name and len(doc.clips) > 1 else ""
+        problems += [prefix + p for p in found]
+        notes += [prefix + n for n in noted]
     return {"input": str(path), "clips": clips, "problems": problems, "notes": notes}

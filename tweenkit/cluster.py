@@ -99,6 +99,16 @@ def connect(spec: str) -> Iterator[Any]:
             cluster.close()
 
 
+@contextmanager
+def connected(spec: str | None) -> Iterator[Any]:
+    """:func:`connect` for ``--scheduler spec``; None (no client) without one."""
+    if not spec:
+        yield None
+        return
+    with connect(spec) as client:
+        yield client
+
+
 def _exists(path: str) -> bool:
     return Path(path).exists()
 

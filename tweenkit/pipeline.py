@@ -14,24 +14,26 @@ from typing import Any
 
 import numpy as np
 
-from tweenkit import cancel, formats, metrics, quat
+from tweenkit import cancel, formats
+
+from tweenkit.core import metrics, quat
 from tweenkit.atomic import together, write_json, write_text
-from tweenkit.clip import Clip, forward_kinematics
+from tweenkit.core.clip import Clip, forward_kinematics
 from tweenkit.errors import FormatError, RetargetError, UsageError, about
 from tweenkit.formats import ReadOptions, WriteOptions
-from tweenkit.keys import KeySpec
-from tweenkit.meta import BvhLayout
-from tweenkit.methods import Keyframes, Method, check_method, get_method, preload
+from tweenkit.core.keys import KeySpec
+from tweenkit.core.meta import BvhLayout
+from tweenkit.methods import AUTO, Keyframes, Method, get_method, preload
+from tweenkit.options import CompletionOptions
 from tweenkit.methods.baselines import Slerp
 from tweenkit.methods.foot_lock import legs_of, lock_feet
-from tweenkit.report import completion_report, feet_and_up, mapped_joints, up_axis
-from tweenkit.report_html import Sheet, report_page
+from tweenkit.report.completion import completion_report, feet_and_up, mapped_joints, up_axis
+from tweenkit.report.html import Sheet, report_page
 from tweenkit.retarget import RetargetMap, Retargeter, find_map, retargeter_for
-from tweenkit.timeline import BetweenKeys, key_output_frames
+from tweenkit.core.timeline import BetweenKeys, key_output_frames
 
 
 KEY_SNAP_S = 1e-4  # seconds: closer than this to a key, a new frame would be a duplicate of it
-DEFAULT_METHOD = "slerp"  # what `complete` uses unless told (twtr once it beats SLERP on other people's characters)
 CHECK_KEYS = 16  # held-out keys the self-check of a method on LaFAN1 fills at most
 MAX_OUTPUT_FRAMES = 2_000_000  # about 18 hours at 30 fps: more is a broken time, not an animation
 
@@ -194,55 +196,40 @@ def _auto(clip: Clip, key_idx: np.ndarray, checkpoint: str | Path | None, runtim
 
 def complete_clip(
     clip: Clip,
-    keys: KeySpec | np.ndarray,
-    method: str | Method | None = None,
+    options: CompletionOptions,
     *,
-    map_choice: str | Path | None = None,
-    fps: float | None = None,
-    smooth: int = 0,
-    foot_lock: bool = False,
+    method: Method | None = None,
+    key_frames: np.ndarray | None = None,
     stats: metrics.PositionStats | None = None,
-    checkpoint: str | Path | None = None,
-    runtime: str = "onnx",
     exact_key_times: bool = True,
 ) -> Completion:
-    """Complete ``clip`` from its key frames. ``keys`` is a KeySpec or an index array.
+    """Complete ``clip`` as ``options`` say (:class:`tweenkit.options.CompletionOptions`).
 
     A clip whose every frame is a key (``clip.meta.keyed``: USD samples, glTF keys) needs no
-    key option; its output is sampled at ``fps``, by default the file's own rate.
-    ``method`` None is DEFAULT_METHOD; "auto" is whichever of TWTR (where a retarget map fits), cubic
-    and SLERP fills the clip's held-out keys best (:func:`_auto`, said in ``notes``).
-    ``checkpoint`` and ``runtime`` pick TWTR's model and what runs it (ONNX Runtime or torch).
-    ``map_choice`` names the retarget map for methods on LaFAN1 (default: detected). ``smooth`` is a
-    moving-average window over the generated frames; ``foot_lock`` holds planted feet in place
-    (:mod:`tweenkit.methods.foot_lock`; the legs are the retarget map's). A method on
-    LaFAN1 is checked against SLERP on held-out keys (:func:`heldout_check`); a loss is in ``notes``."""
+    key option; its output is sampled at ``options.fps``, by default the file's own rate.
+    Method "auto" is whichever of TWTR (where a retarget map fits), cubic and SLERP fills the
+    clip's held-out keys best (:func:`_auto`, said in ``notes``). A method on LaFAN1 is checked
+    against SLERP on held-out keys (:func:`heldout_check`); a loss is in ``notes``. ``method`` (a
+    :class:`Method` object) and ``key_frames`` (frame indices) stand in for the options' own;
+    ``stats`` are position statistics for L2P (read from ``options.stats`` when not given)."""
     start = time.perf_counter()
-    if isinstance(method, str) or method is None:
-        check_method(method)  # before the keys: the method is the first thing a user chooses
-    keyed = clip.meta.keyed
-    if isinstance(keys, KeySpec):
-        if keys.is_empty() and fps is None and not keyed:
-            raise UsageError("say which frames are keys: --keys, --every or --context/--gap (or --fps to resample a key-only file)")
-        key_idx = keys.resolve(clip.num_frames)
-        if keys.is_empty() and keyed and fps is None:
-            fps = _own_rate(clip)
-    else:
-        key_idx = np.asarray(keys, dtype=np.int64)
+    key_idx, fps = _key_frames(clip, options, key_frames)
+    stats = stats or (load_stats(options.stats) if options.stats else None)
     notes: list[str] = []
     check = rt = None
-    if method == "auto":
-        m, check, rt = _auto(clip, key_idx, checkpoint, runtime, map_choice, notes)
+    auto = method is None and options.method == AUTO
+    if auto:
+        m, check, rt = _auto(clip, key_idx, options.checkpoint, options.runtime, options.map_choice, notes)
     else:
-        m = DEFAULT_METHOD if method is None else method
-        m = get_method(m, checkpoint, runtime) if isinstance(m, str) else m
+        m = method or get_method(options.method, options.checkpoint, options.runtime)
+    map_choice, smooth, foot_lock = options.map_choice, options.smooth, options.foot_lock
     times, out_fps = _output_times(clip, key_idx, fps, exact_key_times)
     cancel.check()
     if m.needs_lafan1:
         rt = rt or retargeter_for(clip, map_choice, frames=key_idx)
         rot, pos, out_keys = retargeted_fill(clip, key_idx, m, times, rt)
         cancel.check()
-        if method != "auto":
+        if not auto:
             check = heldout_check(clip, key_idx, [m], rt)
             if check and check["ratio"] > 1.0:
                 e = check["position_error"]
@@ -267,8 +254,8 @@ def complete_clip(
     dense = fps is None and len(key_idx) < clip.num_frames
     result = Completion(out, out_keys, generated, clip if dense else None, m.name, time.perf_counter() - start, notes=notes)
     result.report = report(result, stats)
-    if method == "auto":
-        result.report["method_requested"] = "auto"
+    if auto:
+        result.report["method_requested"] = AUTO
     if locked:
         result.report["foot_lock"] = {"legs": locked[1], "frames_changed": locked[2]}
     if rt is not None:
@@ -278,6 +265,21 @@ def complete_clip(
     if notes:
         result.report["notes"] = notes
     return result
+
+
+def _key_frames(clip: Clip, options: CompletionOptions, key_frames: np.ndarray | None) -> tuple[np.ndarray, float | None]:
+    """The key frame indices and the output rate: a key-only file completed without ``--fps`` keeps
+    its own rate (:func:`_own_rate`)."""
+    fps, keys = options.fps, options.keys
+    if key_frames is not None:
+        return np.asarray(key_frames, dtype=np.int64), fps
+    keyed = clip.meta.keyed
+    if keys.is_empty() and fps is None and not keyed:
+        raise UsageError("say which frames are keys: --keys, --every or --context/--gap (or --fps to resample a key-only file)")
+    key_idx = keys.resolve(clip.num_frames)
+    if keys.is_empty() and keyed and fps is None:
+        fps = _own_rate(clip)
+    return key_idx, fps
 
 
 def _lock_feet(clip: Clip, key_frames: np.ndarray, rmap: RetargetMap | None, notes: list[str]) -> tuple[Clip, int, int] | None:
@@ -345,34 +347,27 @@ def _check_paths(input: Path, output: Path, force: bool) -> None:
 def complete(
     input: str | Path,
     output: str | Path,
+    options: CompletionOptions | None = None,
     *,
-    keys: KeySpec | None = None,
-    method: str | None = None,
-    map_choice: str | Path | None = None,
-    fps: float | None = None,
-    smooth: int = 0,
-    foot_lock: bool = False,
     report_path: str | Path | None = None,
     report_html_path: str | Path | None = None,
-    stats_path: str | Path | None = None,
-    checkpoint: str | Path | None = None,
-    runtime: str = "onnx",
     force: bool = False,
     read_options: ReadOptions | None = None,
     write_options: WriteOptions | None = None,
 ) -> FileResult:
-    """Read ``input``, complete each clip in it, write ``output`` (format from its extension), the JSON
-    report and, with ``report_html_path``, a page of pictures of it (:mod:`tweenkit.report_html`)."""
+    """Read ``input``, complete each clip in it as ``options`` say (default: every frame of a key-only
+    file, SLERP), write ``output`` (format from its extension), the JSON report and, with
+    ``report_html_path``, a page of pictures of it (:mod:`tweenkit.report.html`)."""
     input, output = Path(input), Path(output)
+    options = options or CompletionOptions()
     _check_paths(input, output, force)
-    preload(method, checkpoint, runtime)
-    stats = load_stats(stats_path) if stats_path else None
+    preload(options.method, options.checkpoint, options.runtime)
+    stats = load_stats(options.stats) if options.stats else None
     doc = formats.load(input, read_options)
     exact = formats.extension(output) != "bvh"  # BVH frames are evenly spaced; other formats keep off-grid keys
-    spec = keys or KeySpec()
+    spec = options.keys
     with about(input):
-        done = [complete_clip(c, spec, method, map_choice=map_choice, fps=fps, smooth=smooth, foot_lock=foot_lock, stats=stats,
-                              checkpoint=checkpoint, runtime=runtime, exact_key_times=exact) for c in doc.clips]
+        done = [complete_clip(c, options, stats=stats, exact_key_times=exact) for c in doc.clips]
     head = {"input": str(input), "output": str(output), "key_spec": spec.describe(), "source": doc.info}
     if len(done) == 1:
         report = {**head, **done[0].report}

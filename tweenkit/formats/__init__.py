@@ -15,7 +15,7 @@ from typing import Any, Callable
 import numpy as np
 
 from tweenkit.atomic import atomic_path, together
-from tweenkit.clip import Clip
+from tweenkit.core.clip import Clip
 from tweenkit.errors import FormatError, TweenkitError, UsageError, about
 from tweenkit.formats import bvh, gltf, usd
 from tweenkit.formats.document import Document

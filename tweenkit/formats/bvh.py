@@ -5,7 +5,7 @@ per joint, any Euler order per joint as its CHANNELS line lists it. The MOTION b
 parsed and written whole with numpy, not value by value.
 
 A channel ``Xposition`` replaces the joint's OFFSET x while animated (the LaFAN1
-convention). A read clip keeps in ``clip.meta.bvh`` (a :class:`~tweenkit.meta.BvhLayout`) the
+convention). A read clip keeps in ``clip.meta.bvh`` (a :class:`~tweenkit.core.meta.BvhLayout`) the
 channel layout, the frame time string and the Euler angles as read, so that writing it back
 reproduces every value.
 """
@@ -20,12 +20,12 @@ from typing import Iterator
 
 import numpy as np
 
-from tweenkit import quat
-from tweenkit.clip import Clip, Skeleton
+from tweenkit.core import quat
+from tweenkit.core.clip import Clip, Skeleton
 from tweenkit.errors import FormatError
 from tweenkit.formats.document import Document
-from tweenkit.meta import BvhLayout, ClipMeta
-from tweenkit.timeline import blocks
+from tweenkit.core.meta import BvhLayout, ClipMeta
+from tweenkit.core.timeline import blocks
 
 POSITION_CHANNELS = {"xposition": 0, "yposition": 1, "zposition": 2}
 ROTATION_CHANNELS = {"xrotation": "X", "yrotation": "Y", "zrotation": "Z"}

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tweenkit.clip import Clip
+from tweenkit.core.clip import Clip
 from tweenkit.errors import FormatError
 
 

@@ -33,14 +33,14 @@ from typing import Any
 
 import numpy as np
 
-from tweenkit import quat
-from tweenkit.clip import Clip
+from tweenkit.core import quat
+from tweenkit.core.clip import Clip
 from tweenkit.errors import FormatError, UsageError
 from tweenkit.atomic import atomic_path
 from tweenkit.formats.document import Document
 from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, trs_from_clip
-from tweenkit.meta import BvhLayout, ClipMeta, KeyMask
-from tweenkit.timeline import segments
+from tweenkit.core.meta import BvhLayout, ClipMeta, KeyMask
+from tweenkit.core.timeline import segments
 
 READ_OPTIONS = {"animation", "first", "skin"}
 WRITE_OPTIONS = {"keep_original"}

@@ -11,10 +11,10 @@ from typing import Callable
 
 import numpy as np
 
-from tweenkit import quat
-from tweenkit.clip import Clip, Skeleton
+from tweenkit.core import quat
+from tweenkit.core.clip import Clip, Skeleton
 from tweenkit.errors import FormatError
-from tweenkit.timeline import segments
+from tweenkit.core.timeline import segments
 
 
 def parent_scale(scales: np.ndarray, parents: np.ndarray) -> np.ndarray:

@@ -29,12 +29,12 @@ from typing import Iterator
 
 import numpy as np
 
-from tweenkit import quat
-from tweenkit.clip import Clip
+from tweenkit.core import quat
+from tweenkit.core.clip import Clip
 from tweenkit.errors import FormatError, UsageError
 from tweenkit.formats.document import Document
 from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, trs_from_clip
-from tweenkit.meta import BvhLayout, ClipMeta
+from tweenkit.core.meta import BvhLayout, ClipMeta
 
 READ_OPTIONS = {"skeleton", "world"}
 WRITE_OPTIONS = {"new_animation", "as_layer"}

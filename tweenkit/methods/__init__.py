@@ -10,13 +10,17 @@ from tweenkit.methods.base import Keyframes, Method
 from tweenkit.methods.baselines import Cubic, Lerp, Slerp, ZeroVelocity
 
 BASELINES = {"zerovel": ZeroVelocity, "lerp": Lerp, "slerp": Slerp, "cubic": Cubic}
-METHOD_NAMES = ("zerovel", "lerp", "slerp", "cubic", "twtr")  # and "auto" in complete: TWTR, cubic or SLERP, whichever the clip's keys favour
+# Every method ``complete`` takes. "auto" is whichever of TWTR (where a retarget map fits), cubic and
+# SLERP fills the clip's own held-out keys best: the pipeline chooses it per clip (tweenkit.pipeline).
+METHOD_NAMES = ("zerovel", "lerp", "slerp", "cubic", "twtr", "auto")
+AUTO = "auto"
+DEFAULT_METHOD = "slerp"  # what `complete` uses unless told (twtr once it beats SLERP on other people's characters)
 
 
 def check_method(name: str | None) -> None:
     """A usage error naming the choices unless ``name`` is a method ``complete`` takes (None: the default)."""
-    if name is not None and name not in BASELINES and name not in ("twtr", "auto"):
-        raise UsageError(f"unknown method {name!r} (choose from {', '.join((*METHOD_NAMES, 'auto'))})")
+    if name is not None and name not in METHOD_NAMES:
+        raise UsageError(f"unknown method {name!r} (choose from {', '.join(METHOD_NAMES)})")
 
 
 def get_method(name: str, checkpoint: str | Path | None = None, runtime: str = "onnx") -> Method:
@@ -50,7 +54,7 @@ def preload(name: str | None, checkpoint: str | Path | None = None, runtime: str
     """Start loading TWTR in the background when ``name`` may need it, so that its import and session
     creation overlap reading and retargeting the clip (about 40 ms of a one-file ``complete``).
     A failure is left for the call that needs the model to raise."""
-    if name not in ("twtr", "auto"):
+    if name not in ("twtr", AUTO):
         return
 
     def load() -> None:
@@ -62,4 +66,4 @@ def preload(name: str | None, checkpoint: str | Path | None = None, runtime: str
     threading.Thread(target=load, name="tweenkit-preload", daemon=True).start()
 
 
-__all__ = ["Keyframes", "Method", "check_method", "get_method", "preload", "METHOD_NAMES", "BASELINES"]
+__all__ = ["Keyframes", "Method", "check_method", "get_method", "preload", "METHOD_NAMES", "AUTO", "DEFAULT_METHOD", "BASELINES"]

@@ -7,7 +7,7 @@ from typing import Protocol
 
 import numpy as np
 
-from tweenkit.clip import Skeleton
+from tweenkit.core.clip import Skeleton
 
 
 @dataclass

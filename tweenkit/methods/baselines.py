@@ -5,9 +5,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tweenkit import hermite, quat
+from tweenkit.core import hermite, quat
 from tweenkit.methods.base import Keyframes, on_own_keys
-from tweenkit.timeline import blocks, segments
+from tweenkit.core.timeline import blocks, segments
 
 
 def _lerp_positions(keys: Keyframes, i: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -76,7 +76,7 @@ class Slerp(_Blending):
 @dataclass
 class Cubic:
     """Rotations and translations on cubic Hermite curves through the keys (Bessel tangents,
-    :mod:`tweenkit.hermite`): SLERP's path bent to carry each key's velocity through it."""
+    :mod:`tweenkit.core.hermite`): SLERP's path bent to carry each key's velocity through it."""
 
     name: str = "cubic"
     needs_lafan1: bool = False

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tweenkit import quat
-from tweenkit.clip import Clip, forward_kinematics_blocks
-from tweenkit.metrics import runs
+from tweenkit.core import quat
+from tweenkit.core.clip import Clip, forward_kinematics_blocks
+from tweenkit.core.metrics import runs
 
 PLANT_HEIGHT = 0.06  # leg lengths above the joint's lowest point
 PLANT_SPEED = 1.0  # leg lengths per second, horizontal

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from tweenkit import quat
-from tweenkit.clip import Clip
+from tweenkit.core import quat
+from tweenkit.core.clip import Clip
 from tweenkit.errors import UsageError
-from tweenkit.timeline import segments
+from tweenkit.core.timeline import segments
 
 
 def moving_average(x: np.ndarray, window: int) -> np.ndarray:

@@ -20,14 +20,16 @@ from pathlib import Path
 
 import numpy as np
 
-from tweenkit import cancel, quat
+from tweenkit import cancel
+
+from tweenkit.core import quat
 from tweenkit.methods.base import Keyframes, Method
 from tweenkit.methods.baselines import Cubic, Slerp
 from tweenkit.model import correction
 from tweenkit.model.checkpoint import load_network
 from tweenkit.model.config import Network
 from tweenkit.model.features import make_window, uncanonicalize
-from tweenkit.timeline import blocks, key_output_frames, segments
+from tweenkit.core.timeline import blocks, key_output_frames, segments
 
 CONTEXT = 10
 MAX_WINDOW = 100

@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tweenkit import quat
-from tweenkit.clip import Skeleton, forward_kinematics, inverse_kinematics
+from tweenkit.core import quat
+from tweenkit.core.clip import Skeleton, forward_kinematics, inverse_kinematics
 
 _REFLECT = np.array([1.0, 1.0, -1.0, -1.0])  # M R M for the reflection x -> -x, as a quaternion (w, x, -y, -z)
 

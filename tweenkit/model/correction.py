@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tweenkit import quat
+from tweenkit.core import quat
 from tweenkit.model.features import next_known, previous_known
 
 LAYOUTS = ("context", "sparse")

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tweenkit.clip import Skeleton
+from tweenkit.core.clip import Skeleton
 from tweenkit.model import augment
 from tweenkit.model.features import Window, make_window
 

@@ -11,7 +11,7 @@ and ``valid (B, T)`` frames that belong to the window (the rest is padding, "ign
   two a file or a retargeting happened to give.
 * Input masking: every unknown frame is filled from the keys around it: by SLERP (default) or
   LERP for rotations and linearly for the root, or on cubic curves through the four keys
-  around its gap (:mod:`tweenkit.hermite`), the same curves as the ``cubic`` baseline's.
+  around its gap (:mod:`tweenkit.core.hermite`), the same curves as the ``cubic`` baseline's.
 * Time to arrival: frames until the window's last key. Frame kinds: 0 key, 1 unknown, 2 ignored.
 """
 from __future__ import annotations
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tweenkit import hermite, quat
+from tweenkit.core import hermite, quat
 
 KEY, UNKNOWN, IGNORED = 0, 1, 2
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import torch
 
-from tweenkit.clip import forward_kinematics
+from tweenkit.core.clip import forward_kinematics
 
 ALPHA_R, ALPHA_FK, ALPHA_V = 100.0, 1.0, 1.0
 RELATIVE_FLOOR = 0.1

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tweenkit.clip import Clip, Skeleton
+from tweenkit.core.clip import Clip, Skeleton
 from tweenkit.retarget.maps import RetargetMap, auto_map, find_map, load_maps, map_files
 from tweenkit.retarget.solve import Retargeter
 

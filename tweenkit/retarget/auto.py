@@ -26,7 +26,7 @@ import re
 
 import numpy as np
 
-from tweenkit.clip import Skeleton
+from tweenkit.core.clip import Skeleton
 from tweenkit.errors import RetargetError
 
 LONG_BRANCH = 0.18  # of the character's size: a leg, an arm, the spine

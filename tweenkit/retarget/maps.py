@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tweenkit.clip import Clip, Skeleton
+from tweenkit.core.clip import Clip, Skeleton
 from tweenkit.errors import RetargetError
 
 LAFAN1_JOINTS = Skeleton.lafan1().names

@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from tweenkit import quat
-from tweenkit.clip import Clip, Skeleton, forward_kinematics, inverse_kinematics, joint_generations
-from tweenkit.meta import ClipMeta
-from tweenkit.timeline import blocks
+from tweenkit.core import quat
+from tweenkit.core.clip import Clip, Skeleton, forward_kinematics, inverse_kinematics, joint_generations
+from tweenkit.core.meta import ClipMeta
+from tweenkit.core.timeline import blocks
 from tweenkit.retarget.maps import RetargetMap
 from tweenkit.retarget.twist import calibrate
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tweenkit import quat
+from tweenkit.core import quat
 
 HINGES = {  # upper joint -> (hinge child, canonical bend axis in T-pose coordinates)
     "LeftUpLeg": ("LeftLeg", np.array([1.0, 0.0, 0.0])),

@@ -11,8 +11,8 @@ from typing import Callable
 
 import numpy as np
 
-from tweenkit import metrics
-from tweenkit.clip import forward_kinematics
+from tweenkit.core import metrics
+from tweenkit.core.clip import forward_kinematics
 from tweenkit.errors import UsageError
 from tweenkit.methods import get_method
 from tweenkit.methods.base import Keyframes

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from tweenkit.atomic import write_json
-from tweenkit.clip import forward_kinematics
+from tweenkit.core.clip import forward_kinematics
 from tweenkit.errors import UsageError
 from tweenkit.model import checkpoint, correction
 from tweenkit.model.augment import Augment

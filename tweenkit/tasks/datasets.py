@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from tweenkit import formats
-from tweenkit.clip import Clip
+from tweenkit.core.clip import Clip
 from tweenkit.errors import FormatError, UsageError
 from tweenkit.formats.bvh import parse_bvh
 

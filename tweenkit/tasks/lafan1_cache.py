@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 
 from tweenkit.atomic import atomic_path
-from tweenkit.clip import Skeleton
+from tweenkit.core.clip import Skeleton
 from tweenkit.model.data import LafanSet
 from tweenkit import retarget
 from tweenkit.retarget import map_files, retargeter_for

@@ -6,9 +6,9 @@ from pathlib import Path
 from typing import Callable
 
 from tweenkit import formats
-from tweenkit.clip import Clip
+from tweenkit.core.clip import Clip
 from tweenkit.errors import TweenkitError, UsageError
-from tweenkit.meta import BvhLayout
+from tweenkit.core.meta import BvhLayout
 from tweenkit.retarget import retargeter_for
 from tweenkit.tasks.datasets import open_dataset
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tweenkit import quat
-from tweenkit.clip import forward_kinematics, inverse_kinematics
+from tweenkit.core import quat
+from tweenkit.core.clip import forward_kinematics, inverse_kinematics
 from tweenkit.model.data import LafanSet
 
 N_PAST, N_FUTURE = 10, 10

@@ -21,13 +21,14 @@ from typing import Any, Sequence
 import numpy as np
 
 from tweenkit import formats
-from tweenkit.clip import Clip, forward_kinematics_blocks
+from tweenkit.core.clip import Clip, forward_kinematics_blocks
 from tweenkit.errors import UsageError
 from tweenkit.formats.document import Document
-from tweenkit.keys import KeySpec
+from tweenkit.core.keys import KeySpec
 from tweenkit.methods.baselines import ZeroVelocity
+from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import complete_clip
-from tweenkit.report import feet_and_up
+from tweenkit.report.completion import feet_and_up
 
 COLORS = ["#4a5563", "#b0b6bf", "#2f7bd9", "#e0752d", "#2ca25f", "#9b59b6", "#c0392b", "#16a2b8"]
 CM_PER_M = 100.0
@@ -70,13 +71,14 @@ def variants(doc: Document, keys: KeySpec, methods: Sequence[str], smooth: int =
     figure 2, of the document's first clip (each with the document's skinned mesh, if it has one)."""
     clip, look = doc.clips[0], {"mesh": mesh_of(doc)}
     key_idx = keys.resolve(clip.num_frames)
-    held = complete_clip(clip, key_idx, ZeroVelocity())
+    held = complete_clip(clip, CompletionOptions(), method=ZeroVelocity(), key_frames=key_idx)
     out = [ViewClip("ground truth", clip, held.key_frames, **look), ViewClip("keys", held.clip, held.key_frames, **look)]
     for name in methods:
-        done = complete_clip(clip, key_idx, name, checkpoint=checkpoint, runtime=runtime)
+        done = complete_clip(clip, CompletionOptions(method=name, checkpoint=checkpoint, runtime=runtime), key_frames=key_idx)
         out.append(ViewClip(name, done.clip, done.key_frames, **look))
     if smooth and methods:
-        done = complete_clip(clip, key_idx, methods[-1], smooth=smooth, checkpoint=checkpoint, runtime=runtime)
+        options = CompletionOptions(method=methods[-1], smooth=smooth, checkpoint=checkpoint, runtime=runtime)
+        done = complete_clip(clip, options, key_frames=key_idx)
         out.append(ViewClip(f"{methods[-1]} smoothed ({smooth})", done.clip, done.key_frames, **look))
     return with_errors(out, clip)
 

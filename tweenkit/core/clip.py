@@ -1,7 +1,7 @@
 """Skeleton and Clip, the in-memory model every format reads into, and forward kinematics.
 
 Units are whatever the source file uses until a retarget map converts them; LaFAN1
-clips are Y-up centimetres. Quaternions follow :mod:`tweenkit.quat` (w first).
+clips are Y-up centimetres. Quaternions follow :mod:`tweenkit.core.quat` (w first).
 """
 from __future__ import annotations
 
@@ -14,12 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from tweenkit import quat
+from tweenkit.core import quat
 from tweenkit.errors import FormatError
-from tweenkit.meta import ClipMeta
-from tweenkit.timeline import blocks
+from tweenkit.core.meta import ClipMeta
+from tweenkit.core.timeline import blocks
 
-LAFAN1_JSON = Path(__file__).parent / "data" / "lafan1_skeleton.json"
+LAFAN1_JSON = Path(__file__).parent.parent / "data" / "lafan1_skeleton.json"
 
 
 @dataclass
@@ -78,7 +78,7 @@ class Clip:
         translation holds its rest offset. ``positions[:, 0]`` is the root trajectory.
     fps : frames per second (nominal, when ``times`` is given).
     translated : (J,) bool, which joints carry animated translation (BVH position channels).
-    meta : what the clip carries besides its poses (:class:`tweenkit.meta.ClipMeta`): its name,
+    meta : what the clip carries besides its poses (:class:`tweenkit.core.meta.ClipMeta`): its name,
         whether every frame is a key, the BVH layout a writer reproduces, ...
     times : (T,) float64 seconds of each frame, for formats whose samples need not be evenly
         spaced (USD, glTF); None means ``arange(T) / fps``.

@@ -10,11 +10,11 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from tweenkit import metrics, quat
-from tweenkit.clip import Clip, forward_kinematics
+from tweenkit.core import metrics, quat
+from tweenkit.core.clip import Clip, forward_kinematics
 from tweenkit.errors import RetargetError
 from tweenkit.retarget.maps import RetargetMap, find_map
-from tweenkit.timeline import blocks
+from tweenkit.core.timeline import blocks
 
 
 def completion_report(out: Clip, key_frames: np.ndarray, generated: np.ndarray, ground_truth: Clip | None,

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tweenkit import quat
+from tweenkit.core import quat
 
 
 def _tangents(xs: tuple, ts: tuple, has_pp: np.ndarray, has_nn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

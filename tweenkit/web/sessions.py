@@ -17,17 +17,20 @@ from typing import Any
 
 import numpy as np
 
-from tweenkit import formats, quat
-from tweenkit.clip import Clip
+from tweenkit import formats
+
+from tweenkit.core import quat
+from tweenkit.core.clip import Clip
 from tweenkit.errors import UsageError
 from tweenkit.formats.document import Document
-from tweenkit.keys import KeySpec
+from tweenkit.core.keys import KeySpec
+from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import Completion, complete_clip
-from tweenkit.report import feet_and_up
-from tweenkit.viewer import ViewClip, clip_data, encode_floats, with_errors
+from tweenkit.report.completion import feet_and_up
+from tweenkit.web.viewer import ViewClip, clip_data, encode_floats, with_errors
 
 DEFAULT_EVERY = 10
-EXAMPLE = Path(__file__).resolve().parent / "data" / "examples" / "walk_turn_left_keys.bvh"  # 17 key poses at 3 fps
+EXAMPLE = Path(__file__).resolve().parent.parent / "data" / "examples" / "walk_turn_left_keys.bvh"  # 17 key poses at 3 fps
 MAX_SESSIONS = 16  # the oldest goes when a new one would pass this
 
 
@@ -57,10 +60,9 @@ class Session:
             "z_up": feet_and_up(c)[1] == 2, "keys": [int(k) for k in self.keys],
         }
 
-    def generate(self, keys: list[int], method: str | None, smooth: int = 0,
-                 poses: dict[int, list[list[float]]] | None = None, foot_lock: bool = False) -> dict[str, Any]:
-        """Complete the clip from ``keys``, with ``poses`` (frame -> J local rotations, w first) replacing
-        the rotations of those key frames (``smooth``, ``foot_lock``: :func:`complete_clip`'s); the
+    def generate(self, keys: list[int], options: CompletionOptions, poses: dict[int, list[list[float]]] | None = None) -> dict[str, Any]:
+        """Complete the clip from ``keys`` as ``options`` say (their own keys aside), with ``poses``
+        (frame -> J local rotations, w first) replacing the rotations of those key frames; the
         result is kept and described for the page."""
         c = self.clip
         frames = np.unique(np.asarray(keys, dtype=np.int64))
@@ -76,7 +78,7 @@ class Session:
                 raise UsageError(f"the pose at frame {frame} is not {c.skeleton.num_joints} rotations")
             rotations[frame] = quat.normalize(q)
         edited = c.replace(rotations=rotations)
-        done = complete_clip(edited, frames, method, smooth=smooth, foot_lock=foot_lock)
+        done = complete_clip(edited, options, key_frames=frames)
         with self.lock:
             self.results.append(done)
             index = len(self.results) - 1
@@ -120,7 +122,7 @@ class Sessions:
         """A session on the bundled example: its key poses (3 fps) played at 30 fps on the cubic curves
         through them, the keys where they were, so that the page has a clip to edit at once."""
         keys_only = formats.read(EXAMPLE)
-        done = complete_clip(keys_only, np.arange(keys_only.num_frames), "cubic", fps=30.0)
+        done = complete_clip(keys_only, CompletionOptions(method="cubic", fps=30.0), key_frames=np.arange(keys_only.num_frames))
         return self._add(Session(uuid.uuid4().hex, EXAMPLE.name, Document(EXAMPLE, "bvh", [done.clip]), done.key_frames))
 
     def get(self, session_id: str) -> Session:

@@ -46,18 +46,19 @@ from fastapi import FastAPI, File, Form, HTTPException, Request, UploadFile
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
-from pydantic import BaseModel
+from pydantic import BaseModel, create_model
+from pydantic import Field as PydanticField
 
 from tweenkit import cancel, formats
 from tweenkit.errors import TweenkitError, UsageError
-from tweenkit.keys import KeySpec, parse_keys
-from tweenkit.methods import METHOD_NAMES, check_method
+from tweenkit.methods import METHOD_NAMES
+from tweenkit.options import FIELDS, CompletionOptions
 from tweenkit.pipeline import complete as complete_file
-from tweenkit.sessions import DEFAULT_EVERY, Session, Sessions
-from tweenkit.viewer import page
+from tweenkit.web import MAX_UPLOAD_MB
+from tweenkit.web.sessions import DEFAULT_EVERY, Session, Sessions
+from tweenkit.web.viewer import page
 from tweenkit.version import __version__
 
-MAX_UPLOAD_MB = 64
 QUEUE_DEPTH = 8  # requests that may wait for a worker; past them, 503
 RETRY_AFTER_S = 2
 WATCH_S = 0.2  # how often a request's connection is looked at while it waits or works
@@ -186,7 +187,9 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
 
         def job() -> dict[str, Any]:
             try:
-                return session.generate(body.keys, body.method, body.smooth, body.poses, body.foot_lock)
+                fields = body.model_dump(exclude={"keys", "poses"})
+                options = CompletionOptions.from_fields(**fields, checkpoint=checkpoint, runtime=runtime)
+                return session.generate(body.keys, options, body.poses)
             except TweenkitError as e:
                 raise _http_error(e, session.name) from None
 
@@ -213,7 +216,7 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
     @app.get("/api/health")
     def health() -> dict[str, Any]:
         """Liveness and what this server offers."""
-        return {"status": "ok", "version": __version__, "methods": list(METHOD_NAMES) + ["auto"],
+        return {"status": "ok", "version": __version__, "methods": list(METHOD_NAMES),
                 "formats": sorted(formats.READERS), "max_upload_mb": max_upload_mb, "root": str(root) if root else None,
                 **queue.describe()}
 
@@ -221,26 +224,19 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
                                            503: {"description": "Busy: the queue is full; try again after Retry-After seconds."}})
     async def complete(
         request: Request,
+        form: Annotated[CompleteForm, Form()],
         file: Annotated[Optional[UploadFile], File(description="The clip (any format tweenkit reads).")] = None,
         path: Annotated[Optional[str], Form(description="Instead of a file: a path under the server's --root.")] = None,
-        method: Annotated[Optional[str], Form(description="zerovel, lerp, slerp, cubic, twtr or auto (default slerp).")] = None,
-        every: Annotated[Optional[int], Form(description="Every Nth frame is a key, plus the last.")] = None,
-        keys: Annotated[Optional[str], Form(description="Key frame indices, e.g. 0,15,30.")] = None,
-        fps: Annotated[Optional[float], Form(description="Output rate (resample).")] = None,
-        smooth: Annotated[int, Form(description="Moving-average window on generated frames.")] = 0,
-        foot_lock: Annotated[bool, Form(description="Hold planted feet in place between keys (leg IK).")] = False,
     ) -> Response:
         """Complete one clip from its keys and answer with the result in the same format."""
 
         def job() -> Response:
             work = Path(tempfile.mkdtemp(prefix="tweenkit-serve-"))
             try:
-                check_method(method)  # the form's first choice is answered first
+                options = CompletionOptions.from_fields(**form.model_dump(), checkpoint=checkpoint, runtime=runtime)
                 source, name = _input(work, file, path, root, limit)
                 out = work / f"out_{Path(name).name}"
-                spec = KeySpec(keys=parse_keys(keys) if keys else None, every=every)
-                result = complete_file(source, out, keys=spec, method=method or None, fps=fps, smooth=smooth,
-                                       foot_lock=foot_lock, checkpoint=checkpoint, runtime=runtime, force=True)
+                result = complete_file(source, out, options, force=True)
                 data = out.read_bytes()
             except TweenkitError as e:
                 raise _http_error(e, name_of(file, path)) from None
@@ -254,15 +250,21 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
     return app
 
 
-class GenerateRequest(BaseModel):
-    """What the generator page sends: the keys, the method, smoothing, edited key poses (frame -> one
-    local rotation per joint, w first) and whether to lock planted feet."""
+def _model(name: str, doc: str, fields: list[str], **more: Any) -> type[BaseModel]:
+    """A request model with ``fields`` of :data:`tweenkit.options.FIELDS` (their types, defaults and help) and ``more``."""
+    spec = {n: (FIELDS[n].type, PydanticField(FIELDS[n].default, description=FIELDS[n].help)) for n in fields}
+    return create_model(name, __doc__=doc, **spec, **more)
 
-    keys: list[int]
-    method: Optional[str] = None
-    smooth: int = 0
-    poses: dict[int, list[list[float]]] = {}
-    foot_lock: bool = False
+
+# The form of POST /api/complete: every completion option a request may set.
+CompleteForm = _model("CompleteForm", "How to complete the clip (the CLI's complete options).", list(FIELDS))
+# What the generator page sends: the keys, edited key poses (frame -> one local rotation per joint,
+# w first) and the completion options other than the key choices.
+GenerateRequest = _model(
+    "GenerateRequest", "The keys, edited key poses and how to complete the clip.",
+    [n for n in FIELDS if n not in ("keys", "every", "context", "gap")],
+    keys=(list[int], PydanticField(description="The key frames.")),
+    poses=(dict[int, list[list[float]]], PydanticField(default_factory=dict, description="Edited key poses: frame -> one local rotation per joint, w first.")))
 
 
 def _session(sessions: Sessions, session_id: str) -> Session:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tweenkit.clip import Clip, forward_kinematics_blocks
+from tweenkit.core.clip import Clip, forward_kinematics_blocks
 
 STILLS = 8  # pictures per row: the gap's two keys and six frames between them
 CELL = 120  # px
