@@ -10,6 +10,7 @@ Extracts the 2,902 clips to a temporary folder, then times, in one run:
 
     .venv/bin/python bench/batch.py [--sample 30] [--jobs 2] [--runs slerp,dask-local,dask-scheduler]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -30,8 +31,13 @@ from rich.table import Table
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 TWEENKIT = Path(sys.executable).with_name("tweenkit")
-RUNS = {"slerp": ["--method", "slerp"], "twtr": ["--method", "twtr"], "twtr-torch": ["--method", "twtr", "--runtime", "torch"],
-        "dask-local": ["--method", "slerp", "--scheduler", "local:{jobs}"], "dask-scheduler": ["--method", "slerp", "--scheduler", "{address}"]}
+RUNS = {
+    "slerp": ["--method", "slerp"],
+    "twtr": ["--method", "twtr"],
+    "twtr-torch": ["--method", "twtr", "--runtime", "torch"],
+    "dask-local": ["--method", "slerp", "--scheduler", "local:{jobs}"],
+    "dask-scheduler": ["--method", "slerp", "--scheduler", "{address}"],
+}
 
 
 def tree_rss_kb(pid: int) -> int:
@@ -75,10 +81,17 @@ def start_dask(folder: Path, workers: int) -> tuple[str, list[subprocess.Popen]]
     dask = Path(sys.executable).with_name("dask")
     env = {**os.environ, **tuning_environment()}  # the settings docs/cluster.md gives for clusters started by hand
     file, quiet = folder / "scheduler.json", {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": env}
-    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", file], **quiet)]
+    procs = [
+        subprocess.Popen(
+            [dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", file], **quiet
+        )
+    ]
     while not file.exists():
         time.sleep(0.2)
-    procs += [subprocess.Popen([dask, "worker", "--scheduler-file", file, "--nthreads", "1", "--no-dashboard"], **quiet) for _ in range(workers)]
+    procs += [
+        subprocess.Popen([dask, "worker", "--scheduler-file", file, "--nthreads", "1", "--no-dashboard"], **quiet)
+        for _ in range(workers)
+    ]
     from distributed import Client
 
     address = json.loads(file.read_text())["address"]
@@ -109,8 +122,21 @@ def main() -> None:
             for k, run in enumerate(chosen):
                 extra = [a.format(jobs=args.jobs, address=address) for a in RUNS[run]]
                 extra += [] if "--scheduler" in extra else ["--jobs", str(args.jobs)]
-                secs, peak, rc = timed([str(TWEENKIT), "-q", "complete", str(data), "-o", str(Path(tmp) / f"out_{k}_{run}"), *extra,
-                                        "--every", "10", "--summary", str(Path(tmp) / "summary.json")])
+                secs, peak, rc = timed(
+                    [
+                        str(TWEENKIT),
+                        "-q",
+                        "complete",
+                        str(data),
+                        "-o",
+                        str(Path(tmp) / f"out_{k}_{run}"),
+                        *extra,
+                        "--every",
+                        "10",
+                        "--summary",
+                        str(Path(tmp) / "summary.json"),
+                    ]
+                )
                 shown = " ".join(extra).replace(address, "ADDRESS") if address else " ".join(extra)
                 rows.append((f"tweenkit complete FOLDER {shown}", len(members), secs, peak, rc))
         finally:
@@ -123,16 +149,27 @@ def main() -> None:
         n = len(list(sample.glob("*.bvh")))
         env = {**os.environ, "TWEENKIT": str(TWEENKIT)}
         start = time.perf_counter()
-        subprocess.run(["bash", str(ROOT / "examples" / "batch_complete.sh"), str(sample), str(Path(tmp) / "loop"), "10", "slerp"],
-                       env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        subprocess.run(
+            ["bash", str(ROOT / "examples" / "batch_complete.sh"), str(sample), str(Path(tmp) / "loop"), "10", "slerp"],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         loop = (time.perf_counter() - start) / n
     table = Table(title=f"Batch mode, Bandai-Namco ({len(members)} files), {os.cpu_count()} cores, {platform.machine()}")
     for col in ("run", "files", "seconds", "files/s", "peak RSS MB", "exit", "x the shell loop"):
         table.add_column(col, justify="right")
     for name, files, secs, peak, rc in rows:
         table.add_row(name, str(files), f"{secs:.1f}", f"{files / secs:.1f}", str(peak), str(rc), f"{loop * files / secs:.1f}x")
-    table.add_row(f"examples/batch_complete.sh (slerp, {n} files, one process each)", str(n), f"{loop * n:.1f}", f"{1 / loop:.2f}", "-", "0",
-                  f"1x ({loop:.2f} s/file; {loop * len(members):.0f} s for all)")
+    table.add_row(
+        f"examples/batch_complete.sh (slerp, {n} files, one process each)",
+        str(n),
+        f"{loop * n:.1f}",
+        f"{1 / loop:.2f}",
+        "-",
+        "0",
+        f"1x ({loop:.2f} s/file; {loop * len(members):.0f} s for all)",
+    )
     Console(width=160).print(table)
 
 

@@ -4,6 +4,7 @@ Run: .venv/bin/python bench/benchmark_speed.py
 Cold: a fresh cache, so every train and test clip is read and retargeted (2,734 clips; the
 training split is needed for the position statistics). Warm: the cached LaFAN1 arrays.
 """
+
 from __future__ import annotations
 
 import os
@@ -19,8 +20,17 @@ from rich.table import Table
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"
-CMD = [str(Path(sys.executable).with_name("tweenkit")), "-q", "benchmark", "--data", str(DATA / "bandai-namco-motion-2.zip"),
-       "--split", str(DATA / "bandai-namco-motion-2.split.json"), "--methods", "zerovel,slerp"]
+CMD = [
+    str(Path(sys.executable).with_name("tweenkit")),
+    "-q",
+    "benchmark",
+    "--data",
+    str(DATA / "bandai-namco-motion-2.zip"),
+    "--split",
+    str(DATA / "bandai-namco-motion-2.split.json"),
+    "--methods",
+    "zerovel,slerp",
+]
 
 
 def timed(env: dict) -> float:
@@ -34,7 +44,9 @@ def main() -> None:
         env = {**os.environ, "TWEENKIT_CACHE": cache}
         cold = timed(env)
         warm = timed(env)
-    table = Table(title=f"tweenkit benchmark, zerovel + slerp, Bandai-Namco test split ({os.cpu_count()} cores, {platform.machine()})")
+    table = Table(
+        title=f"tweenkit benchmark, zerovel + slerp, Bandai-Namco test split ({os.cpu_count()} cores, {platform.machine()})"
+    )
     table.add_column("run")
     table.add_column("seconds", justify="right")
     table.add_column("vs the 120 s target", justify="right")

@@ -9,6 +9,7 @@ Both sides handle the same real files, from the bytes of the file, in the same r
 * tweenkit's whole reader and writer, which also convert Euler angles to quaternions (and
   back, nearest the source's angles), against the same line-by-line baselines, which do not.
 """
+
 from __future__ import annotations
 
 import platform
@@ -67,13 +68,17 @@ def main() -> None:
     wv_tk = best_of(lambda: [format_block(a) for a in blocks])
     w_tk = best_of(lambda: [bvh_text(c) for c in clips])
     w_py = best_of(lambda: [baseline_write(b) for b in rows])
-    table = Table(title=f"BVH I/O, {len(files)} real files, {mb:.1f} MB ({platform.processor() or platform.machine()}, Python {platform.python_version()})")
+    table = Table(
+        title=f"BVH I/O, {len(files)} real files, {mb:.1f} MB ({platform.processor() or platform.machine()}, Python {platform.python_version()})"
+    )
     for col in ("", "tweenkit MB/s", "line-by-line MB/s", "ratio"):
         table.add_column(col, justify="right")
     table.add_row("read: file -> channel values", f"{mb / rv_tk:.1f}", f"{mb / r_py:.1f}", f"{r_py / rv_tk:.2f}x")
     table.add_row("write: channel values -> MOTION text", f"{out_mb / wv_tk:.1f}", f"{out_mb / w_py:.1f}", f"{w_py / wv_tk:.2f}x")
     table.add_row("read: file -> Clip (+ Euler to quaternions)", f"{mb / r_tk:.1f}", f"{mb / r_py:.1f}", f"{r_py / r_tk:.2f}x")
-    table.add_row("write: Clip -> file (+ quaternions to Euler)", f"{out_mb / w_tk:.1f}", f"{out_mb / w_py:.1f}", f"{w_py / w_tk:.2f}x")
+    table.add_row(
+        "write: Clip -> file (+ quaternions to Euler)", f"{out_mb / w_tk:.1f}", f"{out_mb / w_py:.1f}", f"{w_py / w_tk:.2f}x"
+    )
     Console().print(table)
 
 

@@ -4,6 +4,7 @@ the shared BVH characters (at 30 fps, as in ``bench/twtr_assets.py``).
 
     .venv/bin/python bench/foot_lock.py [--clips val|assets] [--json out.json]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -21,13 +22,18 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(ROOT))
 
-from tweenkit.options import CompletionOptions
-from tweenkit.formats.bvh import parse_bvh  # noqa: E402
-from tweenkit.core.keys import KeySpec  # noqa: E402
-from tweenkit.pipeline import complete_clip  # noqa: E402
 from twtr_assets import SPACINGS, clips_at_30_fps  # noqa: E402
 
-FIGURES = {"error": lambda r: r["position_error"], "sliding": lambda r: r["checks"]["foot_sliding"], "jerk": lambda r: r["checks"]["jerk"]}
+from tweenkit.core.keys import KeySpec  # noqa: E402
+from tweenkit.formats.bvh import parse_bvh  # noqa: E402
+from tweenkit.options import CompletionOptions
+from tweenkit.pipeline import complete_clip  # noqa: E402
+
+FIGURES = {
+    "error": lambda r: r["position_error"],
+    "sliding": lambda r: r["checks"]["foot_sliding"],
+    "jerk": lambda r: r["checks"]["jerk"],
+}
 
 
 def val_clips(step: int = 12):
@@ -40,7 +46,11 @@ def val_clips(step: int = 12):
 
 def geomean_ratio(sel: list[dict], figure: str) -> float:
     """Geometric mean over ``sel`` of the locked figure over the plain one (runs where either is 0 left out)."""
-    r = [row[f"{figure}_locked"] / row[f"{figure}_plain"] for row in sel if row[f"{figure}_locked"] > 0 and row[f"{figure}_plain"] > 0]
+    r = [
+        row[f"{figure}_locked"] / row[f"{figure}_plain"]
+        for row in sel
+        if row[f"{figure}_locked"] > 0 and row[f"{figure}_plain"] > 0
+    ]
     return float(np.exp(np.mean(np.log(r)))) if r else float("nan")
 
 
@@ -55,11 +65,24 @@ def main() -> None:
         size = float(np.ptp(clip.global_transforms()[1].reshape(-1, 3), axis=0).max())
         for every in SPACINGS:
             for method in ("slerp", "twtr"):
-                plain, locked = (complete_clip(clip, CompletionOptions(KeySpec(every=every), method, foot_lock=lock)).report for lock in (False, True))
-                if method == "slerp" and plain["position_error"] < 1e-3 * size:  # the frames between keys already are a SLERP of them
+                plain, locked = (
+                    complete_clip(clip, CompletionOptions(KeySpec(every=every), method, foot_lock=lock)).report
+                    for lock in (False, True)
+                )
+                if (
+                    method == "slerp" and plain["position_error"] < 1e-3 * size
+                ):  # the frames between keys already are a SLERP of them
                     break
-                rows.append({"clip": name, "every": every, "method": method, "frames_changed": locked.get("foot_lock", {}).get("frames_changed", 0),
-                             **{f"{k}_plain": f(plain) for k, f in FIGURES.items()}, **{f"{k}_locked": f(locked) for k, f in FIGURES.items()}})
+                rows.append(
+                    {
+                        "clip": name,
+                        "every": every,
+                        "method": method,
+                        "frames_changed": locked.get("foot_lock", {}).get("frames_changed", 0),
+                        **{f"{k}_plain": f(plain) for k, f in FIGURES.items()},
+                        **{f"{k}_locked": f(locked) for k, f in FIGURES.items()},
+                    }
+                )
     table = Table(title=f"--foot-lock over no lock, geometric means, {args.clips} clips ({platform.machine()}, {len(rows)} runs)")
     for col in ("method", "keys every", "error", "sliding", "jerk", "error worse in"):
         table.add_column(col, justify="right")

@@ -4,6 +4,7 @@ Run: .venv/bin/python bench/format_round_trip.py [EVERY]   (every EVERY-th Banda
 The tests check a few clips; this checks a hundred, and prints the worst and 90th-percentile
 difference (degrees and cm) against the 1e-4 the issue allows.
 """
+
 from __future__ import annotations
 
 import sys
@@ -45,7 +46,9 @@ def main() -> None:
                 formats.save(formats.load(src), work / f"x.{ext}")
                 formats.save(formats.load(work / f"x.{ext}"), work / "back.bvh")
                 worst.append(np.abs(values(src) - values(work / "back.bvh")).max())
-            table.add_row(ext, str(len(names)), f"{max(worst):.1e}", f"{np.percentile(worst, 90):.1e}", f"{time.perf_counter() - start:.1f}")
+            table.add_row(
+                ext, str(len(names)), f"{max(worst):.1e}", f"{np.percentile(worst, 90):.1e}", f"{time.perf_counter() - start:.1f}"
+            )
     Console().print(table)
 
 

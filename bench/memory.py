@@ -8,6 +8,7 @@ at each key spacing asked for; peak RSS is the process's high-water mark as GNU 
 beside the size of the clip's float64 arrays and the file, so the ratio is what the run costs
 per byte of motion. The baseline row is the same program doing nothing but `tweenkit --help`.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -20,7 +21,6 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
-
 from rich.console import Console
 from rich.table import Table
 
@@ -51,8 +51,11 @@ def long_clip(frames: int) -> Clip:
 def peak_rss(args: list[str]) -> tuple[float, float, int]:
     """(peak RSS in MiB, seconds, exit code) of one tweenkit process, as GNU time reports them (KiB)."""
     with tempfile.NamedTemporaryFile(mode="r", suffix=".time") as report:
-        run = subprocess.run(["/usr/bin/time", "-f", "%M %e", "-o", report.name, str(EXE), *args],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        run = subprocess.run(
+            ["/usr/bin/time", "-f", "%M %e", "-o", report.name, str(EXE), *args],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         kb, secs = report.read().split()[-2:]
     return int(kb) / 1024, float(secs), run.returncode
 
@@ -66,8 +69,10 @@ def main() -> None:
     a = parser.parse_args()
     clip = long_clip(a.frames)
     arrays = (clip.rotations.nbytes + clip.positions.nbytes) / 2**20  # MiB
-    table = Table(title=f"tweenkit complete on a {a.frames:,}-frame, {clip.skeleton.num_joints}-joint BVH "
-                        f"({platform.machine()}, {os.cpu_count()} cores)")
+    table = Table(
+        title=f"tweenkit complete on a {a.frames:,}-frame, {clip.skeleton.num_joints}-joint BVH "
+        f"({platform.machine()}, {os.cpu_count()} cores)"
+    )
     for col in ("run", "peak RSS MiB", "peak RSS MB", "x clip arrays", "seconds", "exit"):
         table.add_column(col, justify="left" if col == "run" else "right")
     with tempfile.TemporaryDirectory() as tmp:
@@ -75,14 +80,23 @@ def main() -> None:
         formats.write(clip, src)
         size = src.stat().st_size / 1e6
         rss, secs, code = peak_rss(["--help"])
-        table.add_row("baseline: tweenkit --help", f"{rss:.0f}", f"{rss * 1.048576:.0f}", f"{rss / arrays:.1f}", f"{secs:.1f}", str(code))
+        table.add_row(
+            "baseline: tweenkit --help", f"{rss:.0f}", f"{rss * 1.048576:.0f}", f"{rss / arrays:.1f}", f"{secs:.1f}", str(code)
+        )
         for every in a.every.split(","):
             for method in a.methods.split(","):
                 for extra in ([], ["--foot-lock"]) if a.foot_lock else ([],):
                     out = Path(tmp) / f"out_{method}.bvh"
                     args = ["complete", str(src), "-o", str(out), "--every", every, "--method", method, "--force", *extra]
                     rss, secs, code = peak_rss(args)
-                    table.add_row(" ".join(args[4:8] + args[9:]), f"{rss:.0f}", f"{rss * 1.048576:.0f}", f"{rss / arrays:.1f}", f"{secs:.1f}", str(code))
+                    table.add_row(
+                        " ".join(args[4:8] + args[9:]),
+                        f"{rss:.0f}",
+                        f"{rss * 1.048576:.0f}",
+                        f"{rss / arrays:.1f}",
+                        f"{secs:.1f}",
+                        str(code),
+                    )
     Console(width=150).print(table)
     print(f"clip: {size:.0f} MB of BVH text, {arrays:.0f} MiB of float64 rotations and positions")
 

@@ -12,6 +12,7 @@ Bandai-Namco -> LaFAN1 -> rig -> LaFAN1: the largest difference of any LaFAN1 lo
 
     .venv/bin/python bench/rig_transfer.py [--every 10] [--clips-step 5] [--checkpoint DIR] [--json out.json]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -29,17 +30,17 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(ROOT))
 
-from tweenkit.options import CompletionOptions
 from tweenkit import formats  # noqa: E402
-
 from tweenkit.core import quat
 from tweenkit.core.clip import Skeleton  # noqa: E402
+from tweenkit.core.keys import KeySpec  # noqa: E402
 from tweenkit.errors import TweenkitError  # noqa: E402
 from tweenkit.formats.bvh import parse_bvh  # noqa: E402
-from tweenkit.core.keys import KeySpec  # noqa: E402
 from tweenkit.methods import get_method  # noqa: E402
+from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import complete_clip  # noqa: E402
 from tweenkit.retarget import find_map, onto_skeleton, retargeter_for  # noqa: E402
+
 
 def shipped_rigs() -> dict[str, Skeleton]:
     """The rest skeleton of the first shared asset each shipped map fits by name (Bandai-Namco's own aside)."""
@@ -99,13 +100,22 @@ def main() -> None:
             _, lafan_truth = lafan.global_transforms()
             for rig, source in [("bandai-namco", clip)] + [(m, onto_skeleton(lafan, sk, m)) for m, sk in rigs.items()]:
                 errors.setdefault(rig, []).append(
-                    [e for m in (twtr, slerp) for e in three_errors(complete_clip(source, CompletionOptions(spec), method=m), source, lafan_truth)])
+                    [
+                        e
+                        for m in (twtr, slerp)
+                        for e in three_errors(complete_clip(source, CompletionOptions(spec), method=m), source, lafan_truth)
+                    ]
+                )
                 if rig != "bandai-namco":
                     trips.setdefault(rig, []).append(round_trip_error(lafan, source))
     kinds = ("all joints", "mapped joints", "on LaFAN1")
-    ratios = {rig: np.array(e)[:, :3].sum(axis=0) / np.array(e)[:, 3:].sum(axis=0) for rig, e in errors.items()}  # twtr's three / slerp's
+    ratios = {
+        rig: np.array(e)[:, :3].sum(axis=0) / np.array(e)[:, 3:].sum(axis=0) for rig, e in errors.items()
+    }  # twtr's three / slerp's
     base = ratios["bandai-namco"]
-    table = Table(title=f"Rig transfer: {len(names)} Bandai-Namco test clips, keys every {args.every}, twtr / slerp position error ({platform.machine()})")
+    table = Table(
+        title=f"Rig transfer: {len(names)} Bandai-Namco test clips, keys every {args.every}, twtr / slerp position error ({platform.machine()})"
+    )
     table.add_column("rig")
     for k in kinds:
         table.add_column(k, justify="right")
@@ -114,8 +124,15 @@ def main() -> None:
     out = {}
     for rig, r in ratios.items():
         trip = max(trips[rig]) if rig in trips else 0.0
-        out[rig] = {**{k: {"ratio": float(r[i]), "difference": float(r[i] - base[i])} for i, k in enumerate(kinds)}, "round_trip_deg": trip}
-        table.add_row(rig, *[x for i in range(3) for x in (f"{r[i]:.3f}", f"{r[i] - base[i]:+.3f}")], "-" if rig not in trips else f"{trip:.2e}")
+        out[rig] = {
+            **{k: {"ratio": float(r[i]), "difference": float(r[i] - base[i])} for i, k in enumerate(kinds)},
+            "round_trip_deg": trip,
+        }
+        table.add_row(
+            rig,
+            *[x for i in range(3) for x in (f"{r[i]:.3f}", f"{r[i] - base[i]:+.3f}")],
+            "-" if rig not in trips else f"{trip:.2e}",
+        )
     Console().print(table)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))

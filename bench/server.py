@@ -9,6 +9,7 @@ defaults (``--workers`` the CPU count, ``--queue-depth 8``), where a client turn
 waits ``Retry-After`` seconds and sends again. Peak RSS is the server process's, sampled from
 /proc every 20 ms; one request alone is the baseline for the times.
 """
+
 from __future__ import annotations
 
 import os
@@ -47,6 +48,7 @@ def load(url: str, pid: int, data: bytes) -> dict:
             time.sleep(0.02)
 
     with httpx.Client(timeout=600) as http:
+
         def one(_=None) -> tuple[float, int]:
             start, refused = time.perf_counter(), 0
             while True:
@@ -66,8 +68,14 @@ def load(url: str, pid: int, data: bytes) -> dict:
         total = time.perf_counter() - start
         done.set()
     times = [t for t, _ in results]
-    return {"alone": alone, "total": total, "median": statistics.median(times), "max": max(times),
-            "refused": sum(r for _, r in results), "peak": peak[0]}
+    return {
+        "alone": alone,
+        "total": total,
+        "median": statistics.median(times),
+        "max": max(times),
+        "refused": sum(r for _, r in results),
+        "peak": peak[0],
+    }
 
 
 def main() -> None:
@@ -76,14 +84,24 @@ def main() -> None:
         src = Path(tmp) / "walk.bvh"
         formats.write(clip.frames(slice(0, FRAMES)), src)
         data = src.read_bytes()
-    table = Table(title=f"{CONCURRENT} concurrent TWTR requests, {FRAMES}-frame clip, keys every 10 "
-                        f"({platform.machine()}, {os.cpu_count()} cores)")
+    table = Table(
+        title=f"{CONCURRENT} concurrent TWTR requests, {FRAMES}-frame clip, keys every 10 "
+        f"({platform.machine()}, {os.cpu_count()} cores)"
+    )
     for col in ("server", "one alone s", "all 30 done s", "median s", "max s", "503s (retried)", "peak RSS MiB"):
         table.add_column(col, justify="left" if col == "server" else "right")
     for name, options in SETUPS.items():
         with started(*options) as (url, proc):
             r = load(url, proc.pid, data)
-        table.add_row(name, f"{r['alone']:.2f}", f"{r['total']:.1f}", f"{r['median']:.1f}", f"{r['max']:.1f}", str(r["refused"]), f"{r['peak']:.0f}")
+        table.add_row(
+            name,
+            f"{r['alone']:.2f}",
+            f"{r['total']:.1f}",
+            f"{r['median']:.1f}",
+            f"{r['max']:.1f}",
+            str(r["refused"]),
+            f"{r['peak']:.0f}",
+        )
     Console(width=150).print(table)
 
 

@@ -11,6 +11,7 @@ frames, the clip's units) and ``checks.foot_sliding``. None of these files is us
 
     .venv/bin/python bench/twtr_assets.py [--checkpoint DIR] [--json out.json]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,10 +28,10 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(ROOT))
 
-from tweenkit.options import CompletionOptions
 from tweenkit import formats  # noqa: E402
-from tweenkit.errors import RetargetError  # noqa: E402
 from tweenkit.core.keys import KeySpec  # noqa: E402
+from tweenkit.errors import RetargetError  # noqa: E402
+from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import complete_clip  # noqa: E402
 from tweenkit.retarget import skeleton_retargeter  # noqa: E402
 
@@ -57,48 +58,96 @@ def main() -> None:
     ap.add_argument("--checkpoint", default=None)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    runs = {m: (m, False) for m in ("twtr", "slerp", "cubic", "auto")} | {"twtr_lock": ("twtr", True), "slerp_lock": ("slerp", True)}
+    runs = {m: (m, False) for m in ("twtr", "slerp", "cubic", "auto")} | {
+        "twtr_lock": ("twtr", True),
+        "slerp_lock": ("slerp", True),
+    }
     rows = []
     for name, rmap, clip in clips_at_30_fps(SHARED / "assets" / "bvh"):
         size = float(np.ptp(clip.global_transforms()[1].reshape(-1, 3), axis=0).max())
         for every in SPACINGS:
-            reps = {run: complete_clip(clip, CompletionOptions(KeySpec(every=every), m, foot_lock=lock, checkpoint=args.checkpoint)).report
-                    for run, (m, lock) in runs.items()}
-            rows.append({"clip": name, "map": rmap, "frames": clip.num_frames, "every": every, "size": size, "auto_chose": reps["auto"]["method"],
-                         **{f"error_{m}": r["position_error"] for m, r in reps.items()},
-                         **{f"sliding_{m}": r["checks"]["foot_sliding"] for m, r in reps.items()}})
+            reps = {
+                run: complete_clip(
+                    clip, CompletionOptions(KeySpec(every=every), m, foot_lock=lock, checkpoint=args.checkpoint)
+                ).report
+                for run, (m, lock) in runs.items()
+            }
+            rows.append(
+                {
+                    "clip": name,
+                    "map": rmap,
+                    "frames": clip.num_frames,
+                    "every": every,
+                    "size": size,
+                    "auto_chose": reps["auto"]["method"],
+                    **{f"error_{m}": r["position_error"] for m, r in reps.items()},
+                    **{f"sliding_{m}": r["checks"]["foot_sliding"] for m, r in reps.items()},
+                }
+            )
     table = Table(title=f"TWTR vs SLERP on the shared BVH characters at 30 fps ({platform.machine()}, {len(rows)} runs)")
-    for col in ("clip", "map", "frames", "every", "error twtr", "error slerp", "ratio", "cubic / slerp", "locked / slerp",
-                "sliding twtr", "sliding slerp", "sliding cubic", "sliding twtr locked", "sliding slerp locked"):
+    for col in (
+        "clip",
+        "map",
+        "frames",
+        "every",
+        "error twtr",
+        "error slerp",
+        "ratio",
+        "cubic / slerp",
+        "locked / slerp",
+        "sliding twtr",
+        "sliding slerp",
+        "sliding cubic",
+        "sliding twtr locked",
+        "sliding slerp locked",
+    ):
         table.add_column(col, justify="right")
     # The frames between keys already a SLERP of them (an "edited keyframes" file): nothing to judge.
     excluded = sorted({(r["clip"], r["every"]) for r in rows if r["error_slerp"] < 1e-3 * r["size"]})
     rows = [r for r in rows if (r["clip"], r["every"]) not in excluded]
     for r in rows:
-        r["ratio"], r["cubic_ratio"], r["lock_ratio"] = (r[f"error_{m}"] / r["error_slerp"] for m in ("twtr", "cubic", "twtr_lock"))
-        table.add_row(r["clip"][:34], r["map"], str(r["frames"]), str(r["every"]), f"{r['error_twtr']:.3g}", f"{r['error_slerp']:.3g}",
-                      f"{r['ratio']:.2f}", f"{r['cubic_ratio']:.2f}", f"{r['lock_ratio']:.2f}",
-                      *(f"{r[f'sliding_{m}']:.3g}" for m in ("twtr", "slerp", "cubic", "twtr_lock", "slerp_lock")))
+        r["ratio"], r["cubic_ratio"], r["lock_ratio"] = (
+            r[f"error_{m}"] / r["error_slerp"] for m in ("twtr", "cubic", "twtr_lock")
+        )
+        table.add_row(
+            r["clip"][:34],
+            r["map"],
+            str(r["frames"]),
+            str(r["every"]),
+            f"{r['error_twtr']:.3g}",
+            f"{r['error_slerp']:.3g}",
+            f"{r['ratio']:.2f}",
+            f"{r['cubic_ratio']:.2f}",
+            f"{r['lock_ratio']:.2f}",
+            *(f"{r[f'sliding_{m}']:.3g}" for m in ("twtr", "slerp", "cubic", "twtr_lock", "slerp_lock")),
+        )
     Console(width=160).print(table)
     ratios = np.array([r["ratio"] for r in rows])
-    summary = {"runs": len(rows), "clips": len({r["clip"] for r in rows}), "excluded (SLERP error < 0.1% of the size)": excluded,
-               "geomean_ratio": float(np.exp(np.log(ratios).mean())),
-               "geomean_cubic_ratio": float(np.exp(np.log([r["cubic_ratio"] for r in rows]).mean())),
-               "twtr_better": int((ratios < 1).sum()),
-               "sliding_no_worse": int(sum(r["sliding_twtr"] <= r["sliding_slerp"] for r in rows)),
-               "geomean_sliding_ratio": float(np.exp(np.mean([np.log(r["sliding_twtr"] / r["sliding_slerp"]) for r in rows]))),
-               "geomean_sliding_cubic_ratio": float(np.exp(np.mean([np.log(r["sliding_cubic"] / r["sliding_slerp"]) for r in rows]))),
-               "geomean_by_spacing": {e: float(np.exp(np.log([r["ratio"] for r in rows if r["every"] == e]).mean())) for e in SPACINGS},
-               "geomean_auto_ratio": float(np.exp(np.mean([np.log(r["error_auto"] / r["error_slerp"]) for r in rows]))),
-               "auto_better_or_even": int(sum(r["error_auto"] <= r["error_slerp"] * 1.0001 for r in rows)),
-               "auto_chose": {m: sum(r["auto_chose"] == m for r in rows) for m in ("twtr", "cubic", "slerp")},
-               "geomean_lock_ratio": float(np.exp(np.log([r["lock_ratio"] for r in rows]).mean())),
-               "lock_better": int(sum(r["lock_ratio"] < 1 for r in rows)),
-               "lock_sliding_no_worse": int(sum(r["sliding_twtr_lock"] <= r["sliding_slerp"] for r in rows)),
-               "lock_sliding_no_worse_than_slerp_locked": int(sum(r["sliding_twtr_lock"] <= r["sliding_slerp_lock"] for r in rows)),
-               "geomean_lock_sliding_ratio (runs where it is not 0)": float(np.exp(np.mean([np.log(r["sliding_twtr_lock"] / r["sliding_slerp"])
-                                                                                           for r in rows if r["sliding_twtr_lock"] > 0]))),
-               "geomean_slerp_lock_error_ratio": float(np.exp(np.mean([np.log(r["error_slerp_lock"] / r["error_slerp"]) for r in rows])))}
+    summary = {
+        "runs": len(rows),
+        "clips": len({r["clip"] for r in rows}),
+        "excluded (SLERP error < 0.1% of the size)": excluded,
+        "geomean_ratio": float(np.exp(np.log(ratios).mean())),
+        "geomean_cubic_ratio": float(np.exp(np.log([r["cubic_ratio"] for r in rows]).mean())),
+        "twtr_better": int((ratios < 1).sum()),
+        "sliding_no_worse": int(sum(r["sliding_twtr"] <= r["sliding_slerp"] for r in rows)),
+        "geomean_sliding_ratio": float(np.exp(np.mean([np.log(r["sliding_twtr"] / r["sliding_slerp"]) for r in rows]))),
+        "geomean_sliding_cubic_ratio": float(np.exp(np.mean([np.log(r["sliding_cubic"] / r["sliding_slerp"]) for r in rows]))),
+        "geomean_by_spacing": {e: float(np.exp(np.log([r["ratio"] for r in rows if r["every"] == e]).mean())) for e in SPACINGS},
+        "geomean_auto_ratio": float(np.exp(np.mean([np.log(r["error_auto"] / r["error_slerp"]) for r in rows]))),
+        "auto_better_or_even": int(sum(r["error_auto"] <= r["error_slerp"] * 1.0001 for r in rows)),
+        "auto_chose": {m: sum(r["auto_chose"] == m for r in rows) for m in ("twtr", "cubic", "slerp")},
+        "geomean_lock_ratio": float(np.exp(np.log([r["lock_ratio"] for r in rows]).mean())),
+        "lock_better": int(sum(r["lock_ratio"] < 1 for r in rows)),
+        "lock_sliding_no_worse": int(sum(r["sliding_twtr_lock"] <= r["sliding_slerp"] for r in rows)),
+        "lock_sliding_no_worse_than_slerp_locked": int(sum(r["sliding_twtr_lock"] <= r["sliding_slerp_lock"] for r in rows)),
+        "geomean_lock_sliding_ratio (runs where it is not 0)": float(
+            np.exp(np.mean([np.log(r["sliding_twtr_lock"] / r["sliding_slerp"]) for r in rows if r["sliding_twtr_lock"] > 0]))
+        ),
+        "geomean_slerp_lock_error_ratio": float(
+            np.exp(np.mean([np.log(r["error_slerp_lock"] / r["error_slerp"]) for r in rows]))
+        ),
+    }
     Console().print(summary)
     if args.json:
         Path(args.json).write_text(json.dumps({"rows": rows, "summary": summary}, indent=2))

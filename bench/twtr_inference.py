@@ -7,6 +7,7 @@ Run: .venv/bin/python bench/twtr_inference.py [--checkpoint PATH] [--runs 5]
    start, imports, model load, retargeting, writing): TWTR through ONNX Runtime, through torch
    (`--runtime torch`), and SLERP, taking turns; the median of ``--runs`` runs of each.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,7 +33,11 @@ from tweenkit.tasks.lafan1_cache import load_split
 from tweenkit.tasks.protocol import evaluation_windows
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
-RUNS = {"twtr onnx": ["--method", "twtr"], "twtr torch": ["--method", "twtr", "--runtime", "torch"], "slerp": ["--method", "slerp"]}
+RUNS = {
+    "twtr onnx": ["--method", "twtr"],
+    "twtr torch": ["--method", "twtr", "--runtime", "torch"],
+    "slerp": ["--method", "slerp"],
+}
 
 
 def frames_per_second(checkpoint) -> dict[str, float]:
@@ -67,7 +72,10 @@ def whole_command(checkpoint, runs: int) -> dict[str, float]:
             for name, extra in RUNS.items():
                 ck = ["--checkpoint", str(checkpoint)] if checkpoint and name != "slerp" else []
                 t = time.perf_counter()
-                subprocess.run([exe, "-q", "complete", str(src), "-o", str(Path(tmp) / "out.bvh"), "--every", "10", "--force", *extra, *ck], check=True)
+                subprocess.run(
+                    [exe, "-q", "complete", str(src), "-o", str(Path(tmp) / "out.bvh"), "--every", "10", "--force", *extra, *ck],
+                    check=True,
+                )
                 times[name].append(time.perf_counter() - t)
     return {name: statistics.median(t) for name, t in times.items()}
 
@@ -83,8 +91,12 @@ def main() -> None:
     for col in ("measure", *RUNS, "onnx / slerp", "target"):
         table.add_column(col, justify="right")
     table.add_row("generated frames/s, 512 windows", *(f"{fps[n]:,.0f}" for n in RUNS), "", ">= 30,000 (goal 50,000)")
-    table.add_row(f"complete 1,000 frames --every 10, median wall s of {args.runs}", *(f"{wall[n]:.2f}" for n in RUNS),
-                  f"{wall['twtr onnx'] / wall['slerp']:.2f}x", "<= 0.9 s and <= 1.6x slerp")
+    table.add_row(
+        f"complete 1,000 frames --every 10, median wall s of {args.runs}",
+        *(f"{wall[n]:.2f}" for n in RUNS),
+        f"{wall['twtr onnx'] / wall['slerp']:.2f}x",
+        "<= 0.9 s and <= 1.6x slerp",
+    )
     Console(width=170).print(table)
 
 

@@ -6,6 +6,7 @@ frames (10 context keys, the gap, 1 target, repeated). Per clip, the report's L2
 (positions normalised by the clip's own statistics), mean joint position error (cm) and
 foot sliding (cm per frame at contacts), over the generated frames; the table shows means over the clips long enough.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -22,14 +23,19 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(ROOT))
 
-from tweenkit.options import CompletionOptions
-from tweenkit.formats.bvh import parse_bvh  # noqa: E402
 from tweenkit.core.keys import KeySpec  # noqa: E402
+from tweenkit.formats.bvh import parse_bvh  # noqa: E402
 from tweenkit.methods import get_method  # noqa: E402
+from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import complete_clip  # noqa: E402
 
-SETTINGS = {"every 15": KeySpec(every=15), "every 30": KeySpec(every=30), "gap 45": KeySpec(context=10, gap=45),
-            "gap 60": KeySpec(context=10, gap=60), "gap 88": KeySpec(context=10, gap=88)}
+SETTINGS = {
+    "every 15": KeySpec(every=15),
+    "every 30": KeySpec(every=30),
+    "gap 45": KeySpec(context=10, gap=45),
+    "gap 60": KeySpec(context=10, gap=60),
+    "gap 88": KeySpec(context=10, gap=88),
+}
 
 
 def main() -> None:
@@ -57,10 +63,27 @@ def main() -> None:
         t, s = np.array(by_m["twtr"]), np.array(by_m["slerp"])
         if not len(t):
             continue
-        out[setting] = {"clips": len(t), "l2p_twtr": t[:, 0].mean(), "l2p_slerp": s[:, 0].mean(), "slide_twtr": t[:, 1].mean(), "slide_slerp": s[:, 1].mean(),
-                         "error_twtr": t[:, 2].mean(), "error_slerp": s[:, 2].mean()}
+        out[setting] = {
+            "clips": len(t),
+            "l2p_twtr": t[:, 0].mean(),
+            "l2p_slerp": s[:, 0].mean(),
+            "slide_twtr": t[:, 1].mean(),
+            "slide_slerp": s[:, 1].mean(),
+            "error_twtr": t[:, 2].mean(),
+            "error_slerp": s[:, 2].mean(),
+        }
         o = out[setting]
-        table.add_row(setting, str(len(t)), f"{o['l2p_twtr']:.3f}", f"{o['l2p_slerp']:.3f}", f"{o['l2p_twtr'] / o['l2p_slerp']:.2f}", f"{o['error_twtr']:.2f}", f"{o['error_slerp']:.2f}", f"{o['slide_twtr']:.3f}", f"{o['slide_slerp']:.3f}")
+        table.add_row(
+            setting,
+            str(len(t)),
+            f"{o['l2p_twtr']:.3f}",
+            f"{o['l2p_slerp']:.3f}",
+            f"{o['l2p_twtr'] / o['l2p_slerp']:.2f}",
+            f"{o['error_twtr']:.2f}",
+            f"{o['error_slerp']:.2f}",
+            f"{o['slide_twtr']:.3f}",
+            f"{o['slide_slerp']:.3f}",
+        )
     Console().print(table)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))

@@ -2,6 +2,7 @@
 
 Usage: python examples/scripted_retarget.py IN_DIR OUT_DIR
 """
+
 import sys
 from pathlib import Path
 

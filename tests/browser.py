@@ -1,12 +1,22 @@
 """Driving Debian's Chromium headless with Playwright: the browser tests' helpers (the ``browser`` fixture is in conftest)."""
+
 import shutil
 from pathlib import Path
 
 ARTIFACTS = Path(__file__).resolve().parents[1] / "build" / "test-artifacts"  # screenshots kept after the run
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 # Software WebGL (SwiftShader) on a machine with no GPU; no background traffic on a closed network.
-ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-        "--disable-background-networking", "--disable-component-update", "--no-first-run", "--disable-sync"]
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-gl=angle",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--no-first-run",
+    "--disable-sync",
+]
 
 
 def open_page(browser, url: str):

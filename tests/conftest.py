@@ -1,4 +1,5 @@
 """Shared fixtures: the real data in ../shared, extracted clips, a CLI runner."""
+
 from __future__ import annotations
 
 import os
@@ -7,7 +8,6 @@ import zipfile
 from pathlib import Path
 
 import pytest
-
 from helpers import ASSETS, ZIP, need_shared, split_names
 
 
@@ -91,7 +91,9 @@ def read_back(output: Path) -> None:
 
     from tweenkit import formats
 
-    for path in [output] if output.is_file() else [p for p in output.rglob("*") if p.suffix.lower().lstrip(".") in formats.READERS]:
+    for path in (
+        [output] if output.is_file() else [p for p in output.rglob("*") if p.suffix.lower().lstrip(".") in formats.READERS]
+    ):
         for clip in formats.load(path).clips:
             assert np.isfinite(clip.rotations).all() and np.isfinite(clip.positions).all(), path
 

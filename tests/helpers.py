@@ -1,4 +1,5 @@
 """Helpers shared by the tests: where the real data is, a tiny BVH, and the obvious slow parsers to compare with."""
+
 import json
 import shutil
 import subprocess
@@ -23,7 +24,9 @@ def validate(*paths: Path) -> dict[str, set[tuple[str, str]]]:
     if shutil.which("node") is None:
         pytest.skip("node is not installed")
     assert VALIDATOR.exists(), "run `make test` (it installs the npm package gltf-validator)"
-    out = subprocess.run(["node", str(ROOT / "tests" / "gltf_validate.mjs"), *map(str, paths)], capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        ["node", str(ROOT / "tests" / "gltf_validate.mjs"), *map(str, paths)], capture_output=True, text=True, check=True
+    )
     issues = json.loads(out.stdout)
     return {Path(f).name: {(i["code"], i["pointer"]) for i in found if i["severity"] == 0} for f, found in issues.items()}
 
@@ -35,6 +38,7 @@ def need_shared() -> None:
 
 def split_names(part: str) -> list[str]:
     return json.loads(SPLIT.read_text())["clips"][part]
+
 
 TINY = """HIERARCHY
 ROOT Hips

@@ -1,4 +1,5 @@
 """Training augmentation (tweenkit.model.augment) on a real Bandai-Namco walk on LaFAN1."""
+
 import numpy as np
 import pytest
 
@@ -65,7 +66,9 @@ def test_posture_jitter_turns_every_joint_but_the_root_by_its_constant(walk):
     jitter = np.random.default_rng(0).normal(0.0, 5.0, (1, 22, 3))
     j_rot, _ = augment.posture(rot, root, SKELETON, TPOSE, np.zeros(1), jitter)
     turned = np.degrees(quat.angle(j_rot, rot))[0]  # (T, J)
-    np.testing.assert_allclose(turned[:, 1:], np.broadcast_to(np.linalg.norm(jitter[0, 1:], axis=-1), turned[:, 1:].shape), atol=1e-4)
+    np.testing.assert_allclose(
+        turned[:, 1:], np.broadcast_to(np.linalg.norm(jitter[0, 1:], axis=-1), turned[:, 1:].shape), atol=1e-4
+    )
     assert turned[:, 0].max() < 1e-6
 
 
@@ -127,8 +130,12 @@ def test_the_sampler_splices_and_warps_when_asked(lafan_walk):
     data = LafanSet(["walk"], [rot], [positions], SKELETON)
     off = dict(mirror=0.0, scale_root=0.0)
     upper = augment.upper_body(SKELETON)
-    spliced = WindowSampler(data, seed=3, aug=augment.Augment(retime=0.0, splice=1.0, **off), tpose=TPOSE).sample(8, (41, np.r_[True, np.zeros(39, bool), True]))
-    plain = WindowSampler(data, seed=3, aug=augment.Augment(retime=0.0, **off), tpose=TPOSE).sample(8, (41, np.r_[True, np.zeros(39, bool), True]))
+    spliced = WindowSampler(data, seed=3, aug=augment.Augment(retime=0.0, splice=1.0, **off), tpose=TPOSE).sample(
+        8, (41, np.r_[True, np.zeros(39, bool), True])
+    )
+    plain = WindowSampler(data, seed=3, aug=augment.Augment(retime=0.0, **off), tpose=TPOSE).sample(
+        8, (41, np.r_[True, np.zeros(39, bool), True])
+    )
     np.testing.assert_allclose(spliced.gt_rot[..., ~upper, :], plain.gt_rot[..., ~upper, :], atol=1e-9)
     assert np.degrees(quat.angle(spliced.gt_rot[..., upper, :], plain.gt_rot[..., upper, :])).mean() > 1.0
     swing = {}

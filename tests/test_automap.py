@@ -1,10 +1,11 @@
 """Any humanoid, no map needed: the joint mapping found from the skeleton's shape, on real files."""
+
 import zipfile
 
 import numpy as np
 import pytest
-
 from helpers import ASSETS, ZIP, need_shared, raw_block, split_names, validate
+
 from tweenkit import formats
 from tweenkit.core import quat
 from tweenkit.core.clip import Clip, Skeleton
@@ -12,13 +13,17 @@ from tweenkit.formats.bvh import parse_bvh
 from tweenkit.retarget import auto_map, find_map, load_maps
 from tweenkit.retarget.maps import plain_name
 
-SHARED_FILES = sorted(p for d in ("bvh", "gltf", "usd") for p in (ASSETS / d).iterdir() if p.suffix in (".bvh", ".glb", ".gltf", ".usda", ".usdz"))
+SHARED_FILES = sorted(
+    p for d in ("bvh", "gltf", "usd") for p in (ASSETS / d).iterdir() if p.suffix in (".bvh", ".glb", ".gltf", ".usda", ".usdz")
+)
 
 
 def same_correspondence(clip, shipped) -> dict:
     found = auto_map(clip.skeleton, clip)
     assert found.up == shipped.up and found.found == "by shape"
-    return {t: (found.joints.get(t), s) for t, s in shipped.joints.items() if plain_name(found.joints.get(t, "")) != plain_name(s)}
+    return {
+        t: (found.joints.get(t), s) for t, s in shipped.joints.items() if plain_name(found.joints.get(t, "")) != plain_name(s)
+    }
 
 
 def test_auto_finds_the_shipped_maps_correspondence_on_every_shared_file_a_map_fits():
@@ -35,7 +40,9 @@ def test_auto_finds_the_shipped_maps_correspondence_on_every_shared_file_a_map_f
         assert same_correspondence(clip, shipped) == {}, path.name
         checked.append((path.name, shipped.name))
     maps = {m for _, m in checked}
-    assert len(checked) >= 25 and {"mixamo", "cmu", "cmu-3dsmax", "cmu-daz", "biovision", "khronos-figure", "pixar-usdskel"} <= maps
+    assert (
+        len(checked) >= 25 and {"mixamo", "cmu", "cmu-3dsmax", "cmu-daz", "biovision", "khronos-figure", "pixar-usdskel"} <= maps
+    )
 
 
 def test_auto_finds_the_bandai_namco_map():
@@ -46,13 +53,21 @@ def test_auto_finds_the_bandai_namco_map():
             assert same_correspondence(clip, find_map(clip.skeleton)) == {}
 
 
-@pytest.mark.parametrize("file, reason", [("gltf/Fox.glb", "quadruped"), ("bvh/ganimator_Elephant_idle1.bvh", "quadruped"),
-                                          ("bvh/ganimator_Crabnew_Crab-dance-long.bvh", "no chest")])
+@pytest.mark.parametrize(
+    "file, reason",
+    [
+        ("gltf/Fox.glb", "quadruped"),
+        ("bvh/ganimator_Elephant_idle1.bvh", "quadruped"),
+        ("bvh/ganimator_Crabnew_Crab-dance-long.bvh", "no chest"),
+    ],
+)
 def test_non_humanoids_are_refused_with_the_reason(file, reason, cli, tmp_path):
     out = tmp_path / ("o" + (ASSETS / file).suffix)
     res = cli("complete", ASSETS / file, "-o", out, "--method", "twtr", "--map", "auto", "--every", "10")
     assert res.exit_code == 1 and reason in res.output and len(res.output.strip().splitlines()) == 1 and not out.exists()
-    res = cli("complete", ASSETS / file, "-o", out, "--method", "twtr", "--every", "10")  # no name fits either: the same reason, and the closest maps
+    res = cli(
+        "complete", ASSETS / file, "-o", out, "--method", "twtr", "--every", "10"
+    )  # no name fits either: the same reason, and the closest maps
     assert res.exit_code == 1 and reason in res.output and "closest maps" in res.output
 
 
@@ -75,7 +90,9 @@ def renamed(clip: Clip, prefix: str) -> Clip:
     markers stay marked, as naming schemes do (``_end``): a head top and a head are alike in shape."""
     sk = clip.skeleton
     names = [f"{prefix}{j:03d}" + ("_end" if n.lower().endswith("end") else "") for j, n in enumerate(sk.names)]
-    return clip.replace(skeleton=Skeleton(names, sk.parents, sk.offsets, sk.rest_rotations, sk.end_sites), meta=clip.meta.replace(bvh=None))
+    return clip.replace(
+        skeleton=Skeleton(names, sk.parents, sk.offsets, sk.rest_rotations, sk.end_sites), meta=clip.meta.replace(bvh=None)
+    )
 
 
 @pytest.mark.parametrize("file", ["bvh/ganimator_Joe_Walk-In-Circle.bvh", "bvh/cmu_01_01_assimp.bvh", "gltf/Soldier.glb"])
@@ -115,7 +132,17 @@ def test_suggested_map_round_trips(cli, tmp_path):
 
 def test_foot_contacts_on_a_z_up_skeleton(cli, tmp_path):
     """The usd-wg CesiumMan's skeleton space is Z-up: its feet touch the ground along Z (it walks in place)."""
-    res = cli("complete", ASSETS / "usd" / "CesiumMan_usdwg.usdz", "-o", tmp_path / "c.usda", "--method", "slerp", "--every", "4", "--json")
+    res = cli(
+        "complete",
+        ASSETS / "usd" / "CesiumMan_usdwg.usdz",
+        "-o",
+        tmp_path / "c.usda",
+        "--method",
+        "slerp",
+        "--every",
+        "4",
+        "--json",
+    )
     assert res.exit_code == 0, res.output
     import json
 

@@ -1,4 +1,5 @@
 """Batch and CI mode: folders of real files with broken ones among them, shards, re-runs, gates, Ctrl-C."""
+
 import json
 import shutil
 import signal
@@ -10,8 +11,8 @@ from xml.etree import ElementTree
 
 import numpy as np
 import pytest
+from helpers import raw_block
 
-from helpers import ASSETS, raw_block
 from tweenkit import batch
 from tweenkit.core.keys import KeySpec
 from tweenkit.options import CompletionOptions
@@ -19,7 +20,22 @@ from tweenkit.options import CompletionOptions
 
 def test_folder_with_broken_files(cli, library, tmp_path):
     out, summary, junit = tmp_path / "out", tmp_path / "s.json", tmp_path / "j.xml"
-    res = cli("complete", library, "-o", out, "--every", "10", "--method", "slerp", "--jobs", "2", "--summary", summary, "--junit", junit)
+    res = cli(
+        "complete",
+        library,
+        "-o",
+        out,
+        "--every",
+        "10",
+        "--method",
+        "slerp",
+        "--jobs",
+        "2",
+        "--summary",
+        summary,
+        "--junit",
+        junit,
+    )
     assert res.exit_code == 1
     assert "5 completed, 3 failed, 0 skipped" in res.output
     records = {Path(r["input"]).name: r for r in json.loads(summary.read_text())["files"]}
@@ -54,7 +70,10 @@ def test_skip_existing_redoes_only_failed_and_changed_files(library, tmp_path):
 
     def once():
         jobs = batch.plan("complete", batch.find_inputs([library]), out)
-        return {Path(r.input).name: r.status for r in batch.run("complete", jobs, options=options, workers=2, skip_existing=True, out_dir=out).records}
+        return {
+            Path(r.input).name: r.status
+            for r in batch.run("complete", jobs, options=options, workers=2, skip_existing=True, out_dir=out).records
+        }
 
     first = once()
     assert sorted(first.values()).count("completed") == 5
@@ -72,7 +91,20 @@ def test_quality_gate_fails_a_file_and_shows_in_the_summary(cli, bandai_clips, t
     for c in bandai_clips[:2]:
         shutil.copy(c, src / c.name)
     summary = tmp_path / "s.json"
-    res = cli("complete", src, "-o", tmp_path / "out", "--every", "10", "--method", "slerp", "--fail-on", "frames_generated>0", "--summary", summary)
+    res = cli(
+        "complete",
+        src,
+        "-o",
+        tmp_path / "out",
+        "--every",
+        "10",
+        "--method",
+        "slerp",
+        "--fail-on",
+        "frames_generated>0",
+        "--summary",
+        summary,
+    )
     assert res.exit_code == 1 and "quality gate frames_generated>0 broken" in res.output
     records = json.loads(summary.read_text())["files"]
     assert all(r["status"] == "failed" and "frames_generated = " in r["error"] for r in records)
@@ -122,8 +154,12 @@ def test_ctrl_c_stops_the_workers_and_leaves_no_partial_output(library, tmp_path
         shutil.copy(next(library.glob("*.bvh")), src / f"clip{i:02d}.bvh")
     out = tmp_path / "out"
     exe = Path(sys.executable).with_name("tweenkit")
-    proc = subprocess.Popen([exe, "complete", src, "-o", out, "--every", "5", "--method", "twtr", "--jobs", "2"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [exe, "complete", src, "-o", out, "--every", "5", "--method", "twtr", "--jobs", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 120
     while time.time() < deadline and not any(out.glob("clip*.bvh")):
         time.sleep(0.1)

@@ -4,25 +4,33 @@ The reference below follows the official LaFAN1 code (extract.get_lafan1_set,
 utils.rotate_at_frame, utils.interpolate_local, benchmarks.fast_npss): windows, centring,
 facing, zero-velocity and SLERP, L2Q / L2P / NPSS, in its own quaternion helpers.
 """
+
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
-
 from helpers import ZIP, need_shared, split_names
+from scipy.spatial.transform import Rotation
 from test_metrics import reference_npss
+
 from tweenkit.tasks.lafan1_layout import export_lafan1_layout
 
-
 # --- reference implementation (LaFAN1 benchmark code) ------------------------------------
+
 
 def qmul(x, y):
     x0, x1, x2, x3 = x[..., 0:1], x[..., 1:2], x[..., 2:3], x[..., 3:4]
     y0, y1, y2, y3 = y[..., 0:1], y[..., 1:2], y[..., 2:3], y[..., 3:4]
-    return np.concatenate([y0 * x0 - y1 * x1 - y2 * x2 - y3 * x3, y0 * x1 + y1 * x0 - y2 * x3 + y3 * x2,
-                           y0 * x2 + y1 * x3 + y2 * x0 - y3 * x1, y0 * x3 - y1 * x2 + y2 * x1 + y3 * x0], axis=-1)
+    return np.concatenate(
+        [
+            y0 * x0 - y1 * x1 - y2 * x2 - y3 * x3,
+            y0 * x1 + y1 * x0 - y2 * x3 + y3 * x2,
+            y0 * x2 + y1 * x3 + y2 * x0 - y3 * x1,
+            y0 * x3 - y1 * x2 + y2 * x1 + y3 * x0,
+        ],
+        axis=-1,
+    )
 
 
 def qmul_vec(q, x):
@@ -41,26 +49,35 @@ def qnorm(x):
 def quat_fk(lrot, lpos, parents):
     gp, gr = [lpos[..., :1, :]], [lrot[..., :1, :]]
     for i in range(1, len(parents)):
-        gp.append(qmul_vec(gr[parents[i]], lpos[..., i:i + 1, :]) + gp[parents[i]])
-        gr.append(qmul(gr[parents[i]], lrot[..., i:i + 1, :]))
+        gp.append(qmul_vec(gr[parents[i]], lpos[..., i : i + 1, :]) + gp[parents[i]])
+        gr.append(qmul(gr[parents[i]], lrot[..., i : i + 1, :]))
     return np.concatenate(gr, axis=-2), np.concatenate(gp, axis=-2)
 
 
 def quat_ik(grot, gpos, parents):
-    res = [np.concatenate([grot[..., :1, :], qmul(qinv(grot[..., parents[1:], :]), grot[..., 1:, :])], axis=-2),
-           np.concatenate([gpos[..., :1, :], qmul_vec(qinv(grot[..., parents[1:], :]), gpos[..., 1:, :] - gpos[..., parents[1:], :])], axis=-2)]
+    res = [
+        np.concatenate([grot[..., :1, :], qmul(qinv(grot[..., parents[1:], :]), grot[..., 1:, :])], axis=-2),
+        np.concatenate(
+            [gpos[..., :1, :], qmul_vec(qinv(grot[..., parents[1:], :]), gpos[..., 1:, :] - gpos[..., parents[1:], :])], axis=-2
+        ),
+    ]
     return res
 
 
 def quat_between(x, y):
-    res = np.concatenate([np.sqrt(np.sum(x * x, axis=-1) * np.sum(y * y, axis=-1))[..., None] + np.sum(x * y, axis=-1)[..., None], np.cross(x, y)], axis=-1)
+    res = np.concatenate(
+        [np.sqrt(np.sum(x * x, axis=-1) * np.sum(y * y, axis=-1))[..., None] + np.sum(x * y, axis=-1)[..., None], np.cross(x, y)],
+        axis=-1,
+    )
     return res
 
 
 def remove_quat_discontinuities(rotations):
     rots_inv = -rotations
     for i in range(1, rotations.shape[0]):
-        replace_mask = np.sum(rotations[i - 1:i] * rotations[i:i + 1], axis=-1) < np.sum(rotations[i - 1:i] * rots_inv[i:i + 1], axis=-1)
+        replace_mask = np.sum(rotations[i - 1 : i] * rotations[i : i + 1], axis=-1) < np.sum(
+            rotations[i - 1 : i] * rots_inv[i : i + 1], axis=-1
+        )
         replace_mask = replace_mask[..., None]
         rotations[i] = replace_mask * rots_inv[i] + (1.0 - replace_mask) * rotations[i]
     return rotations
@@ -92,7 +109,9 @@ def read_lafan_bvh(path):
     data = np.loadtxt(lines[start:]).reshape(-1, len(parents), 6)
     pos = data[..., :3]
     euler = data[..., 3:]  # Z Y X
-    quats = Rotation.from_euler("ZYX", euler.reshape(-1, 3), degrees=True).as_quat(scalar_first=True).reshape(pos.shape[:-1] + (4,))
+    quats = (
+        Rotation.from_euler("ZYX", euler.reshape(-1, 3), degrees=True).as_quat(scalar_first=True).reshape(pos.shape[:-1] + (4,))
+    )
     return remove_quat_discontinuities(quats), pos, np.array(parents), np.array(offsets)
 
 
@@ -102,15 +121,15 @@ def get_set(files, window, offset, npast=10):
         quats, pos, parents, offsets = read_lafan_bvh(f)
         i = 0
         while i + window < pos.shape[0]:
-            X.append(pos[i:i + window])
-            Q.append(quats[i:i + window])
+            X.append(pos[i : i + window])
+            Q.append(quats[i : i + window])
             i += offset
     X, Q = np.asarray(X), np.asarray(Q)
     xzs = np.mean(X[:, :, 0, ::2], axis=1, keepdims=True)
     X[:, :, 0, 0] = X[:, :, 0, 0] - xzs[..., 0]
     X[:, :, 0, 2] = X[:, :, 0, 2] - xzs[..., 1]
     global_q, global_x = quat_fk(Q, X, parents)
-    key_glob_Q = global_q[:, npast - 1: npast, 0:1, :]
+    key_glob_Q = global_q[:, npast - 1 : npast, 0:1, :]
     forward = np.array([1, 0, 1])[None, None, None, :] * qmul_vec(key_glob_Q, np.array([0, 1, 0])[None, None, None, :])
     forward = forward / np.linalg.norm(forward, axis=-1, keepdims=True)
     yrot = qnorm(quat_between(np.array([1, 0, 0]), forward))
@@ -153,8 +172,8 @@ def reference_benchmark(train_files, test_files, lengths=(5, 15, 30, 45), n_past
         trans_gt_q, trans_gt_x = quat_fk(cq[:, n_past:-n_future], gt_local_poses[:, n_past:-n_future], parents)
         to_flat = lambda x: x.reshape((x.shape[0], -1, len(parents) * 3)).transpose([0, 2, 1])  # noqa: E731
         gt_x = (to_flat(trans_gt_x) - x_mean) / x_std
-        zq = np.repeat(cq[:, n_past - 1:n_past], n, axis=1)
-        zx = np.repeat(gt_local_poses[:, n_past - 1:n_past], n, axis=1)
+        zq = np.repeat(cq[:, n_past - 1 : n_past], n, axis=1)
+        zx = np.repeat(gt_local_poses[:, n_past - 1 : n_past], n, axis=1)
         ws = np.linspace(0.0, 1.0, num=n + 2)
         start_p, end_p = gt_local_poses[:, n_past - 1][:, None], gt_local_poses[:, -n_future][:, None]
         ip = start_p + ws[None, :, None, None] * (end_p - start_p)
@@ -168,6 +187,7 @@ def reference_benchmark(train_files, test_files, lengths=(5, 15, 30, 45), n_past
 
 
 # --- the tests -----------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def lafan_layout(tmp_path_factory):
@@ -190,7 +210,9 @@ def test_baselines_match_the_lafan1_benchmark_code(lafan_layout, cli, tmp_path):
     ours = json.loads(out.read_text())
     assert ours["split"].startswith("LaFAN1 subjects")
     files = sorted(lafan_layout.glob("*.bvh"))
-    ref = reference_benchmark([f for f in files if not f.stem.endswith("subject5")], [f for f in files if f.stem.endswith("subject5")])
+    ref = reference_benchmark(
+        [f for f in files if not f.stem.endswith("subject5")], [f for f in files if f.stem.endswith("subject5")]
+    )
     for (method, n, metric), value in ref.items():
         got = ours["results"][method][str(n)][metric]
         assert abs(got - value) <= 1e-3 * abs(value), (method, n, metric, got, value)

@@ -3,10 +3,11 @@ import zipfile
 
 import numpy as np
 import pytest
-
 from helpers import BVH_ASSETS, TINY, ZIP, header, need_shared, raw_block, split_names
+
 from tweenkit.errors import FormatError
 from tweenkit.formats.bvh import bvh_text, clip_to_channels, parse_bvh, read_bvh
+
 
 def assert_round_trip(text: str, name: str) -> None:
     clip = parse_bvh(text, name)
@@ -96,6 +97,11 @@ def test_block_formatter_matches_printf():
     from tweenkit.formats.bvh import format_block
 
     rng = np.random.default_rng(0)
-    data = np.concatenate([rng.normal(size=(50, 7)) * 10.0 ** rng.integers(-6, 6, size=(50, 7)), np.array([[0.0, -0.0, -1e-9, 123456.5, -0.5, 9.9999996, 1e-7]])])
+    data = np.concatenate(
+        [
+            rng.normal(size=(50, 7)) * 10.0 ** rng.integers(-6, 6, size=(50, 7)),
+            np.array([[0.0, -0.0, -1e-9, 123456.5, -0.5, 9.9999996, 1e-7]]),
+        ]
+    )
     expected = "".join(" ".join(f"{v:.6f}" for v in row) + "\n" for row in data).replace("-0.000000", "0.000000")
     assert format_block(data) == expected

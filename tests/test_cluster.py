@@ -1,4 +1,5 @@
 """Batch runs on a Dask cluster (``--scheduler``): a LocalCluster and a scheduler with workers started apart."""
+
 import json
 import os
 import shutil
@@ -11,8 +12,8 @@ from pathlib import Path
 from xml.etree import ElementTree
 
 import pytest
-
 from helpers import raw_block
+
 from tweenkit import batch
 
 distributed = pytest.importorskip("distributed")
@@ -33,6 +34,7 @@ def batch_run(library: Path, out: Path, *how: str) -> subprocess.CompletedProces
 
 def files_of(folder: Path) -> dict[str, object]:
     """Every file's bytes; a USDZ's members' (USD's zip writer stamps each member with the time it wrote it)."""
+
     def content(p: Path) -> object:
         if p.suffix != ".usdz":
             return p.read_bytes()
@@ -44,6 +46,7 @@ def files_of(folder: Path) -> dict[str, object]:
 
 def summary_of(out: Path) -> list[tuple]:
     """The summary's records, the output folder's name and the times left out."""
+
     def figures(report: dict) -> dict:
         return {k: figures(v) if isinstance(v, dict) else v for k, v in report.items() if k != "seconds"}
 
@@ -76,14 +79,21 @@ def start_scheduler(folder: Path, workers: int, wrap: list[str] = ()) -> tuple[s
     through ``wrap``), as a user starts them by hand. Returns the address and the processes."""
     file = folder / "scheduler.json"
     quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
-    procs = [subprocess.Popen([BIN / "dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                               "--scheduler-file", file], **quiet)]
+    procs = [
+        subprocess.Popen(
+            [BIN / "dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", file], **quiet
+        )
+    ]
     deadline = time.time() + 60
     while not file.exists() and time.time() < deadline:
         time.sleep(0.2)
     for i in range(workers):
-        procs.append(subprocess.Popen([*wrap, BIN / "dask", "worker", "--scheduler-file", file, "--nthreads", "1",
-                                       "--no-dashboard", "--name", f"w{i}"], **quiet))
+        procs.append(
+            subprocess.Popen(
+                [*wrap, BIN / "dask", "worker", "--scheduler-file", file, "--nthreads", "1", "--no-dashboard", "--name", f"w{i}"],
+                **quiet,
+            )
+        )
     address = json.loads(file.read_text())["address"]
     with distributed.Client(address, timeout=30) as client:
         client.wait_for_workers(workers, timeout=60)
@@ -107,7 +117,11 @@ def scheduler(tmp_path_factory):
 def assert_same_run(run: subprocess.CompletedProcess, out: Path, reference) -> None:
     ref_run, ref_out = reference
     assert run.returncode == ref_run.returncode == 1, run.stderr[-2000:]  # the three broken files fail, as with --jobs
-    assert run.stderr.splitlines()[-1].split(" in ")[0] == ref_run.stderr.splitlines()[-1].split(" in ")[0] == "5 completed, 3 failed, 0 skipped"
+    assert (
+        run.stderr.splitlines()[-1].split(" in ")[0]
+        == ref_run.stderr.splitlines()[-1].split(" in ")[0]
+        == "5 completed, 3 failed, 0 skipped"
+    )
     assert files_of(out) == files_of(ref_out)  # byte for byte, the --skip-existing manifest included
     assert summary_of(out) == summary_of(ref_out)
     assert junit_of(out) == junit_of(ref_out)
@@ -130,7 +144,9 @@ def test_a_scheduler_and_workers_started_apart_give_what_jobs_2_gives(library_mo
 
 def test_jobs_and_scheduler_together_are_refused(library_module, tmp_path):
     run = batch_run(library_module, tmp_path / "out", "--scheduler", "local:2", "--jobs", "2")
-    assert run.returncode == 2 and run.stderr.startswith("error: --jobs is for worker processes") and not (tmp_path / "out").exists()
+    assert (
+        run.returncode == 2 and run.stderr.startswith("error: --jobs is for worker processes") and not (tmp_path / "out").exists()
+    )
     bad = batch_run(library_module, tmp_path / "out", "--scheduler", "nonsense")
     assert bad.returncode == 2 and "--scheduler takes a Dask scheduler's address" in bad.stderr
 
@@ -188,7 +204,9 @@ def test_a_path_the_workers_cannot_see_is_said_before_the_run(library_module, tm
         stop(procs)
     first = batch.find_inputs([hidden])[0][0]
     assert run.returncode == 2
-    assert run.stderr.strip().splitlines() == [f"error: the Dask workers cannot see {first}: give paths on a filesystem they share with this machine"]
+    assert run.stderr.strip().splitlines() == [
+        f"error: the Dask workers cannot see {first}: give paths on a filesystem they share with this machine"
+    ]
     assert not (tmp_path / "out").exists() and not Path(f"{tmp_path / 'out'}.json").exists()
 
 
@@ -199,8 +217,12 @@ def test_ctrl_c_cancels_the_cluster_run_and_leaves_no_partial_output(library_mod
     for i in range(40):
         shutil.copy(next(library_module.glob("*.bvh")), src / f"clip{i:02d}.bvh")
     out = tmp_path / "out"
-    proc = subprocess.Popen([TWEENKIT, "complete", src, "-o", out, "--every", "5", "--method", "twtr", "--scheduler", "local:2"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [TWEENKIT, "complete", src, "-o", out, "--every", "5", "--method", "twtr", "--scheduler", "local:2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 120
     while time.time() < deadline and not any(out.glob("clip*.bvh")):
         time.sleep(0.1)

@@ -1,5 +1,5 @@
 """`tweenkit complete` on real clips: layout kept, keys exact, SLERP correct, errors clean."""
-from tweenkit.options import CompletionOptions
+
 import json
 import os
 import subprocess
@@ -8,11 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import ASSETS, TINY, header, raw_block
 from scipy.spatial.transform import Rotation, Slerp
 
-from helpers import ASSETS, TINY, header, raw_block
 from tweenkit.core import quat
 from tweenkit.formats.bvh import read_bvh
+from tweenkit.options import CompletionOptions
 
 
 def independent_slerp(clip, keys):
@@ -33,7 +34,9 @@ def test_complete_bandai_every_10(cli, bandai_clips, tmp_path):
         assert res.exit_code == 0, res.output
         assert src.read_bytes() == before  # the input is never modified
         text_in, text_out = src.read_text(), out.read_text()
-        assert [h for h in header(text_in) if not h.startswith("OFFSET")] == [h for h in header(text_out) if not h.startswith("OFFSET")]
+        assert [h for h in header(text_in) if not h.startswith("OFFSET")] == [
+            h for h in header(text_out) if not h.startswith("OFFSET")
+        ]
         a, b = raw_block(text_in), raw_block(text_out)
         assert a.shape == b.shape
         keys = np.r_[np.arange(0, len(a), 10), len(a) - 1] if (len(a) - 1) % 10 else np.arange(0, len(a), 10)
@@ -132,12 +135,16 @@ def test_console_script_and_help(tmp_path):
     help_text = subprocess.run([exe, "complete", "--help"], capture_output=True, text=True, check=True).stdout
     for opt in ("--method", "--keys", "--every", "--context", "--gap", "--fps", "--report", "--smooth", "--foot-lock", "--force"):
         assert opt in help_text
-    train_help = subprocess.run([exe, "train", "--help"], capture_output=True, text=True, check=True, env={**os.environ, "COLUMNS": "200"}).stdout
+    train_help = subprocess.run(
+        [exe, "train", "--help"], capture_output=True, text=True, check=True, env={**os.environ, "COLUMNS": "200"}
+    ).stdout
     assert "[train], [model], [mix] and [augment]" in train_help  # brackets are not taken for markup
     src = write(tmp_path, TINY, "ok.bvh")
     run = subprocess.run([exe, "complete", src, "-o", tmp_path / "o.bvh", "--every", "9"], capture_output=True, text=True)
     assert run.returncode == 0 and (tmp_path / "o.bvh").exists()
-    run = subprocess.run([exe, "complete", tmp_path / "none.bvh", "-o", tmp_path / "x.bvh", "--every", "9"], capture_output=True, text=True)
+    run = subprocess.run(
+        [exe, "complete", tmp_path / "none.bvh", "-o", tmp_path / "x.bvh", "--every", "9"], capture_output=True, text=True
+    )
     assert run.returncode == 1 and run.stderr.startswith("error: ") and "Traceback" not in run.stderr
 
 
@@ -154,7 +161,9 @@ def test_python_api(bandai_clips, tmp_path):
     assert back.num_frames == clip.num_frames
     assert np.degrees(quat.angle(back.rotations, done.clip.rotations)).max() < 1e-3
     # The file API and the clip API agree, and the figure is a plausible L2P (SLERP on a 15-frame gap).
-    file_report = tweenkit.complete(bandai_clips[1], tmp_path / "f.bvh", tweenkit.CompletionOptions(tweenkit.KeySpec(every=15), "slerp")).report
+    file_report = tweenkit.complete(
+        bandai_clips[1], tmp_path / "f.bvh", tweenkit.CompletionOptions(tweenkit.KeySpec(every=15), "slerp")
+    ).report
     assert file_report["l2p"] == pytest.approx(done.report["l2p"]) and 0.05 < done.report["l2p"] < 10
 
 
@@ -175,7 +184,9 @@ def test_working_in_blocks_gives_the_same_files_and_reports_as_working_whole(mon
     block_text, block_report, blocked = run("blocks")
     assert formats.read(bandai_clips[0]).num_frames > 40  # several blocks
     assert block_text.split("MOTION")[0] == whole_text.split("MOTION")[0]
-    assert np.allclose(blocked.rotations, whole.rotations, atol=1e-9) and np.allclose(blocked.positions, whole.positions, atol=1e-9)
+    assert np.allclose(blocked.rotations, whole.rotations, atol=1e-9) and np.allclose(
+        blocked.positions, whole.positions, atol=1e-9
+    )
     angles_whole = np.loadtxt(whole_text.split("Frame Time:")[1].splitlines()[1:])
     angles_block = np.loadtxt(block_text.split("Frame Time:")[1].splitlines()[1:])
     assert np.abs(angles_whole - angles_block).max() < 1e-5  # unwrapped angles go on across block edges

@@ -1,12 +1,13 @@
 """The cubic baseline and TWTR's cubic input filling: the same Hermite curves through the keys."""
-import numpy as np
 
+import numpy as np
 from helpers import ASSETS, need_shared
-from tweenkit.options import CompletionOptions
+
 from tweenkit.core import quat
 from tweenkit.methods.base import Keyframes
 from tweenkit.methods.baselines import Cubic, Slerp
 from tweenkit.model.features import interpolate
+from tweenkit.options import CompletionOptions
 
 
 def _keys(times: np.ndarray, rot: np.ndarray, root: np.ndarray) -> Keyframes:
@@ -65,5 +66,7 @@ def test_cubic_beats_slerp_on_real_mocap_from_keys_every_5():
     need_shared()
     for name in ("cmu_01_01_assimp.bvh", "Boxing_Toes_assimp.bvh"):
         clip = formats.read(ASSETS / "bvh" / name)
-        errors = {m: complete_clip(clip, CompletionOptions(KeySpec(every=5), m)).report["position_error"] for m in ("cubic", "slerp")}
+        errors = {
+            m: complete_clip(clip, CompletionOptions(KeySpec(every=5), m)).report["position_error"] for m in ("cubic", "slerp")
+        }
         assert errors["cubic"] < 0.8 * errors["slerp"], (name, errors)

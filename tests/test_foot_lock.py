@@ -1,17 +1,19 @@
 """Foot-contact clean-up (``--foot-lock``): planted feet stay put, keys and everything but the legs unchanged."""
+
 import json
 
 import numpy as np
 import pytest
-
 from helpers import ASSETS
-from tweenkit.options import CompletionOptions
+
 from tweenkit import formats
 from tweenkit.core import quat
 from tweenkit.core.keys import KeySpec
 from tweenkit.methods.foot_lock import legs_of, lock_feet
+from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import complete_clip
 from tweenkit.report.completion import mapped_joints
+
 
 def _swaying_stance(bandai_clips, up: int):
     """A real standing pose (Bandai-Namco, both feet on the ground) as keys at frames 0 and 20; between
@@ -44,7 +46,9 @@ def test_a_planted_foot_is_held_where_the_keys_put_it(bandai_clips, up):
         assert np.abs(before[:, j, 0] - before[0, j, 0]).max() > 4.9  # it slid with the body
         assert np.abs(after[:, j] - after[0, j]).max() < 1e-4  # now it stays where the keys have it (cm)
         assert np.allclose(quat.angle(grot[:, j], grot_before[:, j]), 0.0, atol=1e-6)  # the foot keeps its orientation
-    assert np.degrees(quat.angle(out.rotations[10, legs[0].hip], clip.rotations[10, legs[0].hip])) > 2.0  # the leg swings to reach
+    assert (
+        np.degrees(quat.angle(out.rotations[10, legs[0].hip], clip.rotations[10, legs[0].hip])) > 2.0
+    )  # the leg swings to reach
     others = [j for j in range(sk.num_joints) if j not in leg_joints]
     assert np.array_equal(out.rotations[:, others], clip.rotations[:, others])
     assert np.array_equal(out.positions, clip.positions)  # joints turn, nothing is stretched or moved
@@ -66,7 +70,16 @@ def test_foot_lock_on_a_real_walk_slides_less_and_keeps_the_keys(cli, tmp_path):
     assert locked.report["checks"]["bone_length_drift"] < 1e-5
     changed = np.nonzero(np.any(locked.clip.rotations != plain.clip.rotations, axis=(0, 2)))[0]
     assert 0 < len(changed) <= 6  # hips, knees and ankles only
-    res = cli("complete", ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh", "-o", tmp_path / "w.bvh", "--every", "15", "--foot-lock", "--json")
+    res = cli(
+        "complete",
+        ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh",
+        "-o",
+        tmp_path / "w.bvh",
+        "--every",
+        "15",
+        "--foot-lock",
+        "--json",
+    )
     assert res.exit_code == 0 and json.loads(res.stdout)["foot_lock"]["frames_changed"] > 0
 
 
@@ -85,7 +98,11 @@ def test_foot_lock_on_a_gltf_keeps_its_keys(tmp_path):
     """A keyed glTF (every sample a key, the keys at their own times), resampled to 60 fps with the lock."""
     from tweenkit.pipeline import complete
 
-    res = complete(ASSETS / "gltf" / "CesiumMan_embedded.gltf", tmp_path / "walk.glb", fps=60.0, method="slerp", foot_lock=True)
+    res = complete(
+        ASSETS / "gltf" / "CesiumMan_embedded.gltf",
+        tmp_path / "walk.glb",
+        CompletionOptions(method="slerp", fps=60.0, foot_lock=True),
+    )
     report = res.report
     assert report["foot_lock"]["legs"] == 2 and report["foot_lock"]["frames_changed"] > 0
     assert report["checks"]["keyframe_error_deg"] == 0.0

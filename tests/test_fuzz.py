@@ -5,21 +5,30 @@ Hypothesis draws the mutations (truncation, byte flips, a number replaced by nan
 huge count/a string/a list, on BVH text, glTF JSON, GLB and USDA) with a fixed budget, the same in
 every run; ``make fuzz`` runs a longer one (``TWEENKIT_FUZZ_EXAMPLES``).
 """
+
 import os
 import re
 import tempfile
 from pathlib import Path
 
 import numpy as np
+from helpers import ASSETS
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from helpers import ASSETS
 from tweenkit import formats
 
-FILES = [ASSETS / f for f in ("bvh/xia_neutral_01_000.bvh", "bvh/Boxing_Toes_assimp.bvh", "gltf/CesiumMan_embedded.gltf",
-                              "gltf/Fox.glb", "usd/pixar_testUsdImagingGLSkeleton_skeleton.usda",
-                              "usd/blender423_simple-skin-animation-test_assimp.usda")]
+FILES = [
+    ASSETS / f
+    for f in (
+        "bvh/xia_neutral_01_000.bvh",
+        "bvh/Boxing_Toes_assimp.bvh",
+        "gltf/CesiumMan_embedded.gltf",
+        "gltf/Fox.glb",
+        "usd/pixar_testUsdImagingGLSkeleton_skeleton.usda",
+        "usd/blender423_simple-skin-animation-test_assimp.usda",
+    )
+]
 ORIGINALS = {p: p.read_bytes() for p in FILES}
 NUMBER = re.compile(rb"-?\d+\.?\d*(?:[eE][-+]?\d+)?")
 REPLACEMENTS = [b"nan", b"inf", b"-inf", b"1e309", b"-1", b"0", b"99999999", b'"x"', b"[]", b"2.5"]
@@ -41,11 +50,17 @@ def mutants(draw) -> tuple:
     else:
         numbers = list(NUMBER.finditer(data))
         m = numbers[draw(st.integers(0, len(numbers) - 1))]
-        data = data[: m.start()] + draw(st.sampled_from(REPLACEMENTS)) + data[m.end():]
+        data = data[: m.start()] + draw(st.sampled_from(REPLACEMENTS)) + data[m.end() :]
     return path, how, data
 
 
-@settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 @given(mutant=mutants())
 def test_mutated_files_keep_the_contract(mutant, cli, tmp_path):
     path, how, data = mutant

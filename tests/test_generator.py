@@ -1,12 +1,13 @@
 """The motion generator page of `tweenkit serve`, driven in Debian's Chromium against a real server."""
+
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-
 from browser import open_page, screenshot
 from helpers import ASSETS
+
 from tweenkit import formats
 from tweenkit.core import quat
 from tweenkit.web.server import started
@@ -34,7 +35,9 @@ def test_the_page_opens_on_the_first_clip_under_the_root(browser, server):
     page = open_page(browser, server + "/")
     page.wait_for_function("window.tweenkit.state.session !== null", timeout=30_000)
     assert page.evaluate("window.tweenkit.state.session.name") == "mocap/walk.bvh"
-    assert page.evaluate("window.tweenkit.player.views.length") >= 1 and page.locator(".root-file").input_value() == "mocap/walk.bvh"
+    assert (
+        page.evaluate("window.tweenkit.player.views.length") >= 1 and page.locator(".root-file").input_value() == "mocap/walk.bvh"
+    )
     assert not page.errors
 
 
@@ -42,7 +45,9 @@ def test_without_a_root_the_page_opens_on_the_bundled_example(browser):
     with started() as (url, _):
         page = open_page(browser, url + "/")
         page.wait_for_function("window.tweenkit.state.session !== null", timeout=30_000)
-        s = page.evaluate("({name: window.tweenkit.state.session.name, frames: window.tweenkit.state.session.frames, keys: window.tweenkit.state.keys})")
+        s = page.evaluate(
+            "({name: window.tweenkit.state.session.name, frames: window.tweenkit.state.session.frames, keys: window.tweenkit.state.keys})"
+        )
         screenshot(page, "generator_example")
         assert not page.errors
     assert s["name"] == "walk_turn_left_keys.bvh" and s["frames"] == 161  # 17 keys at 3 fps, played at 30
@@ -75,7 +80,9 @@ def test_remove_a_key_generate_and_download(browser, server, tmp_path):
     page.locator("button.remove-key").click()
     remaining = page.evaluate("window.tweenkit.state.keys")
     assert 20 not in remaining and len(remaining) == len(keys) - 1
-    assert 20 not in [int(f) for f in page.locator('.key-marker[data-clip="0"]').evaluate_all("ms => ms.map(m => m.dataset.frame)")]
+    assert 20 not in [
+        int(f) for f in page.locator('.key-marker[data-clip="0"]').evaluate_all("ms => ms.map(m => m.dataset.frame)")
+    ]
     generate(page, 1)
     screenshot(page, "generator_result")
     out = download(page, tmp_path, "walk_tweened.bvh")
@@ -96,12 +103,17 @@ def test_copy_a_pose_compare_with_the_previous_result_and_undo(browser, server, 
     page.locator("input.copy-from").fill("0")
     page.locator("button.copy").click()
     generate(page, 2)
-    assert page.locator(".clip-label").all_inner_texts()[1:] == ["result 2 (slerp)", "result 1 (slerp)"]  # beside the previous one
+    assert page.locator(".clip-label").all_inner_texts()[1:] == [
+        "result 2 (slerp)",
+        "result 1 (slerp)",
+    ]  # beside the previous one
     screenshot(page, "generator_two_results")
     done = formats.read(download(page, tmp_path, "copied.bvh"))
     src = formats.read(MIXAMO)
     assert np.allclose(np.abs(np.sum(done.rotations[40] * src.rotations[0], axis=-1)), 1.0, atol=1e-6)  # frame 0's pose at key 40
-    report = json.loads(page.evaluate("fetch(document.querySelector('a.download').href).then(r => r.headers.get('X-Tweenkit-Report'))"))
+    report = json.loads(
+        page.evaluate("fetch(document.querySelector('a.download').href).then(r => r.headers.get('X-Tweenkit-Report'))")
+    )
     assert report["method"] == "slerp" and report["output"] == "ganimator_Joe_Walk-In-Circle_tweened.bvh"
     page.locator("button.undo").click()  # the second generate
     page.locator("button.undo").click()  # the copied pose

@@ -1,4 +1,5 @@
 """glTF/GLB: every real file completed, validated by the Khronos validator, compared with its input."""
+
 import json
 import struct
 import sys
@@ -8,15 +9,28 @@ import numpy as np
 import pygltflib
 import pytest
 import trimesh
-
 from helpers import ASSETS, hierarchy, raw_block, validate
+
 from tweenkit import formats
 from tweenkit.core import quat
 from tweenkit.formats import ReadOptions, WriteOptions
+from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import complete
 
 GLTF_ASSETS = sorted((ASSETS / "gltf").glob("*.gl*"))
-KEPT = ("meshes", "materials", "textures", "images", "samplers", "skins", "extensionsUsed", "extensionsRequired", "extras", "asset", "cameras")
+KEPT = (
+    "meshes",
+    "materials",
+    "textures",
+    "images",
+    "samplers",
+    "skins",
+    "extensionsUsed",
+    "extensionsRequired",
+    "extras",
+    "asset",
+    "cameras",
+)
 
 
 def document(path: Path) -> tuple[dict, bytes]:
@@ -81,7 +95,9 @@ def assert_keys_kept(src: Path, out: Path, anim_pairs: list[tuple[int, int]]) ->
             assert np.all(t_out[at] == times.astype(np.float32)), (out.name, node, target)
             got = v_out[at]
             if target == "rotation":
-                err = np.degrees(quat.angle(got[:, [3, 0, 1, 2]], values[:, [3, 0, 1, 2]] / np.linalg.norm(values, axis=1, keepdims=True)))
+                err = np.degrees(
+                    quat.angle(got[:, [3, 0, 1, 2]], values[:, [3, 0, 1, 2]] / np.linalg.norm(values, axis=1, keepdims=True))
+                )
                 assert err.max() < 1e-3, (out.name, node)
             else:
                 assert np.abs(got - values).max() <= 1e-5 * max(1.0, np.abs(values).max()), (out.name, node, target)
@@ -93,7 +109,7 @@ def completed(tmp_path_factory) -> dict[str, Path]:
     done = {}
     for src in GLTF_ASSETS:
         target = out / src.name
-        complete(src, target, method="slerp")
+        complete(src, target, CompletionOptions(method="slerp"))
         done[src.name] = target
     return done
 
@@ -116,7 +132,13 @@ def test_untouched_parts_are_byte_identical(completed):
         for key in KEPT:
             assert a_doc.get(key) == b_doc.get(key), (src.name, key)
         assert a_doc["nodes"] == b_doc["nodes"]  # rest poses unchanged
-        used = {acc for m in a_doc.get("meshes", []) for p in m["primitives"] for acc in [*p["attributes"].values(), p.get("indices")] if acc is not None}
+        used = {
+            acc
+            for m in a_doc.get("meshes", [])
+            for p in m["primitives"]
+            for acc in [*p["attributes"].values(), p.get("indices")]
+            if acc is not None
+        }
         used |= {s["inverseBindMatrices"] for s in a_doc.get("skins", []) if "inverseBindMatrices" in s}
         views = {a_doc["accessors"][i]["bufferView"] for i in used if "bufferView" in a_doc["accessors"][i]}
         views |= {img["bufferView"] for img in a_doc.get("images", []) if "bufferView" in img}
@@ -137,8 +159,12 @@ def test_robot_expressive_clips_skins_and_morph_weights(completed):
     assert len(b_doc["animations"]) == 14 and len(b_doc["skins"]) == 2
     assert [a["name"] for a in a_doc["animations"]] == [a["name"] for a in b_doc["animations"]]
     for a, b in zip(a_doc["animations"], b_doc["animations"]):
-        weights_a = [(c["target"]["node"], a["samplers"][c["sampler"]]) for c in a["channels"] if c["target"]["path"] == "weights"]
-        weights_b = [(c["target"]["node"], b["samplers"][c["sampler"]]) for c in b["channels"] if c["target"]["path"] == "weights"]
+        weights_a = [
+            (c["target"]["node"], a["samplers"][c["sampler"]]) for c in a["channels"] if c["target"]["path"] == "weights"
+        ]
+        weights_b = [
+            (c["target"]["node"], b["samplers"][c["sampler"]]) for c in b["channels"] if c["target"]["path"] == "weights"
+        ]
         assert weights_a and weights_a == weights_b  # the same samplers, the same accessors
 
 
@@ -217,7 +243,9 @@ def broken_files(tmp_path: Path) -> dict[str, Path]:
     files["past buffer"] = _glb(tmp_path / "past.glb", past, data)
     for label, value in (("zero", 0.0), ("nan", float("nan"))):
         bad = bytearray(data)
-        rot = next(s for a in doc["animations"] for c, s in zip(a["channels"], a["samplers"]) if c["target"]["path"] == "rotation")
+        rot = next(
+            s for a in doc["animations"] for c, s in zip(a["channels"], a["samplers"]) if c["target"]["path"] == "rotation"
+        )
         acc = doc["accessors"][rot["output"]]
         view = doc["bufferViews"][acc["bufferView"]]
         at = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
@@ -266,8 +294,15 @@ def test_second_skin(tmp_path):
     assert_keys_kept(src, out, [(a_doc["animations"].index(next(a for a in a_doc["animations"] if a["name"] == "Wave")),) * 2])
 
 
-@pytest.mark.parametrize("src,via", [("gltf/Xbot.glb", "usda"), ("gltf/CesiumMan_embedded.gltf", "bvh"), ("usd/CesiumMan_usdwg.usdz", "glb"),
-                                     ("bvh/bvhpython_test_mocapbank.bvh", "gltf")])
+@pytest.mark.parametrize(
+    "src,via",
+    [
+        ("gltf/Xbot.glb", "usda"),
+        ("gltf/CesiumMan_embedded.gltf", "bvh"),
+        ("usd/CesiumMan_usdwg.usdz", "glb"),
+        ("bvh/bvhpython_test_mocapbank.bvh", "gltf"),
+    ],
+)
 def test_convert_between_formats(cli, src, via, tmp_path):
     """convert keeps every frame: the joints' world positions match, whatever the format pair."""
     src = ASSETS / src

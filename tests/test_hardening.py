@@ -1,4 +1,5 @@
 """Bad files and bad options: a clean one-line error and no file left, or a correct output (issue #15's cases)."""
+
 import base64
 import json
 import os
@@ -9,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from helpers import ASSETS, TINY
+
 from tweenkit import formats
 
 GLTF = ASSETS / "gltf" / "CesiumMan_embedded.gltf"
@@ -39,12 +40,18 @@ def make_cycle(doc: dict) -> None:
     doc["nodes"][below].setdefault("children", []).append(root)
 
 
-@pytest.mark.parametrize("change, words", [
-    (make_cycle, ("cycle",)),
-    (lambda d: d["nodes"][d["skins"][0]["joints"][5]].setdefault("children", []).append(d["skins"][0]["joints"][9]), ("two parents",)),
-    (lambda d: d["skins"][0]["joints"].append(len(d["nodes"]) + 7), ("skin joint", "not a node index")),
-    (lambda d: d["nodes"][0].__setitem__("children", [10**9]), ("not a node index",)),
-])
+@pytest.mark.parametrize(
+    "change, words",
+    [
+        (make_cycle, ("cycle",)),
+        (
+            lambda d: d["nodes"][d["skins"][0]["joints"][5]].setdefault("children", []).append(d["skins"][0]["joints"][9]),
+            ("two parents",),
+        ),
+        (lambda d: d["skins"][0]["joints"].append(len(d["nodes"]) + 7), ("skin joint", "not a node index")),
+        (lambda d: d["nodes"][0].__setitem__("children", [10**9]), ("not a node index",)),
+    ],
+)
 def test_broken_gltf_hierarchies(change, words, cli, tmp_path):
     src = broken_gltf(tmp_path, change)
     out = tmp_path / "out.glb"
@@ -58,7 +65,9 @@ def test_infinite_bvh_offset_is_refused(cli, tmp_path):
     one_error_line(cli("complete", src, "-o", tmp_path / "o.bvh", "--every", "1"), 1, "not finite")
 
 
-@pytest.mark.parametrize("args, words", [(["--fps", "inf"], ("--fps",)), (["--keys", "0,1e26"], ("--keys",)), (["--fps", "nan"], ("--fps",))])
+@pytest.mark.parametrize(
+    "args, words", [(["--fps", "inf"], ("--fps",)), (["--keys", "0,1e26"], ("--keys",)), (["--fps", "nan"], ("--fps",))]
+)
 def test_bad_numbers_are_usage_errors(args, words, cli, bandai_clips, tmp_path):
     one_error_line(cli("complete", bandai_clips[0], "-o", tmp_path / "o.bvh", "--method", "slerp", *args), 2, *words)
 
@@ -66,14 +75,18 @@ def test_bad_numbers_are_usage_errors(args, words, cli, bandai_clips, tmp_path):
 def test_outputs_that_cannot_be_written(cli, bandai_clips, tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
-    one_error_line(cli("complete", bandai_clips[0], "-o", blocker / "o.bvh", "--every", "5", "--method", "slerp"), 2, "cannot write")
+    one_error_line(
+        cli("complete", bandai_clips[0], "-o", blocker / "o.bvh", "--every", "5", "--method", "slerp"), 2, "cannot write"
+    )
     locked = tmp_path / "locked"
     locked.mkdir()
     os.chmod(locked, 0o500)
     try:
         if os.access(locked, os.W_OK):
             pytest.skip("running as a user who may write anywhere")
-        one_error_line(cli("complete", bandai_clips[0], "-o", locked / "o.bvh", "--every", "5", "--method", "slerp"), 2, "cannot write")
+        one_error_line(
+            cli("complete", bandai_clips[0], "-o", locked / "o.bvh", "--every", "5", "--method", "slerp"), 2, "cannot write"
+        )
     finally:
         os.chmod(locked, 0o700)
 
@@ -82,7 +95,11 @@ def test_a_report_that_cannot_be_written_stops_the_run_before_the_output(cli, ba
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
     out = tmp_path / "o.bvh"
-    one_error_line(cli("complete", bandai_clips[0], "-o", out, "--every", "5", "--method", "slerp", "--report", blocker / "r.json"), 2, "cannot write")
+    one_error_line(
+        cli("complete", bandai_clips[0], "-o", out, "--every", "5", "--method", "slerp", "--report", blocker / "r.json"),
+        2,
+        "cannot write",
+    )
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
 
 
@@ -115,7 +132,13 @@ def test_the_console_scripts_usage_errors_are_one_line(tmp_path):
 
 def test_a_joint_chain_thousands_deep(cli, tmp_path):
     depth = 3000
-    lines = ["HIERARCHY", "ROOT j0", "{", "OFFSET 0 0 0", "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"]
+    lines = [
+        "HIERARCHY",
+        "ROOT j0",
+        "{",
+        "OFFSET 0 0 0",
+        "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
+    ]
     for j in range(1, depth):
         lines += [f"JOINT j{j}", "{", "OFFSET 0 1 0", "CHANNELS 3 Zrotation Xrotation Yrotation"]
     lines += ["End Site", "{", "OFFSET 0 1 0", "}"] + ["}"] * depth
@@ -150,7 +173,7 @@ def set_first_value(doc: dict, path: str, value: float) -> None:
     head, data = buffer["uri"].split(",", 1)
     raw = bytearray(base64.b64decode(data))
     at = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
-    raw[at:at + 4] = struct.pack("<f", value)
+    raw[at : at + 4] = struct.pack("<f", value)
     buffer["uri"] = head + "," + base64.b64encode(bytes(raw)).decode()
 
 
@@ -158,24 +181,33 @@ def joint_node(doc: dict) -> dict:
     return doc["nodes"][doc["skins"][0]["joints"][1]]
 
 
-@pytest.mark.parametrize("change, words", [
-    (lambda d: channel_accessor(d, "scale").__setitem__("type", "MAT4"), ("is MAT4 where VEC3 is needed",)),
-    (lambda d: channel_accessor(d, "scale").__setitem__("type", "VEC4"), ("is VEC4 where VEC3 is needed",)),
-    (lambda d: channel_accessor(d, "rotation").__setitem__("type", "VEC3"), ("is VEC3 where VEC4 is needed",)),
-    (lambda d: channel_accessor(d, "rotation").__setitem__("byteOffset", -16), ("byteOffset is -16",)),
-    (lambda d: d["bufferViews"][channel_accessor(d, "rotation")["bufferView"]].__setitem__("byteOffset", -16), ("buffer view", "byteOffset is -16")),
-    (lambda d: channel_accessor(d, "rotation").__setitem__("count", "49"), ("count is '49'",)),
-    (lambda d: channel_accessor(d, "rotation").__setitem__("count", [49]), ("count is [49]",)),
-    (lambda d: joint_node(d).__setitem__("translation", [0, 1]), ("'translation' is not a list of 3 numbers",)),
-    (lambda d: joint_node(d).__setitem__("rotation", [0, 0, 1]), ("'rotation' is not a list of 4 numbers",)),
-    (lambda d: joint_node(d).__setitem__("scale", [1, 1, 1, 1]), ("'scale' is not a list of 3 numbers",)),
-    (lambda d: joint_node(d).__setitem__("translation", ["a", 0, 0]), ("'translation' is not a list of 3 numbers",)),
-    (lambda d: joint_node(d).__setitem__("translation", [0, float("inf"), 0]), ("'translation' holds a number that is not finite",)),
-    (lambda d: set_first_value(d, "translation", float("inf")), ("translations", "not finite")),
-    (lambda d: set_first_value(d, "translation", 3e38), ("translations", "32-bit floats")),
-    (lambda d: set_first_value(d, "scale", float("inf")), ("scales are zero or not finite",)),
-    (lambda d: set_first_value(d, "rotation", float("nan")), ("rotation", "not a number")),
-])
+@pytest.mark.parametrize(
+    "change, words",
+    [
+        (lambda d: channel_accessor(d, "scale").__setitem__("type", "MAT4"), ("is MAT4 where VEC3 is needed",)),
+        (lambda d: channel_accessor(d, "scale").__setitem__("type", "VEC4"), ("is VEC4 where VEC3 is needed",)),
+        (lambda d: channel_accessor(d, "rotation").__setitem__("type", "VEC3"), ("is VEC3 where VEC4 is needed",)),
+        (lambda d: channel_accessor(d, "rotation").__setitem__("byteOffset", -16), ("byteOffset is -16",)),
+        (
+            lambda d: d["bufferViews"][channel_accessor(d, "rotation")["bufferView"]].__setitem__("byteOffset", -16),
+            ("buffer view", "byteOffset is -16"),
+        ),
+        (lambda d: channel_accessor(d, "rotation").__setitem__("count", "49"), ("count is '49'",)),
+        (lambda d: channel_accessor(d, "rotation").__setitem__("count", [49]), ("count is [49]",)),
+        (lambda d: joint_node(d).__setitem__("translation", [0, 1]), ("'translation' is not a list of 3 numbers",)),
+        (lambda d: joint_node(d).__setitem__("rotation", [0, 0, 1]), ("'rotation' is not a list of 4 numbers",)),
+        (lambda d: joint_node(d).__setitem__("scale", [1, 1, 1, 1]), ("'scale' is not a list of 3 numbers",)),
+        (lambda d: joint_node(d).__setitem__("translation", ["a", 0, 0]), ("'translation' is not a list of 3 numbers",)),
+        (
+            lambda d: joint_node(d).__setitem__("translation", [0, float("inf"), 0]),
+            ("'translation' holds a number that is not finite",),
+        ),
+        (lambda d: set_first_value(d, "translation", float("inf")), ("translations", "not finite")),
+        (lambda d: set_first_value(d, "translation", 3e38), ("translations", "32-bit floats")),
+        (lambda d: set_first_value(d, "scale", float("inf")), ("scales are zero or not finite",)),
+        (lambda d: set_first_value(d, "rotation", float("nan")), ("rotation", "not a number")),
+    ],
+)
 def test_malformed_gltf_accessors_and_nodes(change, words, cli, tmp_path):
     src = broken_gltf(tmp_path, change)
     out = tmp_path / "out.glb"
@@ -185,19 +217,33 @@ def test_malformed_gltf_accessors_and_nodes(change, words, cli, tmp_path):
 
 def test_a_bvh_joint_with_four_rotation_channels(cli, tmp_path):
     src = tmp_path / "four.bvh"
-    src.write_text(TINY.replace("CHANNELS 3 Xrotation Zrotation Yrotation", "CHANNELS 4 Xrotation Zrotation Yrotation Xrotation")
-                   .replace("5 6 7\n", "5 6 7 8\n"))
+    src.write_text(
+        TINY.replace("CHANNELS 3 Xrotation Zrotation Yrotation", "CHANNELS 4 Xrotation Zrotation Yrotation Xrotation").replace(
+            "5 6 7\n", "5 6 7 8\n"
+        )
+    )
     one_error_line(cli("complete", src, "-o", tmp_path / "o.bvh", "--every", "1"), 1, str(src), "'Leg' lists a channel twice")
 
 
-@pytest.mark.parametrize("old, new, words", [
-    ("Frame Time: 0.0333333", "Frame Time: 1e309", ("line 18", "Frame Time 1e309", "not a plausible rate")),
-    ("Frame Time: 0.0333333", "Frame Time: 1e-300", ("line 18", "not a plausible rate")),  # 1e300 fps: the report's jerk overflowed
-    ("OFFSET 0 -10 0", "OFFSET -1e309 0.000015 -0.001136", ("line 12", "'-1e309' is not finite")),  # an End Site's: it was written back as -inf
-    ("OFFSET 0 -1.5e1 0", "OFFSET 0 nan 0", ("line 8", "'nan' is not finite")),
-    ("1.5e0 2 3 -10 20 190 5 6 7", "1.5e0 2 3 -10 20 1e309 5 6 7", ("frame 1", "'1e309' is not finite")),
-    ("1.5e0 2 3 -10 20 190 5 6 7", "1.5e0 2 3 -10 20 1e300 5 6 7", ("frame 1", "'1e300'", "beyond any pose's values")),
-])
+@pytest.mark.parametrize(
+    "old, new, words",
+    [
+        ("Frame Time: 0.0333333", "Frame Time: 1e309", ("line 18", "Frame Time 1e309", "not a plausible rate")),
+        (
+            "Frame Time: 0.0333333",
+            "Frame Time: 1e-300",
+            ("line 18", "not a plausible rate"),
+        ),  # 1e300 fps: the report's jerk overflowed
+        (
+            "OFFSET 0 -10 0",
+            "OFFSET -1e309 0.000015 -0.001136",
+            ("line 12", "'-1e309' is not finite"),
+        ),  # an End Site's: it was written back as -inf
+        ("OFFSET 0 -1.5e1 0", "OFFSET 0 nan 0", ("line 8", "'nan' is not finite")),
+        ("1.5e0 2 3 -10 20 190 5 6 7", "1.5e0 2 3 -10 20 1e309 5 6 7", ("frame 1", "'1e309' is not finite")),
+        ("1.5e0 2 3 -10 20 190 5 6 7", "1.5e0 2 3 -10 20 1e300 5 6 7", ("frame 1", "'1e300'", "beyond any pose's values")),
+    ],
+)
 def test_bvh_numbers_that_are_not_finite_or_plausible(old, new, words, cli, tmp_path):
     src = tmp_path / "bad.bvh"
     src.write_text(TINY.replace(old, new))
@@ -210,7 +256,9 @@ def test_a_usd_rate_past_any_motions_is_refused(cli, tmp_path):
     text = (ASSETS / "usd" / "pixar_testUsdImagingGLSkeleton_skeleton.usda").read_text()
     src = tmp_path / "fast.usda"
     src.write_text(text.replace("#usda 1.0\n(", "#usda 1.0\n(\n    timeCodesPerSecond = 1e300", 1))
-    one_error_line(cli("complete", src, "-o", tmp_path / "o.usda", "--method", "slerp"), 1, str(src), "frames per second", "not plausible")
+    one_error_line(
+        cli("complete", src, "-o", tmp_path / "o.usda", "--method", "slerp"), 1, str(src), "frames per second", "not plausible"
+    )
 
 
 ARM = ASSETS / "usd" / "pixar_skinnedArm.usda"  # Shoulder/Elbow/Hand, the Elbow animated
@@ -231,14 +279,29 @@ REST = """        uniform matrix4d[] restTransforms = [
         ]"""
 
 
-@pytest.mark.parametrize("old, new, words", [
-    (REST, REST.replace("(0,0,2,1))\n        ]", "(0,inf,2,1))\n        ]"), ("rest transforms", "not finite")),
-    (REST, REST.replace(",\n            ((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,2,1))\n        ]", "\n        ]"), ("2 restTransforms for 3 joints",)),
-    ("half3[] scales = [(1,1,1)]", "half3[] scales = [(70000,1,1)]", ("'Elbow'", "scales are zero or not finite")),
-    ("float3[] translations = [(0,0,2)]", "float3[] translations = [(0,inf,2)]", ("translations", "not finite")),
-    ("rel skel:animationSource = </Model/Skel/Anim>", "rel skel:animationSource = </Model/Skel/Nowhere>", ("animationSource points to /Model/Skel/Nowhere",)),
-    ('uniform token[] joints = ["Shoulder/Elbow"]', 'uniform token[] joints = ["Shoulder/Elbow", "Shoulder/Elbow/Hand"]', ("1 rotations for 2 joints",)),
-])
+@pytest.mark.parametrize(
+    "old, new, words",
+    [
+        (REST, REST.replace("(0,0,2,1))\n        ]", "(0,inf,2,1))\n        ]"), ("rest transforms", "not finite")),
+        (
+            REST,
+            REST.replace(",\n            ((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,2,1))\n        ]", "\n        ]"),
+            ("2 restTransforms for 3 joints",),
+        ),
+        ("half3[] scales = [(1,1,1)]", "half3[] scales = [(70000,1,1)]", ("'Elbow'", "scales are zero or not finite")),
+        ("float3[] translations = [(0,0,2)]", "float3[] translations = [(0,inf,2)]", ("translations", "not finite")),
+        (
+            "rel skel:animationSource = </Model/Skel/Anim>",
+            "rel skel:animationSource = </Model/Skel/Nowhere>",
+            ("animationSource points to /Model/Skel/Nowhere",),
+        ),
+        (
+            'uniform token[] joints = ["Shoulder/Elbow"]',
+            'uniform token[] joints = ["Shoulder/Elbow", "Shoulder/Elbow/Hand"]',
+            ("1 rotations for 2 joints",),
+        ),
+    ],
+)
 def test_malformed_usd_skeletons(old, new, words, cli, tmp_path):
     src = usd_variant(tmp_path, old, new)
     out = tmp_path / "out.usda"
@@ -257,10 +320,16 @@ def test_a_usd_skeleton_without_rest_transforms_rests_in_its_bind_pose(cli, tmp_
 
 
 def test_a_usd_skeleton_with_a_joint_its_animation_leaves_out(cli, tmp_path):
-    src = usd_variant(tmp_path, 'uniform token[] joints = ["Shoulder", "Shoulder/Elbow", "Shoulder/Elbow/Hand"]',
-                      'uniform token[] joints = ["Shoulder", "Shoulder/Elbow", "Shoulder/Elbow/Hand", "Shoulder/Elbow/Hand/Tip"]')
+    src = usd_variant(
+        tmp_path,
+        'uniform token[] joints = ["Shoulder", "Shoulder/Elbow", "Shoulder/Elbow/Hand"]',
+        'uniform token[] joints = ["Shoulder", "Shoulder/Elbow", "Shoulder/Elbow/Hand", "Shoulder/Elbow/Hand/Tip"]',
+    )
     text = src.read_text()
-    text = text.replace("((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,4,1)) \n", "((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,4,1)),\n((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,5,1))\n")
+    text = text.replace(
+        "((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,4,1)) \n",
+        "((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,4,1)),\n((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,5,1))\n",
+    )
     text = text.replace("(0,0,2,1))\n        ]", "(0,0,2,1)),\n            ((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,1,1))\n        ]")
     src.write_text(text)
     out = tmp_path / "out.usda"

@@ -1,4 +1,5 @@
 """The installed package is what users run: a built wheel, installed outside the source tree."""
+
 import os
 import subprocess
 import sys
@@ -7,10 +8,17 @@ import venv
 from pathlib import Path
 
 import pytest
-
 from helpers import ASSETS, ROOT, need_shared
 
-TRAIN_ONLY = {"torch", "torchgen", "functorch", "safetensors", "onnx", "onnxscript", "onnx_ir"}  # tweenkit[train]: torch and what exports
+TRAIN_ONLY = {
+    "torch",
+    "torchgen",
+    "functorch",
+    "safetensors",
+    "onnx",
+    "onnxscript",
+    "onnx_ir",
+}  # tweenkit[train]: torch and what exports
 DASK_ONLY = {"dask", "distributed"}  # tweenkit[dask]
 
 
@@ -18,8 +26,12 @@ DASK_ONLY = {"dask", "distributed"}  # tweenkit[dask]
 def test_wheel_installed_elsewhere_completes_a_mixamo_clip_with_twtr(tmp_path):
     need_shared()
     dist = tmp_path / "dist"
-    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", dist, ROOT],
-                           capture_output=True, text=True, timeout=300)
+    build = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", dist, ROOT],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert build.returncode == 0, build.stderr[-2000:]
     wheel = next(dist.glob("tweenkit-*.whl"))
     # A fresh environment that sees this one's dependencies (usd-core, onnxruntime, ...) but neither
@@ -28,8 +40,14 @@ def test_wheel_installed_elsewhere_completes_a_mixamo_clip_with_twtr(tmp_path):
     env_dir = tmp_path / "env"
     venv.create(env_dir, with_pip=True)
     python = env_dir / "bin" / "python"
-    site = Path(subprocess.run([python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                               capture_output=True, text=True, check=True).stdout.strip())
+    site = Path(
+        subprocess.run(
+            [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    )
     deps = tmp_path / "deps"
     deps.mkdir()
     for entry in Path(sysconfig.get_paths()["purelib"]).iterdir():
@@ -37,33 +55,83 @@ def test_wheel_installed_elsewhere_completes_a_mixamo_clip_with_twtr(tmp_path):
         if package not in TRAIN_ONLY | DASK_ONLY and not entry.name.endswith(".pth") and "tweenkit" not in package:
             (deps / entry.name).symlink_to(entry)
     (site / "deps.pth").write_text(f"{deps}\n")
-    install = subprocess.run([python, "-m", "pip", "install", "--no-deps", "-q", wheel], capture_output=True, text=True, timeout=300)
+    install = subprocess.run(
+        [python, "-m", "pip", "install", "--no-deps", "-q", wheel], capture_output=True, text=True, timeout=300
+    )
     assert install.returncode == 0, install.stderr[-2000:]
 
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     out = elsewhere / "joe_twtr.bvh"
     clean_env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "TWEENKIT_MAPS")}
-    run = subprocess.run([env_dir / "bin" / "tweenkit", "complete", ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh",
-                          "-o", out, "--method", "twtr", "--every", "20", "--json"],
-                         capture_output=True, text=True, cwd=elsewhere, env=clean_env, timeout=600)
+    run = subprocess.run(
+        [
+            env_dir / "bin" / "tweenkit",
+            "complete",
+            ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh",
+            "-o",
+            out,
+            "--method",
+            "twtr",
+            "--every",
+            "20",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=elsewhere,
+        env=clean_env,
+        timeout=600,
+    )
     assert run.returncode == 0, run.stderr[-2000:]
     assert out.stat().st_size > 10000
-    where = subprocess.run([python, "-c", "import tweenkit, tweenkit.retarget_maps as m; print(tweenkit.__file__); print(m.__file__)"],
-                           capture_output=True, text=True, cwd=elsewhere, env=clean_env, check=True).stdout.split()
+    where = subprocess.run(
+        [python, "-c", "import tweenkit, tweenkit.retarget_maps as m; print(tweenkit.__file__); print(m.__file__)"],
+        capture_output=True,
+        text=True,
+        cwd=elsewhere,
+        env=clean_env,
+        check=True,
+    ).stdout.split()
     assert all(str(site) in w for w in where), where  # the wheel's files, not the source tree's
     assert '"method": "twtr"' in run.stdout
     page = elsewhere / "joe.html"
-    view = subprocess.run([env_dir / "bin" / "tweenkit", "view", ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh", "-o", page],
-                          capture_output=True, text=True, cwd=elsewhere, env=clean_env, timeout=300)
+    view = subprocess.run(
+        [env_dir / "bin" / "tweenkit", "view", ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh", "-o", page],
+        capture_output=True,
+        text=True,
+        cwd=elsewhere,
+        env=clean_env,
+        timeout=300,
+    )
     assert view.returncode == 0, view.stderr[-2000:]
     assert "WebGLRenderer" in page.read_text() or "webgl" in page.read_text()  # the bundled three.js, from the wheel
-    no_torch = subprocess.run([python, "-c", "import importlib.util as u; print(u.find_spec('torch'))"],
-                              capture_output=True, text=True, cwd=elsewhere, env=clean_env, check=True).stdout
+    no_torch = subprocess.run(
+        [python, "-c", "import importlib.util as u; print(u.find_spec('torch'))"],
+        capture_output=True,
+        text=True,
+        cwd=elsewhere,
+        env=clean_env,
+        check=True,
+    ).stdout
     assert no_torch.strip() == "None"  # what ran above ran without torch
-    train = subprocess.run([env_dir / "bin" / "tweenkit", "train", "--data", elsewhere, "-o", elsewhere / "run"],
-                           capture_output=True, text=True, cwd=elsewhere, env=clean_env, timeout=300)
+    train = subprocess.run(
+        [env_dir / "bin" / "tweenkit", "train", "--data", elsewhere, "-o", elsewhere / "run"],
+        capture_output=True,
+        text=True,
+        cwd=elsewhere,
+        env=clean_env,
+        timeout=300,
+    )
     assert train.returncode == 2 and "pip install 'tweenkit[train]'" in train.stderr, train.stderr
-    dask = subprocess.run([env_dir / "bin" / "tweenkit", "complete", elsewhere, "-o", elsewhere / "out", "--every", "10", "--scheduler", "local:2"],
-                          capture_output=True, text=True, cwd=elsewhere, env=clean_env, timeout=300)
-    assert dask.returncode == 2 and dask.stderr.strip().splitlines() == ["error: --scheduler needs distributed, which is not installed: pip install 'tweenkit[dask]'"], dask.stderr
+    dask = subprocess.run(
+        [env_dir / "bin" / "tweenkit", "complete", elsewhere, "-o", elsewhere / "out", "--every", "10", "--scheduler", "local:2"],
+        capture_output=True,
+        text=True,
+        cwd=elsewhere,
+        env=clean_env,
+        timeout=300,
+    )
+    assert dask.returncode == 2 and dask.stderr.strip().splitlines() == [
+        "error: --scheduler needs distributed, which is not installed: pip install 'tweenkit[dask]'"
+    ], dask.stderr

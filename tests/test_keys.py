@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from tweenkit.errors import UsageError
 from tweenkit.core.keys import KeySpec, context_gap_keys, every_keys, parse_keys
+from tweenkit.errors import UsageError
 
 
 def test_explicit_every_and_context_gap():

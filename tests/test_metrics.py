@@ -1,4 +1,5 @@
 """tweenkit's metrics against the LaFAN1 benchmark's definitions, written out here independently."""
+
 import numpy as np
 
 from tweenkit.core import metrics

@@ -1,18 +1,19 @@
 """TWTR through ONNX Runtime: the same outputs as the torch path, one file a whole model, the export."""
+
 import json
 
 import numpy as np
 import pytest
-
 from helpers import ASSETS, SHARED, need_shared
-from tweenkit.options import CompletionOptions
+
 from tweenkit import formats
 from tweenkit.core import quat
-from tweenkit.errors import CheckpointError, RetargetError
 from tweenkit.core.keys import KeySpec
+from tweenkit.errors import CheckpointError, RetargetError
 from tweenkit.methods.twtr import TwtrMethod
 from tweenkit.model import checkpoint
 from tweenkit.model.onnx_runtime import OnnxNetwork
+from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import complete_clip
 from tweenkit.retarget import skeleton_retargeter
 
@@ -36,6 +37,7 @@ def test_the_packaged_model_runs_through_onnx_runtime_by_default():
 def test_onnx_matches_torch_on_the_benchmark_windows():
     need_shared()
     from helpers import SPLIT, ZIP
+
     from tweenkit.tasks.benchmark import fill_windows
     from tweenkit.tasks.datasets import open_dataset
     from tweenkit.tasks.lafan1_cache import load_split
@@ -71,7 +73,9 @@ def test_onnx_matches_torch_on_every_shared_asset_run():
     runs = 0
     for name, clip in _asset_clips():
         for every in (5, 10, 15, 30):
-            a, b = (complete_clip(clip, CompletionOptions(KeySpec(every=every), "twtr", runtime=r)).clip for r in ("onnx", "torch"))
+            a, b = (
+                complete_clip(clip, CompletionOptions(KeySpec(every=every), "twtr", runtime=r)).clip for r in ("onnx", "torch")
+            )
             rad, cm = _close(a.rotations, a.positions, b.rotations, b.positions)
             assert rad < RAD and cm < CM, (name, every, rad, cm)
             runs += 1
@@ -105,7 +109,9 @@ def test_bad_onnx_files_and_runtimes_are_one_line_errors(tmp_path, cli, bandai_c
         (folder / f).write_bytes((checkpoint.DEFAULT_CHECKPOINT / f).read_bytes())
     res = cli("complete", bandai_clips[0], "-o", tmp_path / "o.bvh", "--every", "10", "--method", "twtr", "--checkpoint", folder)
     assert res.exit_code == 1 and "no model.onnx in this checkpoint" in res.output and "export-onnx" in res.output
-    res = cli("complete", bandai_clips[0], "-o", tmp_path / "o.bvh", "--every", "10", "--method", "twtr", "--runtime", "tensorflow")
+    res = cli(
+        "complete", bandai_clips[0], "-o", tmp_path / "o.bvh", "--every", "10", "--method", "twtr", "--runtime", "tensorflow"
+    )
     assert res.exit_code == 2 and "unknown runtime 'tensorflow'" in res.output
     assert not (tmp_path / "o.bvh").exists()
 
@@ -116,7 +122,9 @@ def test_export_onnx_writes_a_model_that_matches_its_checkpoint(tmp_path, cli, b
     from tweenkit.model.network import Twtr
 
     folder = tmp_path / "tiny"
-    config = TwtrConfig(embed_p=8, embed_v=8, embed_q=4, heads=4, feedforward=64, dropout=0.0, interpolation="cubic", envelope=True)
+    config = TwtrConfig(
+        embed_p=8, embed_v=8, embed_q=4, heads=4, feedforward=64, dropout=0.0, interpolation="cubic", envelope=True
+    )
     import torch
 
     torch.manual_seed(3)
@@ -147,8 +155,11 @@ def test_training_commands_without_torch_name_the_extra(monkeypatch, cli, tmp_pa
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "torch" else real(name, *a))
     data = SHARED / "data" / "bandai-namco-motion-2.zip"
-    for args in (["train", "--data", data, "-o", tmp_path / "run"], ["calibrate", "--data", data, "-c", tmp_path],
-                 ["export-onnx", checkpoint.DEFAULT_CHECKPOINT, "-o", tmp_path / "m.onnx"]):
+    for args in (
+        ["train", "--data", data, "-o", tmp_path / "run"],
+        ["calibrate", "--data", data, "-c", tmp_path],
+        ["export-onnx", checkpoint.DEFAULT_CHECKPOINT, "-o", tmp_path / "m.onnx"],
+    ):
         res = cli(*args)
         assert res.exit_code == 2, res.output
         assert res.output.strip().count("\n") == 0 and "pip install 'tweenkit[train]'" in res.output, res.output

@@ -1,4 +1,5 @@
 """The completion options and the method list are declared once: the CLI, the HTTP API and the Python API offer the same."""
+
 import inspect
 
 import pytest
@@ -31,7 +32,9 @@ def test_the_cli_the_http_api_and_python_take_the_same_completion_options():
     schema = create_app().openapi()
     assert form_fields(schema, "/api/complete") - {"file", "path"} == set(FIELDS)
     assert form_fields(schema, "/api/sessions/{session_id}/generate") == set(FIELDS) - {"every", "context", "gap"} | {"poses"}
-    assert set(FIELDS) <= set(inspect.signature(CompletionOptions.from_fields).parameters) | {f for f in CompletionOptions.__dataclass_fields__}
+    assert set(FIELDS) <= set(inspect.signature(CompletionOptions.from_fields).parameters) | {
+        f for f in CompletionOptions.__dataclass_fields__
+    }
 
 
 def test_every_surface_offers_the_same_methods(cli):
@@ -48,13 +51,16 @@ def test_every_surface_offers_the_same_methods(cli):
         assert CompletionOptions(method=name).method == name
 
 
-@pytest.mark.parametrize("bad, message", [
-    (dict(method="nope"), "unknown method"),
-    (dict(fps=0.0), "--fps must be a positive number"),
-    (dict(fps=float("nan")), "--fps must be a positive number"),
-    (dict(smooth=-1), "--smooth"),
-    (dict(runtime="tensorflow"), "unknown runtime"),
-])
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (dict(method="nope"), "unknown method"),
+        (dict(fps=0.0), "--fps must be a positive number"),
+        (dict(fps=float("nan")), "--fps must be a positive number"),
+        (dict(smooth=-1), "--smooth"),
+        (dict(runtime="tensorflow"), "unknown runtime"),
+    ],
+)
 def test_options_are_validated_in_one_place(bad, message):
     with pytest.raises(UsageError, match=message):
         CompletionOptions(**bad)

@@ -49,7 +49,14 @@ def test_slerp_identical_nearly_identical_and_antipodal():
     assert quat.angle(quat.slerp(q, -q, 0.5), q) < 1e-9
     a, b = random_quats(20), random_quats(20)
     for t in (0.0, 0.25, 0.5, 1.0):
-        ref = np.array([Slerp([0, 1], Rotation.from_quat(np.stack([x, y if x @ y >= 0 else -y]), scalar_first=True))(t).as_quat(scalar_first=True) for x, y in zip(a, b)])
+        ref = np.array(
+            [
+                Slerp([0, 1], Rotation.from_quat(np.stack([x, y if x @ y >= 0 else -y]), scalar_first=True))(t).as_quat(
+                    scalar_first=True
+                )
+                for x, y in zip(a, b)
+            ]
+        )
         assert np.all(quat.angle(quat.slerp(a, b, np.full(20, t)), ref) < 1e-9)
 
 

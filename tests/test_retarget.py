@@ -1,10 +1,11 @@
 """Retargeting onto LaFAN1 and back, on real clips, with the figures the issue asks for."""
+
 import zipfile
 
 import numpy as np
 import pytest
-
 from helpers import ASSETS, SPLIT, ZIP, need_shared, split_names
+
 from tweenkit import formats
 from tweenkit.core import metrics, quat
 from tweenkit.core.clip import Clip, Skeleton, forward_kinematics
@@ -13,7 +14,16 @@ from tweenkit.formats.bvh import parse_bvh, read_bvh
 from tweenkit.retarget import find_map, load_maps, onto_skeleton, retargeter_for, skeleton_retargeter
 
 LAFAN = Skeleton.lafan1()
-LIMBS = {"LeftForeArm", "LeftHand", "RightForeArm", "RightHand", "LeftLeg", "LeftFoot", "RightLeg", "RightFoot"}  # child end of upper/lower arm and leg
+LIMBS = {
+    "LeftForeArm",
+    "LeftHand",
+    "RightForeArm",
+    "RightHand",
+    "LeftLeg",
+    "LeftFoot",
+    "RightLeg",
+    "RightFoot",
+}  # child end of upper/lower arm and leg
 # Bones from a joint to a child off its main chain: rigid offsets inside the pelvis and the rib
 # cage. Their direction is fixed in the parent's frame, so only the rest geometry of the two rigs
 # decides their angle; the tests check that this angle does not change over time. On Bandai the
@@ -142,19 +152,59 @@ def renamed(lafan: Clip, names: dict, extra_root: str | None = None, z_up: bool 
     return Clip(sk, rot, pos, fps=lafan.fps)
 
 
-SMPL = {"Hips": "Pelvis", "LeftUpLeg": "L_Hip", "LeftLeg": "L_Knee", "LeftFoot": "L_Ankle", "LeftToe": "L_Foot",
-        "RightUpLeg": "R_Hip", "RightLeg": "R_Knee", "RightFoot": "R_Ankle", "RightToe": "R_Foot", "Spine": "Spine1",
-        "Spine1": "Spine2", "Spine2": "Spine3", "Neck": "Neck", "Head": "Head", "LeftShoulder": "L_Collar",
-        "LeftArm": "L_Shoulder", "LeftForeArm": "L_Elbow", "LeftHand": "L_Wrist", "RightShoulder": "R_Collar",
-        "RightArm": "R_Shoulder", "RightForeArm": "R_Elbow", "RightHand": "R_Wrist"}
-UNREAL = {"Hips": "pelvis", "LeftUpLeg": "thigh_l", "LeftLeg": "calf_l", "LeftFoot": "foot_l", "LeftToe": "ball_l",
-          "RightUpLeg": "thigh_r", "RightLeg": "calf_r", "RightFoot": "foot_r", "RightToe": "ball_r", "Spine": "spine_01",
-          "Spine1": "spine_02", "Spine2": "spine_03", "Neck": "neck_01", "Head": "head", "LeftShoulder": "clavicle_l",
-          "LeftArm": "upperarm_l", "LeftForeArm": "lowerarm_l", "LeftHand": "hand_l", "RightShoulder": "clavicle_r",
-          "RightArm": "upperarm_r", "RightForeArm": "lowerarm_r", "RightHand": "hand_r"}
+SMPL = {
+    "Hips": "Pelvis",
+    "LeftUpLeg": "L_Hip",
+    "LeftLeg": "L_Knee",
+    "LeftFoot": "L_Ankle",
+    "LeftToe": "L_Foot",
+    "RightUpLeg": "R_Hip",
+    "RightLeg": "R_Knee",
+    "RightFoot": "R_Ankle",
+    "RightToe": "R_Foot",
+    "Spine": "Spine1",
+    "Spine1": "Spine2",
+    "Spine2": "Spine3",
+    "Neck": "Neck",
+    "Head": "Head",
+    "LeftShoulder": "L_Collar",
+    "LeftArm": "L_Shoulder",
+    "LeftForeArm": "L_Elbow",
+    "LeftHand": "L_Wrist",
+    "RightShoulder": "R_Collar",
+    "RightArm": "R_Shoulder",
+    "RightForeArm": "R_Elbow",
+    "RightHand": "R_Wrist",
+}
+UNREAL = {
+    "Hips": "pelvis",
+    "LeftUpLeg": "thigh_l",
+    "LeftLeg": "calf_l",
+    "LeftFoot": "foot_l",
+    "LeftToe": "ball_l",
+    "RightUpLeg": "thigh_r",
+    "RightLeg": "calf_r",
+    "RightFoot": "foot_r",
+    "RightToe": "ball_r",
+    "Spine": "spine_01",
+    "Spine1": "spine_02",
+    "Spine2": "spine_03",
+    "Neck": "neck_01",
+    "Head": "head",
+    "LeftShoulder": "clavicle_l",
+    "LeftArm": "upperarm_l",
+    "LeftForeArm": "lowerarm_l",
+    "LeftHand": "hand_l",
+    "RightShoulder": "clavicle_r",
+    "RightArm": "upperarm_r",
+    "RightForeArm": "lowerarm_r",
+    "RightHand": "hand_r",
+}
 
 
-@pytest.mark.parametrize("map_name, names, z_up", [("smpl", SMPL, False), ("unreal-mannequin", UNREAL, True), ("lafan1", {}, False)])
+@pytest.mark.parametrize(
+    "map_name, names, z_up", [("smpl", SMPL, False), ("unreal-mannequin", UNREAL, True), ("lafan1", {}, False)]
+)
 def test_maps_without_a_real_file(map_name, names, z_up, bandai_test_clips):
     """SMPL's and the UE mannequin's documented joint lists (and LaFAN1 itself) on real motion."""
     lafan = lafan_clip_from(bandai_test_clips[0])
@@ -248,8 +298,11 @@ def test_twist_calibration_makes_the_lafan1_clip_independent_of_the_rigs_joint_f
 def test_calibrated_knees_and_elbows_bend_about_the_canonical_axes(bandai_test_clips):
     """Knees bend about +X, the left elbow about -Y, the right about +Y (T-pose facing +Z), on Bandai-Namco
     (whose right leg came out turned 180 degrees and its arms 90 before calibration) and on a CMU and a Mixamo rig."""
-    clips = [bandai_test_clips[0], formats.read(ASSETS / "bvh" / "cmu_01_01_assimp.bvh").frames(slice(0, 600)),
-             formats.read(ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh")]
+    clips = [
+        bandai_test_clips[0],
+        formats.read(ASSETS / "bvh" / "cmu_01_01_assimp.bvh").frames(slice(0, 600)),
+        formats.read(ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"),
+    ]
     hinge = {"LeftLeg": [1, 0, 0], "RightLeg": [1, 0, 0], "LeftForeArm": [0, -1, 0], "RightForeArm": [0, 1, 0]}
     for clip in clips:
         rt = retargeter_for(clip)

@@ -1,4 +1,5 @@
 """The HTTP API of `tweenkit serve`: every format through POST /api/complete, bad uploads, concurrency."""
+
 import json
 import statistics
 import time
@@ -7,8 +8,8 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
-
 from helpers import ASSETS
+
 from tweenkit import formats
 from tweenkit.web.server import REPORT_HEADER, create_app, started
 
@@ -46,7 +47,9 @@ def test_a_bvh_upload_comes_back_completed_with_its_keys_exact(client, tmp_path)
     src = formats.read(MIXAMO)
     keys = np.r_[np.arange(0, src.num_frames, 10), src.num_frames - 1]
     assert report["method"] == "slerp" and report["keys"] == len(np.unique(keys)) and report["input"] == MIXAMO.name
-    assert np.array_equal(done.clips[0].rotations[keys], src.rotations[keys]) or np.allclose(done.clips[0].rotations[keys], src.rotations[keys], atol=1e-6)
+    assert np.array_equal(done.clips[0].rotations[keys], src.rotations[keys]) or np.allclose(
+        done.clips[0].rotations[keys], src.rotations[keys], atol=1e-6
+    )
     generated = np.setdiff1d(np.arange(src.num_frames), keys)
     assert not np.allclose(done.clips[0].rotations[generated], src.rotations[generated], atol=1e-6)  # new in-betweens
     assert res.headers["content-disposition"].endswith('_tweened.bvh"')
@@ -59,12 +62,15 @@ def test_foot_lock_is_a_form_field(client, tmp_path):
     assert locked["checks"]["foot_sliding"] < plain["checks"]["foot_sliding"]
 
 
-@pytest.mark.parametrize("asset, form", [
-    ("gltf/Fox.glb", {"method": "slerp"}),
-    ("gltf/CesiumMan_embedded.gltf", {"method": "slerp", "fps": 60}),
-    ("usd/pixar_testUsdImagingGLSkeleton_skeleton.usda", {"method": "slerp", "fps": 48}),
-    ("usd/RiggedFigure_usdwg.usdz", {"method": "slerp"}),
-])
+@pytest.mark.parametrize(
+    "asset, form",
+    [
+        ("gltf/Fox.glb", {"method": "slerp"}),
+        ("gltf/CesiumMan_embedded.gltf", {"method": "slerp", "fps": 60}),
+        ("usd/pixar_testUsdImagingGLSkeleton_skeleton.usda", {"method": "slerp", "fps": 48}),
+        ("usd/RiggedFigure_usdwg.usdz", {"method": "slerp"}),
+    ],
+)
 def test_each_format_round_trips_through_the_api(asset, form, client, tmp_path):
     path = ASSETS / asset
     doc, report = read_answer(post(client, path, **form), "out" + path.suffix, tmp_path)
@@ -79,12 +85,15 @@ def test_twtr_by_path_under_the_root(client, tmp_path):
     assert report["method"] == "twtr" and report["retarget"]["map"]
 
 
-@pytest.mark.parametrize("upload, form, status, words", [
-    (("broken.bvh", b"HIERARCHY\nROOT Hips\n{\n"), {"every": "5"}, 422, "broken.bvh"),
-    (("clip.fbx", b"Kaydara FBX Binary"), {}, 422, "unsupported format"),
-    (("walk.bvh", None), {"every": "5", "method": "nope"}, 400, "unknown method"),
-    (("big.bvh", b"0" * (5 * 2**20)), {"every": "5"}, 413, "limit"),
-])
+@pytest.mark.parametrize(
+    "upload, form, status, words",
+    [
+        (("broken.bvh", b"HIERARCHY\nROOT Hips\n{\n"), {"every": "5"}, 422, "broken.bvh"),
+        (("clip.fbx", b"Kaydara FBX Binary"), {}, 422, "unsupported format"),
+        (("walk.bvh", None), {"every": "5", "method": "nope"}, 400, "unknown method"),
+        (("big.bvh", b"0" * (5 * 2**20)), {"every": "5"}, 413, "limit"),
+    ],
+)
 def test_bad_requests_get_a_json_error_and_the_next_one_succeeds(upload, form, status, words, client, tmp_path):
     name, data = upload
     res = client.post("/api/complete", files={"file": (name, data if data is not None else MIXAMO.read_bytes())}, data=form)
@@ -186,16 +195,24 @@ def test_work_whose_client_went_away_is_stopped(tmp_path):
 
     clip = formats.read(MIXAMO)
     reps = 40  # about 30,000 frames: many seconds of TWTR on two cores
-    long = clip.replace(rotations=np.tile(clip.rotations, (reps, 1, 1)), positions=np.tile(clip.positions, (reps, 1, 1)), meta=clip.meta.replace(bvh=None))
+    long = clip.replace(
+        rotations=np.tile(clip.rotations, (reps, 1, 1)),
+        positions=np.tile(clip.positions, (reps, 1, 1)),
+        meta=clip.meta.replace(bvh=None),
+    )
     src = tmp_path / "long.bvh"
     formats.write(long, src)
     data = src.read_bytes()
     with started() as (url, _):
         with pytest.raises(httpx.TimeoutException):
-            httpx.post(url + "/api/complete", files={"file": ("long.bvh", data)}, data={"every": "10", "method": "twtr"}, timeout=3.0)
+            httpx.post(
+                url + "/api/complete", files={"file": ("long.bvh", data)}, data={"every": "10", "method": "twtr"}, timeout=3.0
+            )
         deadline = time.monotonic() + 120
         while (health := httpx.get(url + "/api/health").json())["in_flight"] and time.monotonic() < deadline:
             time.sleep(0.2)
         assert health["cancelled"] == 1 and health["in_flight"] == 0, health
-        res = httpx.post(url + "/api/complete", files={"file": ("walk.bvh", MIXAMO.read_bytes())}, data={"every": "10"}, timeout=120)
+        res = httpx.post(
+            url + "/api/complete", files={"file": ("walk.bvh", MIXAMO.read_bytes())}, data={"every": "10"}, timeout=120
+        )
         assert res.status_code == 200

@@ -1,9 +1,9 @@
 import numpy as np
 
-from tweenkit.options import CompletionOptions
 from tweenkit.core import quat
-from tweenkit.formats.bvh import read_bvh
 from tweenkit.core.keys import KeySpec
+from tweenkit.formats.bvh import read_bvh
+from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import complete_clip
 
 

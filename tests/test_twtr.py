@@ -1,4 +1,5 @@
 """TWTR: learning, inference, checkpoints, distributed training, the packaged model."""
+
 import json
 import os
 import subprocess
@@ -8,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-
 from helpers import ASSETS, SPLIT, ZIP, need_shared, raw_block, split_names
-from tweenkit.options import CompletionOptions
+
 from tweenkit.errors import CheckpointError
 from tweenkit.model import checkpoint
 from tweenkit.model.network import Twtr, TwtrConfig
+from tweenkit.options import CompletionOptions
 
 TINY = TwtrConfig(embed_p=8, embed_v=8, embed_q=4, heads=4, feedforward=128, dropout=0.0)
 TINY_TOML = """
@@ -70,7 +71,17 @@ def test_tiny_model_overfits_one_real_window(real_windows):
     losses = []
     for _ in range(600):
         q, p, v = model(*args)
-        loss, _ = twtr_loss(q, p, v, f(batch.gt_rot), f(batch.gt_root), f(batch.gt_vel), f(~batch.known, torch.bool), offsets, real_windows.skeleton.parents)
+        loss, _ = twtr_loss(
+            q,
+            p,
+            v,
+            f(batch.gt_rot),
+            f(batch.gt_root),
+            f(batch.gt_vel),
+            f(~batch.known, torch.bool),
+            offsets,
+            real_windows.skeleton.parents,
+        )
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -102,8 +113,8 @@ def test_the_relative_loss_is_each_windows_loss_over_its_input_fillings(real_win
 
 
 def test_untrained_residual_model_starts_near_slerp_and_keeps_keys(real_windows):
-    from tweenkit.methods.baselines import Slerp
     from tweenkit.methods.base import Keyframes
+    from tweenkit.methods.baselines import Slerp
     from tweenkit.methods.twtr import TwtrMethod
 
     longest = int(np.argmax([len(r) for r in real_windows.rotations]))
@@ -116,7 +127,11 @@ def test_untrained_residual_model_starts_near_slerp_and_keeps_keys(real_windows)
     r1, p1 = m.fill(k, t)
     r0, p0 = Slerp().fill(k, t)
     # float32, the network's own precision; the pipeline puts the user's keys back bit for bit (test_complete)
-    assert r1.dtype == np.float32 and np.array_equal(r1[keys], rot[keys].astype(np.float32)) and np.array_equal(p1[keys], pos[keys].astype(np.float32))
+    assert (
+        r1.dtype == np.float32
+        and np.array_equal(r1[keys], rot[keys].astype(np.float32))
+        and np.array_equal(p1[keys], pos[keys].astype(np.float32))
+    )
     assert np.isfinite(r1).all() and np.abs(p1 - p0).max() < 10.0  # cm: corrections start small (residual_scale)
 
 
@@ -156,7 +171,11 @@ def test_padded_frames_are_masked_as_key_padding_masks_would_and_change_nothing(
     with torch.no_grad():
         got = model(q, p, v, tta, kind)
         alone = model(q[:1, :9], p[:1, :9], v[:1, :9], tta[:1, :9], kind[:1, :9])  # the first window without its padding
-        monkeypatch.setattr(model, "_padding_masks", lambda pad: {k: pad for k in ("src_key_padding_mask", "tgt_key_padding_mask", "memory_key_padding_mask")})
+        monkeypatch.setattr(
+            model,
+            "_padding_masks",
+            lambda pad: {k: pad for k in ("src_key_padding_mask", "tgt_key_padding_mask", "memory_key_padding_mask")},
+        )
         want = model(q, p, v, tta, kind)
     for g, w, a in zip(got, want, alone):
         assert torch.allclose(g, w, atol=1e-5)
@@ -189,7 +208,18 @@ def test_checkpoint_round_trip_and_errors(tmp_path):
 
 
 def test_cli_reports_a_bad_checkpoint(cli, tmp_path, bandai_clips):
-    res = cli("complete", bandai_clips[0], "-o", tmp_path / "o.bvh", "--every", "10", "--method", "twtr", "--checkpoint", tmp_path / "nothing")
+    res = cli(
+        "complete",
+        bandai_clips[0],
+        "-o",
+        tmp_path / "o.bvh",
+        "--every",
+        "10",
+        "--method",
+        "twtr",
+        "--checkpoint",
+        tmp_path / "nothing",
+    )
     assert res.exit_code == 1 and "no such checkpoint" in res.output and not (tmp_path / "o.bvh").exists()
 
 
@@ -200,8 +230,27 @@ def test_torchrun_two_processes_train_one_step(lafan_small, tmp_path):
     torchrun = Path(sys.executable).with_name("torchrun")
     env = {**os.environ, "TWEENKIT_CACHE": str(lafan_small.parent / "cache"), "OMP_NUM_THREADS": "1"}
     run = subprocess.run(
-        [torchrun, "--nproc_per_node=2", "--master_port=29531", "-m", "tweenkit.cli", "-q", "train", "--data", lafan_small, "-o", tmp_path / "ddp", "--config", cfg, "--workers", "1"],
-        capture_output=True, text=True, env=env, timeout=600,
+        [
+            torchrun,
+            "--nproc_per_node=2",
+            "--master_port=29531",
+            "-m",
+            "tweenkit.cli",
+            "-q",
+            "train",
+            "--data",
+            lafan_small,
+            "-o",
+            tmp_path / "ddp",
+            "--config",
+            cfg,
+            "--workers",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
     )
     assert run.returncode == 0, run.stderr[-2000:]
     info = json.loads((tmp_path / "ddp" / "config.json").read_text())
@@ -213,10 +262,10 @@ def test_torchrun_two_processes_train_one_step(lafan_small, tmp_path):
 def test_packaged_model_beats_slerp_on_real_test_windows():
     """The default checkpoint, on benchmark windows from test clips it never saw."""
     need_shared()
-    from tweenkit.tasks.benchmark import evaluate
-    from tweenkit.tasks.datasets import open_dataset
     from tweenkit.methods.baselines import Slerp
     from tweenkit.methods.twtr import TwtrMethod
+    from tweenkit.tasks.benchmark import evaluate
+    from tweenkit.tasks.datasets import open_dataset
     from tweenkit.tasks.lafan1_cache import load_split
     from tweenkit.tasks.protocol import evaluation_windows, position_stats
 
@@ -308,10 +357,10 @@ def test_a_120_fps_clip_gives_the_same_twtr_result_as_its_30_fps_version():
 def test_the_report_says_when_a_method_on_lafan1_does_worse_than_slerp(bandai_clips):
     from dataclasses import dataclass
 
+    from tweenkit import read
     from tweenkit.core.keys import KeySpec
     from tweenkit.methods.baselines import ZeroVelocity
     from tweenkit.pipeline import complete_clip
-    from tweenkit import read
 
     @dataclass
     class HoldOnLafan1(ZeroVelocity):  # a poor method: holds each key, through retargeting like TWTR
@@ -349,8 +398,14 @@ def test_auto_is_the_method_that_fills_the_held_out_keys_best(cli, bandai_clips,
     assert res.exit_code == 0 and json.loads(res.stdout)["method"] == "slerp"  # the default
 
 
-@pytest.mark.parametrize("file, every, bound", [("ganimator_Joe_Walk-In-Circle.bvh", 15, 0.6), ("xia_neutral_01_000.bvh", 15, 0.65),
-                                                ("bvhpython_test_mocapbank.bvh", 5, 0.65)])
+@pytest.mark.parametrize(
+    "file, every, bound",
+    [
+        ("ganimator_Joe_Walk-In-Circle.bvh", 15, 0.6),
+        ("xia_neutral_01_000.bvh", 15, 0.65),
+        ("bvhpython_test_mocapbank.bvh", 5, 0.65),
+    ],
+)
 def test_twtr_beats_slerp_on_characters_it_never_saw(file, every, bound):
     """What holds of the asset figures (docs/benchmarks.md) at 30 fps: on a Mixamo and a CMU walk, keys
     every 15, and on a low-hipped idle of a Biovision rig, keys every 5, TWTR's joint position error is
@@ -360,7 +415,9 @@ def test_twtr_beats_slerp_on_characters_it_never_saw(file, every, bound):
     from tweenkit.core.keys import KeySpec
     from tweenkit.pipeline import complete_clip
 
-    clip = complete_clip(formats.read(ASSETS / "bvh" / file), CompletionOptions(KeySpec(), "slerp", fps=30), exact_key_times=False).clip
+    clip = complete_clip(
+        formats.read(ASSETS / "bvh" / file), CompletionOptions(KeySpec(), "slerp", fps=30), exact_key_times=False
+    ).clip
     twtr = complete_clip(clip, CompletionOptions(KeySpec(every=every), "twtr")).report
     slerp = complete_clip(clip, CompletionOptions(KeySpec(every=every), "slerp")).report
     assert twtr["position_error"] < bound * slerp["position_error"], (twtr["position_error"], slerp["position_error"])

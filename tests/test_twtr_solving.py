@@ -1,15 +1,16 @@
 """How TWTR solves windows: the facing it is turned to and the calibrated correction."""
+
 import json
 
 import numpy as np
 import pytest
-
 from helpers import need_shared
-from tweenkit.options import CompletionOptions
+
 from tweenkit.core import quat
 from tweenkit.methods.base import Keyframes
 from tweenkit.methods.twtr import TwtrMethod
 from tweenkit.model.checkpoint import DEFAULT_CHECKPOINT
+from tweenkit.options import CompletionOptions
 
 
 def _windows(rot, root, keys):
@@ -52,7 +53,9 @@ def test_correction_weights_go_from_the_input_filling_to_the_whole_network(lafan
     k = Keyframes(None, keys / 30.0, rot[keys], np.repeat(root[keys, None], rot.shape[1], axis=1))
     times = np.arange(len(rot)) / 30.0
     got_q, got_p = calibrated.fill(k, times)
-    want_q, want_p = (calibrated.unmapped.fill(k, times) if weight == 0.0 else TwtrMethod(model, bare).fill(k, times))  # 0: the curves its input is filled with
+    want_q, want_p = (
+        calibrated.unmapped.fill(k, times) if weight == 0.0 else TwtrMethod(model, bare).fill(k, times)
+    )  # 0: the curves its input is filled with
     assert np.degrees(quat.angle(got_q, want_q)).max() < 1e-3 and np.abs(got_p - want_p)[:, 0].max() < 1e-3
     if weight == 0.0:
         assert np.degrees(quat.angle(TwtrMethod(model, bare).fill(k, times)[0], want_q)).max() > 0.5  # the network does differ
@@ -62,7 +65,8 @@ def test_correction_weights_go_from_the_input_filling_to_the_whole_network(lafan
 def test_calibrate_writes_a_weight_per_layout_and_gap(tmp_path, monkeypatch, posture, unfamiliar):
     import shutil
 
-    from helpers import split_names, ZIP, SPLIT
+    from helpers import SPLIT, ZIP, split_names
+
     from tweenkit.tasks import calibrate as cal
     from tweenkit.tasks.datasets import open_dataset
     from tweenkit.tasks.lafan1_cache import load_split
@@ -79,10 +83,20 @@ def test_calibrate_writes_a_weight_per_layout_and_gap(tmp_path, monkeypatch, pos
     _with_posture(folder, 0.5)
     made = []  # (windows, augmentation) of every part of every setting
     errors = cal.window_errors
-    monkeypatch.setattr(cal, "window_errors", lambda m, d, lay, n, seed, aug, tpose: made.append((n, aug)) or errors(m, d, lay, n, seed, aug, tpose))
+    monkeypatch.setattr(
+        cal,
+        "window_errors",
+        lambda m, d, lay, n, seed, aug, tpose: made.append((n, aug)) or errors(m, d, lay, n, seed, aug, tpose),
+    )
     table = cal.calibrate(folder, val, windows=16, posture=posture, unfamiliar_share=unfamiliar)
     parts = {(n, None if a is None else (a.posture, a.splice, a.warp)) for n, a in made}
-    want = {(16, None)} if not posture else {(16, (1.0, 0.0, 0.0))} if not unfamiliar else {(8, (1.0, 0.0, 0.0)), (8, (1.0, 1.0, 1.0))}
+    want = (
+        {(16, None)}
+        if not posture
+        else {(16, (1.0, 0.0, 0.0))}
+        if not unfamiliar
+        else {(8, (1.0, 0.0, 0.0)), (8, (1.0, 1.0, 1.0))}
+    )
     assert parts == want and len(made) == 4 * len(want)  # every one of the 4 settings from each part
     info = json.loads((folder / "config.json").read_text())
     assert info["correction_weights"] == table and set(table) == {"context", "sparse"}
@@ -150,6 +164,7 @@ def test_a_held_pose_comes_back_held(asset):
     0.5 degrees and 0.1 cm of the key at every generated frame (before the stillness share, the
     network moved Joe by 5.4 degrees and 3.8 cm)."""
     from helpers import ASSETS
+
     from tweenkit import formats
     from tweenkit.core.keys import KeySpec
     from tweenkit.pipeline import complete_clip
@@ -157,8 +172,12 @@ def test_a_held_pose_comes_back_held(asset):
     need_shared()
     clip = formats.read(ASSETS / "bvh" / asset)
     frame = clip.num_frames // 2
-    held = clip.replace(rotations=np.repeat(clip.rotations[frame : frame + 1], 91, 0), positions=np.repeat(clip.positions[frame : frame + 1], 91, 0),
-                        meta=clip.meta.replace(bvh=None), times=None)
+    held = clip.replace(
+        rotations=np.repeat(clip.rotations[frame : frame + 1], 91, 0),
+        positions=np.repeat(clip.positions[frame : frame + 1], 91, 0),
+        meta=clip.meta.replace(bvh=None),
+        times=None,
+    )
     done = complete_clip(held, CompletionOptions(KeySpec(every=30), "twtr")).clip
     assert done.num_frames == 91
     _, want = held.global_transforms()

@@ -1,4 +1,5 @@
 """USD (UsdSkel): every real stage read, completed, written three ways, validated and compared with its input."""
+
 import hashlib
 import json
 
@@ -6,15 +7,15 @@ import numpy as np
 import pytest
 
 pxr = pytest.importorskip("pxr")
+from helpers import ASSETS, hierarchy, raw_block
 from pxr import Ar, Sdf, Usd, UsdGeom, UsdSkel, UsdValidation  # noqa: E402
 
-from helpers import ASSETS, hierarchy, raw_block
-from tweenkit.options import CompletionOptions
 from tweenkit import formats  # noqa: E402
 from tweenkit.core import quat
-from tweenkit.formats.usd import usd_diagnostics  # noqa: E402
 from tweenkit.core.keys import KeySpec  # noqa: E402
 from tweenkit.formats import WriteOptions  # noqa: E402
+from tweenkit.formats.usd import usd_diagnostics  # noqa: E402
+from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import complete  # noqa: E402
 
 USD_ASSETS = sorted((ASSETS / "usd").glob("*.usd*"))
@@ -78,8 +79,13 @@ def prim_snapshot(stage, skip: set[str]) -> dict[str, dict]:
             samples = a.GetTimeSamples()
             attrs[a.GetName()] = (value_of(a.Get()), [(t, value_of(a.Get(t))) for t in samples])
         rels = {r.GetName(): [str(t) for t in r.GetTargets()] for r in prim.GetRelationships()}
-        snap[path] = {"type": prim.GetTypeName(), "schemas": list(prim.GetAppliedSchemas()), "attrs": attrs, "rels": rels,
-                      "variants": {n: prim.GetVariantSets().GetVariantSet(n).GetVariantNames() for n in prim.GetVariantSets().GetNames()}}
+        snap[path] = {
+            "type": prim.GetTypeName(),
+            "schemas": list(prim.GetAppliedSchemas()),
+            "attrs": attrs,
+            "rels": rels,
+            "variants": {n: prim.GetVariantSets().GetVariantSet(n).GetVariantNames() for n in prim.GetVariantSets().GetNames()},
+        }
     return snap
 
 
@@ -104,7 +110,7 @@ def test_complete_writes_valid_faithful_stages(path, tmp_path):
     before = prim_snapshot(source, {anim_path})
     for ext in ("usda", "usdc", "usdz"):
         out = tmp_path / f"{path.stem}.{ext}"
-        result = complete(path, out, method="slerp")
+        result = complete(path, out, CompletionOptions(method="slerp"))
         assert validation_errors(out) <= input_errors, ext
         stage = open_stage(out)
         assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.GetStageUpAxis(source)
@@ -124,7 +130,7 @@ def test_rigged_figure_two_samples_become_a_smooth_dense_clip(tmp_path):
     path = ASSETS / "usd" / "RiggedFigure_usdwg.usdz"
     out = tmp_path / "figure.usda"
 
-    rep = complete(path, out, method="slerp").report
+    rep = complete(path, out, CompletionOptions(method="slerp")).report
     assert rep["keys"] == 2 and rep["frames"] == 31  # t = 0 and 30 at 24 codes/s: every code
     clip = formats.read(out)
     step = np.degrees(quat.angle(clip.rotations[1:], clip.rotations[:-1]))  # (30, J)
@@ -189,8 +195,14 @@ def skel_space_height(path) -> float:
     return float(xf[:, axis].max() * UsdGeom.GetStageMetersPerUnit(stage) * 100)
 
 
-@pytest.mark.parametrize("name", ["pixar_testUsdImagingGLSkeleton_skeleton.usda", "blender423_simple-skin-animation-test_assimp.usda",
-                                  "RiggedSimple_usdwg.usdz"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "pixar_testUsdImagingGLSkeleton_skeleton.usda",
+        "blender423_simple-skin-animation-test_assimp.usda",
+        "RiggedSimple_usdwg.usdz",
+    ],
+)
 def test_axis_and_units_to_bvh_and_back(name, tmp_path):
     path = ASSETS / "usd" / name
     bvh = tmp_path / "x.bvh"

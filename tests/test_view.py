@@ -1,9 +1,10 @@
 """`tweenkit view` in a real browser: the page draws real clips, scrubs, marks keys, plays clips in sync."""
+
 import numpy as np
 import pytest
-
 from browser import PIXELS, open_page, screenshot
 from helpers import ASSETS
+
 from tweenkit import formats
 
 MIXAMO = ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"
@@ -16,7 +17,9 @@ def variants_page(tmp_path_factory):
     from tweenkit.cli import app
 
     out = tmp_path_factory.mktemp("view") / "walk.html"
-    res = CliRunner().invoke(app, ["view", str(MIXAMO), "--every", "10", "--methods", "slerp,twtr", "--smooth", "5", "-o", str(out)])
+    res = CliRunner().invoke(
+        app, ["view", str(MIXAMO), "--every", "10", "--methods", "slerp,twtr", "--smooth", "5", "-o", str(out)]
+    )
     assert res.exit_code == 0, res.output
     return out
 
@@ -32,7 +35,9 @@ def test_the_page_draws_the_clips(browser, variants_page):
     screenshot(page, "view_variants")
     labels = page.locator(".clip-label").all_inner_texts()
     assert labels == ["ground truth", "keys", "slerp", "twtr", "twtr smoothed (5)"]
-    page.evaluate("const p = window.tweenkit.player; p.views.forEach(v => { v.joints.visible = false; v.limbs.visible = false; }); p.dirty = true;")
+    page.evaluate(
+        "const p = window.tweenkit.player; p.views.forEach(v => { v.joints.visible = false; v.limbs.visible = false; }); p.dirty = true;"
+    )
     page.wait_for_timeout(300)
     empty = np.array(page.evaluate(PIXELS)).reshape(-1, 3)
     assert changed(drawn, empty) > 50  # the skeletons and their shadows (sampled every 6th pixel)
@@ -97,6 +102,7 @@ def test_a_10000_frame_clip_plays_in_real_time(browser, tmp_path):
     import json
 
     from browser import ARTIFACTS
+
     from tweenkit.web import viewer
 
     clip = formats.read(MIXAMO)
@@ -114,9 +120,12 @@ def test_a_10000_frame_clip_plays_in_real_time(browser, tmp_path):
     update_ms = page.evaluate("""(() => { const p = window.tweenkit.player; const t0 = performance.now();
         for (let i = 0; i < 2000; i++) p.setFrame((i * 4999) % 10000); return (performance.now() - t0) / 2000; })()""")
     assert update_ms < 2.0  # of 16.7 ms at 60 Hz
-    figures = {"update_ms_per_frame": update_ms, "render_fps_1280x800": page.evaluate(RAF_RATE),
-               "playback_fps_1280x800": page.evaluate("window.tweenkit.player.measured.rate"),
-               "drawing_scale": page.evaluate("window.tweenkit.player.scale")}
+    figures = {
+        "update_ms_per_frame": update_ms,
+        "render_fps_1280x800": page.evaluate(RAF_RATE),
+        "playback_fps_1280x800": page.evaluate("window.tweenkit.player.measured.rate"),
+        "drawing_scale": page.evaluate("window.tweenkit.player.scale"),
+    }
     blank = browser.new_page()
     figures["display_fps"] = blank.evaluate(RAF_RATE)
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
@@ -135,7 +144,7 @@ def test_report_html_shows_stills_across_the_longest_gap_and_the_plots(cli, tmp_
     assert [int(f) for f, _ in heads][0] == 20 and [int(f) for f, _ in heads][-1] == 60  # the longest gap, 20 to 60
     assert [bool(k) for _, k in heads] == [True] + [False] * (len(heads) - 2) + [True]
     rows = re.findall(r'<tr><th style="color:[^"]+">([a-z ]+)</th>', text)
-    assert rows == ["ground truth", "keys", "output"] and text.count("<svg width=\"120\"") == 3 * len(heads)
+    assert rows == ["ground truth", "keys", "output"] and text.count('<svg width="120"') == 3 * len(heads)
     assert "per-frame joint position error" in text and text.count("ground contact as bands") >= 2  # both feet at least
     page = browser.new_page()
     page.goto(page_path.as_uri())
@@ -175,13 +184,12 @@ def test_a_gltf_clip_is_shown_y_up_whatever_its_shape_suggests(monkeypatch):
     import base64
 
     from tweenkit.core.clip import forward_kinematics
+    from tweenkit.report import completion
     from tweenkit.report.completion import feet_and_up
     from tweenkit.web.viewer import ViewClip, clip_data
 
-    from tweenkit import report
-
     for clip in formats.load(ASSETS / "gltf" / "Fox.glb").clips:
-        monkeypatch.setattr(report, "_RIGS", {})  # each clip judged on itself (Run's shape alone says Z up)
+        monkeypatch.setattr(completion, "_RIGS", {})  # each clip judged on itself (Run's shape alone says Z up)
         assert clip.meta.up == "Y" and feet_and_up(clip)[1] == 1
         shown = clip_data(ViewClip(clip.meta.name, clip, np.zeros(0, dtype=np.int64)), "#000")
         pos = np.frombuffer(base64.b64decode(shown["positions"]), "<f4").reshape(clip.num_frames, -1, 3)

@@ -8,12 +8,13 @@ Python API (the CLI is a thin layer over it)::
     write(done.clip, "walk_done.bvh")
     complete("robot.glb", "robot_done.glb")   # whole files, any format pair
 """
-from tweenkit.core.clip import Clip, Skeleton, forward_kinematics
-from tweenkit.errors import FormatError, TweenkitError, UsageError
+
 from tweenkit import formats
-from tweenkit.formats import Document, ReadOptions, WriteOptions, load, read, save, write
+from tweenkit.core.clip import Clip, Skeleton, forward_kinematics
 from tweenkit.core.keys import KeySpec
 from tweenkit.core.meta import BvhLayout, ClipMeta
+from tweenkit.errors import FormatError, TweenkitError, UsageError
+from tweenkit.formats import Document, ReadOptions, WriteOptions, load, read, save, write
 from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import Completion, FileResult, complete, complete_clip, convert, retarget_file
 from tweenkit.version import __version__

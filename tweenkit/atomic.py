@@ -9,15 +9,17 @@ Inside :func:`together`, temporary files are published only when the outermost `
 block succeeds, all of them at once: an output, its sidecar ``.bin`` and its report appear
 together or not at all.
 """
+
 from __future__ import annotations
 
 import json
 import os
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from tweenkit.errors import UsageError
 

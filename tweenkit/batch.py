@@ -12,6 +12,7 @@ the summary JSON and JUnit XML that CI systems read.
     result = batch.run("complete", jobs, options={"options": CompletionOptions(KeySpec(every=10), "slerp")})
     print(result.summary_line())
 """
+
 from __future__ import annotations
 
 import functools
@@ -25,9 +26,10 @@ import re
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from tweenkit import cancel, cluster, formats
 from tweenkit.atomic import write_json, write_text
@@ -62,8 +64,13 @@ def find_inputs(patterns: list[str | Path]) -> list[tuple[Path, Path]]:
                 found.setdefault(m.resolve(), m.relative_to(base) if m.is_relative_to(base) else Path(m.name))
         elif Path(pattern).is_dir():
             root = Path(pattern)
-            files = sorted(p for p in root.rglob("*") if p.is_file() and formats.extension(p) in formats.READERS
-                           and not any(part.startswith(".") for part in p.relative_to(root).parts))
+            files = sorted(
+                p
+                for p in root.rglob("*")
+                if p.is_file()
+                and formats.extension(p) in formats.READERS
+                and not any(part.startswith(".") for part in p.relative_to(root).parts)
+            )
             for p in files:
                 found.setdefault(p.resolve(), p.relative_to(root))
         else:
@@ -131,7 +138,7 @@ class Gate:
     value: float
 
     @classmethod
-    def parse(cls, text: str) -> "Gate":
+    def parse(cls, text: str) -> Gate:
         m = _GATE.match(text)
         if not m:
             raise UsageError(f"--fail-on {text!r}: expected FIGURE OP NUMBER, e.g. 'foot_sliding>2.0' (OP: {' '.join(_OPS)})")
@@ -173,7 +180,7 @@ class Record:
     report: dict = field(default_factory=dict)
 
     @classmethod
-    def of(cls, job: "Job", status: str, error: str | None = None, seconds: float = 0.0, report: dict | None = None) -> "Record":
+    def of(cls, job: Job, status: str, error: str | None = None, seconds: float = 0.0, report: dict | None = None) -> Record:
         return cls(str(job.input), str(job.output) if job.output else None, status, error, seconds, report or {})
 
 
@@ -218,7 +225,9 @@ def _worker(task: str, options: dict, gates: list[Gate], conn) -> None:
 def _fingerprint(task: str, options: dict, path: Path) -> dict:
     """What makes an output up to date: its input's size and time, and the options (but --force)."""
     st = path.stat()
-    opts = hashlib.sha1(json.dumps([task, {k: repr(v) for k, v in sorted(options.items()) if k != "force"}]).encode()).hexdigest()[:16]
+    opts = hashlib.sha1(
+        json.dumps([task, {k: repr(v) for k, v in sorted(options.items()) if k != "force"}]).encode()
+    ).hexdigest()[:16]
     return {"size": st.st_size, "mtime_ns": st.st_mtime_ns, "options": opts}
 
 
@@ -247,8 +256,14 @@ class BatchResult:
         return f"{self.count('completed'):,} {verb}, {self.failed:,} failed, {self.count('skipped'):,} skipped in {self.seconds:.0f} s"
 
     def to_json(self) -> dict:
-        return {"task": self.task, "seconds": round(self.seconds, 3), "completed": self.count("completed"), "failed": self.failed,
-                "skipped": self.count("skipped"), "files": [asdict(r) for r in self.records]}
+        return {
+            "task": self.task,
+            "seconds": round(self.seconds, 3),
+            "completed": self.count("completed"),
+            "failed": self.failed,
+            "skipped": self.count("skipped"),
+            "files": [asdict(r) for r in self.records],
+        }
 
     def write_summary(self, path: str | Path) -> None:
         write_json(self.to_json(), path)
@@ -257,8 +272,14 @@ class BatchResult:
         """One test case per file (failures with their message), as GitLab, Jenkins and GitHub Actions read it."""
         from xml.etree import ElementTree as ET
 
-        suite = ET.Element("testsuite", name=f"tweenkit {self.task}", tests=str(len(self.records)), failures=str(self.failed),
-                           skipped=str(self.count("skipped")), time=f"{self.seconds:.3f}")
+        suite = ET.Element(
+            "testsuite",
+            name=f"tweenkit {self.task}",
+            tests=str(len(self.records)),
+            failures=str(self.failed),
+            skipped=str(self.count("skipped")),
+            time=f"{self.seconds:.3f}",
+        )
         for r in self.records:
             case = ET.SubElement(suite, "testcase", classname=f"tweenkit.{self.task}", name=r.input, time=f"{r.seconds:.3f}")
             if r.status == "failed":
@@ -268,9 +289,18 @@ class BatchResult:
         write_text(ET.tostring(ET.ElementTree(suite).getroot(), encoding="unicode", xml_declaration=True) + "\n", path)
 
 
-def run(task: str, jobs: list[Job], *, options: dict | None = None, gates: list[Gate] = (), workers: int | None = None,
-        skip_existing: bool = False, out_dir: str | Path | None = None,
-        progress: Callable[[Record, int, int], None] | None = None, client: Any = None) -> BatchResult:
+def run(
+    task: str,
+    jobs: list[Job],
+    *,
+    options: dict | None = None,
+    gates: list[Gate] = (),
+    workers: int | None = None,
+    skip_existing: bool = False,
+    out_dir: str | Path | None = None,
+    progress: Callable[[Record, int, int], None] | None = None,
+    client: Any = None,
+) -> BatchResult:
     """Process ``jobs`` with ``workers`` processes (default: the CPU count), or on the Dask cluster of
     ``client`` (a ``distributed.Client``; :mod:`tweenkit.cluster`). ``options`` are the keyword
     arguments of the task's pipeline function (``options=`` a CompletionOptions, ``force=`` ...). ``progress`` is
@@ -285,7 +315,13 @@ def run(task: str, jobs: list[Job], *, options: dict | None = None, gates: list[
     todo = []
     for job in jobs:
         key = str(Path(job.output).relative_to(out_dir)) if job.output and out_dir else None
-        if skip_existing and key and job.output.exists() and job.input.exists() and manifest.get(key) == _fingerprint(task, options, job.input):
+        if (
+            skip_existing
+            and key
+            and job.output.exists()
+            and job.input.exists()
+            and manifest.get(key) == _fingerprint(task, options, job.input)
+        ):
             records[job.index] = Record.of(job, "skipped")
         else:
             todo.append(job)
@@ -323,7 +359,9 @@ def _update_manifest(out_dir: Path, task: str, options: dict, jobs: list[Job], r
         write_json(manifest, out_dir / MANIFEST)
 
 
-def _pool(task: str, jobs: list[Job], options: dict, gates: list[Gate], workers: int, finish: Callable[[int, Record], None]) -> None:
+def _pool(
+    task: str, jobs: list[Job], options: dict, gates: list[Gate], workers: int, finish: Callable[[int, Record], None]
+) -> None:
     """Run ``jobs`` on ``workers`` processes, each fed one job at a time over a pipe of its own, so a
     worker that dies (a crash in native code, the OOM killer) fails only the file it had and leaves
     the others' channels intact; a replacement takes its place."""
@@ -381,8 +419,9 @@ def _pool(task: str, jobs: list[Job], options: dict, gates: list[Gate], workers:
         proc.join(5)
 
 
-def _on_cluster(client: Any, task: str, jobs: list[Job], options: dict, gates: list[Gate],
-                finish: Callable[[int, Record], None]) -> None:
+def _on_cluster(
+    client: Any, task: str, jobs: list[Job], options: dict, gates: list[Gate], finish: Callable[[int, Record], None]
+) -> None:
     """Run ``jobs`` on a Dask cluster. Workers get absolute paths (theirs is another working folder);
     records and messages name the files as the user did."""
     if not jobs:
@@ -446,18 +485,33 @@ def is_single(inputs: list[Path], output: Path | None, settings: BatchSettings) 
     return plain and (output is None or not output.is_dir()) and not settings.given()
 
 
-def _jobs_for(task: str, inputs: list[Path], output: Path | None, shard_spec: str | None, to: str | None) -> tuple[list[Job], Path | None]:
+def _jobs_for(
+    task: str, inputs: list[Path], output: Path | None, shard_spec: str | None, to: str | None
+) -> tuple[list[Job], Path | None]:
     """The jobs of a command's inputs, and the output folder (a single file named by -o is that file)."""
     found = shard(find_inputs(inputs), shard_spec)
     if task == "check":
         return plan(task, found, None), None
-    if len(found) == 1 and output is not None and not output.is_dir() and not str(output).endswith(os.sep) and not inputs[0].is_dir():
+    if (
+        len(found) == 1
+        and output is not None
+        and not output.is_dir()
+        and not str(output).endswith(os.sep)
+        and not inputs[0].is_dir()
+    ):
         return [Job(0, found[0][0], output, str(found[0][1]))], output.parent
     return plan(task, found, output, to), output
 
 
-def run_files(task: str, inputs: list[Path], output: Path | None, settings: BatchSettings, options: dict,
-              gates: list[str] = (), json_out: bool = False) -> None:
+def run_files(
+    task: str,
+    inputs: list[Path],
+    output: Path | None,
+    settings: BatchSettings,
+    options: dict,
+    gates: list[str] = (),
+    json_out: bool = False,
+) -> None:
     """A command over many files: progress on stderr, a summary line, --summary/--junit; raises
     ``typer.Exit(1)`` when any file failed."""
     import typer
@@ -472,17 +526,30 @@ def run_files(task: str, inputs: list[Path], output: Path | None, settings: Batc
     jobs, out_dir = _jobs_for(task, inputs, output, settings.shard, settings.to)
     tty = on_terminal()
     with progress() as update:
+
         def shown(record: Record, done: int, total: int) -> None:
             if record.status == "failed":
                 error(record.error)
             elif not tty:
-                say(f"{'ok' if record.status == 'completed' else record.status}: {record.input}" + (f" -> {record.output}" if record.output else ""))
+                say(
+                    f"{'ok' if record.status == 'completed' else record.status}: {record.input}"
+                    + (f" -> {record.output}" if record.output else "")
+                )
             if tty:
                 update("files", done, total)
 
         with cluster.connected(settings.scheduler) as client:
-            result = run(task, jobs, options=options, gates=parsed_gates, workers=settings.jobs, skip_existing=settings.skip_existing,
-                         out_dir=out_dir, progress=shown, client=client)
+            result = run(
+                task,
+                jobs,
+                options=options,
+                gates=parsed_gates,
+                workers=settings.jobs,
+                skip_existing=settings.skip_existing,
+                out_dir=out_dir,
+                progress=shown,
+                client=client,
+            )
     if settings.summary:
         result.write_summary(settings.summary)
     if settings.junit:

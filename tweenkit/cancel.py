@@ -5,12 +5,13 @@ A caller that may give up (the server, when a client goes away) runs the work in
 stages and between chunks of windows, and :class:`Cancelled` unwinds the work from there.
 Outputs are written through temporary files, so a cancelled run leaves nothing behind.
 """
+
 from __future__ import annotations
 
 import threading
+from collections.abc import Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
-from typing import Iterator
 
 from tweenkit.errors import TweenkitError
 

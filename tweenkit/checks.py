@@ -6,6 +6,7 @@ only (a median step of at most 0.1 s): a blocking pass keyed a second apart turn
 be keyed at any time. Bones of zero length are reported as a note, not a failure: real rigs
 have them by design (CMU's hip and collar joints sit on their parents).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -14,7 +15,6 @@ from typing import Any
 import numpy as np
 
 from tweenkit import formats
-
 from tweenkit.core import quat
 from tweenkit.core.clip import Clip
 from tweenkit.formats import ReadOptions
@@ -30,7 +30,12 @@ def clip_problems(clip: Clip) -> tuple[list[str], list[str]]:
     """What is wrong with one clip, in words: (problems, notes)."""
     sk = clip.skeleton
     problems = []
-    for what, values in (("rotations", clip.rotations), ("positions", clip.positions), ("rest offsets", sk.offsets), ("times", clip.frame_times)):
+    for what, values in (
+        ("rotations", clip.rotations),
+        ("positions", clip.positions),
+        ("rest offsets", sk.offsets),
+        ("times", clip.frame_times),
+    ):
         bad = ~np.isfinite(values)
         if bad.any():
             problems.append(f"{int(bad.sum())} {what} values are not finite numbers")
@@ -40,7 +45,11 @@ def clip_problems(clip: Clip) -> tuple[list[str], list[str]]:
     size = float(max(np.ptp(gpos.reshape(-1, 3), axis=0).max(), 1e-9))
     has_child = np.zeros(sk.num_joints, dtype=bool)
     has_child[sk.parents[sk.parents >= 0]] = True
-    zero = [sk.names[j] for j in range(sk.num_joints) if sk.parents[j] >= 0 and has_child[j] and np.linalg.norm(sk.offsets[j]) <= ZERO_BONE * size]
+    zero = [
+        sk.names[j]
+        for j in range(sk.num_joints)
+        if sk.parents[j] >= 0 and has_child[j] and np.linalg.norm(sk.offsets[j]) <= ZERO_BONE * size
+    ]
     notes = [f"zero-length bones to {', '.join(zero[:5])}{' ...' if len(zero) > 5 else ''}"] if zero else []
     steps = np.diff(clip.frame_times)
     if len(steps) and np.median(steps) <= DENSE_STEP_S:
@@ -66,7 +75,9 @@ def check_file(path: str | Path, read_options: ReadOptions | None = None) -> dic
     for clip in doc.clips:
         found, noted = clip_problems(clip)
         name = clip.meta.name
-        clips.append({"name": name, "frames": clip.num_frames, "joints": clip.skeleton.num_joints, "problems": found, "notes": noted})
+        clips.append(
+            {"name": name, "frames": clip.num_frames, "joints": clip.skeleton.num_joints, "problems": found, "notes": noted}
+        )
         prefix = f"{name}: " if name and len(doc.clips) > 1 else ""
         problems += [prefix + p for p in found]
         notes += [prefix + n for n in noted]

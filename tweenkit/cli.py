@@ -6,11 +6,13 @@ batch), 2 bad usage, 130 interrupted. Data goes to stdout, status and errors to 
 (:mod:`tweenkit.console`); an error is one line, ``error: FILE: message``, with a traceback only
 under ``--verbose``. The same flag means the same thing in every command (:mod:`tweenkit.commands.params`).
 """
+
 from __future__ import annotations
 
 import functools
 import sys
-from typing import Annotated, Callable
+from collections.abc import Callable
+from typing import Annotated
 
 import typer
 
@@ -20,8 +22,12 @@ from tweenkit.errors import TweenkitError
 
 EXIT_HELP = "Exit codes: 0 success, 1 bad input file, 2 bad usage, 130 interrupted."
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-                  help=f"Fill in the missing frames of skeletal animation.\n\n{EXIT_HELP}")
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help=f"Fill in the missing frames of skeletal animation.\n\n{EXIT_HELP}",
+)
 map_app = typer.Typer(no_args_is_help=True, help="Retarget maps: suggest one for a rig.")
 export_app = typer.Typer(no_args_is_help=True, help="Export a dataset in another layout.")
 
@@ -62,9 +68,18 @@ def main_options(
     State.quiet, State.verbose, State.color = quiet, verbose, not no_color
 
 
-for name, body in [("complete", files.complete), ("convert", files.convert), ("check", files.check), ("retarget", files.retarget),
-                   ("benchmark", model.benchmark), ("train", model.train), ("calibrate", model.calibrate),
-                   ("export-onnx", model.export_onnx), ("view", web.view), ("serve", web.serve)]:
+for name, body in [
+    ("complete", files.complete),
+    ("convert", files.convert),
+    ("check", files.check),
+    ("retarget", files.retarget),
+    ("benchmark", model.benchmark),
+    ("train", model.train),
+    ("calibrate", model.calibrate),
+    ("export-onnx", model.export_onnx),
+    ("view", web.view),
+    ("serve", web.serve),
+]:
     app.command(name)(run(body))
 map_app.command("suggest")(run(files.map_suggest))
 export_app.command("lafan1")(run(files.export_lafan1))

@@ -8,6 +8,7 @@ job and hands each result to the caller as it arrives. Workers read and write th
 themselves, so they must see the same paths as this machine (a shared filesystem):
 :func:`check_visible` asks one worker before anything runs.
 """
+
 from __future__ import annotations
 
 import logging
@@ -17,9 +18,10 @@ import queue
 import re
 import time
 import uuid
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any
 
 from tweenkit.errors import UsageError, require_extra
 
@@ -39,10 +41,15 @@ CHUNK = 16
 # times a second to see whether its event loop is stuck, memory is looked at 10 times a second,
 # and the scheduler weighs moving tasks between workers 10 times a second (with one task per
 # worker at a time there is nothing to move). Off, or slower, here.
-LOCAL_CONFIG = {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0,
-                "distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
-                "distributed.admin.system-monitor.interval": "2s", "distributed.worker.memory.monitor-interval": "1s",
-                "distributed.scheduler.work-stealing": False}
+LOCAL_CONFIG = {
+    "distributed.scheduler.allowed-failures": 0,
+    "distributed.scheduler.worker-saturation": 1.0,
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.scheduler.work-stealing": False,
+}
 
 
 def tuning_environment() -> dict[str, str]:
@@ -71,8 +78,15 @@ def local_cluster(workers: int) -> Any:
     from distributed import LocalCluster
 
     with dask.config.set(LOCAL_CONFIG):
-        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=":0",
-                            silence_logs=logging.ERROR, env={"OMP_NUM_THREADS": "1"})
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=":0",
+            silence_logs=logging.ERROR,
+            env={"OMP_NUM_THREADS": "1"},
+        )
 
 
 @contextmanager
@@ -90,7 +104,9 @@ def connect(spec: str) -> Iterator[Any]:
         try:
             client = Client(address, timeout=CONNECT_TIMEOUT_S)
         except (OSError, TimeoutError, ValueError) as e:
-            raise UsageError(f"cannot reach the Dask scheduler at {address} ({str(e).splitlines()[0] if str(e) else type(e).__name__})") from None
+            raise UsageError(
+                f"cannot reach the Dask scheduler at {address} ({str(e).splitlines()[0] if str(e) else type(e).__name__})"
+            ) from None
     try:
         yield client
     finally:
@@ -163,8 +179,14 @@ def chunk_size(files: int, threads: int) -> int:
     return max(1, min(CHUNK, -(-files // max(1, threads * 8))))
 
 
-def run_on(client: Any, fn: Callable[[Any, str], Any], jobs: Sequence[Any], done: Callable[[Any, Any], None],
-           lost: Callable[[Any, str], None], cleanup: Callable[[Any], None]) -> None:
+def run_on(
+    client: Any,
+    fn: Callable[[Any, str], Any],
+    jobs: Sequence[Any],
+    done: Callable[[Any, Any], None],
+    lost: Callable[[Any, str], None],
+    cleanup: Callable[[Any], None],
+) -> None:
     """Run ``fn(job, flag_name)`` for each job on the cluster, a few jobs per task; ``done(job, result)``
     for each as it finishes, ``lost(job, why)`` for one that raised, or whose worker died on it twice
     (the second time on its own). On an interrupt the flag is set, the tasks cancelled,
@@ -213,7 +235,7 @@ def run_on(client: Any, fn: Callable[[Any, str], Any], jobs: Sequence[Any], done
 
     size = chunk_size(len(jobs), sum(client.nthreads().values()))
     for i in range(0, len(jobs), size):
-        submit(list(jobs[i:i + size]))
+        submit(list(jobs[i : i + size]))
     try:
         while pending:
             try:

@@ -1,11 +1,12 @@
 """What the command line prints: status lines and errors on stderr (:func:`say`, :func:`error`), data
 on stdout, progress bars on a terminal. ``State`` holds the global ``--quiet``, ``--verbose`` and
 ``--no-color`` flags, so the CLI and the batch runner it calls print the same way."""
+
 from __future__ import annotations
 
 import os
 import sys
-from typing import Callable
+from collections.abc import Callable
 
 from rich.console import Console
 
@@ -47,8 +48,13 @@ class progress:
     def __enter__(self) -> Callable[[str, int, int], None]:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-        columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                   TextColumn("{task.fields[rate]}"), TimeRemainingColumn())
+        columns = (
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[rate]}"),
+            TimeRemainingColumn(),
+        )
         self.bar = Progress(*columns, console=err_console(), transient=True) if on_terminal() else None
         self.tasks: dict[str, int] = {}
         if self.bar:

@@ -1,9 +1,10 @@
 """Typed exceptions; the CLI maps each to one line on stderr and an exit code."""
+
 from __future__ import annotations
 
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 
 class TweenkitError(Exception):

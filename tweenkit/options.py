@@ -4,6 +4,7 @@ The CLI's ``complete`` options, the HTTP API's form fields and the generator's r
 names, types, defaults and help from :data:`FIELDS`; each builds a :class:`CompletionOptions`
 (validated here, in one place) and passes it down to :mod:`tweenkit.pipeline`.
 """
+
 from __future__ import annotations
 
 import math
@@ -30,15 +31,40 @@ class Field(NamedTuple):
 # The options a request may set (CLI, HTTP form, generator): name -> Field. Server-wide settings
 # (the checkpoint, the runtime) and file settings (report paths, formats' options) are not here.
 FIELDS: dict[str, Field] = {
-    "method": Field(str | None, None, "--method", f"{', '.join(METHOD_NAMES[:-1])}, or auto: whichever of twtr (where a retarget map fits), cubic and slerp fills the clip's own held-out keys best. Default: {DEFAULT_METHOD}."),
-    "keys": Field(str | None, None, "--keys", "Key frame indices, e.g. 0,15,30 (USD/glTF: every sample is a key unless this says otherwise)."),
+    "method": Field(
+        str | None,
+        None,
+        "--method",
+        f"{', '.join(METHOD_NAMES[:-1])}, or auto: whichever of twtr (where a retarget map fits), cubic and slerp fills the clip's own held-out keys best. Default: {DEFAULT_METHOD}.",
+    ),
+    "keys": Field(
+        str | None,
+        None,
+        "--keys",
+        "Key frame indices, e.g. 0,15,30 (USD/glTF: every sample is a key unless this says otherwise).",
+    ),
     "every": Field(int | None, None, "--every", "Every Nth frame is a key, plus the last."),
     "context": Field(int | None, None, "--context", "Benchmark style: K context keys ..."),
     "gap": Field(int | None, None, "--gap", "... then G unknown frames and one target key, repeated."),
-    "fps": Field(float | None, None, "--fps", "Resample: output at F frames per second over the key range; with no key option every input frame is a key (USD default: the stage's rate; glTF: 30)."),
+    "fps": Field(
+        float | None,
+        None,
+        "--fps",
+        "Resample: output at F frames per second over the key range; with no key option every input frame is a key (USD default: the stage's rate; glTF: 30).",
+    ),
     "smooth": Field(int, 0, "--smooth", "Moving-average window (frames) applied to generated frames; keys stay exact."),
-    "foot_lock": Field(bool, False, "--foot-lock", "Hold feet that rest on the ground in place between keys (leg IK on the retarget map's legs); keys stay exact."),
-    "map": Field(str | None, None, "--map", "Retarget map name, TOML path, or 'auto' (found from the skeleton's shape). Default: detected from the joint names, else from the shape."),
+    "foot_lock": Field(
+        bool,
+        False,
+        "--foot-lock",
+        "Hold feet that rest on the ground in place between keys (leg IK on the retarget map's legs); keys stay exact.",
+    ),
+    "map": Field(
+        str | None,
+        None,
+        "--map",
+        "Retarget map name, TOML path, or 'auto' (found from the skeleton's shape). Default: detected from the joint names, else from the shape.",
+    ),
 }
 
 
@@ -70,8 +96,16 @@ class CompletionOptions:
             raise UsageError(f"unknown runtime {self.runtime!r} (choose from {', '.join(RUNTIMES)})")
 
     @classmethod
-    def from_fields(cls, method: str | None = None, keys: str | list[int] | None = None, every: int | None = None,
-                    context: int | None = None, gap: int | None = None, map: str | None = None, **rest: Any) -> "CompletionOptions":
+    def from_fields(
+        cls,
+        method: str | None = None,
+        keys: str | list[int] | None = None,
+        every: int | None = None,
+        context: int | None = None,
+        gap: int | None = None,
+        map: str | None = None,
+        **rest: Any,
+    ) -> CompletionOptions:
         """From the values of :data:`FIELDS` as users give them (``keys`` as text or a list), plus any
         other field of the class (``fps``, ``smooth``, ``checkpoint`` ...)."""
         check_method(method)  # the method is the first thing a user chooses: said before the keys

@@ -4,6 +4,7 @@ The CLI's ``complete``, ``convert`` and ``retarget`` commands are thin wrappers 
 :func:`complete`, :func:`convert` and :func:`retarget_file`; scripts call them directly or use
 :func:`complete_clip` on a clip they already hold.
 """
+
 from __future__ import annotations
 
 import json
@@ -15,23 +16,20 @@ from typing import Any
 import numpy as np
 
 from tweenkit import cancel, formats
-
-from tweenkit.core import metrics, quat
 from tweenkit.atomic import together, write_json, write_text
+from tweenkit.core import metrics, quat
 from tweenkit.core.clip import Clip, forward_kinematics
+from tweenkit.core.meta import BvhLayout
+from tweenkit.core.timeline import BetweenKeys, key_output_frames
 from tweenkit.errors import FormatError, RetargetError, UsageError, about
 from tweenkit.formats import ReadOptions, WriteOptions
-from tweenkit.core.keys import KeySpec
-from tweenkit.core.meta import BvhLayout
 from tweenkit.methods import AUTO, Keyframes, Method, get_method, preload
-from tweenkit.options import CompletionOptions
 from tweenkit.methods.baselines import Slerp
 from tweenkit.methods.foot_lock import legs_of, lock_feet
+from tweenkit.options import CompletionOptions
 from tweenkit.report.completion import completion_report, feet_and_up, mapped_joints, up_axis
 from tweenkit.report.html import Sheet, report_page
-from tweenkit.retarget import RetargetMap, Retargeter, find_map, retargeter_for
-from tweenkit.core.timeline import BetweenKeys, key_output_frames
-
+from tweenkit.retarget import Retargeter, RetargetMap, find_map, retargeter_for
 
 KEY_SNAP_S = 1e-4  # seconds: closer than this to a key, a new frame would be a duplicate of it
 CHECK_KEYS = 16  # held-out keys the self-check of a method on LaFAN1 fills at most
@@ -64,7 +62,9 @@ def _output_times(clip: Clip, key_idx: np.ndarray, fps: float | None, exact_key_
     key_times = clip.frame_times[key_idx]
     t0, t1 = key_times[0], key_times[-1]
     if (t1 - t0) * fps > MAX_OUTPUT_FRAMES:
-        raise FormatError(f"the keys span {t1 - t0:.6g} s: at {fps:g} fps that is over {MAX_OUTPUT_FRAMES:,} frames (check the file's times, or give a lower --fps)")
+        raise FormatError(
+            f"the keys span {t1 - t0:.6g} s: at {fps:g} fps that is over {MAX_OUTPUT_FRAMES:,} frames (check the file's times, or give a lower --fps)"
+        )
     if not exact_key_times:
         return t0 + np.arange(int(round((t1 - t0) * fps)) + 1) / fps, fps
     grid = t0 + np.arange(int(np.floor((t1 - t0) * fps + 1e-6)) + 1) / fps
@@ -78,8 +78,14 @@ def _output_times(clip: Clip, key_idx: np.ndarray, fps: float | None, exact_key_
 
 def fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Run ``method`` on the keys of ``clip`` at ``times``; keys land exactly. Returns rot, pos, key output indices."""
-    keys = Keyframes(clip.skeleton, clip.frame_times[key_idx], quat.make_continuous(clip.rotations[key_idx]), clip.positions[key_idx],
-                     _own_keys(clip, "rotation", key_idx), _own_keys(clip, "translation", key_idx))
+    keys = Keyframes(
+        clip.skeleton,
+        clip.frame_times[key_idx],
+        quat.make_continuous(clip.rotations[key_idx]),
+        clip.positions[key_idx],
+        _own_keys(clip, "rotation", key_idx),
+        _own_keys(clip, "translation", key_idx),
+    )
     rot, pos = method.fill(keys, times)
     # Keys are sacred: output frames at key times take the input values bit for bit.
     out_idx = key_output_frames(keys.times, times)
@@ -99,8 +105,9 @@ def _put_keys(out: np.ndarray, out_idx: np.ndarray, values: np.ndarray, src: np.
         out[out_idx] = np.where(own[..., None], values[src], out[out_idx])
 
 
-def retargeted_fill(clip: Clip, key_idx: np.ndarray, method: Method, times: np.ndarray,
-                    rt: Retargeter) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def retargeted_fill(
+    clip: Clip, key_idx: np.ndarray, method: Method, times: np.ndarray, rt: Retargeter
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fill on LaFAN1 with ``method`` and bring the result back onto the clip's skeleton with ``rt``
     (:func:`tweenkit.retarget.retargeter_for` the clip and its keys).
 
@@ -173,8 +180,9 @@ def heldout_check(clip: Clip, key_idx: np.ndarray, methods: list[Method], rt: Re
     return {"held_out_keys": int(len(held)), "position_error": error, "ratio": round(ratio, 4), "best": best}
 
 
-def _auto(clip: Clip, key_idx: np.ndarray, checkpoint: str | Path | None, runtime: str, map_choice: str | Path | None,
-          notes: list[str]) -> tuple[Method, dict[str, Any] | None, Retargeter | None]:
+def _auto(
+    clip: Clip, key_idx: np.ndarray, checkpoint: str | Path | None, runtime: str, map_choice: str | Path | None, notes: list[str]
+) -> tuple[Method, dict[str, Any] | None, Retargeter | None]:
     """``--method auto``: TWTR (where a map fits), cubic or SLERP, whichever fills the clip's held-out
     keys best; TWTR, or cubic where no map fits, when there are too few keys to hold any out.
     Returns the method, the check, and the clip's retargeter (None where no map fits)."""
@@ -189,8 +197,11 @@ def _auto(clip: Clip, key_idx: np.ndarray, checkpoint: str | Path | None, runtim
     if check is None:
         return candidates[0], None, rt
     e = check["position_error"]
-    notes.append(f"auto: {check['best']} filled {check['held_out_keys']} held-out keys best (joint position error "
-                 + ", ".join(f"{name} {v:.3g}" for name, v in e.items()) + ")")
+    notes.append(
+        f"auto: {check['best']} filled {check['held_out_keys']} held-out keys best (joint position error "
+        + ", ".join(f"{name} {v:.3g}" for name, v in e.items())
+        + ")"
+    )
     return next(m for m in candidates if m.name == check["best"]), check, rt
 
 
@@ -233,9 +244,11 @@ def complete_clip(
             check = heldout_check(clip, key_idx, [m], rt)
             if check and check["ratio"] > 1.0:
                 e = check["position_error"]
-                notes.append(f"{m.name} did worse than slerp on {check['held_out_keys']} held-out keys of this clip "
-                             f"(joint position error {e[m.name]:.3g} vs {e['slerp']:.3g}): the retarget map may not suit "
-                             "this character; --method slerp may be better")
+                notes.append(
+                    f"{m.name} did worse than slerp on {check['held_out_keys']} held-out keys of this clip "
+                    f"(joint position error {e[m.name]:.3g} vs {e['slerp']:.3g}): the retarget map may not suit "
+                    "this character; --method slerp may be better"
+                )
     else:
         rot, pos, out_keys = fill(clip, key_idx, m, times)
     bvh = _bvh_reference(clip.meta.bvh, key_idx, clip.frame_times[key_idx], times) if clip.meta.bvh else None
@@ -306,8 +319,14 @@ def _bvh_reference(layout: BvhLayout, key_idx: np.ndarray, key_times: np.ndarray
 def report(result: Completion, stats: metrics.PositionStats | None = None) -> dict[str, Any]:
     """Metrics of a completion (:func:`tweenkit.report.completion_report`) under its summary."""
     out = result.clip
-    head = {"method": result.method, "frames": int(out.num_frames), "keys": int(len(result.key_frames)),
-            "frames_generated": int(len(result.generated)), "fps": float(out.fps), "seconds": round(result.seconds, 4)}
+    head = {
+        "method": result.method,
+        "frames": int(out.num_frames),
+        "keys": int(len(result.key_frames)),
+        "frames_generated": int(len(result.generated)),
+        "fps": float(out.fps),
+        "seconds": round(result.seconds, 4),
+    }
     return {**head, **completion_report(out, result.key_frames, result.generated, result.ground_truth, stats)}
 
 
@@ -379,14 +398,24 @@ def complete(
         if report_path:
             write_json(report, report_path)
         if report_html_path:
-            sheets = [Sheet(c.meta.name or input.name, d.clip, d.key_frames, d.generated, d.ground_truth, *feet_and_up(d.clip), d.report)
-                      for c, d in zip(doc.clips, done)]
+            sheets = [
+                Sheet(
+                    c.meta.name or input.name, d.clip, d.key_frames, d.generated, d.ground_truth, *feet_and_up(d.clip), d.report
+                )
+                for c, d in zip(doc.clips, done)
+            ]
             write_text(report_page(f"tweenkit: {input.name}", sheets), report_html_path)
     return FileResult(input, output, done, report)
 
 
-def convert(input: str | Path, output: str | Path, *, force: bool = False,
-            read_options: ReadOptions | None = None, write_options: WriteOptions | None = None) -> FileResult:
+def convert(
+    input: str | Path,
+    output: str | Path,
+    *,
+    force: bool = False,
+    read_options: ReadOptions | None = None,
+    write_options: WriteOptions | None = None,
+) -> FileResult:
     """Write ``input``'s clips in ``output``'s format, frame for frame, with no in-betweening."""
     input, output = Path(input), Path(output)
     _check_paths(input, output, force)
@@ -396,8 +425,14 @@ def convert(input: str | Path, output: str | Path, *, force: bool = False,
     return FileResult(input, output, [], {"input": str(input), "output": str(output), "source": doc.info, "clips": clips})
 
 
-def retarget_file(input: str | Path, output: str | Path, *, map_choice: str | Path | None = None, force: bool = False,
-             read_options: ReadOptions | None = None) -> FileResult:
+def retarget_file(
+    input: str | Path,
+    output: str | Path,
+    *,
+    map_choice: str | Path | None = None,
+    force: bool = False,
+    read_options: ReadOptions | None = None,
+) -> FileResult:
     """Write ``input``'s (first) clip retargeted onto the LaFAN1 skeleton, in ``output``'s format."""
     input, output = Path(input), Path(output)
     _check_paths(input, output, force)
@@ -419,6 +454,8 @@ def suggest_map(input: str | Path, *, name: str | None = None, read_options: Rea
     with about(input):
         rmap = auto_map(clip.skeleton, clip, input)
     rmap.name = name or input.stem
-    comment = (f"Retarget map for {input.name}, made by tweenkit: {rmap.description}.\n"
-               "Every joint below was guessed from the geometry: review it, edit what is wrong, then use it with --map FILE.toml.")
+    comment = (
+        f"Retarget map for {input.name}, made by tweenkit: {rmap.description}.\n"
+        "Every joint below was guessed from the geometry: review it, edit what is wrong, then use it with --map FILE.toml."
+    )
     return rmap.to_toml(comment)

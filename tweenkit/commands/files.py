@@ -1,4 +1,5 @@
 """Commands on clip files: complete, convert, check, retarget, map suggest, export lafan1."""
+
 from __future__ import annotations
 
 import json
@@ -30,16 +31,50 @@ def _done_line(input: Path, output: Path) -> None:
 
 
 def complete(
-    inputs: p.Inputs, output: p.Output, method: p.Method = None, keys: p.Keys = None, every: p.Every = None,
-    context: p.Context = None, gap: p.Gap = None, fps: p.Fps = None, smooth: p.Smooth = 0, foot_lock: p.FootLock = False,
-    map_choice: p.MapChoice = None, report: p.ReportFile = None,
-    report_html: Annotated[Optional[Path], typer.Option("--report-html", metavar="FILE", help="Also write a page of pictures: stills of ground truth / keys / output across the longest gap, error and foot-contact plots.")] = None,
-    stats: Annotated[Optional[Path], typer.Option("--stats", metavar="FILE", help="JSON with position mean/std for L2P (default: the clip's own).")] = None,
-    checkpoint: p.Checkpoint = None, runtime: p.Runtime = "onnx", force: p.Force = False, json_out: p.JsonOut = False,
-    skeleton: p.Skeleton = None, world: p.World = False, animation: p.Animation = None, first: p.First = False, skin: p.Skin = None,
-    new_animation: p.NewAnimation = None, as_layer: p.AsLayer = False, keep_original: p.KeepOriginal = False,
-    to: p.To = None, jobs: p.Jobs = None, scheduler: p.Scheduler = None, summary: p.Summary = None, junit: p.Junit = None,
-    shard: p.Shard = None, skip_existing: p.SkipExisting = False, fail_on: p.FailOn = None,
+    inputs: p.Inputs,
+    output: p.Output,
+    method: p.Method = None,
+    keys: p.Keys = None,
+    every: p.Every = None,
+    context: p.Context = None,
+    gap: p.Gap = None,
+    fps: p.Fps = None,
+    smooth: p.Smooth = 0,
+    foot_lock: p.FootLock = False,
+    map_choice: p.MapChoice = None,
+    report: p.ReportFile = None,
+    report_html: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--report-html",
+            metavar="FILE",
+            help="Also write a page of pictures: stills of ground truth / keys / output across the longest gap, error and foot-contact plots.",
+        ),
+    ] = None,
+    stats: Annotated[
+        Optional[Path],
+        typer.Option("--stats", metavar="FILE", help="JSON with position mean/std for L2P (default: the clip's own)."),
+    ] = None,
+    checkpoint: p.Checkpoint = None,
+    runtime: p.Runtime = "onnx",
+    force: p.Force = False,
+    json_out: p.JsonOut = False,
+    skeleton: p.Skeleton = None,
+    world: p.World = False,
+    animation: p.Animation = None,
+    first: p.First = False,
+    skin: p.Skin = None,
+    new_animation: p.NewAnimation = None,
+    as_layer: p.AsLayer = False,
+    keep_original: p.KeepOriginal = False,
+    to: p.To = None,
+    jobs: p.Jobs = None,
+    scheduler: p.Scheduler = None,
+    summary: p.Summary = None,
+    junit: p.Junit = None,
+    shard: p.Shard = None,
+    skip_existing: p.SkipExisting = False,
+    fail_on: p.FailOn = None,
 ) -> None:
     """Complete clips from their key frames and write them with a metrics report.
 
@@ -50,10 +85,25 @@ def complete(
     from tweenkit import batch, pipeline
     from tweenkit.options import CompletionOptions
 
-    completion = CompletionOptions.from_fields(method, keys, every, context, gap, map_choice, fps=fps, smooth=smooth, foot_lock=foot_lock,
-                                               stats=stats, checkpoint=checkpoint, runtime=runtime)
-    files = dict(force=force, read_options=ReadOptions(skeleton, world, animation, first, skin),
-                 write_options=WriteOptions(new_animation, as_layer, keep_original))
+    completion = CompletionOptions.from_fields(
+        method,
+        keys,
+        every,
+        context,
+        gap,
+        map_choice,
+        fps=fps,
+        smooth=smooth,
+        foot_lock=foot_lock,
+        stats=stats,
+        checkpoint=checkpoint,
+        runtime=runtime,
+    )
+    files = dict(
+        force=force,
+        read_options=ReadOptions(skeleton, world, animation, first, skin),
+        write_options=WriteOptions(new_animation, as_layer, keep_original),
+    )
     settings = _batch(to, jobs, scheduler, summary, junit, shard, skip_existing)
     if not batch.is_single(inputs, output, settings) or fail_on:
         if report_html:
@@ -70,12 +120,25 @@ def complete(
 
 
 def convert(
-    inputs: p.Inputs, output: p.Output, force: p.Force = False,
+    inputs: p.Inputs,
+    output: p.Output,
+    force: p.Force = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print what was converted as JSON on stdout.")] = False,
-    skeleton: p.Skeleton = None, world: p.World = False, animation: p.Animation = None, first: p.First = False, skin: p.Skin = None,
-    new_animation: p.NewAnimation = None, as_layer: p.AsLayer = False, keep_original: p.KeepOriginal = False,
-    to: p.To = None, jobs: p.Jobs = None, scheduler: p.Scheduler = None, summary: p.Summary = None, junit: p.Junit = None,
-    shard: p.Shard = None, skip_existing: p.SkipExisting = False,
+    skeleton: p.Skeleton = None,
+    world: p.World = False,
+    animation: p.Animation = None,
+    first: p.First = False,
+    skin: p.Skin = None,
+    new_animation: p.NewAnimation = None,
+    as_layer: p.AsLayer = False,
+    keep_original: p.KeepOriginal = False,
+    to: p.To = None,
+    jobs: p.Jobs = None,
+    scheduler: p.Scheduler = None,
+    summary: p.Summary = None,
+    junit: p.Junit = None,
+    shard: p.Shard = None,
+    skip_existing: p.SkipExisting = False,
 ) -> None:
     """Convert between BVH, USD and glTF, frame for frame (no in-betweening).
 
@@ -83,8 +146,11 @@ def convert(
     """
     from tweenkit import batch, pipeline
 
-    files = dict(force=force, read_options=ReadOptions(skeleton, world, animation, first, skin),
-                 write_options=WriteOptions(new_animation, as_layer, keep_original))
+    files = dict(
+        force=force,
+        read_options=ReadOptions(skeleton, world, animation, first, skin),
+        write_options=WriteOptions(new_animation, as_layer, keep_original),
+    )
     settings = _batch(to, jobs, scheduler, summary, junit, shard, skip_existing)
     if not batch.is_single(inputs, output, settings):
         return batch.run_files("convert", inputs, output, settings, files)
@@ -97,8 +163,16 @@ def convert(
 def check(
     inputs: p.Inputs,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout.")] = False,
-    skeleton: p.Skeleton = None, world: p.World = False, animation: p.Animation = None, first: p.First = False, skin: p.Skin = None,
-    jobs: p.Jobs = None, scheduler: p.Scheduler = None, summary: p.Summary = None, junit: p.Junit = None, shard: p.Shard = None,
+    skeleton: p.Skeleton = None,
+    world: p.World = False,
+    animation: p.Animation = None,
+    first: p.First = False,
+    skin: p.Skin = None,
+    jobs: p.Jobs = None,
+    scheduler: p.Scheduler = None,
+    summary: p.Summary = None,
+    junit: p.Junit = None,
+    shard: p.Shard = None,
 ) -> None:
     """Report what is wrong with files (unreadable, non-finite values, jumps, uneven sampling), writing nothing.
 
@@ -112,16 +186,33 @@ def check(
 
 
 def retarget(
-    inputs: Annotated[list[Path], typer.Argument(metavar="INPUT...", show_default=False, help="Clips, folders or glob patterns.")],
-    output: Annotated[Optional[Path], typer.Option("--output", "-o", metavar="PATH", help="Output clip (its extension picks the format), or a folder (several inputs).")] = None,
-    map_choice: p.MapChoice = None, force: p.Force = False,
+    inputs: Annotated[
+        list[Path], typer.Argument(metavar="INPUT...", show_default=False, help="Clips, folders or glob patterns.")
+    ],
+    output: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--output", "-o", metavar="PATH", help="Output clip (its extension picks the format), or a folder (several inputs)."
+        ),
+    ] = None,
+    map_choice: p.MapChoice = None,
+    force: p.Force = False,
     suggest_map: Annotated[bool, typer.Option("--suggest-map", hidden=True)] = False,
     layout: Annotated[Optional[str], typer.Option("--layout", hidden=True)] = None,
     split: Annotated[Optional[Path], typer.Option("--split", hidden=True)] = None,
     workers: Annotated[int, typer.Option("--workers", hidden=True)] = 2,
-    skeleton: p.Skeleton = None, world: p.World = False, animation: p.Animation = None, first: p.First = False, skin: p.Skin = None,
-    to: p.To = None, jobs: p.Jobs = None, scheduler: p.Scheduler = None, summary: p.Summary = None, junit: p.Junit = None,
-    shard: p.Shard = None, skip_existing: p.SkipExisting = False,
+    skeleton: p.Skeleton = None,
+    world: p.World = False,
+    animation: p.Animation = None,
+    first: p.First = False,
+    skin: p.Skin = None,
+    to: p.To = None,
+    jobs: p.Jobs = None,
+    scheduler: p.Scheduler = None,
+    summary: p.Summary = None,
+    junit: p.Junit = None,
+    shard: p.Shard = None,
+    skip_existing: p.SkipExisting = False,
 ) -> None:
     """Retarget clips onto the 22-joint LaFAN1 skeleton.
 
@@ -146,14 +237,22 @@ def retarget(
     read_options = ReadOptions(skeleton, world, animation, first, skin)
     settings = _batch(to, jobs, scheduler, summary, junit, shard, skip_existing)
     if not batch.is_single(inputs, output, settings):
-        return batch.run_files("retarget", inputs, output, settings, dict(map_choice=map_choice, force=force, read_options=read_options))
+        return batch.run_files(
+            "retarget", inputs, output, settings, dict(map_choice=map_choice, force=force, read_options=read_options)
+        )
     rep = pipeline.retarget_file(inputs[0], output, map_choice=map_choice, force=force, read_options=read_options).report
     say(f"{inputs[0]} ({rep['map']} map, {rep['found']}) -> {output} (LaFAN1, {rep['frames']} frames)")
 
 
 def map_suggest(
-    input: Annotated[Path, typer.Argument(metavar="INPUT", show_default=False, help="A clip of the rig (any format tweenkit reads).")],
-    skeleton: p.Skeleton = None, world: p.World = False, animation: p.Animation = None, first: p.First = False, skin: p.Skin = None,
+    input: Annotated[
+        Path, typer.Argument(metavar="INPUT", show_default=False, help="A clip of the rig (any format tweenkit reads).")
+    ],
+    skeleton: p.Skeleton = None,
+    world: p.World = False,
+    animation: p.Animation = None,
+    first: p.First = False,
+    skin: p.Skin = None,
 ) -> None:
     """Print a retarget map for a clip's skeleton, found from its shape, as TOML on stdout (to review, edit and pass back with --map).
 
@@ -167,7 +266,9 @@ def map_suggest(
 def export_lafan1(
     data: Annotated[Path, typer.Argument(metavar="DATASET", show_default=False, help="A folder or zip of clips.")],
     output: Annotated[Path, typer.Option("--output", "-o", metavar="FOLDER", help="Where to write {action}_{subject}.bvh.")],
-    split: Annotated[Optional[Path], typer.Option("--split", metavar="FILE", help="Split JSON (train -> subject1-4, test -> subject5).")] = None,
+    split: Annotated[
+        Optional[Path], typer.Option("--split", metavar="FILE", help="Split JSON (train -> subject1-4, test -> subject5).")
+    ] = None,
     map_choice: p.MapChoice = None,
     workers: Annotated[int, typer.Option("--workers", help="Processes for the dataset.")] = 2,
     force: p.Force = False,

@@ -1,4 +1,5 @@
 """Commands on the model and the benchmark: benchmark, train, calibrate, export-onnx."""
+
 from __future__ import annotations
 
 import json
@@ -16,7 +17,9 @@ from tweenkit.errors import UsageError, require_extra
 def benchmark(
     data: p.Data,
     split: p.Split = None,
-    methods: Annotated[str, typer.Option("--methods", metavar="LIST", help="Comma-separated methods, any that complete accepts.")] = "zerovel,slerp",
+    methods: Annotated[
+        str, typer.Option("--methods", metavar="LIST", help="Comma-separated methods, any that complete accepts.")
+    ] = "zerovel,slerp",
     lengths: Annotated[str, typer.Option("--lengths", metavar="LIST", help="Transition lengths.")] = "5,15,30,45",
     checkpoint: p.Checkpoint = None,
     runtime: p.Runtime = "onnx",
@@ -33,8 +36,16 @@ def benchmark(
     from tweenkit.tasks.benchmark import run_benchmark
 
     with progress() as update:
-        result = run_benchmark(data, split, [m.strip() for m in methods.split(",") if m.strip()], parse_keys(lengths),
-                               checkpoint=checkpoint, runtime=runtime, progress=update, workers=workers)
+        result = run_benchmark(
+            data,
+            split,
+            [m.strip() for m in methods.split(",") if m.strip()],
+            parse_keys(lengths),
+            checkpoint=checkpoint,
+            runtime=runtime,
+            progress=update,
+            workers=workers,
+        )
     if report:
         write_json(result.to_json(), report)
     if json_out:
@@ -45,11 +56,23 @@ def benchmark(
 
 def train(
     data: p.Data,
-    output: Annotated[Path, typer.Option("--output", "-o", metavar="FOLDER", help="Checkpoint folder; an existing one is resumed.")],
+    output: Annotated[
+        Path, typer.Option("--output", "-o", metavar="FOLDER", help="Checkpoint folder; an existing one is resumed.")
+    ],
     split: p.Split = None,
-    config: Annotated[Optional[Path], typer.Option("--config", metavar="FILE", help="TOML with \\[train], \\[model], \\[mix] and \\[augment] settings.")] = None,
+    config: Annotated[
+        Optional[Path],
+        typer.Option("--config", metavar="FILE", help="TOML with \\[train], \\[model], \\[mix] and \\[augment] settings."),
+    ] = None,
     steps: Annotated[Optional[int], typer.Option("--steps", metavar="N", help="Override the number of training steps.")] = None,
-    init: Annotated[Optional[Path], typer.Option("--init", metavar="FOLDER", help="Start a new run from this checkpoint's weights (fine-tuning); ignored when resuming.")] = None,
+    init: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--init",
+            metavar="FOLDER",
+            help="Start a new run from this checkpoint's weights (fine-tuning); ignored when resuming.",
+        ),
+    ] = None,
     workers: p.Workers = 2,
 ) -> None:
     """Train TWTR (resumable; CUDA when present; DDP under torchrun).
@@ -57,7 +80,8 @@ def train(
     Example: tweenkit train --data bandai-namco-motion-2.zip --split bandai-namco-motion-2.split.json -o runs/twtr
     """
     require_extra("torch", "train", "tweenkit train")
-    from tweenkit.tasks.train import TrainConfig, train as do_train
+    from tweenkit.tasks.train import TrainConfig
+    from tweenkit.tasks.train import train as do_train
 
     cfg = TrainConfig.from_file(config)
     if steps is not None:
@@ -70,11 +94,27 @@ def train(
 
 def calibrate(
     data: p.Data,
-    output: Annotated[Path, typer.Option("--checkpoint", "-c", metavar="FOLDER", help="The checkpoint folder to calibrate (its config.json is rewritten).")],
+    output: Annotated[
+        Path,
+        typer.Option(
+            "--checkpoint", "-c", metavar="FOLDER", help="The checkpoint folder to calibrate (its config.json is rewritten)."
+        ),
+    ],
     split: p.Split = None,
     windows: Annotated[int, typer.Option("--windows", metavar="N", help="Validation windows per gap length.")] = 256,
-    posture: Annotated[bool, typer.Option("--posture", help="Give every window another posture first (the checkpoint's training settings).")] = False,
-    unfamiliar: Annotated[float, typer.Option("--unfamiliar", min=0.0, max=1.0, metavar="SHARE", help="With --posture: this share of the windows also gets another window's upper body and a speed swinging along it (motion unlike the training actions).")] = 0.0,
+    posture: Annotated[
+        bool, typer.Option("--posture", help="Give every window another posture first (the checkpoint's training settings).")
+    ] = False,
+    unfamiliar: Annotated[
+        float,
+        typer.Option(
+            "--unfamiliar",
+            min=0.0,
+            max=1.0,
+            metavar="SHARE",
+            help="With --posture: this share of the windows also gets another window's upper body and a speed swinging along it (motion unlike the training actions).",
+        ),
+    ] = 0.0,
     workers: p.Workers = 2,
 ) -> None:
     """Fit how much of TWTR's correction to keep per gap length, on the validation split.
@@ -83,7 +123,8 @@ def calibrate(
     """
     require_extra("torch", "train", "tweenkit calibrate")
     from tweenkit.model.checkpoint import load
-    from tweenkit.tasks.calibrate import calibrate as do_calibrate, describe, window_parts
+    from tweenkit.tasks.calibrate import calibrate as do_calibrate
+    from tweenkit.tasks.calibrate import describe, window_parts
     from tweenkit.tasks.datasets import open_dataset
     from tweenkit.tasks.lafan1_cache import load_split
 
@@ -94,14 +135,21 @@ def calibrate(
         raise UsageError("the split has no val clips to calibrate on", split or data)
     val = load_split(ds, "val", workers)
     with progress() as update:
-        table = do_calibrate(output, val, windows, progress=lambda i, n: update("calibrating", i, n), posture=posture,
-                             unfamiliar_share=unfamiliar)
+        table = do_calibrate(
+            output, val, windows, progress=lambda i, n: update("calibrating", i, n), posture=posture, unfamiliar_share=unfamiliar
+        )
     say(f"{output}: correction weights by gap: {describe(table)}")
 
 
 def export_onnx(
-    checkpoint: Annotated[Path, typer.Argument(metavar="CHECKPOINT", help="A checkpoint folder (model.safetensors + config.json).", show_default=False)],
-    output: Annotated[Optional[Path], typer.Option("--output", "-o", metavar="FILE", help="The ONNX file (default: model.onnx in the checkpoint's folder).")] = None,
+    checkpoint: Annotated[
+        Path,
+        typer.Argument(metavar="CHECKPOINT", help="A checkpoint folder (model.safetensors + config.json).", show_default=False),
+    ],
+    output: Annotated[
+        Optional[Path],
+        typer.Option("--output", "-o", metavar="FILE", help="The ONNX file (default: model.onnx in the checkpoint's folder)."),
+    ] = None,
     force: p.Force = False,
 ) -> None:
     """Export a TWTR checkpoint as one ONNX file (dynamic batch and window length; config, calibration and version in its metadata), the model completing runs by default.

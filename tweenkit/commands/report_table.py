@@ -1,4 +1,5 @@
 """Reports and result tables as the command line shows them."""
+
 from __future__ import annotations
 
 import json
@@ -38,8 +39,15 @@ def print_benchmark(result) -> None:
     """The benchmark table: drawn on a terminal, as a whole Markdown table otherwise (CI logs, files)."""
     title = f"LaFAN1 benchmark on {Path(result.dataset).name} ({result.windows['test']} test windows)"
     header = ["method"] + [f"{metric} {n}" for metric in ("L2Q", "L2P", "NPSS") for n in result.lengths]
-    rows = [[m] + [fmt.format(by_len[n][metric]) for metric, fmt in (("l2q", "{:.3f}"), ("l2p", "{:.3f}"), ("npss", "{:.4f}"))
-                   for n in result.lengths] for m, by_len in result.table.items()]
+    rows = [
+        [m]
+        + [
+            fmt.format(by_len[n][metric])
+            for metric, fmt in (("l2q", "{:.3f}"), ("l2p", "{:.3f}"), ("npss", "{:.4f}"))
+            for n in result.lengths
+        ]
+        for m, by_len in result.table.items()
+    ]
     if not sys.stdout.isatty():
         print(f"{title}\n")
         for line in [header, ["---"] * len(header)] + rows:

@@ -1,4 +1,5 @@
 """Commands that open pages: view (the three.js viewer) and serve (the motion generator and the HTTP API)."""
+
 from __future__ import annotations
 
 import threading
@@ -15,11 +16,28 @@ from tweenkit.web import MAX_UPLOAD_MB
 
 
 def view(
-    clips: Annotated[list[Path], typer.Argument(metavar="CLIP...", help="Clips to play in sync (any format tweenkit reads).", show_default=False)],
-    output: Annotated[Optional[Path], typer.Option("--output", "-o", metavar="FILE", help="Write one self-contained HTML page (works offline) instead of serving it.")] = None,
-    gt: Annotated[Optional[Path], typer.Option("--gt", metavar="CLIP", help="A ground-truth clip: per-frame error curves against it.")] = None,
-    methods: Annotated[str, typer.Option("--methods", metavar="LIST", help="With one clip and a key option: the methods to show beside ground truth and keys.")] = "slerp,twtr",
-    smooth: Annotated[int, typer.Option("--smooth", metavar="FRAMES", help="Also show the last method smoothed with this window.")] = 0,
+    clips: Annotated[
+        list[Path],
+        typer.Argument(metavar="CLIP...", help="Clips to play in sync (any format tweenkit reads).", show_default=False),
+    ],
+    output: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--output", "-o", metavar="FILE", help="Write one self-contained HTML page (works offline) instead of serving it."
+        ),
+    ] = None,
+    gt: Annotated[
+        Optional[Path], typer.Option("--gt", metavar="CLIP", help="A ground-truth clip: per-frame error curves against it.")
+    ] = None,
+    methods: Annotated[
+        str,
+        typer.Option(
+            "--methods", metavar="LIST", help="With one clip and a key option: the methods to show beside ground truth and keys."
+        ),
+    ] = "slerp,twtr",
+    smooth: Annotated[
+        int, typer.Option("--smooth", metavar="FRAMES", help="Also show the last method smoothed with this window.")
+    ] = 0,
     keys: Annotated[Optional[str], typer.Option("--keys", metavar="LIST", help="Key frame indices, e.g. 0,15,30.")] = None,
     every: p.Every = None,
     checkpoint: p.Checkpoint = None,
@@ -69,10 +87,20 @@ def view(
 def serve(
     host: Annotated[str, typer.Option("--host", help="Address to bind (default: this machine only).")] = "127.0.0.1",
     port: Annotated[int, typer.Option("--port", help="Port to listen on.")] = 8000,
-    root: Annotated[Optional[Path], typer.Option("--root", metavar="FOLDER", help="A folder whose files requests may name by path (besides uploads).")] = None,
-    max_upload_mb: Annotated[float, typer.Option("--max-upload-mb", metavar="MB", help="Largest upload accepted (a larger one gets 413).")] = MAX_UPLOAD_MB,
-    workers: Annotated[Optional[int], typer.Option("--workers", metavar="N", help="Requests worked on at once (default: the CPU count).")] = None,
-    queue_depth: Annotated[int, typer.Option("--queue-depth", metavar="N", help="Requests that may wait for a worker; past them, 503 with Retry-After.")] = 8,
+    root: Annotated[
+        Optional[Path],
+        typer.Option("--root", metavar="FOLDER", help="A folder whose files requests may name by path (besides uploads)."),
+    ] = None,
+    max_upload_mb: Annotated[
+        float, typer.Option("--max-upload-mb", metavar="MB", help="Largest upload accepted (a larger one gets 413).")
+    ] = MAX_UPLOAD_MB,
+    workers: Annotated[
+        Optional[int], typer.Option("--workers", metavar="N", help="Requests worked on at once (default: the CPU count).")
+    ] = None,
+    queue_depth: Annotated[
+        int,
+        typer.Option("--queue-depth", metavar="N", help="Requests that may wait for a worker; past them, 503 with Retry-After."),
+    ] = 8,
     checkpoint: p.Checkpoint = None,
     runtime: p.Runtime = "onnx",
 ) -> None:
@@ -84,6 +112,16 @@ def serve(
 
     if root is not None and not root.is_dir():
         raise UsageError("not a folder", root)
-    say(f"tweenkit {__version__}: the motion generator on http://{host}:{port}/ (API page: http://{host}:{port}/docs; Ctrl-C stops)")
-    run_server(host, port, root=root, max_upload_mb=max_upload_mb, checkpoint=checkpoint, runtime=runtime,
-               workers=workers, queue_depth=queue_depth)
+    say(
+        f"tweenkit {__version__}: the motion generator on http://{host}:{port}/ (API page: http://{host}:{port}/docs; Ctrl-C stops)"
+    )
+    run_server(
+        host,
+        port,
+        root=root,
+        max_upload_mb=max_upload_mb,
+        checkpoint=checkpoint,
+        runtime=runtime,
+        workers=workers,
+        queue_depth=queue_depth,
+    )

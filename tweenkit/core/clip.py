@@ -3,6 +3,7 @@
 Units are whatever the source file uses until a retarget map converts them; LaFAN1
 clips are Y-up centimetres. Quaternions follow :mod:`tweenkit.core.quat` (w first).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -15,9 +16,9 @@ from typing import Any
 import numpy as np
 
 from tweenkit.core import quat
-from tweenkit.errors import FormatError
 from tweenkit.core.meta import ClipMeta
 from tweenkit.core.timeline import blocks
+from tweenkit.errors import FormatError
 
 LAFAN1_JSON = Path(__file__).parent.parent / "data" / "lafan1_skeleton.json"
 
@@ -58,12 +59,12 @@ class Skeleton:
     def children(self, j: int) -> list[int]:
         return [int(c) for c in np.nonzero(self.parents == j)[0]]
 
-    def rest_pose(self) -> "Clip":
+    def rest_pose(self) -> Clip:
         """A one-frame clip in the rest pose."""
         return Clip(self, self.rest_rotations[None].copy(), self.offsets[None].copy(), fps=30.0)
 
     @classmethod
-    def lafan1(cls) -> "Skeleton":
+    def lafan1(cls) -> Skeleton:
         """The canonical 22-joint LaFAN1 skeleton (Y-up, cm)."""
         data = json.loads(LAFAN1_JSON.read_text())
         return cls(data["joints"], np.array(data["parents"]), np.array(data["offsets"]))
@@ -125,13 +126,15 @@ class Clip:
             return 1.0 / self.fps
         return float(np.diff(self.times).mean())
 
-    def replace(self, **changes: Any) -> "Clip":
+    def replace(self, **changes: Any) -> Clip:
         return dataclasses.replace(self, **changes)
 
-    def frames(self, index: np.ndarray | slice) -> "Clip":
+    def frames(self, index: np.ndarray | slice) -> Clip:
         """A clip made of the selected frames (at their own times)."""
         times = self.frame_times[index]
-        return self.replace(rotations=self.rotations[index], positions=self.positions[index], times=times, meta=self.meta.frames(index))
+        return self.replace(
+            rotations=self.rotations[index], positions=self.positions[index], times=times, meta=self.meta.frames(index)
+        )
 
     def global_transforms(self) -> tuple[np.ndarray, np.ndarray]:
         """Global rotations (T, J, 4) and positions (T, J, 3)."""
@@ -192,8 +195,9 @@ def _forward_kinematics_torch(rotations, positions, parents) -> tuple:
     return torch.stack(grot, dim=-2), torch.stack(gpos, dim=-2)
 
 
-def forward_kinematics_blocks(rotations: np.ndarray, positions: np.ndarray, parents, dtype=np.float32,
-                              joints: list[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+def forward_kinematics_blocks(
+    rotations: np.ndarray, positions: np.ndarray, parents, dtype=np.float32, joints: list[int] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """:func:`forward_kinematics` of a (T, J, ...) clip a block of frames at a time, into arrays of
     ``dtype`` (float32 for metrics: a long clip's globals then take half the memory, and no
     temporary is bigger than a block); with ``joints``, those joints' globals alone, (T, n, ...)."""

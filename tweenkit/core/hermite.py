@@ -8,6 +8,7 @@ on the far side its tangent is the chord's. Only the four keys around a gap are 
 curve is the same whether it is filled in a whole clip or in a window around it.
 Quaternions are interpolated componentwise on sign-aligned keys and renormalised.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -22,8 +23,8 @@ def _tangents(xs: tuple, ts: tuple, has_pp: np.ndarray, has_nn: np.ndarray) -> t
     chord = (x_n - x_p) / h
     left = (x_p - x_pp) / np.maximum(t_p - t_pp, 1e-12)
     right = (x_nn - x_n) / np.maximum(t_nn - t_n, 1e-12)
-    m_p = ((h * left + (t_p - t_pp) * chord) / np.maximum(t_n - t_pp, 1e-12))
-    m_n = (((t_nn - t_n) * chord + h * right) / np.maximum(t_nn - t_p, 1e-12))
+    m_p = (h * left + (t_p - t_pp) * chord) / np.maximum(t_n - t_pp, 1e-12)
+    m_n = ((t_nn - t_n) * chord + h * right) / np.maximum(t_nn - t_p, 1e-12)
     expand = (...,) + (None,) * (x_p.ndim - np.ndim(has_pp))
     return np.where(has_pp[expand], m_p, chord), np.where(has_nn[expand], m_n, chord)
 
@@ -41,8 +42,7 @@ def cubic(xs: tuple, ts: tuple, u: np.ndarray, has_pp: np.ndarray, has_nn: np.nd
     h = h[(...,) + (None,) * (xs[1].ndim - np.ndim(h))]
     u = u[(...,) + (None,) * (xs[1].ndim - u.ndim)]
     u2, u3 = u * u, u * u * u
-    return ((2 * u3 - 3 * u2 + 1) * xs[1] + (u3 - 2 * u2 + u) * h * m_p
-            + (-2 * u3 + 3 * u2) * xs[2] + (u3 - u2) * h * m_n)
+    return (2 * u3 - 3 * u2 + 1) * xs[1] + (u3 - 2 * u2 + u) * h * m_p + (-2 * u3 + 3 * u2) * xs[2] + (u3 - u2) * h * m_n
 
 
 def _align(q: np.ndarray, ref: np.ndarray) -> np.ndarray:

@@ -4,6 +4,7 @@ Three ways, as the CLI offers them: explicit indices (``--keys``), every Nth fra
 the last (``--every``), and benchmark-style blocks of K context frames, G unknown frames
 and one target frame, repeated along the clip (``--context K --gap G``).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -3,6 +3,7 @@
 ``ClipMeta`` replaces a free-form dict: every field a reader may set and a writer or the
 pipeline may read is named here, with what it means.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -36,17 +37,21 @@ class BvhLayout:
         ref = self.euler_reference
         return ref if ref is not None and ref.shape == (frames, joints, 3) else None
 
-    def replace(self, **changes: Any) -> "BvhLayout":
+    def replace(self, **changes: Any) -> BvhLayout:
         return dataclasses.replace(self, **changes)
 
     def to_json(self) -> dict:
         """The layout as plain JSON data (without the per-frame angles), for formats that carry it along."""
         start = self.euler_start
-        return {"channels": self.channels, "frame_time": self.frame_time, "euler_wrapped": self.euler_wrapped,
-                "euler_start": None if start is None else np.asarray(start).tolist()}
+        return {
+            "channels": self.channels,
+            "frame_time": self.frame_time,
+            "euler_wrapped": self.euler_wrapped,
+            "euler_start": None if start is None else np.asarray(start).tolist(),
+        }
 
     @classmethod
-    def from_json(cls, data: Any, joints: int, angles: np.ndarray | None = None) -> "BvhLayout | None":
+    def from_json(cls, data: Any, joints: int, angles: np.ndarray | None = None) -> BvhLayout | None:
         """A layout from :meth:`to_json`'s data (None when it does not fit ``joints``), with the angles
         a format stored beside it when they fit too."""
         if not isinstance(data, dict) or not isinstance(data.get("channels"), list) or len(data["channels"]) != joints:
@@ -54,8 +59,13 @@ class BvhLayout:
         start = data.get("euler_start")
         start = np.asarray(start, dtype=np.float64) if start is not None and np.shape(start) == (joints, 3) else None
         frame_time = data.get("frame_time")
-        layout = cls([list(map(str, c)) for c in data["channels"]], str(frame_time) if frame_time is not None else None,
-                     None, bool(data.get("euler_wrapped", False)), start)
+        layout = cls(
+            [list(map(str, c)) for c in data["channels"]],
+            str(frame_time) if frame_time is not None else None,
+            None,
+            bool(data.get("euler_wrapped", False)),
+            start,
+        )
         if angles is not None and angles.ndim == 3 and angles.shape[1:] == (joints, 3):
             layout.euler_reference = np.asarray(angles, dtype=np.float64)
         return layout
@@ -94,10 +104,10 @@ class ClipMeta:
     retarget_map: str | None = None
     up: str | None = None
 
-    def replace(self, **changes: Any) -> "ClipMeta":
+    def replace(self, **changes: Any) -> ClipMeta:
         return dataclasses.replace(self, **changes)
 
-    def frames(self, index: np.ndarray | slice) -> "ClipMeta":
+    def frames(self, index: np.ndarray | slice) -> ClipMeta:
         """The per-frame parts (key masks, BVH angles) cut to the selected frames."""
         mask = KeyMask(self.key_mask.rotation[index], self.key_mask.translation[index]) if self.key_mask else None
         bvh = self.bvh

@@ -12,6 +12,7 @@ Benchmark metrics take global quantities of the generated (transition) frames:
 
 Arrays are ``(N, T, J, 4)`` / ``(N, T, J, 3)``: N sequences of T transition frames.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -28,13 +29,13 @@ class PositionStats:
     source: str = "clip"
 
     @classmethod
-    def of(cls, global_positions: np.ndarray, source: str = "clip") -> "PositionStats":
+    def of(cls, global_positions: np.ndarray, source: str = "clip") -> PositionStats:
         """Statistics of one clip's global positions (..., J, 3)."""
         flat = global_positions.reshape(-1, *global_positions.shape[-2:])
         return cls.floored(flat.mean(axis=0), flat.std(axis=0), source)
 
     @classmethod
-    def floored(cls, mean: np.ndarray, std: np.ndarray, source: str = "clip") -> "PositionStats":
+    def floored(cls, mean: np.ndarray, std: np.ndarray, source: str = "clip") -> PositionStats:
         """A clip's mean and std, each std floored at the clip's median std: a coordinate that barely
         moves in it (a foot planted flat for the whole clip has a height std of 1e-5 cm) would
         otherwise dominate L2P."""
@@ -47,7 +48,7 @@ class PositionStats:
         return {"mean": self.mean.tolist(), "std": self.std.tolist(), "source": self.source}
 
     @classmethod
-    def from_json(cls, data: dict, source: str) -> "PositionStats":
+    def from_json(cls, data: dict, source: str) -> PositionStats:
         return cls(np.asarray(data["mean"], dtype=np.float64), np.asarray(data["std"], dtype=np.float64), source)
 
 

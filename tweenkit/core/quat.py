@@ -14,6 +14,7 @@ elementwise arithmetic only, so the same function serves numpy arrays and torch 
 torch is never imported here. Conversions to and from Euler angles and matrices are closed
 forms, numpy only.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -54,7 +55,6 @@ def mul(a: Array, b: Array) -> Array:
 def conj(q: Array) -> Array:
     """Conjugate, the inverse of a unit quaternion."""
     return _stack([q[..., 0], -q[..., 1], -q[..., 2], -q[..., 3]], q)
-
 
 
 def _cross(a: Array, b: Array) -> Array:
@@ -204,14 +204,23 @@ def from_matrix(m: np.ndarray) -> np.ndarray:
     m = np.asarray(m, dtype=np.float64)
     m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
     diag = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], axis=-1)
-    zy, yz, xz, zx, yx, xy = m[..., 2, 1] - m[..., 1, 2], m[..., 2, 1] + m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], \
-        m[..., 0, 2] + m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1], m[..., 1, 0] + m[..., 0, 1]
-    rows = np.stack([
-        np.stack([diag[..., 0], zy, xz, yx], axis=-1),  # 4w * (w, x, y, z)
-        np.stack([zy, diag[..., 1], xy, zx], axis=-1),  # 4x * (w, x, y, z)
-        np.stack([xz, xy, diag[..., 2], yz], axis=-1),  # 4y * ...
-        np.stack([yx, zx, yz, diag[..., 3]], axis=-1),  # 4z * ...
-    ], axis=-2)
+    zy, yz, xz, zx, yx, xy = (
+        m[..., 2, 1] - m[..., 1, 2],
+        m[..., 2, 1] + m[..., 1, 2],
+        m[..., 0, 2] - m[..., 2, 0],
+        m[..., 0, 2] + m[..., 2, 0],
+        m[..., 1, 0] - m[..., 0, 1],
+        m[..., 1, 0] + m[..., 0, 1],
+    )
+    rows = np.stack(
+        [
+            np.stack([diag[..., 0], zy, xz, yx], axis=-1),  # 4w * (w, x, y, z)
+            np.stack([zy, diag[..., 1], xy, zx], axis=-1),  # 4x * (w, x, y, z)
+            np.stack([xz, xy, diag[..., 2], yz], axis=-1),  # 4y * ...
+            np.stack([yx, zx, yz, diag[..., 3]], axis=-1),  # 4z * ...
+        ],
+        axis=-2,
+    )
     best = np.take_along_axis(rows, np.argmax(diag, axis=-1)[..., None, None], axis=-2)[..., 0, :]
     q = normalize(best)
     return np.where(q[..., :1] < 0, -q, q)

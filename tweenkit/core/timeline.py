@@ -1,7 +1,8 @@
 """Where output times fall among key times: the one segment search every module shares."""
+
 from __future__ import annotations
 
-from typing import Iterator
+from collections.abc import Iterator
 
 import numpy as np
 

@@ -7,10 +7,12 @@ new animation; given another format's, it builds a file from scratch. ``save`` i
 writes a temporary file beside the target and renames it, so a failure never leaves a
 half-written output. ``read``/``write`` are the one-clip shorthands.
 """
+
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -20,7 +22,6 @@ from tweenkit.errors import FormatError, TweenkitError, UsageError, about
 from tweenkit.formats import bvh, gltf, usd
 from tweenkit.formats.document import Document
 from tweenkit.formats.options import ReadOptions, WriteOptions
-
 
 Reader = Callable[..., Document]
 Writer = Callable[..., None]
@@ -85,15 +86,21 @@ def _check_finite(clip: Clip) -> None:
     """Every number that becomes a pose, a rest pose or a time must be finite (no NaN, no inf), and
     every length small enough for a file's 32-bit floats."""
     where = f" ({clip.meta.name})" if clip.meta.name else ""
-    for what, values in (("rotations", clip.rotations), ("translations", clip.positions),
-                         ("rest offsets", clip.skeleton.offsets), ("sample times", clip.frame_times)):
+    for what, values in (
+        ("rotations", clip.rotations),
+        ("translations", clip.positions),
+        ("rest offsets", clip.skeleton.offsets),
+        ("sample times", clip.frame_times),
+    ):
         if not np.all(np.isfinite(values)):
             raise FormatError(f"{what}{where} hold values that are not finite numbers (NaN or infinity)")
     for what, values in (("translations", clip.positions), ("rest offsets", clip.skeleton.offsets)):
         if values.size and np.abs(values).max() > LARGEST:
             raise FormatError(f"{what}{where} reach {np.abs(values).max():.3g} cm, beyond what a file's 32-bit floats can hold")
     if not MIN_RATE <= clip.fps <= MAX_RATE:
-        raise FormatError(f"a rate of {clip.fps:.3g} frames per second{where} is not plausible ({MIN_RATE:.2g} to {MAX_RATE:,.0f})")
+        raise FormatError(
+            f"a rate of {clip.fps:.3g} frames per second{where} is not plausible ({MIN_RATE:.2g} to {MAX_RATE:,.0f})"
+        )
 
 
 def read(path: str | Path, options: ReadOptions | None = None, **choices: Any) -> Clip:

@@ -9,23 +9,24 @@ convention). A read clip keeps in ``clip.meta.bvh`` (a :class:`~tweenkit.core.me
 channel layout, the frame time string and the Euler angles as read, so that writing it back
 reproduces every value.
 """
+
 from __future__ import annotations
 
 import io
 import math
 import re
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 
 from tweenkit.core import quat
 from tweenkit.core.clip import Clip, Skeleton
-from tweenkit.errors import FormatError
-from tweenkit.formats.document import Document
 from tweenkit.core.meta import BvhLayout, ClipMeta
 from tweenkit.core.timeline import blocks
+from tweenkit.errors import FormatError
+from tweenkit.formats.document import Document
 
 POSITION_CHANNELS = {"xposition": 0, "yposition": 1, "zposition": 2}
 ROTATION_CHANNELS = {"xrotation": "X", "yrotation": "Y", "zrotation": "Z"}
@@ -158,8 +159,11 @@ def _parse_motion(lines: list[str], start: int, body: io.BytesIO, num_channels: 
     if frames < 1 or not frame_time > 0:
         raise FormatError(f"MOTION header: {frames} frames at frame time {header['time']}", path)
     if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
-        raise FormatError(f"line {time_line}: Frame Time {header['time'][:24]} is not a plausible rate "
-                          f"({1 / MAX_FRAME_TIME:g} to {1 / MIN_FRAME_TIME:,.0f} frames per second)", path)
+        raise FormatError(
+            f"line {time_line}: Frame Time {header['time'][:24]} is not a plausible rate "
+            f"({1 / MAX_FRAME_TIME:g} to {1 / MIN_FRAME_TIME:,.0f} frames per second)",
+            path,
+        )
     if num_channels == 0:
         return np.zeros((frames, 0)), header["time"]
     return parse_block(body, frames, num_channels, path), header["time"]
@@ -181,7 +185,12 @@ def parse_block(body: str | bytes | io.BytesIO, frames: int, num_channels: int, 
         except (ValueError, UserWarning):
             data = None
     # NaN fails the comparison, so this passes exactly when every value is finite and of plausible size.
-    if data is not None and data.shape[0] >= frames and data.shape[1] == num_channels and (data.size == 0 or np.abs(data).max() <= LARGEST_VALUE):
+    if (
+        data is not None
+        and data.shape[0] >= frames
+        and data.shape[1] == num_channels
+        and (data.size == 0 or np.abs(data).max() <= LARGEST_VALUE)
+    ):
         return data
     stream.seek(start)
     text = stream.read()
@@ -292,7 +301,9 @@ def _clip_from_channels(skeleton: Skeleton, channels, data: np.ndarray, frame_ti
             euler[b, js] = angles
             rotations[b, js] = quat.from_euler(angles, order)
     layout = BvhLayout(channels, frame_time, euler, bool(np.all(np.abs(euler) <= 180.0 + 1e-9)), euler[0] if len(euler) else None)
-    return Clip(skeleton, rotations, positions, fps=1.0 / float(frame_time), translated=has_pos.any(axis=1), meta=ClipMeta(bvh=layout))
+    return Clip(
+        skeleton, rotations, positions, fps=1.0 / float(frame_time), translated=has_pos.any(axis=1), meta=ClipMeta(bvh=layout)
+    )
 
 
 # --- writing ---------------------------------------------------------------------------
@@ -307,7 +318,9 @@ def default_channels(clip: Clip) -> list[list[str]]:
     return out
 
 
-def clip_to_channels(clip: Clip, frames: slice = slice(None), previous: np.ndarray | None = None) -> tuple[np.ndarray, list[list[str]]]:
+def clip_to_channels(
+    clip: Clip, frames: slice = slice(None), previous: np.ndarray | None = None
+) -> tuple[np.ndarray, list[list[str]]]:
     """The channel block of a clip's ``frames`` (rows, C) in its BVH layout (the source's, or ZXY).
     ``previous`` is the row before ``frames`` when the clip is written a block at a time: unwrapped
     angles go on from it."""
@@ -341,7 +354,13 @@ def clip_to_channels(clip: Clip, frames: slice = slice(None), previous: np.ndarr
                 angles[hit] = ref[hit]
         if ref is None and not (bvh and bvh.euler_wrapped):
             angles = np.unwrap(angles, period=360.0, axis=0)
-            start = previous[rot_cols[js]] if previous is not None else bvh.euler_start[js] if bvh and bvh.euler_start is not None else None
+            start = (
+                previous[rot_cols[js]]
+                if previous is not None
+                else bvh.euler_start[js]
+                if bvh and bvh.euler_start is not None
+                else None
+            )
             if start is not None and len(angles):
                 angles += 360.0 * np.round((np.asarray(start) - angles[0]) / 360.0)
         data[:, rot_cols[js]] = angles

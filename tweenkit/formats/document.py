@@ -1,4 +1,5 @@
 """The Document: what a format reader hands the pipeline and a writer takes back."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -25,12 +26,15 @@ class Document:
     source: Any = None
     info: dict[str, Any] = field(default_factory=dict)
 
-    def with_clips(self, clips: list[Clip]) -> "Document":
+    def with_clips(self, clips: list[Clip]) -> Document:
         return dataclasses.replace(self, clips=list(clips))
 
     def single(self, path: Path) -> Clip:
         """The one clip of a document, for writing a format that holds one (``path``: the output)."""
         if len(self.clips) != 1:
             names = ", ".join(c.meta.name or "?" for c in self.clips)
-            raise FormatError(f"{self.path or 'the input'} holds {len(self.clips)} clips ({names}) and {path.suffix} holds one: pick one with --animation or --first", path)
+            raise FormatError(
+                f"{self.path or 'the input'} holds {len(self.clips)} clips ({names}) and {path.suffix} holds one: pick one with --animation or --first",
+                path,
+            )
         return self.clips[0]

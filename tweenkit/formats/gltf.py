@@ -19,6 +19,7 @@ handled as plain data, because a pygltflib round trip rewrites objects it does n
 A clip from another format becomes a new document, built with pygltflib: a node per joint,
 a skin, the animation, and bone geometry made with trimesh so any viewer shows it.
 """
+
 from __future__ import annotations
 
 import base64
@@ -33,14 +34,14 @@ from typing import Any
 
 import numpy as np
 
+from tweenkit.atomic import atomic_path
 from tweenkit.core import quat
 from tweenkit.core.clip import Clip
-from tweenkit.errors import FormatError, UsageError
-from tweenkit.atomic import atomic_path
-from tweenkit.formats.document import Document
-from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, trs_from_clip
 from tweenkit.core.meta import BvhLayout, ClipMeta, KeyMask
 from tweenkit.core.timeline import segments
+from tweenkit.errors import FormatError, UsageError
+from tweenkit.formats.document import Document
+from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, trs_from_clip
 
 READ_OPTIONS = {"animation", "first", "skin"}
 WRITE_OPTIONS = {"keep_original"}
@@ -142,16 +143,30 @@ class GltfSource:
             raise FormatError(f"{what} is {acc['type']} where {' or '.join(types)} is needed", self.path)
         count = _count(acc, "count", None, what, self.path)
         if "bufferView" in acc:
-            out = self._view_array(acc.get("bufferView"), _count(acc, "byteOffset", 0, what, self.path), dtype, count, width, what)
+            out = self._view_array(
+                acc.get("bufferView"), _count(acc, "byteOffset", 0, what, self.path), dtype, count, width, what
+            )
         else:
             out = np.zeros((count, width), dtype=dtype)
         sparse = acc.get("sparse")
         if sparse:
             n = _count(sparse, "count", None, f"{what} sparse", self.path)
-            idx = self._view_array(sparse["indices"]["bufferView"], _count(sparse["indices"], "byteOffset", 0, what, self.path),
-                                   np.dtype(COMPONENTS[sparse["indices"]["componentType"]]), n, 1, f"{what} sparse indices")[:, 0]
-            vals = self._view_array(sparse["values"]["bufferView"], _count(sparse["values"], "byteOffset", 0, what, self.path),
-                                    dtype, n, width, f"{what} sparse values")
+            idx = self._view_array(
+                sparse["indices"]["bufferView"],
+                _count(sparse["indices"], "byteOffset", 0, what, self.path),
+                np.dtype(COMPONENTS[sparse["indices"]["componentType"]]),
+                n,
+                1,
+                f"{what} sparse indices",
+            )[:, 0]
+            vals = self._view_array(
+                sparse["values"]["bufferView"],
+                _count(sparse["values"], "byteOffset", 0, what, self.path),
+                dtype,
+                n,
+                width,
+                f"{what} sparse values",
+            )
             if n and idx.max() >= count:
                 raise FormatError(f"accessor {index}: a sparse index is past its {count} elements", self.path)
             out = out.copy()
@@ -210,8 +225,11 @@ def _open(path: Path) -> GltfSource:
 def _node_numbers(doc: dict, index: int, key: str, length: int, default: list[float], path: Path) -> np.ndarray:
     """Node ``index``'s ``key`` array (translation, rotation, scale, matrix): ``length`` finite numbers."""
     value = doc["nodes"][index].get(key, default)
-    if not isinstance(value, list) or len(value) != length or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+    if (
+        not isinstance(value, list)
+        or len(value) != length
+        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    ):
         raise FormatError(f"node {index}: '{key}' is not a list of {length} numbers", path)
     out = np.array(value, dtype=np.float64)
     if not np.all(np.isfinite(out)):
@@ -230,8 +248,11 @@ def _node_trs(doc: dict, index: int, path: Path) -> tuple[np.ndarray, np.ndarray
     x, y, z, w = _node_numbers(doc, index, "rotation", 4, [0.0, 0.0, 0.0, 1.0], path)
     if x * x + y * y + z * z + w * w < 1e-12:
         raise FormatError(f"node {index}: 'rotation' is zero", path)
-    return (_node_numbers(doc, index, "translation", 3, [0.0, 0.0, 0.0], path), quat.normalize(np.array([w, x, y, z])),
-            _node_numbers(doc, index, "scale", 3, [1.0, 1.0, 1.0], path))
+    return (
+        _node_numbers(doc, index, "translation", 3, [0.0, 0.0, 0.0], path),
+        quat.normalize(np.array([w, x, y, z])),
+        _node_numbers(doc, index, "scale", 3, [1.0, 1.0, 1.0], path),
+    )
 
 
 def _node_matrix(doc: dict, index: int, path: Path) -> np.ndarray:
@@ -270,7 +291,11 @@ def _check_hierarchy(doc: dict, skin: dict, path: Path) -> None:
             seen.add(n)
             n = parent[n]
     joints = skin.get("joints", [])
-    bad = [j for j in joints if not isinstance(j, int) or isinstance(j, bool) or not 0 <= j < len(nodes)] if isinstance(joints, list) else [joints]
+    bad = (
+        [j for j in joints if not isinstance(j, int) or isinstance(j, bool) or not 0 <= j < len(nodes)]
+        if isinstance(joints, list)
+        else [joints]
+    )
     if bad:
         raise FormatError(f"skin joint {bad[0]!r} is not a node index (the file has {len(nodes)} nodes)", path)
 
@@ -336,7 +361,12 @@ def _sample(times_in: np.ndarray, values: np.ndarray, interpolation: str, times:
     elif interpolation == "CUBICSPLINE":
         s2, s3 = s * s, s * s * s
         h = [2 * s3 - 3 * s2 + 1, (s3 - 2 * s2 + s) * dt, -2 * s3 + 3 * s2, (s3 - s2) * dt]
-        out = h[0][:, None] * points[i] + h[1][:, None] * tangent_out[i] + h[2][:, None] * points[i + 1] + h[3][:, None] * tangent_in[i + 1]
+        out = (
+            h[0][:, None] * points[i]
+            + h[1][:, None] * tangent_out[i]
+            + h[2][:, None] * points[i + 1]
+            + h[3][:, None] * tangent_in[i + 1]
+        )
     elif rotation:
         out = quat.slerp(points[i], points[i + 1], s)
     else:
@@ -347,7 +377,9 @@ def _sample(times_in: np.ndarray, values: np.ndarray, interpolation: str, times:
     return out
 
 
-def _clip_for_animation(src: GltfSource, a_index: int, names: list[str], parents: np.ndarray, rest: tuple) -> tuple[Clip, np.ndarray]:
+def _clip_for_animation(
+    src: GltfSource, a_index: int, names: list[str], parents: np.ndarray, rest: tuple
+) -> tuple[Clip, np.ndarray]:
     doc, path = src.doc, src.path
     anim = doc["animations"][a_index]
     node_to_joint = {n: j for j, n in enumerate(src.joints)}
@@ -403,13 +435,17 @@ def _clip_for_animation(src: GltfSource, a_index: int, names: list[str], parents
             trans[:, j] = _sample(t_in, values, interp, times, False)
         else:
             scales[:, j] = _sample(t_in, values, interp, times, False)
-    skeleton, rot_c, pos_c, translated = clip_from_trs(names, parents, rots, trans, scales, rest, lambda r, p: _placed(src, r, p, parents))
+    skeleton, rot_c, pos_c, translated = clip_from_trs(
+        names, parents, rots, trans, scales, rest, lambda r, p: _placed(src, r, p, parents)
+    )
     name = anim.get("name") or f"animation{a_index}"
     carried = (anim.get("extras") or {}).get(BVH_EXTRAS_KEY)
     bvh = None
     if isinstance(carried, dict):
         angles = src.accessor(carried["angles"]) if isinstance(carried.get("angles"), int) else None
-        bvh = BvhLayout.from_json(carried.get("layout"), J, angles.reshape(T, J, 3) if angles is not None and angles.shape == (T * J, 3) else None)
+        bvh = BvhLayout.from_json(
+            carried.get("layout"), J, angles.reshape(T, J, 3) if angles is not None and angles.shape == (T * J, 3) else None
+        )
     meta = ClipMeta(name=name, keyed=True, default_fps=DEFAULT_FPS, key_mask=KeyMask(**own), bvh=bvh, up="Y")
     step = np.diff(times)
     fps = 1.0 / float(np.median(step)) if T > 1 else DEFAULT_FPS
@@ -521,7 +557,9 @@ class _Blob:
         return bytes(self.data + b"\0" * (-len(self.data) % 4))
 
 
-def _joint_channels(src: GltfSource, clip: Clip, scales: np.ndarray, blob: _Blob, animated: set[tuple[int, str]]) -> tuple[list, list]:
+def _joint_channels(
+    src: GltfSource, clip: Clip, scales: np.ndarray, blob: _Blob, animated: set[tuple[int, str]]
+) -> tuple[list, list]:
     """Samplers and channels (sampler indices from 0) for the clip's joints."""
     rot, pos = trs_from_clip(clip, scales, lambda r, p: _placed(src, r, p, clip.skeleton.parents, undo=True))
     times = blob.accessor(clip.frame_times[:, None], "SCALAR", bounds=True)
@@ -531,7 +569,13 @@ def _joint_channels(src: GltfSource, clip: Clip, scales: np.ndarray, blob: _Blob
             if (node, target) not in animated:
                 continue
             values = {"translation": pos[:, j], "rotation": rot[:, j][:, [1, 2, 3, 0]], "scale": scales[:, j]}[target]
-            samplers.append({"input": times, "output": blob.accessor(values, "VEC4" if target == "rotation" else "VEC3"), "interpolation": "LINEAR"})
+            samplers.append(
+                {
+                    "input": times,
+                    "output": blob.accessor(values, "VEC4" if target == "rotation" else "VEC3"),
+                    "interpolation": "LINEAR",
+                }
+            )
             channels.append({"sampler": len(samplers) - 1, "target": {"node": node, "path": target}})
     return samplers, channels
 
@@ -562,7 +606,9 @@ def _rewrite(doc_in: Document, tmp: Path, final: Path, keep_original: bool) -> N
         scales = interp_samples(source_times, source_scales, clip.frame_times)
         samplers, channels = _joint_channels(src, clip, scales, blob, _moved(src, clip, scales, anim))
         joint_nodes = set(src.joints)
-        kept = [c for c in anim.get("channels", []) if not (c["target"].get("node") in joint_nodes and c["target"]["path"] in TRS)]
+        kept = [
+            c for c in anim.get("channels", []) if not (c["target"].get("node") in joint_nodes and c["target"]["path"] in TRS)
+        ]
         new = {k: v for k, v in anim.items() if k not in ("channels", "samplers")}
         old_samplers = anim.get("samplers", [])
         remap: dict[int, int] = {}
@@ -664,7 +710,14 @@ def _create(clip: Clip, tmp: Path, final: Path, name: str) -> None:
     nodes = []
     for j in range(J):
         w, x, y, z = (float(v) for v in sk.rest_rotations[j])
-        nodes.append(gl.Node(name=sk.names[j], translation=(sk.offsets[j] / CM).tolist(), rotation=[x, y, z, w], children=sk.children(j) or None))
+        nodes.append(
+            gl.Node(
+                name=sk.names[j],
+                translation=(sk.offsets[j] / CM).tolist(),
+                rotation=[x, y, z, w],
+                children=sk.children(j) or None,
+            )
+        )
     world = np.zeros((J, 4, 4))
     world[:, :3, :3] = quat.to_matrix(g_rot[0])
     world[:, :3, 3] = g_pos[0] / CM

@@ -1,4 +1,5 @@
 """The formats' reading and writing choices, typed (the CLI's format options map onto these)."""
+
 from __future__ import annotations
 
 import dataclasses

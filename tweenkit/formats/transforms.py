@@ -4,17 +4,18 @@ tweenkit's clips carry rotations and translations only; scene formats also have 
 scales and a placement above the skeleton. These helpers fold both into the clip on
 reading and take them out again on writing, exactly inverse to each other.
 """
+
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
 from tweenkit.core import quat
 from tweenkit.core.clip import Clip, Skeleton
-from tweenkit.errors import FormatError
 from tweenkit.core.timeline import segments
+from tweenkit.errors import FormatError
 
 
 def parent_scale(scales: np.ndarray, parents: np.ndarray) -> np.ndarray:
@@ -44,8 +45,15 @@ def interp_samples(sample_times: np.ndarray, values: np.ndarray, times: np.ndarr
 Place = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
-def clip_from_trs(names: list[str], parents: np.ndarray, rotations: np.ndarray, translations: np.ndarray,
-                  scales: np.ndarray, rest: tuple[np.ndarray, np.ndarray, np.ndarray], place: Place):
+def clip_from_trs(
+    names: list[str],
+    parents: np.ndarray,
+    rotations: np.ndarray,
+    translations: np.ndarray,
+    scales: np.ndarray,
+    rest: tuple[np.ndarray, np.ndarray, np.ndarray],
+    place: Place,
+):
     """A format's local joint TRS as a tweenkit skeleton and clip arrays.
 
     rotations (T, J, 4) w first, translations and scales (T, J, 3); rest: (J, 3), (J, 4), (J, 3)
@@ -57,7 +65,9 @@ def clip_from_trs(names: list[str], parents: np.ndarray, rotations: np.ndarray, 
         tiny = np.abs(np.prod(s, axis=-1)) < 1e-12
         if tiny.any() or not np.all(np.isfinite(s)):
             j = int(np.nonzero(tiny | ~np.all(np.isfinite(s), axis=-1))[-1][0])
-            raise FormatError(f"joint {names[j]!r}: its {what} are zero or not finite (a joint scaled to nothing cannot be animated)")
+            raise FormatError(
+                f"joint {names[j]!r}: its {what} are zero or not finite (a joint scaled to nothing cannot be animated)"
+            )
     rot, pos = place(rotations, translations * parent_scale(scales, parents)[..., None])
     rest_rot, rest_pos = place(rest_r[None], (rest_t * parent_scale(rest_s[None], parents)[0, :, None])[None])
     skeleton = Skeleton(names, parents, rest_pos[0], rest_rotations=rest_rot[0])
@@ -86,7 +96,7 @@ class Placement:
     translation: np.ndarray  # (3,)
 
     @classmethod
-    def from_matrix(cls, m: np.ndarray) -> "Placement":
+    def from_matrix(cls, m: np.ndarray) -> Placement:
         """From a 4x4 column-vector matrix; shear and non-uniform scale are approximated."""
         linear = np.asarray(m, dtype=np.float64)[:3, :3]
         det = np.linalg.det(linear)

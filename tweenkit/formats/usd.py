@@ -16,25 +16,26 @@ the stage's own axis and units. ``as_layer`` writes a small override layer that 
 the original instead. A clip from another format becomes a new stage: SkelRoot, Skeleton
 (rest and bind transforms) and SkelAnimation, Y-up, metersPerUnit 0.01.
 """
+
 from __future__ import annotations
 
 import json
 import os
 import sys
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 
 from tweenkit.core import quat
 from tweenkit.core.clip import Clip
+from tweenkit.core.meta import BvhLayout, ClipMeta
 from tweenkit.errors import FormatError, UsageError
 from tweenkit.formats.document import Document
 from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, trs_from_clip
-from tweenkit.core.meta import BvhLayout, ClipMeta
 
 READ_OPTIONS = {"skeleton", "world"}
 WRITE_OPTIONS = {"new_animation", "as_layer"}
@@ -109,9 +110,14 @@ def _world_placement(prim, codes: list[float]) -> Placement:
     from pxr import Usd, UsdGeom
 
     xf = UsdGeom.Xformable(prim)
-    places = [Placement.from_matrix(np.array(xf.ComputeLocalToWorldTransform(Usd.TimeCode(c)), dtype=np.float64).T) for c in codes]
-    return Placement(np.stack([p.rotation for p in places])[:, None], np.array([p.scale for p in places])[:, None, None],
-                     np.stack([p.translation for p in places])[:, None])
+    places = [
+        Placement.from_matrix(np.array(xf.ComputeLocalToWorldTransform(Usd.TimeCode(c)), dtype=np.float64).T) for c in codes
+    ]
+    return Placement(
+        np.stack([p.rotation for p in places])[:, None],
+        np.array([p.scale for p in places])[:, None, None],
+        np.stack([p.translation for p in places])[:, None],
+    )
 
 
 def _to_clip_space(rot, pos, parents, up_axis, mpu) -> tuple[np.ndarray, np.ndarray]:
@@ -142,11 +148,13 @@ def _joint_names(skel, joints: list[str]) -> list[str]:
 
 def _skeletons(stage) -> list:
     from pxr import Usd, UsdSkel
+
     return [p for p in Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()) if p.IsA(UsdSkel.Skeleton)]
 
 
 def _skel_query(prim):
     from pxr import Usd, UsdSkel
+
     cache = UsdSkel.Cache()
     root = UsdSkel.Root.Find(prim)
     if root:
@@ -164,6 +172,7 @@ def load_usd(path: Path, skeleton: str | None = None, world: bool = False) -> Do
 
 def _load(path: Path, skeleton: str | None, world: bool) -> Document:
     from pxr import UsdGeom
+
     stage = _open_stage(path)
     prims = _skeletons(stage)
     if not prims:
@@ -178,7 +187,12 @@ def _load(path: Path, skeleton: str | None, world: bool) -> Document:
         prim, how = (animated or prims)[0], "default"
     up, mpu = str(UsdGeom.GetStageUpAxis(stage)), float(UsdGeom.GetStageMetersPerUnit(stage))
     clip, source = _read_skeleton(stage, prim, path, up, mpu, world)
-    info = {"skeleton": str(prim.GetPath()), "skeleton_choice": how, "skeletons": paths, "space": "world" if world else "skeleton"}
+    info = {
+        "skeleton": str(prim.GetPath()),
+        "skeleton_choice": how,
+        "skeletons": paths,
+        "space": "world" if world else "skeleton",
+    }
     return Document(path, "usd", [clip], source, info)
 
 
@@ -186,6 +200,7 @@ def _rest_transforms(query, skel, parents: np.ndarray, path: Path):
     """The joints' local rest transforms (Vt.Matrix4dArray): ``restTransforms``, or where those are
     not authored, local transforms made from the world-space ``bindTransforms``."""
     from pxr import Gf, Usd, Vt
+
     J, where = len(parents), f"Skeleton {skel.GetPath()}"
     rest = skel.GetRestTransformsAttr().Get()
     if rest:
@@ -196,8 +211,9 @@ def _rest_transforms(query, skel, parents: np.ndarray, path: Path):
         bind = skel.GetBindTransformsAttr().Get()
         if not bind or len(bind) != J:
             raise FormatError(f"{where} has no restTransforms, and no bindTransforms for its {J} joints to make them from", path)
-        local = Vt.Matrix4dArray([bind[j] * (bind[int(parents[j])].GetInverse() if parents[j] >= 0 else Gf.Matrix4d(1.0))
-                                  for j in range(J)])
+        local = Vt.Matrix4dArray(
+            [bind[j] * (bind[int(parents[j])].GetInverse() if parents[j] >= 0 else Gf.Matrix4d(1.0)) for j in range(J)]
+        )
     if not np.all(np.isfinite(np.array(local, dtype=np.float64))):
         raise FormatError(f"{where}: its rest transforms hold values that are not finite numbers", path)
     return local
@@ -205,6 +221,7 @@ def _rest_transforms(query, skel, parents: np.ndarray, path: Path):
 
 def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) -> tuple[Clip, UsdSource]:
     from pxr import Usd, UsdSkel, Vt
+
     query = _skel_query(prim)
     if not query:
         raise FormatError(f"Skeleton {prim.GetPath()} is not valid (check its joints and transforms)", path)
@@ -228,7 +245,9 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) ->
     anim_q = query.GetAnimQuery()
     targets = UsdSkel.BindingAPI(prim).GetAnimationSourceRel().GetTargets()
     if targets and not anim_q:
-        raise FormatError(f"Skeleton {prim.GetPath()}: skel:animationSource points to {targets[0]}, which is not a SkelAnimation", path)
+        raise FormatError(
+            f"Skeleton {prim.GetPath()}: skel:animationSource points to {targets[0]}, which is not a SkelAnimation", path
+        )
     anim_order = [str(j) for j in anim_q.GetJointOrder()] if anim_q else []
     mapper = UsdSkel.AnimMapper(Vt.TokenArray(anim_order), Vt.TokenArray(joints))
     skel_to_anim = np.array(mapper.Remap(Vt.IntArray(list(range(len(anim_order)))), Vt.IntArray([-1] * J)), dtype=np.int64)
@@ -247,7 +266,10 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) ->
             break
         t, r, s = anim_q.ComputeJointLocalTransformComponents(Usd.TimeCode(code))
         if len(t) != len(anim_order) or len(r) != len(anim_order):
-            raise FormatError(f"SkelAnimation {anim_q.GetPrim().GetPath()}: at time {code}, {len(r)} rotations for {len(anim_order)} joints", path)
+            raise FormatError(
+                f"SkelAnimation {anim_q.GetPrim().GetPath()}: at time {code}, {len(r)} rotations for {len(anim_order)} joints",
+                path,
+            )
         trans[i, mapped] = np.array(t, dtype=np.float64)[skel_to_anim[mapped]]
         rots[i, mapped] = _quats(r)[skel_to_anim[mapped]]
         if len(s) == len(anim_order):
@@ -257,23 +279,36 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) ->
         raise FormatError(f"SkelAnimation {anim_q.GetPrim().GetPath()}: a rotation is zero or not a number", path)
     rots = quat.normalize(rots)
 
-    places = {T: _world_placement(prim, codes), 1: _world_placement(prim, codes[:1])} if world else {}  # the frames, the rest pose
+    places = (
+        {T: _world_placement(prim, codes), 1: _world_placement(prim, codes[:1])} if world else {}
+    )  # the frames, the rest pose
 
     def to_clip(r, p):
         if places:
             r, p = places[r.shape[0]].fold(r, p, parents < 0, 1.0)
         return _to_clip_space(r, p, parents, up, mpu)
 
-    sk, rot_c, pos_c, translated = clip_from_trs(_joint_names(skel, joints), parents, rots, trans, scales, (rest_t, rest_r, rest_s), to_clip)
+    sk, rot_c, pos_c, translated = clip_from_trs(
+        _joint_names(skel, joints), parents, rots, trans, scales, (rest_t, rest_r, rest_s), to_clip
+    )
     times = np.asarray(codes, dtype=np.float64) / tcps
     anim_prim = anim_q.GetPrim() if anim_q else None
-    meta = ClipMeta(name=anim_prim.GetName() if anim_prim else prim.GetName(), keyed=True, default_fps=tcps,
-                    bvh=_read_bvh_layout(prim, codes, J), up="Y")
+    meta = ClipMeta(
+        name=anim_prim.GetName() if anim_prim else prim.GetName(),
+        keyed=True,
+        default_fps=tcps,
+        bvh=_read_bvh_layout(prim, codes, J),
+        up="Y",
+    )
     clip = Clip(sk, rot_c, pos_c, fps=tcps, translated=translated, meta=meta, times=times)
     animated = {}
     if anim_prim:
         anim = UsdSkel.Animation(anim_prim)
-        for name, attr in (("translations", anim.GetTranslationsAttr()), ("rotations", anim.GetRotationsAttr()), ("scales", anim.GetScalesAttr())):
+        for name, attr in (
+            ("translations", anim.GetTranslationsAttr()),
+            ("rotations", anim.GetRotationsAttr()),
+            ("scales", anim.GetScalesAttr()),
+        ):
             animated[name] = attr.GetNumTimeSamples() > 0
     source = UsdSource(
         path=path,
@@ -301,13 +336,23 @@ def _codes(times: np.ndarray, tcps: float) -> list[float]:
     return [float(w) if abs(c - w) < 1e-6 else round(float(c), 9) for c, w in zip(codes, whole)]
 
 
-def _author_animation(anim, clip: Clip, to_skel: np.ndarray, up: str, mpu: float, codes: list[float],
-                      scales: np.ndarray, animated: dict[str, bool], place: Placement | None = None) -> None:
+def _author_animation(
+    anim,
+    clip: Clip,
+    to_skel: np.ndarray,
+    up: str,
+    mpu: float,
+    codes: list[float],
+    scales: np.ndarray,
+    animated: dict[str, bool],
+    place: Placement | None = None,
+) -> None:
     """Write the clip's joints ``to_skel`` as time samples on the SkelAnimation ``anim``.
 
     scales : (T, J, 3) every joint's scale at the clip's frames; ``place``: the world placement a
     clip read in world space carries, taken out again."""
     from pxr import Sdf, Usd, Vt
+
     parents = clip.skeleton.parents
 
     def from_clip(r, p):
@@ -316,7 +361,11 @@ def _author_animation(anim, clip: Clip, to_skel: np.ndarray, up: str, mpu: float
 
     rot, pos = trs_from_clip(clip, scales, from_clip)
     rot, pos, scales = rot[:, to_skel], pos[:, to_skel], scales[:, to_skel]
-    attrs = {"translations": anim.CreateTranslationsAttr(), "rotations": anim.CreateRotationsAttr(), "scales": anim.CreateScalesAttr()}
+    attrs = {
+        "translations": anim.CreateTranslationsAttr(),
+        "rotations": anim.CreateRotationsAttr(),
+        "scales": anim.CreateScalesAttr(),
+    }
     values = {
         "translations": lambda i: Vt.Vec3fArray.FromNumpy(pos[i].astype(np.float32)),
         "rotations": lambda i: Vt.QuatfArray.FromNumpy(rot[i][:, [1, 2, 3, 0]].astype(np.float32)),
@@ -352,13 +401,22 @@ def _anchor_asset_paths(layer, source_layer, folder: Path) -> None:
 
 
 def _copy_stage_metadata(layer, source_layer) -> None:
-    for key in ("timeCodesPerSecond", "framesPerSecond", "startTimeCode", "endTimeCode", "upAxis", "metersPerUnit", "defaultPrim"):
+    for key in (
+        "timeCodesPerSecond",
+        "framesPerSecond",
+        "startTimeCode",
+        "endTimeCode",
+        "upAxis",
+        "metersPerUnit",
+        "defaultPrim",
+    ):
         if source_layer.pseudoRoot.HasInfo(key):
             layer.pseudoRoot.SetInfo(key, source_layer.pseudoRoot.GetInfo(key))
 
 
 def _rewrite(source: UsdSource, clip: Clip, tmp: Path, final: Path, new_animation: str | None, as_layer: bool) -> None:
     from pxr import Sdf, Usd, UsdSkel, Vt
+
     src_stage = _open_stage(source.path)
     src_layer = src_stage.GetRootLayer()
     if clip.skeleton.num_joints != len(_skel_query(src_stage.GetPrimAtPath(source.skeleton)).GetJointOrder()):
@@ -413,6 +471,7 @@ def _extend_time_range(stage, codes: list[float]) -> None:
 
 def _package(layer_path: Path, usdz: Path) -> None:
     from pxr import Sdf, UsdUtils
+
     usdz.unlink(missing_ok=True)
     with usd_diagnostics():
         packaged = UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(usdz))
@@ -429,6 +488,7 @@ def _package(layer_path: Path, usdz: Path) -> None:
 def _matrix(rotation: np.ndarray, translation: np.ndarray):
     """Gf.Matrix4d of a rotation (w first) then translation."""
     from pxr import Gf
+
     m = Gf.Matrix4d(1.0)
     m.SetTransform(Gf.Rotation(Gf.Quatd(*[float(x) for x in rotation])), Gf.Vec3d(*[float(x) for x in translation]))
     return m
@@ -471,7 +531,16 @@ def _create(clip: Clip, tmp: Path, final: Path) -> None:
         binding = UsdSkel.BindingAPI.Apply(skel.GetPrim())
         binding.CreateAnimationSourceRel().SetTargets([anim.GetPath()])
         ones = np.ones((clip.num_frames, sk.num_joints, 3))
-        _author_animation(anim, clip, np.arange(sk.num_joints), "Y", 0.01, codes, ones, {"translations": True, "rotations": True, "scales": True})
+        _author_animation(
+            anim,
+            clip,
+            np.arange(sk.num_joints),
+            "Y",
+            0.01,
+            codes,
+            ones,
+            {"translations": True, "rotations": True, "scales": True},
+        )
         stage.GetRootLayer().Save()
         if package:
             _package(layer_path, tmp)
@@ -499,6 +568,7 @@ def _read_bvh_layout(prim, codes: list[float], joints: int) -> BvhLayout | None:
 def _author_bvh_layout(prim, clip: Clip, codes: list[float]) -> None:
     """Keep a BVH clip's channel layout and angles on the Skeleton, so USD -> BVH gives the file back."""
     from pxr import Sdf, Usd, Vt
+
     bvh = clip.meta.bvh
     prim.SetCustomDataByKey(BVH_LAYOUT_KEY, json.dumps(bvh.to_json()))
     euler = bvh.reference(clip.num_frames, clip.skeleton.num_joints)

@@ -1,4 +1,5 @@
 """In-betweening methods behind one interface (:class:`tweenkit.methods.base.Method`)."""
+
 from __future__ import annotations
 
 import functools

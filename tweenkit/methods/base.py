@@ -1,4 +1,5 @@
 """The interface every in-betweening method implements."""
+
 from __future__ import annotations
 
 import functools
@@ -29,7 +30,7 @@ class Keyframes:
     mask: np.ndarray | None = None
     position_mask: np.ndarray | None = None
 
-    def joint_groups(self, mask: np.ndarray | None) -> list[tuple[list[int], "Keyframes"]]:
+    def joint_groups(self, mask: np.ndarray | None) -> list[tuple[list[int], Keyframes]]:
         """Joints grouped by their own key times in ``mask``, each with the keyframes of just those joints and times."""
         if mask is None or mask.all():
             return [(list(range(self.rotations.shape[1])), self)]

@@ -1,4 +1,5 @@
 """The interpolation baselines: zero velocity, LERP, SLERP and cubic, vectorised over frames and joints."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -6,8 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tweenkit.core import hermite, quat
-from tweenkit.methods.base import Keyframes, on_own_keys
 from tweenkit.core.timeline import blocks, segments
+from tweenkit.methods.base import Keyframes, on_own_keys
 
 
 def _lerp_positions(keys: Keyframes, i: np.ndarray, a: np.ndarray) -> np.ndarray:

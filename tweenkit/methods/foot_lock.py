@@ -9,6 +9,7 @@ the weights fading in and out over ``FADE_S`` seconds around each run and to zer
 outside it, so no key moves and nothing jumps. The leg reaches the moved ankle by two-bone IK: the
 knee bends in its own plane, the hip swings the leg, the foot keeps its global orientation.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -52,8 +53,15 @@ def lock_feet(clip: Clip, key_frames: np.ndarray, legs: list[Leg], up: int, in_p
     legs = [leg for leg in legs if parents[leg.hip] >= 0]
     if clip.num_frames < 3 or not legs:
         return clip, 0
-    g = _Globals.of(clip, [j for leg in legs for j in (leg.hip, leg.knee, leg.ankle, leg.toe, parents[leg.hip],
-                                                       parents[leg.knee], parents[leg.ankle]) if j is not None])
+    g = _Globals.of(
+        clip,
+        [
+            j
+            for leg in legs
+            for j in (leg.hip, leg.knee, leg.ankle, leg.toe, parents[leg.hip], parents[leg.knee], parents[leg.ankle])
+            if j is not None
+        ],
+    )
     flat = [a for a in range(3) if a != up]
     t = clip.frame_times
     is_key = np.zeros(clip.num_frames, dtype=bool)
@@ -62,8 +70,12 @@ def lock_feet(clip: Clip, key_frames: np.ndarray, legs: list[Leg], up: int, in_p
     rot = clip.rotations if in_place else clip.rotations.copy()
     changed = np.zeros(clip.num_frames, dtype=bool)
     for leg in legs:
-        length = float(np.median(np.linalg.norm(g.pos(leg.knee) - g.pos(leg.hip), axis=-1)
-                                 + np.linalg.norm(g.pos(leg.ankle) - g.pos(leg.knee), axis=-1)))
+        length = float(
+            np.median(
+                np.linalg.norm(g.pos(leg.knee) - g.pos(leg.hip), axis=-1)
+                + np.linalg.norm(g.pos(leg.ankle) - g.pos(leg.knee), axis=-1)
+            )
+        )
         if length <= 1e-9:
             continue
         shift, weight = np.zeros((clip.num_frames, 3)), np.zeros(clip.num_frames)
@@ -90,7 +102,7 @@ class _Globals:
     column: dict[int, int]  # joint index -> n
 
     @classmethod
-    def of(cls, clip: Clip, joints: list[int]) -> "_Globals":
+    def of(cls, clip: Clip, joints: list[int]) -> _Globals:
         """``joints``' globals alone (all joints' would double a long clip's memory)."""
         joints = sorted(set(joints))
         grot, gpos = forward_kinematics_blocks(clip.rotations, clip.positions, clip.skeleton.parents, np.float64, joints)
@@ -103,8 +115,9 @@ class _Globals:
         return self.positions[frames, self.column[joint]]
 
 
-def _pull(p: np.ndarray, t: np.ndarray, is_key: np.ndarray, up: int, flat: list[int], length: float,
-          fade: int) -> tuple[np.ndarray, np.ndarray]:
+def _pull(
+    p: np.ndarray, t: np.ndarray, is_key: np.ndarray, up: int, flat: list[int], length: float, fade: int
+) -> tuple[np.ndarray, np.ndarray]:
     """For one joint's global positions ``p`` (T, 3): the horizontal move to its planted place, (T, 3),
     and the weight of that move, (T,)."""
     T = len(p)

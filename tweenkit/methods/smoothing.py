@@ -6,14 +6,15 @@ step beside it, the difference between a key and its smoothed value is spread ba
 linearly over the neighbouring generated frames (for rotations, as a rotation: the
 correction ``q_key * inv(q_smoothed_key)`` is SLERPed between keys).
 """
+
 from __future__ import annotations
 
 import numpy as np
 
 from tweenkit.core import quat
 from tweenkit.core.clip import Clip
-from tweenkit.errors import UsageError
 from tweenkit.core.timeline import segments
+from tweenkit.errors import UsageError
 
 
 def moving_average(x: np.ndarray, window: int) -> np.ndarray:

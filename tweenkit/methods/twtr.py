@@ -12,6 +12,7 @@ frames). On a 30 fps output with keys on its frames the two grids are the same.
 A calibrated checkpoint records ``correction_weights``: how much of the network's correction
 to keep per gap, fitted on validation windows (:mod:`tweenkit.model.correction`).
 """
+
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
@@ -21,15 +22,14 @@ from pathlib import Path
 import numpy as np
 
 from tweenkit import cancel
-
 from tweenkit.core import quat
+from tweenkit.core.timeline import blocks, key_output_frames, segments
 from tweenkit.methods.base import Keyframes, Method
 from tweenkit.methods.baselines import Cubic, Slerp
 from tweenkit.model import correction
 from tweenkit.model.checkpoint import load_network
 from tweenkit.model.config import Network
 from tweenkit.model.features import make_window, uncanonicalize
-from tweenkit.core.timeline import blocks, key_output_frames, segments
 
 CONTEXT = 10
 MAX_WINDOW = 100
@@ -46,7 +46,7 @@ class TwtrMethod:
     batch_size: int = 32  # windows per network call: at 32 a batch's activations stay in the caches
 
     @classmethod
-    def load(cls, checkpoint: str | Path | None = None, runtime: str = "onnx") -> "TwtrMethod":
+    def load(cls, checkpoint: str | Path | None = None, runtime: str = "onnx") -> TwtrMethod:
         """The checkpoint's network through ``runtime``: ONNX Runtime (its ``model.onnx``) or torch."""
         model, info = load_network(checkpoint, runtime)
         return cls(model, info)
@@ -91,7 +91,9 @@ class TwtrMethod:
             parts = [solve(sl) for sl in batches]
         return np.concatenate([q for q, _ in parts]), np.concatenate([p for _, p in parts])
 
-    def fill_batch(self, rot: np.ndarray, pos: np.ndarray, known_idx: np.ndarray, trans_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def fill_batch(
+        self, rot: np.ndarray, pos: np.ndarray, known_idx: np.ndarray, trans_idx: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Benchmark windows: frames ``trans_idx`` from keys ``known_idx`` (context, then the target)."""
         end = int(trans_idx.max()) + 2  # up to and including the target frame
         known = np.zeros((len(rot), end), dtype=bool)

@@ -21,6 +21,7 @@ All functions take and return batches ``rot (B, T, J, 4)`` local quaternions and
   (``docs/benchmarks.md``).
 * :func:`reverse`: the window played backwards.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -58,8 +59,8 @@ def mirror_pairs(names: list[str]) -> np.ndarray:
     out = np.arange(len(names))
     for i, n in enumerate(names):
         for a, b in swap.items():
-            if n.startswith(a) and b + n[len(a):] in index:
-                out[i] = index[b + n[len(a):]]
+            if n.startswith(a) and b + n[len(a) :] in index:
+                out[i] = index[b + n[len(a) :]]
     return out
 
 
@@ -103,8 +104,9 @@ _CROUCH = {"UpLeg": -1.0, "Leg": 2.0}  # turns about the lateral axis, in units 
 _LEFT = np.array([1.0, 0.0, 0.0])  # the canonical T-pose faces +Z, its left along +X (the axis mirror reflects)
 
 
-def posture(rot: np.ndarray, root: np.ndarray, skeleton: Skeleton, tpose: np.ndarray, crouch: np.ndarray,
-            jitter: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def posture(
+    rot: np.ndarray, root: np.ndarray, skeleton: Skeleton, tpose: np.ndarray, crouch: np.ndarray, jitter: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Each window ``b`` with every joint but the root turned by the rotation vector ``jitter[b, j]``
     (degrees), then crouched by ``crouch[b]`` degrees of thigh flexion (the knee twice as far back,
     the feet keeping their global orientation), its root lowered as far as its feet rose (on the

@@ -7,6 +7,7 @@ path to the ``.safetensors`` file works too (the JSON lies beside it), and a pat
 ``.onnx`` file is a whole model by itself. Completing runs the ONNX file (no torch needed);
 training, calibrating and exporting need the torch weights (``pip install 'tweenkit[train]'``).
 """
+
 from __future__ import annotations
 
 import json
@@ -66,7 +67,9 @@ def load_network(path: str | Path | None = None, runtime: str = "onnx"):
         raise CheckpointError("no such checkpoint", given)
     onnx = onnx_path(given)
     if not onnx.exists():
-        raise CheckpointError(f"no {ONNX} in this checkpoint (write it with `tweenkit export-onnx`, or use --runtime torch)", given)
+        raise CheckpointError(
+            f"no {ONNX} in this checkpoint (write it with `tweenkit export-onnx`, or use --runtime torch)", given
+        )
     from tweenkit.model import onnx_runtime
 
     return onnx_runtime.load(onnx)

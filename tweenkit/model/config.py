@@ -5,6 +5,7 @@
 (:mod:`tweenkit.model.network`) or its ONNX export run by ONNX Runtime
 (:mod:`tweenkit.model.onnx_runtime`), the same numbers either way.
 """
+
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
@@ -40,7 +41,7 @@ class TwtrConfig:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, data: dict) -> "TwtrConfig":
+    def from_dict(cls, data: dict) -> TwtrConfig:
         names = {f.name for f in fields(cls)}
         unknown = set(data) - names
         if unknown:
@@ -55,4 +56,6 @@ class Network(Protocol):
     config: TwtrConfig
     concurrency: int  # calls that may run at once (each on one thread)
 
-    def run(self, rot: np.ndarray, root: np.ndarray, vel: np.ndarray, tta: np.ndarray, kind: np.ndarray) -> tuple[np.ndarray, ...]: ...
+    def run(
+        self, rot: np.ndarray, root: np.ndarray, vel: np.ndarray, tta: np.ndarray, kind: np.ndarray
+    ) -> tuple[np.ndarray, ...]: ...

@@ -13,6 +13,7 @@ correction also shrinks with how far that joint's keys in the window move (its r
 root's path for the root position), from all of it at ``MOVING`` down to none at ``STILL``.
 A held pose comes back as the input filling holds it, exactly; moving joints are untouched.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -63,8 +64,14 @@ def stillness(rot: np.ndarray, root: np.ndarray, known: np.ndarray) -> tuple[np.
     return share(np.degrees(turn), "degrees"), share(shift, "cm")
 
 
-def blend(in_rot: np.ndarray, in_root: np.ndarray, net_rot: np.ndarray, net_root: np.ndarray,
-          w: np.ndarray, w_root: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def blend(
+    in_rot: np.ndarray,
+    in_root: np.ndarray,
+    net_rot: np.ndarray,
+    net_root: np.ndarray,
+    w: np.ndarray,
+    w_root: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """The input filling moved ``w`` of the way to the network's output: ``w (B, T)`` for every joint,
     or ``(B, T, J)`` per joint with the root position's own ``w_root (B, T)``."""
     w_rot = w if w.ndim == net_rot.ndim - 1 else np.broadcast_to(w[..., None], net_rot.shape[:-1])

@@ -8,6 +8,7 @@ Each batch has one layout, so no batch needs padding:
   produces;
 * ``long``: as ``transition`` with n uniform in [45, 88], for gaps longer than the paper's.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -66,8 +67,15 @@ class WindowSampler:
     global rotations, for mirroring) each batch may be retimed (its speed
     warped), spliced, mirrored, given another posture, reversed and its root path scaled."""
 
-    def __init__(self, data: LafanSet, seed: int = 0, mix: LayoutMix | None = None, interpolation: str = "slerp",
-                 aug: augment.Augment | None = None, tpose: np.ndarray | None = None):
+    def __init__(
+        self,
+        data: LafanSet,
+        seed: int = 0,
+        mix: LayoutMix | None = None,
+        interpolation: str = "slerp",
+        aug: augment.Augment | None = None,
+        tpose: np.ndarray | None = None,
+    ):
         self.skeleton = data.skeleton
         self.aug = aug
         self.tpose = tpose
@@ -96,7 +104,11 @@ class WindowSampler:
             return np.arange(T, dtype=float)
         speed = float(self.rng.uniform(*aug.speeds))
         if aug.warp and self.rng.random() < aug.warp:
-            amplitude, cycles, phase = self.rng.uniform(*aug.warp_range), self.rng.uniform(0.5, 2.0), self.rng.uniform(0, 2 * np.pi)
+            amplitude, cycles, phase = (
+                self.rng.uniform(*aug.warp_range),
+                self.rng.uniform(0.5, 2.0),
+                self.rng.uniform(0, 2 * np.pi),
+            )
             return augment.warped_offsets(T, speed, amplitude, cycles, phase)
         return np.arange(T) * speed
 

@@ -11,6 +11,7 @@ model settings, ``correction_weights``, the training record) and ``tweenkit_vers
 version that wrote it, so :mod:`tweenkit.model.onnx_runtime` needs nothing beside the file.
 Needs torch, onnx and onnxscript (``pip install 'tweenkit[train]'``).
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -18,8 +19,8 @@ import io
 import json
 import logging
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import torch
 import torch.nn.functional as F
@@ -108,10 +109,18 @@ def export_onnx(model: Twtr, info: dict, path: str | Path) -> Path:
     example = (torch.zeros(B, T, J, 4), torch.zeros(B, T, 3), torch.zeros(B, T, 3), torch.zeros(B, T), kind)
     batch, frames = torch.export.Dim("batch"), torch.export.Dim("frames", min=2, max=4096)
     with torch.no_grad(), _quiet():
-        program = torch.onnx.export(graph, example, dynamo=True, opset_version=OPSET, input_names=list(INPUTS),
-                                    output_names=list(OUTPUTS), dynamic_shapes=tuple({0: batch, 1: frames} for _ in INPUTS),
-                                    external_data=False, verbose=False,
-                                    custom_translation_table={torch.ops.tweenkit.attention.default: _attention_onnx})
+        program = torch.onnx.export(
+            graph,
+            example,
+            dynamo=True,
+            opset_version=OPSET,
+            input_names=list(INPUTS),
+            output_names=list(OUTPUTS),
+            dynamic_shapes=tuple({0: batch, 1: frames} for _ in INPUTS),
+            external_data=False,
+            verbose=False,
+            custom_translation_table={torch.ops.tweenkit.attention.default: _attention_onnx},
+        )
     proto = program.model_proto
     set_metadata(proto, info)
     path = Path(path)

@@ -14,6 +14,7 @@ and ``valid (B, T)`` frames that belong to the window (the rest is padding, "ign
   around its gap (:mod:`tweenkit.core.hermite`), the same curves as the ``cubic`` baseline's.
 * Time to arrival: frames until the window's last key. Frame kinds: 0 key, 1 unknown, 2 ignored.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -124,7 +125,9 @@ def canonicalize(rot: np.ndarray, root: np.ndarray, ref: np.ndarray) -> tuple[np
     return rot, root, yaw, origin
 
 
-def uncanonicalize(rot: np.ndarray, root: np.ndarray, yaw: np.ndarray, origin: np.ndarray, sign: np.ndarray | float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+def uncanonicalize(
+    rot: np.ndarray, root: np.ndarray, yaw: np.ndarray, origin: np.ndarray, sign: np.ndarray | float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Back from the canonical frame: the turn, the translation and the tracks' signs undone."""
     rot = rot * sign
     rot[:, :, 0] = quat.mul(yaw[:, None], rot[:, :, 0])

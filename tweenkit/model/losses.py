@@ -12,6 +12,7 @@ as much as a 60-frame one, and a correction that makes a short gap worse costs w
 should. The floor of the divisor (a tenth of the batch's mean) keeps a window the
 interpolation fills almost exactly (a held pose) from dominating.
 """
+
 from __future__ import annotations
 
 import torch

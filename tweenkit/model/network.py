@@ -25,6 +25,7 @@ follow from it smoothly instead of jumping by whatever the network adds. The cor
 a few cm at the root), and with the heads' ordinary initialisation the gradients reach
 every layer from the first step (with near-zero heads instead, nothing upstream learned).
 """
+
 from __future__ import annotations
 
 import math
@@ -72,6 +73,7 @@ def gap_envelope(kind: torch.Tensor) -> torch.Tensor:
 
 class Twtr(nn.Module):
     concurrency = 1  # torch parallelises each call itself
+
     def __init__(self, config: TwtrConfig):
         super().__init__()
         self.config = c = config
@@ -86,8 +88,14 @@ class Twtr(nn.Module):
         with warnings.catch_warnings():  # nested-tensor fast path notice for pre-norm layers
             warnings.simplefilter("ignore", UserWarning)
             self.transformer = nn.Transformer(
-                d_model=c.d_model, nhead=c.heads, num_encoder_layers=c.encoder_layers, num_decoder_layers=c.decoder_layers,
-                dim_feedforward=c.feedforward, dropout=c.dropout, batch_first=True, norm_first=c.pre_norm,
+                d_model=c.d_model,
+                nhead=c.heads,
+                num_encoder_layers=c.encoder_layers,
+                num_decoder_layers=c.decoder_layers,
+                dim_feedforward=c.feedforward,
+                dropout=c.dropout,
+                batch_first=True,
+                norm_first=c.pre_norm,
             )
         for module in self.transformer.modules():
             if isinstance(module, nn.MultiheadAttention):
@@ -132,9 +140,10 @@ class Twtr(nn.Module):
         tokens = self.embed(q, p, v, tta, kind)
         return self.decode(self.transformer(tokens, tokens, **self._padding_masks(kind == 2)), q, p, v, kind)
 
-    def run(self, rot: np.ndarray, root: np.ndarray, vel: np.ndarray, tta: np.ndarray, kind: np.ndarray) -> tuple[np.ndarray, ...]:
+    def run(
+        self, rot: np.ndarray, root: np.ndarray, vel: np.ndarray, tta: np.ndarray, kind: np.ndarray
+    ) -> tuple[np.ndarray, ...]:
         """The :class:`tweenkit.model.config.Network` call: numpy in, numpy out (float64), no gradients."""
         with torch.no_grad():
             out = self(*(torch.as_tensor(x, dtype=torch.float32) for x in (rot, root, vel, tta)), torch.as_tensor(kind))
         return tuple(x.double().numpy() for x in out)
-

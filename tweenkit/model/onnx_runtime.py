@@ -7,6 +7,7 @@ provider with one thread per call: callers run batches concurrently instead, as 
 The file's metadata carries the checkpoint's ``config.json``, so the model settings and the
 calibration table come from the file itself.
 """
+
 from __future__ import annotations
 
 import functools
@@ -32,7 +33,9 @@ class OnnxNetwork:
     config: TwtrConfig
     concurrency: int = 1  # calls that may run at once, each on one thread
 
-    def run(self, rot: np.ndarray, root: np.ndarray, vel: np.ndarray, tta: np.ndarray, kind: np.ndarray) -> tuple[np.ndarray, ...]:
+    def run(
+        self, rot: np.ndarray, root: np.ndarray, vel: np.ndarray, tta: np.ndarray, kind: np.ndarray
+    ) -> tuple[np.ndarray, ...]:
         feed = {n: np.ascontiguousarray(x, dtype=np.float32) for n, x in zip(INPUTS, (rot, root, vel, tta))}
         feed["kind"] = np.ascontiguousarray(kind, dtype=np.int64)
         return tuple(self.session.run(None, feed))
@@ -53,7 +56,9 @@ def _session(path: str):
     options = ort.SessionOptions()
     options.intra_op_num_threads = 1
     options.inter_op_num_threads = 1
-    options.enable_cpu_mem_arena = False  # activations freed after each call, not kept in a growing arena (a long clip peaked 50 MB lower)
+    options.enable_cpu_mem_arena = (
+        False  # activations freed after each call, not kept in a growing arena (a long clip peaked 50 MB lower)
+    )
     options.log_severity_level = 3  # errors only: no notices on stderr
     return ort.InferenceSession(path, options, providers=["CPUExecutionProvider"])
 

@@ -4,21 +4,28 @@ Global positions and rotations are made per block (float32) and reduced at once 
 metrics need: foot positions, bone-length drift, third differences, per-frame errors, and each
 run of generated frames' rotations. A long clip's report then costs a few MB beside the clips.
 """
+
 from __future__ import annotations
 
-from typing import Any, Iterator
+from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 
 from tweenkit.core import metrics, quat
 from tweenkit.core.clip import Clip, forward_kinematics
+from tweenkit.core.timeline import blocks
 from tweenkit.errors import RetargetError
 from tweenkit.retarget.maps import RetargetMap, find_map
-from tweenkit.core.timeline import blocks
 
 
-def completion_report(out: Clip, key_frames: np.ndarray, generated: np.ndarray, ground_truth: Clip | None,
-                      stats: metrics.PositionStats | None = None) -> dict[str, Any]:
+def completion_report(
+    out: Clip,
+    key_frames: np.ndarray,
+    generated: np.ndarray,
+    ground_truth: Clip | None,
+    stats: metrics.PositionStats | None = None,
+) -> dict[str, Any]:
     """Checks of ``out`` (keyframe error, bone length drift, foot sliding, jerk) and, with a
     ``ground_truth`` of the same frames, the benchmark metrics of the ``generated`` frames."""
     feet, up = feet_and_up(out)
@@ -29,13 +36,20 @@ def completion_report(out: Clip, key_frames: np.ndarray, generated: np.ndarray, 
     if gt is not None and stats is None:
         stats = position_stats(gt)
     J, F = out.skeleton.num_joints, list(range(len(feet)))
-    got = {"feet": np.empty((T, len(feet), 3), np.float32), "extent": np.empty(T, np.float32),
-           "third": np.empty(max(T - 3, 0), np.float32)}
+    got = {
+        "feet": np.empty((T, len(feet), 3), np.float32),
+        "extent": np.empty(T, np.float32),
+        "third": np.empty(max(T - 3, 0), np.float32),
+    }
     ref, rigid = metrics.rigid_bones(_key_bone_lengths(out, key_frames)) if len(key_frames) else (None, np.zeros(J - 1, bool))
     drift = 0.0
     if gt is not None:
-        got |= {"feet_gt": np.empty((T, len(feet), 3), np.float32), "l2p": np.empty(len(generated), np.float32),
-                "position_error": np.empty(len(generated), np.float32), "l2q": np.empty(len(generated), np.float32)}
+        got |= {
+            "feet_gt": np.empty((T, len(feet), 3), np.float32),
+            "l2p": np.empty(len(generated), np.float32),
+            "position_error": np.empty(len(generated), np.float32),
+            "l2q": np.empty(len(generated), np.float32),
+        }
     runs = _Runs()
     done = 0  # generated frames measured so far
     truths = global_blocks(gt) if gt is not None else None
@@ -69,8 +83,14 @@ def completion_report(out: Clip, key_frames: np.ndarray, generated: np.ndarray, 
     rep: dict[str, Any] = {}
     if gt is not None:
         rep["npss"] = runs.pool.value()
-        rep.update({"l2q": float(got["l2q"].mean()), "l2p": float(got["l2p"].mean()),
-                    "position_error": float(got["position_error"].mean()), "stats_source": stats.source})
+        rep.update(
+            {
+                "l2q": float(got["l2q"].mean()),
+                "l2p": float(got["l2p"].mean()),
+                "position_error": float(got["position_error"].mean()),
+                "stats_source": stats.source,
+            }
+        )
         checks["foot_sliding_ground_truth"] = metrics.foot_sliding(got["feet_gt"], F, height, generated, up)
     rep["checks"] = checks
     return rep
@@ -79,8 +99,14 @@ def completion_report(out: Clip, key_frames: np.ndarray, generated: np.ndarray, 
 def _key_bone_lengths(clip: Clip, key_frames: np.ndarray) -> np.ndarray:
     """Bone lengths (K, J-1) at the key frames, a block of keys at a time."""
     parents = clip.skeleton.parents
-    return np.concatenate([metrics.bone_lengths(forward_kinematics(clip.rotations[key_frames[b]], clip.positions[key_frames[b]], parents)[1], parents)
-                           for b in blocks(len(key_frames))])
+    return np.concatenate(
+        [
+            metrics.bone_lengths(
+                forward_kinematics(clip.rotations[key_frames[b]], clip.positions[key_frames[b]], parents)[1], parents
+            )
+            for b in blocks(len(key_frames))
+        ]
+    )
 
 
 def keyframe_error_deg(out: Clip, ground_truth: Clip | None, key_frames: np.ndarray) -> float:
@@ -90,7 +116,9 @@ def keyframe_error_deg(out: Clip, ground_truth: Clip | None, key_frames: np.ndar
     worst = 0.0
     for b in blocks(len(key_frames)):
         p, q = out.rotations[key_frames[b]], ground_truth.rotations[key_frames[b]]
-        same = np.all(p == q, axis=-1) | np.all(p == -q, axis=-1)  # bit for bit (the angle of equal quaternions carries float dust)
+        same = np.all(p == q, axis=-1) | np.all(
+            p == -q, axis=-1
+        )  # bit for bit (the angle of equal quaternions carries float dust)
         worst = max(worst, float(np.where(same, 0.0, np.degrees(quat.angle(p, q))).max()))
     return worst
 

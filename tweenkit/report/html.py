@@ -5,6 +5,7 @@ Per clip, as in the paper's figure 2: a contact sheet of stills across the longe
 character moves across; then the per-frame joint position error against the ground truth and
 each foot's height with its ground contacts, output against ground truth.
 """
+
 from __future__ import annotations
 
 import html
@@ -58,19 +59,27 @@ def _still(pos: np.ndarray, parents: np.ndarray, axes: tuple[int, int], scale: f
     h, v = axes
     x = (pos[:, h] - pos[0, h]) * scale + CELL / 2
     y = CELL - 8 - (pos[:, v] - pos[:, v].min()) * scale
-    lines = "".join(f'<line x1="{x[p]:.1f}" y1="{y[p]:.1f}" x2="{x[j]:.1f}" y2="{y[j]:.1f}"/>'
-                    for j, p in enumerate(parents) if p >= 0)
+    lines = "".join(
+        f'<line x1="{x[p]:.1f}" y1="{y[p]:.1f}" x2="{x[j]:.1f}" y2="{y[j]:.1f}"/>' for j, p in enumerate(parents) if p >= 0
+    )
     return f'<svg width="{CELL}" height="{CELL}"><g stroke="{color}" stroke-width="2" stroke-linecap="round">{lines}</g></svg>'
 
 
-def _plot(series: dict[str, np.ndarray], marks: np.ndarray, n: int, label: str, bands: dict[str, np.ndarray] | None = None) -> str:
+def _plot(
+    series: dict[str, np.ndarray], marks: np.ndarray, n: int, label: str, bands: dict[str, np.ndarray] | None = None
+) -> str:
     """Lines over frames (one per series), key frames as ticks, contact runs as bands under them."""
     w, h = 900, 120
     top = max(max((float(np.nanmax(s)) for s in series.values() if len(s)), default=1.0), 1e-9)
-    parts = [f'<line x1="{k / max(n - 1, 1) * w:.1f}" y1="0" x2="{k / max(n - 1, 1) * w:.1f}" y2="6" stroke="#666"/>' for k in marks]
+    parts = [
+        f'<line x1="{k / max(n - 1, 1) * w:.1f}" y1="0" x2="{k / max(n - 1, 1) * w:.1f}" y2="6" stroke="#666"/>' for k in marks
+    ]
     for row, (name, on) in enumerate((bands or {}).items()):
         idx = np.nonzero(on)[0]
-        parts += [f'<rect x="{i / max(n - 1, 1) * w:.1f}" y="{h - 6 - 5 * row}" width="{max(w / n, 1):.2f}" height="4" fill="{COLORS.get(name, "#888")}"/>' for i in idx]
+        parts += [
+            f'<rect x="{i / max(n - 1, 1) * w:.1f}" y="{h - 6 - 5 * row}" width="{max(w / n, 1):.2f}" height="4" fill="{COLORS.get(name, "#888")}"/>'
+            for i in idx
+        ]
     for name, s in series.items():
         pts = " ".join(f"{i / max(n - 1, 1) * w:.1f},{h - 16 - (v / top) * (h - 26):.1f}" for i, v in enumerate(s))
         parts.append(f'<polyline fill="none" stroke="{COLORS.get(name, "#888")}" stroke-width="1.2" points="{pts}"/>')
@@ -94,29 +103,46 @@ def _section(sheet: Sheet) -> str:
     scale = (CELL - 16) / extent
     keyset = set(int(k) for k in sheet.keys)
     head = "".join(f"<th>{f}{' (key)' if f in keyset else ''}</th>" for f in frames)
-    body = "".join(f'<tr><th style="color:{COLORS[name]}">{name}</th>' +
-                   "".join(f"<td>{_still(pos[f], sheet.output.skeleton.parents, (h_axis, sheet.up), scale, COLORS[name])}</td>" for f in frames) +
-                   "</tr>" for name, pos in rows.items())
+    body = "".join(
+        f'<tr><th style="color:{COLORS[name]}">{name}</th>'
+        + "".join(
+            f"<td>{_still(pos[f], sheet.output.skeleton.parents, (h_axis, sheet.up), scale, COLORS[name])}</td>" for f in frames
+        )
+        + "</tr>"
+        for name, pos in rows.items()
+    )
     n = sheet.output.num_frames
     plots = []
     if truth is not None and truth.shape == out_pos.shape:
         error = np.linalg.norm(out_pos - truth, axis=-1).mean(axis=-1)
-        plots.append(_plot({"output": error}, sheet.keys, n, "per-frame joint position error against the ground truth (clip units)"))
+        plots.append(
+            _plot({"output": error}, sheet.keys, n, "per-frame joint position error against the ground truth (clip units)")
+        )
     for foot in sheet.feet:
-        heights = {name: pos[:, foot, sheet.up] for name, pos in (("ground truth", truth), ("output", out_pos)) if pos is not None}
+        heights = {
+            name: pos[:, foot, sheet.up] for name, pos in (("ground truth", truth), ("output", out_pos)) if pos is not None
+        }
         size = max(float(np.ptp(out_pos[..., sheet.up])), 1e-6)
         contact = {name: (hgt - hgt.min()) < 0.03 * size for name, hgt in heights.items()}
-        plots.append(_plot(heights, sheet.keys, n, f"{sheet.output.skeleton.names[foot]}: height, and ground contact as bands", contact))
+        plots.append(
+            _plot(heights, sheet.keys, n, f"{sheet.output.skeleton.names[foot]}: height, and ground contact as bands", contact)
+        )
     checks = sheet.report.get("checks", {})
     figures = ", ".join(f"{k} {v:.4g}" for k, v in checks.items() if isinstance(v, (int, float)))
-    return (f"<h2>{html.escape(sheet.name)}</h2><p>{html.escape(str(sheet.report.get('method', '')))}: "
-            f"{sheet.report.get('frames_generated', 0)} of {n} frames generated. {html.escape(figures)}</p>"
-            f"<table><tr><th></th>{head}</tr>{body}</table>{''.join(plots)}")
+    return (
+        f"<h2>{html.escape(sheet.name)}</h2><p>{html.escape(str(sheet.report.get('method', '')))}: "
+        f"{sheet.report.get('frames_generated', 0)} of {n} frames generated. {html.escape(figures)}</p>"
+        f"<table><tr><th></th>{head}</tr>{body}</table>{''.join(plots)}"
+    )
 
 
 def report_page(title: str, sheets: list[Sheet]) -> str:
     """The whole page."""
-    style = ("body{font:14px system-ui,sans-serif;margin:20px;color:#1d232b}table{border-collapse:collapse}"
-             "td,th{border:1px solid #e1e5ea;padding:2px;font-weight:normal;font-size:12px}svg{display:block}")
-    return (f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-            f"<style>{style}</style></head><body><h1>{html.escape(title)}</h1>{''.join(_section(s) for s in sheets)}</body></html>")
+    style = (
+        "body{font:14px system-ui,sans-serif;margin:20px;color:#1d232b}table{border-collapse:collapse}"
+        "td,th{border:1px solid #e1e5ea;padding:2px;font-weight:normal;font-size:12px}svg{display:block}"
+    )
+    return (
+        f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+        f"<style>{style}</style></head><body><h1>{html.escape(title)}</h1>{''.join(_section(s) for s in sheets)}</body></html>"
+    )

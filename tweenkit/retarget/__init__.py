@@ -1,4 +1,5 @@
 """Retargeting onto the LaFAN1 skeleton and back (see ``solve.py`` for the method)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,12 +10,12 @@ from tweenkit.core.clip import Clip, Skeleton
 from tweenkit.retarget.maps import RetargetMap, auto_map, find_map, load_maps, map_files
 from tweenkit.retarget.solve import Retargeter
 
-
 _CACHE: dict[tuple, Retargeter] = {}
 
 
-def skeleton_retargeter(sk: Skeleton, map_choice: str | Path | None = None, path: str | Path | None = None,
-                        clip: Clip | None = None) -> Retargeter:
+def skeleton_retargeter(
+    sk: Skeleton, map_choice: str | Path | None = None, path: str | Path | None = None, clip: Clip | None = None
+) -> Retargeter:
     """A Retargeter for a skeleton before twist calibration, with the map named or detected (by joint
     names, else by shape, judged on ``clip``); reused for identical skeletons."""
     key = (tuple(sk.names), sk.parents.tobytes(), sk.offsets.tobytes(), sk.rest_rotations.tobytes(), str(map_choice))
@@ -25,8 +26,9 @@ def skeleton_retargeter(sk: Skeleton, map_choice: str | Path | None = None, path
     return _CACHE[key]
 
 
-def retargeter_for(clip: Clip, map_choice: str | Path | None = None, path: str | Path | None = None,
-                   frames: np.ndarray | None = None) -> Retargeter:
+def retargeter_for(
+    clip: Clip, map_choice: str | Path | None = None, path: str | Path | None = None, frames: np.ndarray | None = None
+) -> Retargeter:
     """The Retargeter for ``clip``: its skeleton's, with each joint's twist calibrated on the clip's motion
     (on ``frames`` only when given: the keys of a completion, never the frames it is to fill)."""
     base = skeleton_retargeter(clip.skeleton, map_choice, path, clip)
@@ -51,4 +53,15 @@ def onto_skeleton(lafan: Clip, skeleton: Skeleton, map_choice: str | Path | None
     return Clip(skeleton, rot, pos, fps=lafan.fps, translated=translated, times=lafan.times)
 
 
-__all__ = ["RetargetMap", "Retargeter", "auto_map", "find_map", "load_maps", "map_files", "to_lafan1", "onto_skeleton", "retargeter_for", "skeleton_retargeter"]
+__all__ = [
+    "RetargetMap",
+    "Retargeter",
+    "auto_map",
+    "find_map",
+    "load_maps",
+    "map_files",
+    "to_lafan1",
+    "onto_skeleton",
+    "retargeter_for",
+    "skeleton_retargeter",
+]

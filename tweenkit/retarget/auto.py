@@ -20,6 +20,7 @@ about geometry, and one frame of a walk may catch a foot pointing down):
 Fingers, twist bones, props and IK targets are left out. A skeleton that is not an upright
 biped (four limbs reaching the ground, more than two legs, no chest) is refused with the reason.
 """
+
 from __future__ import annotations
 
 import re
@@ -94,8 +95,10 @@ class _Tree:
 
 def _pair(tree: _Tree, branches: list[int]) -> list[int]:
     """The two branches most alike in length (two legs among a tail, two arms among others)."""
-    best = min(((a, b) for i, a in enumerate(branches) for b in branches[i + 1:]),
-               key=lambda ab: abs(tree.reach[ab[0]] + tree.bone(ab[0]) - tree.reach[ab[1]] - tree.bone(ab[1])))
+    best = min(
+        ((a, b) for i, a in enumerate(branches) for b in branches[i + 1 :]),
+        key=lambda ab: abs(tree.reach[ab[0]] + tree.bone(ab[0]) - tree.reach[ab[1]] - tree.bone(ab[1])),
+    )
     return list(best)
 
 
@@ -112,7 +115,7 @@ def _arm_pair(tree: _Tree, branches: list[int], poses: np.ndarray) -> list[int]:
         apart = float(np.linalg.norm(poses[:, ends[a]] - poses[:, ends[b]], axis=-1).max())
         return apart * (min(size[a], size[b]) / max(size[a], size[b], 1e-9)) ** 2
 
-    return list(max(((a, b) for i, a in enumerate(branches) for b in branches[i + 1:]), key=lambda ab: score(*ab)))
+    return list(max(((a, b) for i, a in enumerate(branches) for b in branches[i + 1 :]), key=lambda ab: score(*ab)))
 
 
 def _leg(tree: _Tree, chain: list[int], height: float) -> dict[str, int]:
@@ -139,8 +142,10 @@ def _arm(tree: _Tree, chain: list[int], height: float) -> dict[str, int]:
     from its root outwards instead: Arm, ForeArm, and a Hand only where a joint lies past the elbow."""
     ends = [k for k in range(len(chain)) if not tree.end_marker(chain[k])]
     along = np.cumsum([0.0] + [tree.bone(j) for j in chain[1:]])  # path length from the arm's first joint
-    hand = next((k for k in range(len(chain)) if len(tree.children[chain[k]]) >= 2 and along[k] > ARM_REACH * height),
-                ends[-1] if ends else len(chain) - 1)
+    hand = next(
+        (k for k in range(len(chain)) if len(tree.children[chain[k]]) >= 2 and along[k] > ARM_REACH * height),
+        ends[-1] if ends else len(chain) - 1,
+    )
     out = {"Hand": chain[hand]}
     at = hand
     for name in ("ForeArm", "Arm"):
@@ -174,7 +179,9 @@ def _upright(pose: np.ndarray, chest: int, leg_chains: list[list[int]], up: np.n
     return float((pose[chest] - pose[[c[-1] for c in leg_chains]].mean(axis=0)) @ up) > 0.7 * height
 
 
-def _left_first(skeleton: Skeleton, views: list[np.ndarray], up: np.ndarray, legs: list[dict[str, int]]) -> tuple[list[dict], str]:
+def _left_first(
+    skeleton: Skeleton, views: list[np.ndarray], up: np.ndarray, legs: list[dict[str, int]]
+) -> tuple[list[dict], str]:
     """The two legs, left first, and how that was decided: where the toes point (left is up x forward),
     in the first of ``views`` (the rest pose when it stands, then the clip's frames) whose frames agree;
     else the joints' names."""
@@ -189,7 +196,9 @@ def _left_first(skeleton: Skeleton, views: list[np.ndarray], up: np.ndarray, leg
     return (legs if sides[0] == "L" else legs[::-1]), "names"
 
 
-def detect(skeleton: Skeleton, poses: np.ndarray, rest: np.ndarray | None = None) -> tuple[dict[str, int], str, float, dict[str, str]]:
+def detect(
+    skeleton: Skeleton, poses: np.ndarray, rest: np.ndarray | None = None
+) -> tuple[dict[str, int], str, float, dict[str, str]]:
     """LaFAN1 joint -> source joint index, the up axis ("Y"/"Z"), a confidence in [0, 1], and how
     the sides were decided ({"sides": "geometry" | "names"}). ``poses (F, J, 3)``: global joint
     positions of some frames of the clip; ``rest (J, 3)``: the rest pose's, used for left and right
@@ -245,7 +254,10 @@ def detect(skeleton: Skeleton, poses: np.ndarray, rest: np.ndarray | None = None
     how: dict[str, str] = {}
     views = ([rest[None]] if rest is not None and _upright(rest, chest, leg_chains, up_vec, height) else []) + [poses]
     legs_lr, how["sides"] = _left_first(skeleton, views, up_vec, leg_maps)
-    hips = [(v[:, legs_lr[0]["UpLeg"]] - v[:, legs_lr[1]["UpLeg"]], v[:, arm_maps[0]["Arm"]] - v[:, arm_maps[1]["Arm"]]) for v in views]
+    hips = [
+        (v[:, legs_lr[0]["UpLeg"]] - v[:, legs_lr[1]["UpLeg"]], v[:, arm_maps[0]["Arm"]] - v[:, arm_maps[1]["Arm"]])
+        for v in views
+    ]
     votes = sum(np.sign(np.einsum("fk,fk->f", a, b)).sum() for a, b in hips[:1])  # the shoulder line against the hip line
     arms_lr = arm_maps if votes >= 0 else arm_maps[::-1]
 
@@ -254,7 +266,13 @@ def detect(skeleton: Skeleton, poses: np.ndarray, rest: np.ndarray | None = None
         joints.update({side + k: v for k, v in leg.items()})
         joints.update({side + k: v for k, v in arm.items()})
     names = ["Spine", "Spine2"] if len(spine) == 2 else ["Spine", "Spine1", "Spine2"]
-    picks = [spine[0]] if len(spine) == 1 else [spine[0], spine[-1]] if len(spine) == 2 else [spine[0], spine[len(spine) // 2], spine[-1]]
+    picks = (
+        [spine[0]]
+        if len(spine) == 1
+        else [spine[0], spine[-1]]
+        if len(spine) == 2
+        else [spine[0], spine[len(spine) // 2], spine[-1]]
+    )
     joints.update(dict(zip(names, picks)))
     if neck_branch:
         neck = tree.main_chain(max(neck_branch, key=lambda c: tree.bone(c) + tree.reach[c]), stop_at_fork=True)
@@ -264,7 +282,11 @@ def detect(skeleton: Skeleton, poses: np.ndarray, rest: np.ndarray | None = None
         if len(neck) > 1:
             joints["Neck"] = neck[0]
     lengths = [sum(tree.bone(j) for j in c) for c in (leg_chains + arm_chains)]
-    confidence = float(min(spine_up, 1 - abs(lengths[0] - lengths[1]) / max(lengths[:2]), 1 - abs(lengths[2] - lengths[3]) / max(lengths[2:])))
+    confidence = float(
+        min(spine_up, 1 - abs(lengths[0] - lengths[1]) / max(lengths[:2]), 1 - abs(lengths[2] - lengths[3]) / max(lengths[2:]))
+    )
     if confidence < MIN_CONFIDENCE:
-        raise RetargetError(f"not recognised as a humanoid (confidence {confidence:.2f}: limbs of unequal length or a bent spine)")
+        raise RetargetError(
+            f"not recognised as a humanoid (confidence {confidence:.2f}: limbs of unequal length or a bent spine)"
+        )
     return joints, up, confidence, how

@@ -11,6 +11,7 @@ units (``units = "auto"`` decides centimetres or metres from the leg length, or 
 source units to centimetres). Joint names match case-insensitively after a namespace
 prefix such as ``mixamorig:`` or ``mixamorig7:`` is stripped.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -63,14 +64,19 @@ class RetargetMap:
     def to_toml(self, comment: str = "") -> str:
         """The map as a retarget-map TOML file (what ``retarget --suggest-map`` writes)."""
         lines = [f"# {line}" for line in comment.splitlines()] + [
-            f"name = {_toml_str(self.name)}", f"description = {_toml_str(self.description)}", f"up = {_toml_str(self.up)}",
+            f"name = {_toml_str(self.name)}",
+            f"description = {_toml_str(self.description)}",
+            f"up = {_toml_str(self.up)}",
             f"units = {_toml_str(self.units) if isinstance(self.units, str) else self.units}",
-            "require = [" + ", ".join(map(_toml_str, self.require)) + "]", "", "[joints]"]
+            "require = [" + ", ".join(map(_toml_str, self.require)) + "]",
+            "",
+            "[joints]",
+        ]
         lines += [f"{t} = {_toml_str(s)}" for t, s in self.joints.items()]
         return "\n".join(lines) + "\n"
 
     @classmethod
-    def load(cls, path: str | Path) -> "RetargetMap":
+    def load(cls, path: str | Path) -> RetargetMap:
         path = Path(path)
         try:
             data = tomllib.loads(path.read_text())
@@ -87,7 +93,15 @@ class RetargetMap:
         up = str(data.get("up", "Y")).upper()
         if up not in ("Y", "Z"):
             raise RetargetError(f"up must be 'Y' or 'Z', not {up!r}", path)
-        return cls(data.get("name", path.stem), data.get("description", ""), list(data.get("require", joints.values())), dict(joints), up, data.get("units", "auto"), path)
+        return cls(
+            data.get("name", path.stem),
+            data.get("description", ""),
+            list(data.get("require", joints.values())),
+            dict(joints),
+            up,
+            data.get("units", "auto"),
+            path,
+        )
 
     def missing(self, skeleton: Skeleton) -> list[str]:
         """Required joints the skeleton lacks."""
@@ -123,13 +137,16 @@ def auto_map(skeleton: Skeleton, clip: Clip | None = None, path: str | Path | No
     except RetargetError as e:
         raise RetargetError(f"not recognised as a humanoid by its shape: {e.message}", path) from None
     names = {t: skeleton.names[joints[t]] for t in LAFAN1_JOINTS if t in joints}
-    description = (f"found from the skeleton's shape (confidence {confidence:.2f}; every joint placed by the hierarchy "
-                   f"and bone lengths, left and right by {'the toes' if how['sides'] == 'geometry' else 'the joint names'})")
+    description = (
+        f"found from the skeleton's shape (confidence {confidence:.2f}; every joint placed by the hierarchy "
+        f"and bone lengths, left and right by {'the toes' if how['sides'] == 'geometry' else 'the joint names'})"
+    )
     return RetargetMap("auto", description, list(names.values()), names, up, "auto", found="by shape")
 
 
-def find_map(skeleton: Skeleton, choice: str | Path | None = None, path: str | Path | None = None,
-             clip: Clip | None = None) -> RetargetMap:
+def find_map(
+    skeleton: Skeleton, choice: str | Path | None = None, path: str | Path | None = None, clip: Clip | None = None
+) -> RetargetMap:
     """The map named (or at the path) ``choice`` ("auto": found from the shape), else the most specific
     map whose joint names the skeleton has, else one found from its shape (judged on ``clip``)."""
     if choice == "auto":
@@ -151,5 +168,9 @@ def find_map(skeleton: Skeleton, choice: str | Path | None = None, path: str | P
     except RetargetError as e:
         why = e.message
     ranked = sorted(maps, key=lambda m: len(m.missing(skeleton)) / max(len(m.require), 1))[:3]
-    closest = "; ".join(f"{m.name} lacks {', '.join(m.missing(skeleton)[:4])}{' ...' if len(m.missing(skeleton)) > 4 else ''}" for m in ranked)
-    raise RetargetError(f"no retarget map fits this skeleton ({skeleton.num_joints} joints) and it is {why}; closest maps: {closest}", path)
+    closest = "; ".join(
+        f"{m.name} lacks {', '.join(m.missing(skeleton)[:4])}{' ...' if len(m.missing(skeleton)) > 4 else ''}" for m in ranked
+    )
+    raise RetargetError(
+        f"no retarget map fits this skeleton ({skeleton.num_joints} joints) and it is {why}; closest maps: {closest}", path
+    )

@@ -11,6 +11,7 @@ hip trajectory is scaled by the ratio of hip heights. Going back runs the constr
 the other way; source joints without a LaFAN1 counterpart take their own local rotations
 from a fallback (the SLERP of their own keys).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -128,7 +129,9 @@ class Retargeter:
         self.s_rot, s_pos = _tpose(source, s_roles, self.axis)
         hips = tnames.index("Hips")
         feet = [tnames.index(n) for n in FEET if tnames.index(n) in self.pairs]
-        self.ratio = _hip_height(self.t_pos, hips, feet) / max(_hip_height(s_pos, self.pairs[hips], [self.pairs[f] for f in feet]) * self.scale, 1e-9)
+        self.ratio = _hip_height(self.t_pos, hips, feet) / max(
+            _hip_height(s_pos, self.pairs[hips], [self.pairs[f] for f in feet]) * self.scale, 1e-9
+        )
         self.offset = {t: quat.mul(quat.conj(self.s_rot[s]), self.t_rot[t]) for t, s in self.pairs.items()}
         self.turn: dict[int, np.ndarray] = {}  # unmapped LaFAN1 joint -> twist calibration (local)
         self.twist_deg: dict[str, float] = {}
@@ -194,7 +197,7 @@ class Retargeter:
         (their parents carry them), and nothing is written back for them."""
         return [n for t, n in enumerate(self.target.names) if t not in self.pairs]
 
-    def calibrated(self, clip: Clip) -> "Retargeter":
+    def calibrated(self, clip: Clip) -> Retargeter:
         """A copy whose offsets also bring each joint's twist to the canonical one, judged from ``clip``'s motion.
 
         See :mod:`tweenkit.retarget.twist`. Interpolated (unmapped) LaFAN1 joints are turned too, so a
@@ -247,12 +250,25 @@ class Retargeter:
         positions = np.broadcast_to(self.target.offsets, (T, J, 3)).copy()
         positions[:, hips] = ps[:, self.pairs[hips]] * self.ratio
         local, _ = inverse_kinematics(gt, np.zeros((T, J, 3)), self.target.parents)
-        return Clip(self.target, quat.make_continuous(local), positions, fps=clip.fps, meta=ClipMeta(retarget_map=self.map.name, up="Y"), times=clip.times)
+        return Clip(
+            self.target,
+            quat.make_continuous(local),
+            positions,
+            fps=clip.fps,
+            meta=ClipMeta(retarget_map=self.map.name, up="Y"),
+            times=clip.times,
+        )
 
     # --- LaFAN1 -> source ----------------------------------------------------------
 
-    def from_lafan1(self, rotations: np.ndarray, positions: np.ndarray, fallback_rot: np.ndarray, fallback_pos: np.ndarray,
-                    in_place: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    def from_lafan1(
+        self,
+        rotations: np.ndarray,
+        positions: np.ndarray,
+        fallback_rot: np.ndarray,
+        fallback_pos: np.ndarray,
+        in_place: bool = False,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """LaFAN1 local rotations/positions (T, 22, ...) -> source local rotations/positions.
 
         Source joints without a LaFAN1 counterpart take ``fallback_rot/pos`` (T, Js, ...); with
@@ -264,7 +280,9 @@ class Retargeter:
             rot[b], pos[b] = self._from_lafan1(rotations[b], positions[b], fallback_rot[b], fallback_pos[b])
         return rot, pos
 
-    def _from_lafan1(self, rotations: np.ndarray, positions: np.ndarray, fallback_rot: np.ndarray, fallback_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _from_lafan1(
+        self, rotations: np.ndarray, positions: np.ndarray, fallback_rot: np.ndarray, fallback_pos: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         gt, pt = forward_kinematics(rotations, positions, self.target.parents)
         inv_axis = quat.conj(self.axis)
         mapped = {s: quat.mul(inv_axis, quat.mul(gt[:, t], quat.conj(self.offset[t]))) for t, s in self.pairs.items()}

@@ -25,6 +25,7 @@ The twists are chosen, root outwards, so that
 The root keeps its rotation (the hip line fixes it). A hinge without enough evidence (fewer
 than 3 frames bent by 15 degrees) falls back to the zero-twist rule.
 """
+
 from __future__ import annotations
 
 import numpy as np

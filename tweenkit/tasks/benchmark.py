@@ -3,11 +3,12 @@
 The protocol's windows and constants are in :mod:`tweenkit.tasks.protocol`; metrics are
 taken over the transition frames only.
 """
+
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -18,7 +19,16 @@ from tweenkit.methods import get_method
 from tweenkit.methods.base import Keyframes
 from tweenkit.tasks.datasets import open_dataset
 from tweenkit.tasks.lafan1_cache import load_split
-from tweenkit.tasks.protocol import N_FUTURE, N_PAST, TEST_STEP, TEST_WINDOW, TRAIN_STEP, TRAIN_WINDOW, evaluation_windows, training_stats
+from tweenkit.tasks.protocol import (
+    N_FUTURE,
+    N_PAST,
+    TEST_STEP,
+    TEST_WINDOW,
+    TRAIN_STEP,
+    TRAIN_WINDOW,
+    evaluation_windows,
+    training_stats,
+)
 from tweenkit.version import __version__
 
 
@@ -37,7 +47,13 @@ class BenchmarkResult:
             "tweenkit_version": __version__,
             "dataset": self.dataset,
             "split": self.split_source,
-            "protocol": {"test_window": TEST_WINDOW, "test_step": TEST_STEP, "train_window": TRAIN_WINDOW, "train_step": TRAIN_STEP, "n_past": N_PAST},
+            "protocol": {
+                "test_window": TEST_WINDOW,
+                "test_step": TEST_STEP,
+                "train_window": TRAIN_WINDOW,
+                "train_step": TRAIN_STEP,
+                "n_past": N_PAST,
+            },
             "clips": self.clips,
             "windows": self.windows,
             "lengths": self.lengths,
@@ -45,7 +61,9 @@ class BenchmarkResult:
         }
 
 
-def evaluate(method, rot: np.ndarray, pos: np.ndarray, n: int, mean: np.ndarray, std: np.ndarray, parents: np.ndarray) -> dict[str, float]:
+def evaluate(
+    method, rot: np.ndarray, pos: np.ndarray, n: int, mean: np.ndarray, std: np.ndarray, parents: np.ndarray
+) -> dict[str, float]:
     """Metrics of ``method`` on windows (N, >= n + 20, J, ...) for transition length ``n``."""
     w = N_PAST + n + N_FUTURE
     rot, pos = rot[:, :w], pos[:, :w]
@@ -88,7 +106,9 @@ def run_benchmark(
     """Run the benchmark; ``progress(stage, done, total)`` reports loading and evaluation."""
     for n in lengths:
         if n < 1 or n + N_PAST + N_FUTURE > TEST_WINDOW:
-            raise UsageError(f"transition length {n} does not fit a {TEST_WINDOW}-frame window (1-{TEST_WINDOW - N_PAST - N_FUTURE})")
+            raise UsageError(
+                f"transition length {n} does not fit a {TEST_WINDOW}-frame window (1-{TEST_WINDOW - N_PAST - N_FUTURE})"
+            )
     ms = [get_method(m, checkpoint, runtime) for m in methods]  # unknown names fail before any loading
     ds = open_dataset(data, split)
     train = load_split(ds, "train", workers, (lambda d, t: progress("train clips", d, t)) if progress else None)
@@ -109,7 +129,11 @@ def run_benchmark(
             if progress:
                 progress("evaluating", i * len(lengths) + j + 1, total)
     return BenchmarkResult(
-        str(data), ds.split_source, list(lengths), [m.name for m in ms], table,
+        str(data),
+        ds.split_source,
+        list(lengths),
+        [m.name for m in ms],
+        table,
         windows={"train": n_train, "test": int(len(te_rot))},
         clips={"train": len(train.names), "test": len(test.names)},
     )

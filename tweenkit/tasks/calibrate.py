@@ -12,6 +12,7 @@ training settings), as users' characters have (``docs/benchmarks.md``); with ``u
 that share of them is also spliced and speed-warped (:func:`unfamiliar`), motion the network
 has not seen, so the weights serve such motion too.
 """
+
 from __future__ import annotations
 
 from dataclasses import replace
@@ -22,9 +23,9 @@ import numpy as np
 from tweenkit.atomic import write_json
 from tweenkit.core.clip import forward_kinematics
 from tweenkit.errors import UsageError
+from tweenkit.methods.twtr import TwtrMethod
 from tweenkit.model import checkpoint, correction
 from tweenkit.model.augment import Augment
-from tweenkit.methods.twtr import TwtrMethod
 from tweenkit.model.data import LafanSet, WindowSampler, sparse_layout, transition_layout
 from tweenkit.retarget import skeleton_retargeter
 
@@ -37,8 +38,15 @@ def _layout(name: str, gap: int) -> tuple[int, np.ndarray]:
     return transition_layout(gap) if name == "context" else sparse_layout(gap, 3)
 
 
-def window_errors(method: TwtrMethod, data: LafanSet, layout: tuple[int, np.ndarray], windows: int, seed: int,
-                  aug: Augment | None = None, tpose: np.ndarray | None = None) -> np.ndarray:
+def window_errors(
+    method: TwtrMethod,
+    data: LafanSet,
+    layout: tuple[int, np.ndarray],
+    windows: int,
+    seed: int,
+    aug: Augment | None = None,
+    tpose: np.ndarray | None = None,
+) -> np.ndarray:
     """(len(STEPS), windows): each validation window's mean global joint position error over its
     unknown frames at each weight in STEPS (``aug`` and the skeleton's canonical T-pose ``tpose``:
     the windows augmented first)."""
@@ -80,7 +88,9 @@ def unfamiliar(posture: Augment) -> Augment:
     return replace(posture, retime=1.0, warp=1.0, splice=1.0)
 
 
-def window_parts(info: dict, folder: Path, windows: int, posture: bool, unfamiliar_share: float) -> list[tuple[int, Augment | None]]:
+def window_parts(
+    info: dict, folder: Path, windows: int, posture: bool, unfamiliar_share: float
+) -> list[tuple[int, Augment | None]]:
     """How the ``windows`` validation windows of each setting are made: (count, augmentation) per part,
     the unfamiliar share's last. Says what does not fit before any data is read."""
     if unfamiliar_share and not posture:
@@ -92,8 +102,15 @@ def window_parts(info: dict, folder: Path, windows: int, posture: bool, unfamili
     return [(count, a) for count, a in ((windows - n, aug), (n, unfamiliar(aug))) if count]
 
 
-def calibrate(folder: str | Path, data: LafanSet, windows: int = 256, seed: int = 0,
-              progress=None, posture: bool = False, unfamiliar_share: float = 0.0) -> dict:
+def calibrate(
+    folder: str | Path,
+    data: LafanSet,
+    windows: int = 256,
+    seed: int = 0,
+    progress=None,
+    posture: bool = False,
+    unfamiliar_share: float = 0.0,
+) -> dict:
     """Fit the ``correction_weights`` table of the checkpoint in ``folder`` on ``data`` and write it
     there; with ``unfamiliar_share`` that share of the windows is made :func:`unfamiliar` (with ``posture``)."""
     folder = Path(folder)
@@ -108,13 +125,20 @@ def calibrate(folder: str | Path, data: LafanSet, windows: int = 256, seed: int 
     for i, (name, gap) in enumerate(settings):
         table.setdefault(name, {"gap": [], "weight": []})
         table[name]["gap"].append(gap)
-        errors = [window_errors(method, data, _layout(name, gap), n, seed + i + 1000 * k, a, tpose) for k, (n, a) in enumerate(parts)]
+        errors = [
+            window_errors(method, data, _layout(name, gap), n, seed + i + 1000 * k, a, tpose) for k, (n, a) in enumerate(parts)
+        ]
         table[name]["weight"].append(best_weight(np.concatenate(errors, axis=1)))
         if progress:
             progress(i + 1, len(settings))
     info["correction_weights"] = table
-    info["calibration"] = {"windows": windows, "seed": seed, "clips": len(data.names), "posture": posture,
-                           "unfamiliar": sum(n for n, a in parts if a and a.splice) / windows}
+    info["calibration"] = {
+        "windows": windows,
+        "seed": seed,
+        "clips": len(data.names),
+        "posture": posture,
+        "unfamiliar": sum(n for n, a in parts if a and a.splice) / windows,
+    }
     write_json(info, folder / checkpoint.CONFIG)
     onnx = folder / checkpoint.ONNX
     if onnx.exists():  # the ONNX file carries the table too: one file is a whole model
@@ -131,4 +155,3 @@ def calibrate(folder: str | Path, data: LafanSet, windows: int = 256, seed: int 
 def describe(table: dict) -> str:
     """One line: each layout's weights by gap length."""
     return "; ".join(f"{name}: " + ", ".join(f"{g}:{w:.1f}" for g, w in zip(t["gap"], t["weight"])) for name, t in table.items())
-

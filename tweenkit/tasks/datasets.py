@@ -4,6 +4,7 @@ Splits come from a JSON file (``{"clips": {"train": [...], "val": [...], "test":
 clip names without extension, as ``bandai-namco-motion-2.split.json``) or, for LaFAN1's
 own layout (``{action}_{subject}.bvh``), from the subject: subject1-4 train, subject5 test.
 """
+
 from __future__ import annotations
 
 import json

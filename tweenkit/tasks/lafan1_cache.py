@@ -6,20 +6,21 @@ quaternions made sign-continuous over time. Converted splits are cached as ``.np
 in use (the user's too) and the retargeting code itself, so a second benchmark or training
 run starts at once and a change to either converts again.
 """
+
 from __future__ import annotations
 
 import hashlib
 import os
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
+from tweenkit import retarget
 from tweenkit.atomic import atomic_path
 from tweenkit.core.clip import Skeleton
 from tweenkit.model.data import LafanSet
-from tweenkit import retarget
 from tweenkit.retarget import map_files, retargeter_for
 from tweenkit.tasks.datasets import Dataset
 from tweenkit.version import __version__
@@ -39,8 +40,20 @@ def _cache_path(dataset: Dataset, split: str) -> Path:
     st = dataset.root.stat()
     maps = [f"{m.resolve()}:{m.stat().st_mtime_ns}" for m in map_files()]
     code = hashlib.sha1(b"".join(p.read_bytes() for p in sorted(Path(retarget.__file__).parent.glob("*.py")))).hexdigest()
-    key = "|".join([str(dataset.root.resolve()), str(st.st_size), str(st.st_mtime_ns), dataset.split_source, split, CACHE_VERSION, __version__, code]
-                   + maps + dataset.names(split))
+    key = "|".join(
+        [
+            str(dataset.root.resolve()),
+            str(st.st_size),
+            str(st.st_mtime_ns),
+            dataset.split_source,
+            split,
+            CACHE_VERSION,
+            __version__,
+            code,
+        ]
+        + maps
+        + dataset.names(split)
+    )
     return root / f"lafan1-{split}-{hashlib.sha1(key.encode()).hexdigest()[:16]}.npz"
 
 
@@ -66,7 +79,13 @@ def load_split(dataset: Dataset, split: str, workers: int = 2, progress: Callabl
     rots = [out[n][0] for n in names]
     roots = [out[n][1] for n in names]
     with atomic_path(cache, suffix=".npz") as tmp:
-        np.savez(tmp, names=np.array(names), lengths=np.array([len(r) for r in rots]), rotations=np.concatenate(rots), roots=np.concatenate(roots))
+        np.savez(
+            tmp,
+            names=np.array(names),
+            lengths=np.array([len(r) for r in rots]),
+            rotations=np.concatenate(rots),
+            roots=np.concatenate(roots),
+        )
     return _lafan_set(names, rots, roots, sk)
 
 

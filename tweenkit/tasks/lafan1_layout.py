@@ -1,14 +1,15 @@
 """Whole datasets written in LaFAN1's own layout, so research code for LaFAN1 runs on them."""
+
 from __future__ import annotations
 
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Callable
 
 from tweenkit import formats
 from tweenkit.core.clip import Clip
-from tweenkit.errors import TweenkitError, UsageError
 from tweenkit.core.meta import BvhLayout
+from tweenkit.errors import TweenkitError, UsageError
 from tweenkit.retarget import retargeter_for
 from tweenkit.tasks.datasets import open_dataset
 

@@ -5,6 +5,7 @@ Test windows of 65 frames every 40; position statistics from training windows of
 every 20; each window centred on XZ = 0 and turned to face +X at the last of 10 context
 frames; then a transition of n frames and the target (the first of 10 future frames).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -37,7 +38,9 @@ def windows(data: LafanSet, length: int, step: int) -> tuple[np.ndarray, np.ndar
     return np.concatenate(rots), np.concatenate(poss)
 
 
-def center_and_face(rotations: np.ndarray, positions: np.ndarray, parents: np.ndarray, n_past: int = N_PAST) -> tuple[np.ndarray, np.ndarray]:
+def center_and_face(
+    rotations: np.ndarray, positions: np.ndarray, parents: np.ndarray, n_past: int = N_PAST
+) -> tuple[np.ndarray, np.ndarray]:
     """Centre each window's root on XZ = 0 (mean over the window) and turn it about Y so
     the root faces +X at the last context frame (the LaFAN1 protocol)."""
     pos = positions.copy()

@@ -7,6 +7,7 @@ next to SLERP's and writes a resumable checkpoint (weights, optimizer state, con
 history). Runs on CUDA when present, else CPU; under ``torchrun`` it trains with DDP
 (gloo on CPU, nccl on GPU), each process sampling its own windows.
 """
+
 from __future__ import annotations
 
 import json
@@ -14,17 +15,17 @@ import math
 import os
 import time
 import tomllib
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from tweenkit.errors import UsageError
 from tweenkit.model import checkpoint
 from tweenkit.model.augment import Augment
-from tweenkit.model.data import LafanSet, LayoutMix
 from tweenkit.model.config import TwtrConfig
+from tweenkit.model.data import LafanSet, LayoutMix
 from tweenkit.retarget import skeleton_retargeter
 from tweenkit.tasks.benchmark import evaluate
 from tweenkit.tasks.datasets import open_dataset
@@ -50,7 +51,7 @@ class TrainConfig:
     augment: Augment | None = None  # None: no augmentation (the first packaged model's setting)
 
     @classmethod
-    def from_file(cls, path: str | Path | None) -> "TrainConfig":
+    def from_file(cls, path: str | Path | None) -> TrainConfig:
         if not path:
             return cls()
         try:
@@ -61,12 +62,21 @@ class TrainConfig:
             raise UsageError(f"not valid TOML ({e})", path) from None
         try:
             aug = Augment(**data["augment"]) if "augment" in data else None
-            return cls(**data.get("train", {}), model=TwtrConfig.from_dict(data.get("model", {})), mix=LayoutMix(**data.get("mix", {})), augment=aug)
+            return cls(
+                **data.get("train", {}),
+                model=TwtrConfig.from_dict(data.get("model", {})),
+                mix=LayoutMix(**data.get("mix", {})),
+                augment=aug,
+            )
         except (TypeError, ValueError) as e:
             raise UsageError(f"bad setting ({e})", path) from None
 
     def to_dict(self) -> dict:
-        out = {"train": {k: v for k, v in asdict(self).items() if k not in ("model", "mix", "augment")}, "model": self.model.to_dict(), "mix": asdict(self.mix)}
+        out = {
+            "train": {k: v for k, v in asdict(self).items() if k not in ("model", "mix", "augment")},
+            "model": self.model.to_dict(),
+            "mix": asdict(self.mix),
+        }
         if self.augment:
             out["augment"] = asdict(self.augment)
         return out
@@ -187,8 +197,14 @@ def train(
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
     tpose = skeleton_retargeter(train_set.skeleton, "lafan1").t_rot
-    sampler = WindowSampler(train_set, seed=cfg.seed * 1000 + rank + step, mix=cfg.mix, interpolation=cfg.model.interpolation,
-                            aug=cfg.augment, tpose=tpose)
+    sampler = WindowSampler(
+        train_set,
+        seed=cfg.seed * 1000 + rank + step,
+        mix=cfg.mix,
+        interpolation=cfg.model.interpolation,
+        aug=cfg.augment,
+        tpose=tpose,
+    )
     slerp_val = {n: evaluate(Slerp(), *val, n, mean, std, parents)["l2p"] for n in VALIDATION_LENGTHS} if val else {}
     started = time.time()
     last: dict = {}
@@ -227,9 +243,16 @@ def train(
                     record[f"val_l2p_{n}"] = evaluate(method, *val, n, mean, std, parents)["l2p"]
                     record[f"val_l2p_{n}_slerp"] = slerp_val[n]
             history.append(record)
-            info = {"format": "tweenkit-twtr", "model": cfg.model.to_dict(), "config": cfg.to_dict(), "step": step,
-                    "data": str(data), "split": str(split) if split else None, "history": history,
-                    "position_stats": {"mean": mean.tolist(), "std": std.tolist()}}
+            info = {
+                "format": "tweenkit-twtr",
+                "model": cfg.model.to_dict(),
+                "config": cfg.to_dict(),
+                "step": step,
+                "data": str(data),
+                "split": str(split) if split else None,
+                "history": history,
+                "position_stats": {"mean": mean.tolist(), "std": std.tolist()},
+            }
             tensors, meta = _optimizer_tensors(opt)
             info["optimizer"] = meta
             checkpoint.save(model, info, out, tensors)

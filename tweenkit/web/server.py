@@ -23,6 +23,7 @@ Work is bounded (:class:`WorkQueue`): ``workers`` requests are worked on at once
 ``Retry-After`` at once; ``/api/health`` states both limits. A request whose client has gone is
 dropped if it has not started, and otherwise stops at its next stage (:mod:`tweenkit.cancel`).
 """
+
 from __future__ import annotations
 
 import json
@@ -36,10 +37,11 @@ import tempfile
 import threading
 import time
 import urllib.request
+from collections.abc import Iterator
 from contextlib import contextmanager
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any, Iterator, Optional
+from typing import Annotated, Any, Optional
 
 import anyio
 from fastapi import FastAPI, File, Form, HTTPException, Request, UploadFile
@@ -54,10 +56,10 @@ from tweenkit.errors import TweenkitError, UsageError
 from tweenkit.methods import METHOD_NAMES
 from tweenkit.options import FIELDS, CompletionOptions
 from tweenkit.pipeline import complete as complete_file
+from tweenkit.version import __version__
 from tweenkit.web import MAX_UPLOAD_MB
 from tweenkit.web.sessions import DEFAULT_EVERY, Session, Sessions
 from tweenkit.web.viewer import page
-from tweenkit.version import __version__
 
 QUEUE_DEPTH = 8  # requests that may wait for a worker; past them, 503
 RETRY_AFTER_S = 2
@@ -86,8 +88,11 @@ class WorkQueue:
             full = self.admitted >= self.workers + self.depth
             self.admitted += 0 if full else 1
         if full:
-            raise HTTPException(503, f"busy: {self.workers} requests are being worked on and {self.depth} are waiting; try again shortly",
-                                headers={"Retry-After": str(RETRY_AFTER_S)})
+            raise HTTPException(
+                503,
+                f"busy: {self.workers} requests are being worked on and {self.depth} are waiting; try again shortly",
+                headers={"Retry-After": str(RETRY_AFTER_S)},
+            )
 
         gone = threading.Event()  # set when the client goes away: the work stops at its next stage
 
@@ -128,12 +133,23 @@ class WorkQueue:
         return {"workers": self.workers, "queue_depth": self.depth, "in_flight": self.admitted, "cancelled": self.cancelled}
 
 
-def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, checkpoint: Path | None = None,
-               runtime: str = "onnx", workers: int | None = None, queue_depth: int = QUEUE_DEPTH) -> FastAPI:
+def create_app(
+    root: Path | None = None,
+    max_upload_mb: float = MAX_UPLOAD_MB,
+    checkpoint: Path | None = None,
+    runtime: str = "onnx",
+    workers: int | None = None,
+    queue_depth: int = QUEUE_DEPTH,
+) -> FastAPI:
     """The FastAPI application. ``root``: the folder whose files ``path`` may name (None: uploads only);
     ``workers`` (default: the CPU count) and ``queue_depth`` bound the work in flight."""
-    app = FastAPI(title="tweenkit", version=__version__, docs_url=None, redoc_url=None,
-                  description="Fill in the missing frames of skeletal animation (BVH, USD, glTF).")
+    app = FastAPI(
+        title="tweenkit",
+        version=__version__,
+        docs_url=None,
+        redoc_url=None,
+        description="Fill in the missing frames of skeletal animation (BVH, USD, glTF).",
+    )
     app.mount("/static", StaticFiles(directory=str(resources.files("tweenkit") / "web" / "dist")), name="static")
     limit = int(max_upload_mb * 1024 * 1024)
     queue = WorkQueue(workers or os.cpu_count() or 1, queue_depth)
@@ -153,7 +169,9 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
         """The clips under the server's --root (the first MAX_LISTED), as paths ``path`` fields take."""
         if root is None:
             return {"root": None, "files": []}
-        found = sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file() and formats.extension(p) in formats.READERS)
+        found = sorted(
+            str(p.relative_to(root)) for p in root.rglob("*") if p.is_file() and formats.extension(p) in formats.READERS
+        )
         return {"root": str(root), "files": found[:MAX_LISTED]}
 
     @app.post("/api/sessions")
@@ -162,7 +180,9 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
         file: Annotated[Optional[UploadFile], File(description="The clip (any format tweenkit reads).")] = None,
         path: Annotated[Optional[str], Form(description="Instead of a file: a path under the server's --root.")] = None,
         every: Annotated[int, Form(description="The first keys: every Nth frame, plus the last.")] = DEFAULT_EVERY,
-        example: Annotated[bool, Form(description="Instead of a file: the bundled example (a walk's key poses, on cubic curves at 30 fps).")] = False,
+        example: Annotated[
+            bool, Form(description="Instead of a file: the bundled example (a walk's key poses, on cubic curves at 30 fps).")
+        ] = False,
     ) -> dict[str, Any]:
         """Open a clip for editing: its local pose per frame and its first keys."""
 
@@ -195,7 +215,10 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
 
         return await queue.run(request, job)
 
-    @app.get("/api/sessions/{session_id}/results/{index}", responses={200: {"description": f"The file; the report in {REPORT_HEADER}."}})
+    @app.get(
+        "/api/sessions/{session_id}/results/{index}",
+        responses={200: {"description": f"The file; the report in {REPORT_HEADER}."}},
+    )
     def download(session_id: str, index: int) -> Response:
         """Result ``index`` of the session, in the input's format."""
         session = _session(sessions, session_id)
@@ -210,18 +233,34 @@ def create_app(root: Path | None = None, max_upload_mb: float = MAX_UPLOAD_MB, c
 
     @app.get("/docs", include_in_schema=False)
     def docs() -> HTMLResponse:  # Swagger UI from the package (npm's swagger-ui-dist), not from a CDN
-        return get_swagger_ui_html(openapi_url="/openapi.json", title="tweenkit API", swagger_js_url="/static/swagger-ui-bundle.js",
-                                   swagger_css_url="/static/swagger-ui.css", swagger_favicon_url="data:,")
+        return get_swagger_ui_html(
+            openapi_url="/openapi.json",
+            title="tweenkit API",
+            swagger_js_url="/static/swagger-ui-bundle.js",
+            swagger_css_url="/static/swagger-ui.css",
+            swagger_favicon_url="data:,",
+        )
 
     @app.get("/api/health")
     def health() -> dict[str, Any]:
         """Liveness and what this server offers."""
-        return {"status": "ok", "version": __version__, "methods": list(METHOD_NAMES),
-                "formats": sorted(formats.READERS), "max_upload_mb": max_upload_mb, "root": str(root) if root else None,
-                **queue.describe()}
+        return {
+            "status": "ok",
+            "version": __version__,
+            "methods": list(METHOD_NAMES),
+            "formats": sorted(formats.READERS),
+            "max_upload_mb": max_upload_mb,
+            "root": str(root) if root else None,
+            **queue.describe(),
+        }
 
-    @app.post("/api/complete", responses={200: {"description": f"The completed file; the report in the {REPORT_HEADER} header."},
-                                           503: {"description": "Busy: the queue is full; try again after Retry-After seconds."}})
+    @app.post(
+        "/api/complete",
+        responses={
+            200: {"description": f"The completed file; the report in the {REPORT_HEADER} header."},
+            503: {"description": "Busy: the queue is full; try again after Retry-After seconds."},
+        },
+    )
     async def complete(
         request: Request,
         form: Annotated[CompleteForm, Form()],
@@ -261,10 +300,15 @@ CompleteForm = _model("CompleteForm", "How to complete the clip (the CLI's compl
 # What the generator page sends: the keys, edited key poses (frame -> one local rotation per joint,
 # w first) and the completion options other than the key choices.
 GenerateRequest = _model(
-    "GenerateRequest", "The keys, edited key poses and how to complete the clip.",
+    "GenerateRequest",
+    "The keys, edited key poses and how to complete the clip.",
     [n for n in FIELDS if n not in ("keys", "every", "context", "gap")],
     keys=(list[int], PydanticField(description="The key frames.")),
-    poses=(dict[int, list[list[float]]], PydanticField(default_factory=dict, description="Edited key poses: frame -> one local rotation per joint, w first.")))
+    poses=(
+        dict[int, list[list[float]]],
+        PydanticField(default_factory=dict, description="Edited key poses: frame -> one local rotation per joint, w first."),
+    ),
+)
 
 
 def _session(sessions: Sessions, session_id: str) -> Session:
@@ -284,9 +328,14 @@ def _http_error(e: TweenkitError, name: str) -> HTTPException:
 def _file_answer(data: bytes, filename: str, report: dict[str, Any]) -> Response:
     """A file to download, with its report as compact JSON in the X-Tweenkit-Report header."""
     report = json.loads(json.dumps(report, default=str))
-    return Response(data, media_type=MEDIA_TYPES.get(formats.extension(Path(filename)), "application/octet-stream"), headers={
-        REPORT_HEADER: json.dumps(report, separators=(",", ":"), ensure_ascii=True),
-        "Content-Disposition": f'attachment; filename="{_safe(filename)}"'})
+    return Response(
+        data,
+        media_type=MEDIA_TYPES.get(formats.extension(Path(filename)), "application/octet-stream"),
+        headers={
+            REPORT_HEADER: json.dumps(report, separators=(",", ":"), ensure_ascii=True),
+            "Content-Disposition": f'attachment; filename="{_safe(filename)}"',
+        },
+    )
 
 
 def name_of(file: UploadFile | None, path: str | None) -> str:
@@ -332,13 +381,17 @@ GENERATOR_PANEL = (resources.files("tweenkit") / "web" / "generator.html").read_
 
 
 @contextmanager
-def started(*options: str, stderr: int | None = subprocess.DEVNULL, wait_s: float = 30.0) -> Iterator[tuple[str, subprocess.Popen]]:
+def started(
+    *options: str, stderr: int | None = subprocess.DEVNULL, wait_s: float = 30.0
+) -> Iterator[tuple[str, subprocess.Popen]]:
     """A ``tweenkit serve`` process on 127.0.0.1 and a free port, for scripts and tests: yields its
     URL (once ``/api/health`` answers) and the process, and stops it after the block."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    proc = subprocess.Popen([sys.executable, "-m", "tweenkit.cli", "serve", "--port", str(port), *options], stderr=stderr, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tweenkit.cli", "serve", "--port", str(port), *options], stderr=stderr, text=True
+    )
     url = f"http://127.0.0.1:{port}"
     try:
         deadline = time.monotonic() + wait_s

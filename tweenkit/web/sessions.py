@@ -6,6 +6,7 @@ copied) and asks for a result: :meth:`Session.generate` applies the pose edits t
 clip, completes it from the keys, and keeps the result, which :meth:`Session.download` writes
 in the input's format. The page does its own undo; the server keeps every result.
 """
+
 from __future__ import annotations
 
 import threading
@@ -18,12 +19,11 @@ from typing import Any
 import numpy as np
 
 from tweenkit import formats
-
 from tweenkit.core import quat
 from tweenkit.core.clip import Clip
+from tweenkit.core.keys import KeySpec
 from tweenkit.errors import UsageError
 from tweenkit.formats.document import Document
-from tweenkit.core.keys import KeySpec
 from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import Completion, complete_clip
 from tweenkit.report.completion import feet_and_up
@@ -54,13 +54,21 @@ class Session:
         per frame, in the clip's own units, and how to stand it Y up in metres."""
         c = self.clip
         return {
-            "id": self.id, "name": self.name, "frames": int(c.num_frames), "fps": float(c.fps),
-            "joints": c.skeleton.names, "parents": [int(p) for p in c.skeleton.parents],
-            "rotations": encode_floats(c.rotations), "positions": encode_floats(c.positions),
-            "z_up": feet_and_up(c)[1] == 2, "keys": [int(k) for k in self.keys],
+            "id": self.id,
+            "name": self.name,
+            "frames": int(c.num_frames),
+            "fps": float(c.fps),
+            "joints": c.skeleton.names,
+            "parents": [int(p) for p in c.skeleton.parents],
+            "rotations": encode_floats(c.rotations),
+            "positions": encode_floats(c.positions),
+            "z_up": feet_and_up(c)[1] == 2,
+            "keys": [int(k) for k in self.keys],
         }
 
-    def generate(self, keys: list[int], options: CompletionOptions, poses: dict[int, list[list[float]]] | None = None) -> dict[str, Any]:
+    def generate(
+        self, keys: list[int], options: CompletionOptions, poses: dict[int, list[list[float]]] | None = None
+    ) -> dict[str, Any]:
         """Complete the clip from ``keys`` as ``options`` say (their own keys aside), with ``poses``
         (frame -> J local rotations, w first) replacing the rotations of those key frames; the
         result is kept and described for the page."""

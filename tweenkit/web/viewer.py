@@ -7,24 +7,26 @@ smoothed; each with the key frames marked and its per-frame joint position error
 ground truth. Otherwise it plays the clips given, with the error against ``ground_truth`` where
 the skeleton and frame count match.
 """
+
 from __future__ import annotations
 
 import base64
 import http.server
 import json
 import threading
+from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from tweenkit import formats
 from tweenkit.core.clip import Clip, forward_kinematics_blocks
+from tweenkit.core.keys import KeySpec
 from tweenkit.errors import UsageError
 from tweenkit.formats.document import Document
-from tweenkit.core.keys import KeySpec
 from tweenkit.methods.baselines import ZeroVelocity
 from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import complete_clip
@@ -65,8 +67,14 @@ def mesh_of(doc: Document) -> Mesh | None:
     return Mesh(raw, [int(n) for n in doc.source.joints]) if raw[:4] == b"glTF" or inline else None
 
 
-def variants(doc: Document, keys: KeySpec, methods: Sequence[str], smooth: int = 0,
-             checkpoint: str | Path | None = None, runtime: str = "onnx") -> list[ViewClip]:
+def variants(
+    doc: Document,
+    keys: KeySpec,
+    methods: Sequence[str],
+    smooth: int = 0,
+    checkpoint: str | Path | None = None,
+    runtime: str = "onnx",
+) -> list[ViewClip]:
     """Ground truth, keys, each method and (with ``smooth``) the last method smoothed, as in the paper's
     figure 2, of the document's first clip (each with the document's skinned mesh, if it has one)."""
     clip, look = doc.clips[0], {"mesh": mesh_of(doc)}
@@ -106,9 +114,14 @@ def clip_data(vc: ViewClip, color: str, meshes: list[bytes] | None = None) -> di
     if feet_and_up(clip)[1] == 2:  # a Z-up rig: turn it Y-up for the page
         pos = pos[..., [0, 2, 1]] * np.array([1, 1, -1], dtype=np.float32)
     data = {
-        "label": vc.label, "color": color, "parents": [int(p) for p in clip.skeleton.parents],
-        "fps": float(clip.fps), "frames": int(clip.num_frames), "joints": int(clip.skeleton.num_joints),
-        "positions": encode_floats(pos / CM_PER_M), "keys": [int(k) for k in vc.keys],
+        "label": vc.label,
+        "color": color,
+        "parents": [int(p) for p in clip.skeleton.parents],
+        "fps": float(clip.fps),
+        "frames": int(clip.num_frames),
+        "joints": int(clip.skeleton.num_joints),
+        "positions": encode_floats(pos / CM_PER_M),
+        "keys": [int(k) for k in vc.keys],
         "error": encode_floats(vc.error / CM_PER_M) if vc.error is not None else None,
     }
     if vc.mesh is not None and meshes is not None:  # glTF is Y up: its rotations go as they are
@@ -123,15 +136,21 @@ def script(name: str) -> str:
     try:
         return (resources.files("tweenkit") / "web" / "dist" / f"{name}.js").read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise UsageError(f"the page's scripts are not built: run 'npm install && npm run build' in the source tree ({name}.js)") from None
+        raise UsageError(
+            f"the page's scripts are not built: run 'npm install && npm run build' in the source tree ({name}.js)"
+        ) from None
 
 
 def page(title: str, bundle: str, data: dict[str, Any], panel: str = "") -> str:
     """A whole HTML page: the shared template, the data as JSON and the bundle inlined."""
     template = (resources.files("tweenkit") / "web" / "page.html").read_text(encoding="utf-8")
     safe = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
-    return (template.replace("{{TITLE}}", title).replace("{{PANEL}}", panel)
-            .replace("{{DATA}}", safe).replace("{{SCRIPT}}", script(bundle)))
+    return (
+        template.replace("{{TITLE}}", title)
+        .replace("{{PANEL}}", panel)
+        .replace("{{DATA}}", safe)
+        .replace("{{SCRIPT}}", script(bundle))
+    )
 
 
 def view_page(clips: list[ViewClip], title: str = "tweenkit view") -> str:
@@ -152,8 +171,10 @@ def load_clips(paths: Sequence[Path], ground_truth: Path | None = None) -> list[
     if ground_truth is not None:
         truth_doc = formats.load(ground_truth)
         truth = truth_doc.clips[0]
-        out = with_errors([ViewClip(f"{ground_truth.name} (ground truth)", truth, np.zeros(0, dtype=np.int64),
-                                    mesh=mesh_of(truth_doc))] + out, truth)
+        out = with_errors(
+            [ViewClip(f"{ground_truth.name} (ground truth)", truth, np.zeros(0, dtype=np.int64), mesh=mesh_of(truth_doc))] + out,
+            truth,
+        )
     return out
 
 
