@@ -13,19 +13,17 @@ Both sides handle the same real files, from the bytes of the file, in the same r
 from __future__ import annotations
 
 import platform
-import sys
 import time
 import zipfile
 from pathlib import Path
 
+from rich.console import Console
+from rich.table import Table
+
+from tweenkit.formats.bvh import bvh_text, clip_to_channels, format_block, parse_bvh, parse_channels
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 SHARED = ROOT.parent / "shared"
-
-from rich.console import Console  # noqa: E402
-from rich.table import Table  # noqa: E402
-
-from tweenkit.formats.bvh import bvh_text, clip_to_channels, format_block, parse_bvh, parse_channels  # noqa: E402
 
 
 def corpus() -> list[tuple[str, bytes]]:

@@ -10,24 +10,22 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import sys
 import zipfile
 from pathlib import Path
 
 import numpy as np
 from rich.console import Console
 from rich.table import Table
+from twtr_assets import SPACINGS, clips_at_30_fps
+
+from tweenkit.core.keys import KeySpec
+from tweenkit.formats.bvh import parse_bvh
+from tweenkit.options import CompletionOptions
+from tweenkit.pipeline import complete_clip
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
-sys.path.insert(0, str(ROOT))
 
-from twtr_assets import SPACINGS, clips_at_30_fps  # noqa: E402
-
-from tweenkit.core.keys import KeySpec  # noqa: E402
-from tweenkit.formats.bvh import parse_bvh  # noqa: E402
-from tweenkit.options import CompletionOptions
-from tweenkit.pipeline import complete_clip  # noqa: E402
 
 FIGURES = {
     "error": lambda r: r["position_error"],
@@ -66,7 +64,7 @@ def main() -> None:
         for every in SPACINGS:
             for method in ("slerp", "twtr"):
                 plain, locked = (
-                    complete_clip(clip, CompletionOptions(KeySpec(every=every), method, foot_lock=lock)).report
+                    complete_clip(clip, CompletionOptions(KeySpec(every=every), method, foot_lock=lock)).report.to_json()
                     for lock in (False, True)
                 )
                 if (

@@ -17,11 +17,10 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-ZIP = ROOT.parent / "shared" / "data" / "bandai-namco-motion-2.zip"
+from tweenkit import formats
 
-from tweenkit import formats  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
+ZIP = ROOT.parent / "shared" / "data" / "bandai-namco-motion-2.zip"
 
 
 def values(path: Path) -> np.ndarray:

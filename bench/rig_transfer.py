@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import sys
 import zipfile
 from pathlib import Path
 
@@ -26,20 +25,19 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from tweenkit import formats
+from tweenkit.core import quat
+from tweenkit.core.clip import Skeleton
+from tweenkit.core.keys import KeySpec
+from tweenkit.errors import TweenkitError
+from tweenkit.formats.bvh import parse_bvh
+from tweenkit.methods import get_method
+from tweenkit.options import CompletionOptions
+from tweenkit.pipeline import complete_clip
+from tweenkit.retarget import find_map, onto_skeleton, retargeter_for
+
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
-sys.path.insert(0, str(ROOT))
-
-from tweenkit import formats  # noqa: E402
-from tweenkit.core import quat
-from tweenkit.core.clip import Skeleton  # noqa: E402
-from tweenkit.core.keys import KeySpec  # noqa: E402
-from tweenkit.errors import TweenkitError  # noqa: E402
-from tweenkit.formats.bvh import parse_bvh  # noqa: E402
-from tweenkit.methods import get_method  # noqa: E402
-from tweenkit.options import CompletionOptions
-from tweenkit.pipeline import complete_clip  # noqa: E402
-from tweenkit.retarget import find_map, onto_skeleton, retargeter_for  # noqa: E402
 
 
 def shipped_rigs() -> dict[str, Skeleton]:
@@ -77,7 +75,7 @@ def three_errors(done, source, lafan_truth) -> tuple[float, float, float]:
     def err(a: np.ndarray, b: np.ndarray) -> float:
         return float(np.linalg.norm(a[gen] - b[gen], axis=-1).mean())
 
-    return done.report["position_error"], err(got[:, mapped], truth[:, mapped]), err(back, lafan_truth)
+    return done.report.accuracy["position_error"], err(got[:, mapped], truth[:, mapped]), err(back, lafan_truth)
 
 
 def main() -> None:

@@ -17,23 +17,22 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import sys
 from pathlib import Path
 
 import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from tweenkit import formats
+from tweenkit.core.keys import KeySpec
+from tweenkit.errors import RetargetError
+from tweenkit.options import CompletionOptions
+from tweenkit.pipeline import complete_clip
+from tweenkit.retarget import skeleton_retargeter
+
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
-sys.path.insert(0, str(ROOT))
 
-from tweenkit import formats  # noqa: E402
-from tweenkit.core.keys import KeySpec  # noqa: E402
-from tweenkit.errors import RetargetError  # noqa: E402
-from tweenkit.options import CompletionOptions
-from tweenkit.pipeline import complete_clip  # noqa: E402
-from tweenkit.retarget import skeleton_retargeter  # noqa: E402
 
 SPACINGS = (5, 10, 15, 30)
 MIN_FRAMES = 60
@@ -69,7 +68,7 @@ def main() -> None:
             reps = {
                 run: complete_clip(
                     clip, CompletionOptions(KeySpec(every=every), m, foot_lock=lock, checkpoint=args.checkpoint)
-                ).report
+                ).report.to_json()
                 for run, (m, lock) in runs.items()
             }
             rows.append(

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import zipfile
 from pathlib import Path
 
@@ -19,15 +18,15 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from tweenkit.core.keys import KeySpec
+from tweenkit.formats.bvh import parse_bvh
+from tweenkit.methods import get_method
+from tweenkit.options import CompletionOptions
+from tweenkit.pipeline import complete_clip
+
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
-sys.path.insert(0, str(ROOT))
 
-from tweenkit.core.keys import KeySpec  # noqa: E402
-from tweenkit.formats.bvh import parse_bvh  # noqa: E402
-from tweenkit.methods import get_method  # noqa: E402
-from tweenkit.options import CompletionOptions
-from tweenkit.pipeline import complete_clip  # noqa: E402
 
 SETTINGS = {
     "every 15": KeySpec(every=15),
@@ -53,7 +52,7 @@ def main() -> None:
                 if spec.gap and clip.num_frames < spec.context + spec.gap + 1:
                     continue
                 for m, method in methods.items():
-                    rep = complete_clip(clip, CompletionOptions(spec), method=method).report
+                    rep = complete_clip(clip, CompletionOptions(spec), method=method).report.to_json()
                     rows[setting][m].append((rep["l2p"], rep["checks"]["foot_sliding"], rep["position_error"]))
     table = Table(title="TWTR vs SLERP on whole Bandai-Namco test clips (means over clips)")
     for col in ("keys", "clips", "L2P twtr", "L2P slerp", "ratio", "joint error cm twtr", "slerp", "foot sliding twtr", "slerp"):

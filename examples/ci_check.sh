@@ -9,12 +9,14 @@ out=$(mktemp -d)
 $TK -q complete "$clip" -o "$out/done.bvh" --every 10 --method slerp --report "$out/report.json"
 python3 - "$out/report.json" "$max_slide" <<'PY'
 import json, sys
-rep = json.load(open(sys.argv[1])); checks = rep["checks"]
+rep = json.load(open(sys.argv[1]))  # docs/report.md: one record per clip under "clips"
 problems = []
-if checks["keyframe_error_deg"] > 1e-6:
-    problems.append(f"keys moved by {checks['keyframe_error_deg']:.3g} degrees")
-if checks["foot_sliding"] > float(sys.argv[2]):
-    problems.append(f"foot sliding {checks['foot_sliding']:.3g} > {sys.argv[2]}")
+for clip in rep["clips"]:
+    checks = clip["checks"]
+    if checks["keyframe_error_deg"] > 1e-6:
+        problems.append(f"keys moved by {checks['keyframe_error_deg']:.3g} degrees")
+    if checks["foot_sliding"] > float(sys.argv[2]):
+        problems.append(f"foot sliding {checks['foot_sliding']:.3g} > {sys.argv[2]}")
 print("ok" if not problems else "; ".join(problems))
 sys.exit(1 if problems else 0)
 PY

@@ -18,6 +18,6 @@ for path in sorted(src.glob("*.bvh")):
         tweenkit.write(rt.to_lafan1(clip), dst / f"{path.stem}_lafan1.bvh")
         done = tweenkit.complete_clip(clip, tweenkit.CompletionOptions(tweenkit.KeySpec(every=15), "slerp"))
         tweenkit.write(done.clip, dst / f"{path.stem}_completed.bvh")
-        print(f"{path.name}: {rt.map.name} map, L2P {done.report['l2p']:.3f}")
+        print(f"{path.name}: {rt.map.name} map, L2P {done.report.accuracy['l2p']:.3f}")
     except tweenkit.TweenkitError as e:
         print(f"error: {e}", file=sys.stderr)

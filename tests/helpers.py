@@ -84,3 +84,16 @@ def hierarchy(bvh_path) -> list:
             return t
 
     return [token(t) for t in bvh_path.read_text().split("MOTION")[0].split()]
+
+
+def clip_report(report: dict) -> dict:
+    """The one clip of a completion's JSON report (docs/report.md), beside the file's own fields."""
+    assert report["schema"] == "tweenkit.completion/1" and len(report["clips"]) == 1, report.get("schema")
+    return {**{k: v for k, v in report.items() if k != "clips"}, **report["clips"][0]}
+
+
+def one_error_line(res, code: int, *words: str) -> None:
+    """A CLI result that failed with ``code`` and printed one line, ``error: ...``, holding ``words``."""
+    assert res.exit_code == code, res.output
+    lines = res.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and all(w in lines[0] for w in words), res.output

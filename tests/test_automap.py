@@ -4,7 +4,7 @@ import zipfile
 
 import numpy as np
 import pytest
-from helpers import ASSETS, ZIP, need_shared, raw_block, split_names, validate
+from helpers import ASSETS, ZIP, clip_report, need_shared, raw_block, split_names, validate
 
 from tweenkit import formats
 from tweenkit.core import quat
@@ -119,8 +119,10 @@ def test_characters_with_unseen_joint_names_complete_with_twtr(file, cli, tmp_pa
 
 def test_suggested_map_round_trips(cli, tmp_path):
     src = ASSETS / "gltf" / "CesiumMan_embedded.gltf"
-    res = cli("retarget", src, "--suggest-map")
+    res = cli("map", "suggest", src)
     assert res.exit_code == 0 and "guessed from the geometry" in res.stdout
+    old = cli("retarget", src, "--suggest-map")  # the old spelling: the same map, and a note
+    assert old.exit_code == 0 and old.stdout.endswith(res.stdout) and "now: tweenkit map suggest" in old.output
     toml = tmp_path / "cesium.toml"
     toml.write_text(res.stdout)
     a, b = tmp_path / "auto.glb", tmp_path / "file.glb"
@@ -146,7 +148,7 @@ def test_foot_contacts_on_a_z_up_skeleton(cli, tmp_path):
     assert res.exit_code == 0, res.output
     import json
 
-    checks = json.loads(res.stdout)["checks"]
+    checks = clip_report(json.loads(res.stdout))["checks"]
     assert checks["foot_sliding_ground_truth"] > 1.0 and checks["foot_sliding"] > 1.0  # a treadmill walk slides at every contact
 
 
@@ -173,7 +175,7 @@ def test_brainstem_a_robot_lacking_joints_completes_with_twtr(as_usd, cli, tmp_p
     res = cli("complete", src, "-o", out, "--method", "twtr", "--map", "auto", "--report", tmp_path / "r.json")
     assert res.exit_code == 0, res.output
     report = __import__("json").loads((tmp_path / "r.json").read_text())
-    report = report["clips"][0] if "clips" in report else report
+    report = clip_report(report)
     missing = set(report["retarget"]["missing"])
     assert BRAINSTEM_MISSING <= missing and missing - BRAINSTEM_MISSING <= {"LeftHand", "RightHand"} and len(missing) == 6
     assert report["method"] == "twtr" and report["frames_generated"] > 0
@@ -215,7 +217,7 @@ def test_a_rig_without_toes_and_clavicles_completes_with_twtr(cli, tmp_path):
     formats.write(without(clip, drop), src)
     res = cli("complete", src, "-o", out, "--method", "twtr", "--every", "10", "--report", tmp_path / "r.json")
     assert res.exit_code == 0, res.output
-    report = __import__("json").loads((tmp_path / "r.json").read_text())
+    report = clip_report(__import__("json").loads((tmp_path / "r.json").read_text()))
     assert report["retarget"]["found"] == "by shape"
     assert {"LeftToe", "RightToe", "LeftShoulder", "RightShoulder"} <= set(report["retarget"]["missing"])
     a, b = raw_block(src.read_text()), raw_block(out.read_text())

@@ -49,7 +49,9 @@ def test_folder_with_broken_files(cli, library, tmp_path):
         if rel.endswith(".bvh"):
             a, b = raw_block((library / rel).read_text()), raw_block((out / rel).read_text())
             keys = sorted(set(range(0, len(a), 10)) | {len(a) - 1})
-            assert np.abs(a[keys] - b[keys]).max() < 1e-4 and records[Path(rel).name]["report"]["frames_generated"] > 0
+            assert (
+                np.abs(a[keys] - b[keys]).max() < 1e-4 and records[Path(rel).name]["report"]["clips"][0]["frames_generated"] > 0
+            )
     suite = ElementTree.parse(junit).getroot()
     assert suite.get("tests") == "8" and suite.get("failures") == "3"
     failures = [c for c in suite.iter("testcase") if c.find("failure") is not None]

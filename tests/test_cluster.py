@@ -47,8 +47,10 @@ def files_of(folder: Path) -> dict[str, object]:
 def summary_of(out: Path) -> list[tuple]:
     """The summary's records, the output folder's name and the times left out."""
 
-    def figures(report: dict) -> dict:
-        return {k: figures(v) if isinstance(v, dict) else v for k, v in report.items() if k != "seconds"}
+    def figures(node):
+        if isinstance(node, list):
+            return [figures(v) for v in node]
+        return {k: figures(v) for k, v in node.items() if k != "seconds"} if isinstance(node, dict) else node
 
     text = Path(f"{out}.json").read_text().replace(str(out), "OUT")
     return [(r["input"], r["output"], r["status"], r["error"], figures(r["report"])) for r in json.loads(text)["files"]]

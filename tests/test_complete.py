@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import ASSETS, TINY, header, raw_block
+from helpers import ASSETS, TINY, clip_report, header, raw_block
 from scipy.spatial.transform import Rotation, Slerp
 
 from tweenkit.core import quat
@@ -44,7 +44,7 @@ def test_complete_bandai_every_10(cli, bandai_clips, tmp_path):
         src_clip, out_clip = read_bvh(src), read_bvh(out)
         ref = independent_slerp(src_clip, np.unique(keys))
         assert np.degrees(quat.angle(out_clip.rotations, ref)).max() < 0.01
-        report = json.loads(rep.read_text())
+        report = clip_report(json.loads(rep.read_text()))
         assert {"l2p", "l2q", "npss"} <= set(report) and report["frames_generated"] == len(a) - len(np.unique(keys))
         assert report["checks"]["keyframe_error_deg"] < 1e-6
 
@@ -164,7 +164,8 @@ def test_python_api(bandai_clips, tmp_path):
     file_report = tweenkit.complete(
         bandai_clips[1], tmp_path / "f.bvh", tweenkit.CompletionOptions(tweenkit.KeySpec(every=15), "slerp")
     ).report
-    assert file_report["l2p"] == pytest.approx(done.report["l2p"]) and 0.05 < done.report["l2p"] < 10
+    l2p = done.report.accuracy["l2p"]
+    assert file_report.clips[0].accuracy["l2p"] == pytest.approx(l2p) and 0.05 < l2p < 10
 
 
 def test_working_in_blocks_gives_the_same_files_and_reports_as_working_whole(monkeypatch, tmp_path, bandai_clips):
@@ -177,7 +178,7 @@ def test_working_in_blocks_gives_the_same_files_and_reports_as_working_whole(mon
     def run(tag: str):
         out = tmp_path / f"{tag}.bvh"
         result = pipeline.complete(bandai_clips[0], out, CompletionOptions(KeySpec(every=10), "twtr"))
-        return out.read_text(), result.report, formats.read(out)
+        return out.read_text(), result.report.clips[0].accuracy, formats.read(out)
 
     whole_text, whole_report, whole = run("whole")
     monkeypatch.setattr(timeline, "BLOCK_FRAMES", 7)

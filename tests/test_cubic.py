@@ -67,6 +67,7 @@ def test_cubic_beats_slerp_on_real_mocap_from_keys_every_5():
     for name in ("cmu_01_01_assimp.bvh", "Boxing_Toes_assimp.bvh"):
         clip = formats.read(ASSETS / "bvh" / name)
         errors = {
-            m: complete_clip(clip, CompletionOptions(KeySpec(every=5), m)).report["position_error"] for m in ("cubic", "slerp")
+            m: complete_clip(clip, CompletionOptions(KeySpec(every=5), m)).report.accuracy["position_error"]
+            for m in ("cubic", "slerp")
         }
         assert errors["cubic"] < 0.8 * errors["slerp"], (name, errors)

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from helpers import ASSETS
+from helpers import ASSETS, clip_report
 
 from tweenkit import formats
 from tweenkit.core import quat
@@ -61,13 +61,13 @@ def test_foot_lock_on_a_real_walk_slides_less_and_keeps_the_keys(cli, tmp_path):
     plain = complete_clip(clip, CompletionOptions(KeySpec(every=30), "twtr"))
     locked = complete_clip(clip, CompletionOptions(KeySpec(every=30), "twtr", foot_lock=True))
     keys = plain.key_frames
-    assert locked.report["foot_lock"]["legs"] == 2 and locked.report["foot_lock"]["frames_changed"] > 0
+    assert locked.report.foot_lock["legs"] == 2 and locked.report.foot_lock["frames_changed"] > 0
     assert np.array_equal(locked.clip.rotations[keys], clip.rotations[keys])
     assert np.array_equal(locked.clip.positions, plain.clip.positions)
-    assert locked.report["checks"]["keyframe_error_deg"] == 0.0
-    assert locked.report["checks"]["foot_sliding"] < 0.9 * plain.report["checks"]["foot_sliding"]
-    assert locked.report["position_error"] < plain.report["position_error"]
-    assert locked.report["checks"]["bone_length_drift"] < 1e-5
+    assert locked.report.checks["keyframe_error_deg"] == 0.0
+    assert locked.report.checks["foot_sliding"] < 0.9 * plain.report.checks["foot_sliding"]
+    assert locked.report.accuracy["position_error"] < plain.report.accuracy["position_error"]
+    assert locked.report.checks["bone_length_drift"] < 1e-5
     changed = np.nonzero(np.any(locked.clip.rotations != plain.clip.rotations, axis=(0, 2)))[0]
     assert 0 < len(changed) <= 6  # hips, knees and ankles only
     res = cli(
@@ -80,14 +80,14 @@ def test_foot_lock_on_a_real_walk_slides_less_and_keeps_the_keys(cli, tmp_path):
         "--foot-lock",
         "--json",
     )
-    assert res.exit_code == 0 and json.loads(res.stdout)["foot_lock"]["frames_changed"] > 0
+    assert res.exit_code == 0 and clip_report(json.loads(res.stdout))["foot_lock"]["frames_changed"] > 0
 
 
 def test_foot_lock_without_a_map_says_so_and_leaves_the_feet(cli, tmp_path):
     crab = ASSETS / "bvh" / "ganimator_Crabnew_Crab-dance-long.bvh"
     res = cli("complete", crab, "-o", tmp_path / "crab.bvh", "--every", "10", "--foot-lock", "--json")
     assert res.exit_code == 0, res.output
-    report = json.loads(res.stdout)
+    report = clip_report(json.loads(res.stdout))
     assert "foot_lock" not in report and any("--foot-lock needs the legs" in n for n in report["notes"])
     assert "--foot-lock needs the legs" in res.stderr
     plain = cli("complete", crab, "-o", tmp_path / "crab2.bvh", "--every", "10")
@@ -103,9 +103,9 @@ def test_foot_lock_on_a_gltf_keeps_its_keys(tmp_path):
         tmp_path / "walk.glb",
         CompletionOptions(method="slerp", fps=60.0, foot_lock=True),
     )
-    report = res.report
-    assert report["foot_lock"]["legs"] == 2 and report["foot_lock"]["frames_changed"] > 0
-    assert report["checks"]["keyframe_error_deg"] == 0.0
+    report = res.report.clips[0]
+    assert report.foot_lock["legs"] == 2 and report.foot_lock["frames_changed"] > 0
+    assert report.checks["keyframe_error_deg"] == 0.0
     src, done = formats.read(ASSETS / "gltf" / "CesiumMan_embedded.gltf"), formats.read(tmp_path / "walk.glb")
     at = np.searchsorted(done.frame_times, src.frame_times - 1e-6)
     assert np.allclose(done.frame_times[at], src.frame_times, atol=1e-5)

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from browser import open_page, screenshot
-from helpers import ASSETS
+from helpers import ASSETS, clip_report
 
 from tweenkit import formats
 from tweenkit.core import quat
@@ -111,8 +111,10 @@ def test_copy_a_pose_compare_with_the_previous_result_and_undo(browser, server, 
     done = formats.read(download(page, tmp_path, "copied.bvh"))
     src = formats.read(MIXAMO)
     assert np.allclose(np.abs(np.sum(done.rotations[40] * src.rotations[0], axis=-1)), 1.0, atol=1e-6)  # frame 0's pose at key 40
-    report = json.loads(
-        page.evaluate("fetch(document.querySelector('a.download').href).then(r => r.headers.get('X-Tweenkit-Report'))")
+    report = clip_report(
+        json.loads(
+            page.evaluate("fetch(document.querySelector('a.download').href).then(r => r.headers.get('X-Tweenkit-Report'))")
+        )
     )
     assert report["method"] == "slerp" and report["output"] == "ganimator_Joe_Walk-In-Circle_tweened.bvh"
     page.locator("button.undo").click()  # the second generate

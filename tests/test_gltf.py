@@ -172,7 +172,7 @@ def test_keep_original_and_one_animation(tmp_path):
     src = ASSETS / "gltf" / "Fox.glb"
     out = tmp_path / "fox.glb"
     rep = complete(src, out, read_options=ReadOptions(animation="Walk"), write_options=WriteOptions(keep_original=True)).report
-    assert rep["source"]["animations"] == ["Walk"]
+    assert rep.source["animations"] == ["Walk"]
     a_doc, _ = document(src)
     b_doc, _ = document(out)
     assert [a["name"] for a in b_doc["animations"]] == ["Survey", "Walk", "Run", "Walk-tweened"]
@@ -289,7 +289,7 @@ def test_second_skin(tmp_path):
     src = ASSETS / "gltf" / "RobotExpressive.glb"
     out = tmp_path / "robot.glb"
     rep = complete(src, out, read_options=ReadOptions(skin=1, animation="Wave")).report
-    assert rep["source"]["skin"] == 1 and rep["source"]["skins"] == 2
+    assert rep.source["skin"] == 1 and rep.source["skins"] == 2
     a_doc, _ = document(src)
     assert_keys_kept(src, out, [(a_doc["animations"].index(next(a for a in a_doc["animations"] if a["name"] == "Wave")),) * 2])
 

@@ -1,5 +1,6 @@
 """Retargeting onto LaFAN1 and back, on real clips, with the figures the issue asks for."""
 
+import json
 import zipfile
 
 import numpy as np
@@ -341,3 +342,19 @@ def test_bandai_to_lafan1_to_rig_to_lafan1_gives_the_lafan1_clip_back(map_name, 
         g0, _ = lafan.global_transforms()
         g1, _ = back.global_transforms()
         assert np.degrees(quat.angle(g0[:, mapped], g1[:, mapped])).max() < 10.0
+
+
+def test_export_lafan1_verb_and_its_old_spelling(cli, bandai_clips, tmp_path):
+    names = [p.stem for p in bandai_clips]
+    split = tmp_path / "split.json"
+    split.write_text(json.dumps({"clips": {"train": names[:5], "test": names[5:]}}))
+    folder = bandai_clips[0].parent
+    res = cli("export", "lafan1", folder, "-o", tmp_path / "new", "--split", split)
+    assert res.exit_code == 0, res.output
+    written = sorted(p.name for p in (tmp_path / "new").glob("*.bvh"))
+    assert len(written) == len(names) and sum(n.endswith("subject5.bvh") for n in written) == len(names) - 5
+    old = cli("retarget", folder, "-o", tmp_path / "old", "--layout", "lafan1", "--split", split)
+    assert old.exit_code == 0 and "now: tweenkit export lafan1" in old.output
+    assert sorted(p.name for p in (tmp_path / "old").glob("*.bvh")) == written
+    for name in written:
+        assert (tmp_path / "old" / name).read_bytes() == (tmp_path / "new" / name).read_bytes()

@@ -8,7 +8,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
-from helpers import ASSETS
+from helpers import ASSETS, clip_report
 
 from tweenkit import formats
 from tweenkit.web.server import REPORT_HEADER, create_app, started
@@ -44,6 +44,7 @@ def test_health(client):
 def test_a_bvh_upload_comes_back_completed_with_its_keys_exact(client, tmp_path):
     res = post(client, MIXAMO, method="slerp", every=10)
     done, report = read_answer(res, "walk_done.bvh", tmp_path)
+    report = clip_report(report)
     src = formats.read(MIXAMO)
     keys = np.r_[np.arange(0, src.num_frames, 10), src.num_frames - 1]
     assert report["method"] == "slerp" and report["keys"] == len(np.unique(keys)) and report["input"] == MIXAMO.name
@@ -56,8 +57,8 @@ def test_a_bvh_upload_comes_back_completed_with_its_keys_exact(client, tmp_path)
 
 
 def test_foot_lock_is_a_form_field(client, tmp_path):
-    _, plain = read_answer(post(client, MIXAMO, method="slerp", every=15), "plain.bvh", tmp_path)
-    _, locked = read_answer(post(client, MIXAMO, method="slerp", every=15, foot_lock="true"), "locked.bvh", tmp_path)
+    plain = clip_report(read_answer(post(client, MIXAMO, method="slerp", every=15), "plain.bvh", tmp_path)[1])
+    locked = clip_report(read_answer(post(client, MIXAMO, method="slerp", every=15, foot_lock="true"), "locked.bvh", tmp_path)[1])
     assert "foot_lock" not in plain and locked["foot_lock"]["frames_changed"] > 0
     assert locked["checks"]["foot_sliding"] < plain["checks"]["foot_sliding"]
 
@@ -76,12 +77,12 @@ def test_each_format_round_trips_through_the_api(asset, form, client, tmp_path):
     doc, report = read_answer(post(client, path, **form), "out" + path.suffix, tmp_path)
     assert formats.extension(tmp_path / ("out" + path.suffix)) == formats.extension(path)
     assert len(doc.clips) == len(formats.load(path).clips) and all(np.all(np.isfinite(c.rotations)) for c in doc.clips)
-    assert "checks" in report or "clips" in report
+    assert report["schema"] == "tweenkit.completion/1" and report["clips"] and all("checks" in c for c in report["clips"])
 
 
 def test_twtr_by_path_under_the_root(client, tmp_path):
     res = client.post("/api/complete", data={"path": "walk.bvh", "method": "twtr", "every": "15"})
-    _, report = read_answer(res, "w.bvh", tmp_path)
+    report = clip_report(read_answer(res, "w.bvh", tmp_path)[1])
     assert report["method"] == "twtr" and report["retarget"]["map"]
 
 

@@ -18,4 +18,4 @@ def test_smoothing_keeps_keys_and_is_continuous(bandai_clips):
     # Zero velocity jumps at every key; the smoothed clip has no jump next to a key that is
     # larger than a smooth ramp over the window would make.
     assert step(smooth.clip) < step(plain.clip) / 2
-    assert smooth.report["checks"]["jerk"] < plain.report["checks"]["jerk"]
+    assert smooth.report.checks["jerk"] < plain.report.checks["jerk"]

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from helpers import ASSETS, SPLIT, ZIP, need_shared, raw_block, split_names
+from helpers import ASSETS, SPLIT, ZIP, clip_report, need_shared, raw_block, split_names
 
 from tweenkit.errors import CheckpointError
 from tweenkit.model import checkpoint
@@ -369,18 +369,18 @@ def test_the_report_says_when_a_method_on_lafan1_does_worse_than_slerp(bandai_cl
 
     clip = read(bandai_clips[2])
     done = complete_clip(clip, CompletionOptions(KeySpec(every=10)), method=HoldOnLafan1())
-    check = done.report["heldout_check"]
+    check = done.report.heldout_check
     assert check["held_out_keys"] >= 3 and check["ratio"] > 1.0
-    assert any("did worse than slerp" in n for n in done.report["notes"]) and done.notes
+    assert any("did worse than slerp" in n for n in done.report.notes) and done.notes
     for path in (bandai_clips[2], bandai_clips[4]):  # a raised hand (little motion), a walk
         rep = complete_clip(read(path), CompletionOptions(KeySpec(every=10), "twtr")).report
-        assert ("notes" in rep) == (rep["heldout_check"]["ratio"] > 1.0)  # said exactly when it lost
-    assert rep["heldout_check"]["ratio"] < 0.5 and "notes" not in rep  # on the walk TWTR is well ahead
+        assert bool(rep.notes) == (rep.heldout_check["ratio"] > 1.0)  # said exactly when it lost
+    assert rep.heldout_check["ratio"] < 0.5 and not rep.notes  # on the walk TWTR is well ahead
 
 
 def test_auto_is_the_method_that_fills_the_held_out_keys_best(cli, bandai_clips, tmp_path):
     res = cli("complete", bandai_clips[0], "-o", tmp_path / "a.bvh", "--every", "10", "--method", "auto", "--json")
-    report = json.loads(res.stdout)
+    report = clip_report(json.loads(res.stdout))
     assert res.exit_code == 0 and report["method_requested"] == "auto"
     error = report["heldout_check"]["position_error"]
     assert set(error) == {"twtr", "cubic", "slerp"} and report["method"] == min(error, key=error.get)
@@ -388,14 +388,14 @@ def test_auto_is_the_method_that_fills_the_held_out_keys_best(cli, bandai_clips,
     crab = ASSETS / "bvh" / "ganimator_Crabnew_Crab-dance-long.bvh"
     res = cli("complete", crab, "-o", tmp_path / "crab.bvh", "--every", "10", "--method", "auto", "--json")
     assert res.exit_code == 0, res.output
-    report = json.loads(res.stdout)
+    report = clip_report(json.loads(res.stdout))
     error = report["heldout_check"]["position_error"]
     assert set(error) == {"cubic", "slerp"} and report["method"] == min(error, key=error.get)  # no map: no twtr
     assert "no retarget map fits" in report["notes"][0] and "chose between cubic and slerp" in res.stderr
     res = cli("complete", crab, "-o", tmp_path / "crab2.bvh", "--every", "10", "--method", "twtr")
     assert res.exit_code == 1 and "no retarget map fits" in res.output and not (tmp_path / "crab2.bvh").exists()
     res = cli("complete", crab, "-o", tmp_path / "crab3.bvh", "--every", "10", "--json")
-    assert res.exit_code == 0 and json.loads(res.stdout)["method"] == "slerp"  # the default
+    assert res.exit_code == 0 and clip_report(json.loads(res.stdout))["method"] == "slerp"  # the default
 
 
 @pytest.mark.parametrize(
@@ -420,5 +420,6 @@ def test_twtr_beats_slerp_on_characters_it_never_saw(file, every, bound):
     ).clip
     twtr = complete_clip(clip, CompletionOptions(KeySpec(every=every), "twtr")).report
     slerp = complete_clip(clip, CompletionOptions(KeySpec(every=every), "slerp")).report
-    assert twtr["position_error"] < bound * slerp["position_error"], (twtr["position_error"], slerp["position_error"])
-    assert twtr["checks"]["foot_sliding"] <= slerp["checks"]["foot_sliding"]
+    t, s = twtr.accuracy["position_error"], slerp.accuracy["position_error"]
+    assert t < bound * s, (t, s)
+    assert twtr.checks["foot_sliding"] <= slerp.checks["foot_sliding"]

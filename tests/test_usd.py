@@ -116,7 +116,7 @@ def test_complete_writes_valid_faithful_stages(path, tmp_path):
         assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.GetStageUpAxis(source)
         assert UsdGeom.GetStageMetersPerUnit(stage) == UsdGeom.GetStageMetersPerUnit(source)
         assert prim_snapshot(stage, {anim_path}) == before, ext  # untouched prims are identical
-        query_out = skeleton_of(stage, result.report["source"]["skeleton"])
+        query_out = skeleton_of(stage, result.report.source["skeleton"])
         samples_out = query_out.GetAnimQuery().GetJointTransformTimeSamples()
         assert set(codes) <= set(samples_out)
         for code in codes:  # at every key time the joint transforms equal the input's
@@ -130,8 +130,8 @@ def test_rigged_figure_two_samples_become_a_smooth_dense_clip(tmp_path):
     path = ASSETS / "usd" / "RiggedFigure_usdwg.usdz"
     out = tmp_path / "figure.usda"
 
-    rep = complete(path, out, CompletionOptions(method="slerp")).report
-    assert rep["keys"] == 2 and rep["frames"] == 31  # t = 0 and 30 at 24 codes/s: every code
+    rep = complete(path, out, CompletionOptions(method="slerp")).report.clips[0]
+    assert rep.keys == 2 and rep.frames == 31  # t = 0 and 30 at 24 codes/s: every code
     clip = formats.read(out)
     step = np.degrees(quat.angle(clip.rotations[1:], clip.rotations[:-1]))  # (30, J)
     moving = step.max(axis=0) > 1e-3
@@ -263,8 +263,8 @@ def test_twtr_on_a_usd_character(tmp_path):
     """TWTR retargets a USD rig (the Khronos figure map), fills, and comes back onto the stage."""
     path = ASSETS / "usd" / "CesiumMan_usdwg.usdz"
     out = tmp_path / "man.usdc"
-    rep = complete(path, out, CompletionOptions(KeySpec(every=6), "twtr")).report
-    assert rep["method"] == "twtr" and rep["checks"]["keyframe_error_deg"] < 1e-9
+    rep = complete(path, out, CompletionOptions(KeySpec(every=6), "twtr")).report.clips[0]
+    assert rep.method == "twtr" and rep.checks["keyframe_error_deg"] < 1e-9
     assert validation_errors(out) <= validation_errors(path)
     sa, sb = open_stage(path), open_stage(out)  # the stages must outlive their queries
     qa, qb = skeleton_of(sa), skeleton_of(sb)
@@ -326,7 +326,7 @@ def test_world_space_reading_bakes_the_placement_in_and_writing_takes_it_out(tmp
     assert np.allclose(np.sort(np.ptp(p_own[0], axis=0)), np.sort(np.ptp(p_world[0], axis=0)), atol=1e-3)
     out = tmp_path / "world.usda"
     rep = complete(src, out, CompletionOptions(KeySpec(every=4), "slerp"), read_options=ReadOptions(world=True)).report
-    assert rep["source"]["space"] == "world"
+    assert rep.source["space"] == "world"
     back = formats.read(out)  # the stage keeps the skeleton-space animation
     keys = np.searchsorted(back.frame_times, own.frame_times[::4] - 1e-6)
     assert np.degrees(quat.angle(back.rotations[keys], own.rotations[::4])).max() < 1e-4

@@ -34,8 +34,37 @@ from typing import Any
 from tweenkit import cancel, cluster, formats
 from tweenkit.atomic import write_json, write_text
 from tweenkit.errors import TweenkitError, UsageError
+from tweenkit.report.records import figure
 
-TASKS = ("complete", "convert", "retarget", "check")
+
+@dataclass(frozen=True)
+class Task:
+    """What a batch does to each file: its name, whether it writes an output, the summary's verb."""
+
+    name: str
+    writes: bool
+    verb: str
+
+    def run(self, job: Job, options: dict) -> tuple[dict, str | None]:
+        """The file's JSON report, and a problem that fails it (None when it passes)."""
+        from tweenkit import checks, pipeline
+
+        if not self.writes:
+            report = checks.check_file(job.input, options.get("read_options"))
+            return report, "; ".join(report["problems"]) or None
+        run = {"complete": pipeline.complete, "convert": pipeline.convert, "retarget": pipeline.retarget_file}[self.name]
+        return run(job.input, job.output, **options).to_json(), None
+
+
+TASKS = {
+    t.name: t
+    for t in (
+        Task("complete", True, "completed"),
+        Task("convert", True, "completed"),
+        Task("retarget", True, "completed"),
+        Task("check", False, "checked"),
+    )
+}
 MANIFEST = ".tweenkit-batch.json"  # in the output folder: what --skip-existing compares with
 _MAGIC = re.compile(r"[*?\[]")
 
@@ -104,14 +133,14 @@ def plan(task: str, inputs: list[tuple[Path, Path]], out_dir: str | Path | None,
     (default: each input's own extension)."""
     if task not in TASKS:
         raise UsageError(f"unknown task {task!r}")
-    if task != "check" and out_dir is None:
+    if TASKS[task].writes and out_dir is None:
         raise UsageError("several inputs need -o/--output to name a folder")
     if to is not None and to.lower().lstrip(".") not in formats.WRITERS:
         raise UsageError(f"--to {to!r} is not a format tweenkit writes ({', '.join(sorted(formats.WRITERS))})")
     jobs, seen = [], {}
     for k, (path, rel) in enumerate(inputs):
         out = None
-        if task != "check":
+        if TASKS[task].writes:
             ext = to.lower().lstrip(".") if to else formats.extension(path)
             out = Path(out_dir) / rel.with_suffix("." + ext)
             if out.resolve() == path.resolve():
@@ -145,24 +174,15 @@ class Gate:
         return cls(m[1], m[2], float(m[3]))
 
     def broken(self, report: dict) -> str | None:
-        """A message when any clip of ``report`` breaks the gate, else None (a figure a report lacks passes)."""
-        for clip in report.get("clips", [report]):
+        """A message when any clip of a completion's JSON ``report`` breaks the gate, else None (a
+        figure a report lacks passes)."""
+        clips = report.get("clips", [])
+        for clip in clips:
             value = figure(clip, self.figure)
             if value is not None and _OPS[self.op](value, self.value):
-                name = f" ({clip['name']})" if clip.get("name") and "clips" in report else ""
+                name = f" ({clip['name']})" if clip.get("name") and len(clips) > 1 else ""
                 return f"quality gate {self.figure}{self.op}{self.value:g} broken{name}: {self.figure} = {value:.4g}"
         return None
-
-
-def figure(report: dict, name: str) -> float | None:
-    """A number in a report by name (``foot_sliding`` is found under ``checks`` too; dots go deeper)."""
-    for root in (report, report.get("checks", {})):
-        node: Any = root
-        for part in name.split("."):
-            node = node.get(part) if isinstance(node, dict) else None
-        if isinstance(node, (int, float)) and not isinstance(node, bool):
-            return float(node)
-    return None
 
 
 # --- one file ------------------------------------------------------------------------------------
@@ -185,19 +205,11 @@ class Record:
 
 
 def _process(task: str, job: Job, options: dict, gates: list[Gate]) -> Record:
-    from tweenkit import checks, pipeline
-
     start = time.perf_counter()
     try:
-        if task == "check":
-            report = checks.check_file(job.input, options.get("read_options"))
-            problems = report["problems"]
-            error = f"{job.input}: {'; '.join(problems)}" if problems else None
-        else:
-            run = {"complete": pipeline.complete, "convert": pipeline.convert, "retarget": pipeline.retarget_file}[task]
-            report = run(job.input, job.output, **options).report
-            broken = next((m for m in (g.broken(report) for g in gates) if m), None)
-            error = f"{job.input}: {broken}" if broken else None
+        report, problem = TASKS[task].run(job, options)
+        problem = problem or next((m for m in (g.broken(report) for g in gates) if m), None)
+        error = f"{job.input}: {problem}" if problem else None
         status = "failed" if error else "completed"
     except TweenkitError as e:
         report, status, error = {}, "failed", str(e)
@@ -252,7 +264,7 @@ class BatchResult:
         return self.count("failed")
 
     def summary_line(self) -> str:
-        verb = "checked" if self.task == "check" else "completed"
+        verb = TASKS[self.task].verb
         return f"{self.count('completed'):,} {verb}, {self.failed:,} failed, {self.count('skipped'):,} skipped in {self.seconds:.0f} s"
 
     def to_json(self) -> dict:
@@ -311,7 +323,7 @@ def run(
         raise UsageError("--jobs must be at least 1")
     start = time.perf_counter()
     records: dict[int, Record] = {}
-    manifest = _manifest(Path(out_dir)) if out_dir and task != "check" else {}
+    manifest = _manifest(Path(out_dir)) if out_dir and TASKS[task].writes else {}
     todo = []
     for job in jobs:
         key = str(Path(job.output).relative_to(out_dir)) if job.output and out_dir else None
@@ -342,7 +354,7 @@ def run(
         else:
             _pool(task, todo, options, list(gates), workers or os.cpu_count() or 1, finish)
     finally:
-        if out_dir and task != "check":
+        if out_dir and TASKS[task].writes:
             _update_manifest(Path(out_dir), task, options, [j for j in jobs if j.index in records], records)
     return BatchResult(task, [records[j.index] for j in jobs], time.perf_counter() - start)
 
@@ -455,8 +467,9 @@ def _remove_partial(output: Path) -> None:
 
     for leftover in output.parent.glob(f".{glob.escape(output.name)}.*"):
         shutil.rmtree(leftover, ignore_errors=True) if leftover.is_dir() else leftover.unlink(missing_ok=True)
-    for leftover in output.parent.glob(f".{glob.escape(output.stem)}.bin.*"):
-        leftover.unlink(missing_ok=True)
+    for beside in formats.companions(output):
+        for leftover in beside.parent.glob(f".{glob.escape(beside.name)}.*"):
+            leftover.unlink(missing_ok=True)
 
 
 # --- the command line's batch runs ----------------------------------------------------------------
@@ -490,7 +503,7 @@ def _jobs_for(
 ) -> tuple[list[Job], Path | None]:
     """The jobs of a command's inputs, and the output folder (a single file named by -o is that file)."""
     found = shard(find_inputs(inputs), shard_spec)
-    if task == "check":
+    if not TASKS[task].writes:
         return plan(task, found, None), None
     if (
         len(found) == 1
@@ -518,7 +531,7 @@ def run_files(
 
     from tweenkit.console import error, on_terminal, progress, say
 
-    if task == "check" and (settings.to or settings.skip_existing):
+    if not TASKS[task].writes and (settings.to or settings.skip_existing):
         raise UsageError("check writes nothing: --to and --skip-existing do not apply")
     if settings.scheduler and settings.jobs:
         raise UsageError("--jobs is for worker processes on this machine; with --scheduler the cluster's workers do the files")

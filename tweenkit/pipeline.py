@@ -29,6 +29,7 @@ from tweenkit.methods.foot_lock import legs_of, lock_feet
 from tweenkit.options import CompletionOptions
 from tweenkit.report.completion import completion_report, feet_and_up, mapped_joints, up_axis
 from tweenkit.report.html import Sheet, report_page
+from tweenkit.report.records import ClipReport, CompletionReport
 from tweenkit.retarget import Retargeter, RetargetMap, find_map, retargeter_for
 
 KEY_SNAP_S = 1e-4  # seconds: closer than this to a key, a new frame would be a duplicate of it
@@ -46,7 +47,7 @@ class Completion:
     ground_truth: Clip | None  # the dense input, when there is one to compare with
     method: str
     seconds: float = 0.0
-    report: dict[str, Any] = field(default_factory=dict)
+    report: ClipReport | None = None
     notes: list[str] = field(default_factory=list)  # what the user should know: fallbacks, a failed self-check
 
 
@@ -266,17 +267,11 @@ def complete_clip(
     generated = np.setdiff1d(np.arange(out.num_frames), out_keys)
     dense = fps is None and len(key_idx) < clip.num_frames
     result = Completion(out, out_keys, generated, clip if dense else None, m.name, time.perf_counter() - start, notes=notes)
-    result.report = report(result, stats)
-    if auto:
-        result.report["method_requested"] = AUTO
-    if locked:
-        result.report["foot_lock"] = {"legs": locked[1], "frames_changed": locked[2]}
+    rep = result.report = report(result, stats)
+    rep.name, rep.method_requested, rep.heldout_check, rep.notes = clip.meta.name, AUTO if auto else None, check or None, notes
+    rep.foot_lock = {"legs": locked[1], "frames_changed": locked[2]} if locked else None
     if rt is not None:
-        result.report["retarget"] = {"map": rt.map.name, "found": rt.map.found, "twist_deg": rt.twist_deg, "missing": rt.missing}
-    if check:
-        result.report["heldout_check"] = check
-    if notes:
-        result.report["notes"] = notes
+        rep.retarget = {"map": rt.map.name, "found": rt.map.found, "twist_deg": rt.twist_deg, "missing": rt.missing}
     return result
 
 
@@ -316,18 +311,21 @@ def _bvh_reference(layout: BvhLayout, key_idx: np.ndarray, key_times: np.ndarray
     return layout.replace(euler_reference=BetweenKeys(np.asarray(ref[key_idx]), key_times, times))
 
 
-def report(result: Completion, stats: metrics.PositionStats | None = None) -> dict[str, Any]:
-    """Metrics of a completion (:func:`tweenkit.report.completion_report`) under its summary."""
+def report(result: Completion, stats: metrics.PositionStats | None = None) -> ClipReport:
+    """A completion's report: what was done, and the metrics of :func:`tweenkit.report.completion.completion_report`."""
     out = result.clip
-    head = {
-        "method": result.method,
-        "frames": int(out.num_frames),
-        "keys": int(len(result.key_frames)),
-        "frames_generated": int(len(result.generated)),
-        "fps": float(out.fps),
-        "seconds": round(result.seconds, 4),
-    }
-    return {**head, **completion_report(out, result.key_frames, result.generated, result.ground_truth, stats)}
+    figures = completion_report(out, result.key_frames, result.generated, result.ground_truth, stats)
+    checks = figures.pop("checks")
+    return ClipReport(
+        result.method,
+        int(out.num_frames),
+        int(len(result.key_frames)),
+        int(len(result.generated)),
+        float(out.fps),
+        round(result.seconds, 4),
+        checks,
+        figures,
+    )
 
 
 def load_stats(path: str | Path) -> metrics.PositionStats:
@@ -348,7 +346,11 @@ class FileResult:
     input: Path
     output: Path
     completions: list[Completion]
-    report: dict[str, Any]
+    report: CompletionReport | dict[str, Any]  # a completion's typed report; convert's and retarget's records
+
+    def to_json(self) -> dict[str, Any]:
+        """The report as JSON (for a completion, the schema of docs/report.md)."""
+        return self.report.to_json() if isinstance(self.report, CompletionReport) else self.report
 
 
 def _check_paths(input: Path, output: Path, force: bool) -> None:
@@ -356,9 +358,9 @@ def _check_paths(input: Path, output: Path, force: bool) -> None:
         raise UsageError("output would overwrite the input", output)
     if output.exists() and not force:
         raise UsageError("output exists (use --force to overwrite)", output)
-    sidecar = output.with_suffix(".bin")  # a .gltf output writes its buffer beside it
-    if formats.extension(output) == "gltf" and sidecar.exists() and not force:
-        raise UsageError(f"{sidecar.name} exists beside it (use --force to overwrite)", output)
+    for beside in formats.companions(output):
+        if beside.exists() and not force:
+            raise UsageError(f"{beside.name} exists beside it (use --force to overwrite)", output)
     if output.parent.exists() and not output.parent.is_dir():
         raise UsageError("cannot write here: the output's folder is a file", output)
 
@@ -383,24 +385,26 @@ def complete(
     preload(options.method, options.checkpoint, options.runtime)
     stats = load_stats(options.stats) if options.stats else None
     doc = formats.load(input, read_options)
-    exact = formats.extension(output) != "bvh"  # BVH frames are evenly spaced; other formats keep off-grid keys
+    exact = not formats.evenly_spaced(output)  # other formats keep keys between grid frames as frames of their own
     spec = options.keys
     with about(input):
         done = [complete_clip(c, options, stats=stats, exact_key_times=exact) for c in doc.clips]
-    head = {"input": str(input), "output": str(output), "key_spec": spec.describe(), "source": doc.info}
-    if len(done) == 1:
-        report = {**head, **done[0].report}
-    else:
-        report = {**head, "clips": [{"name": c.meta.name, **d.report} for c, d in zip(doc.clips, done)]}
+    report = CompletionReport(str(input), str(output), spec.describe(), doc.info, [d.report for d in done])
     cancel.check()
     with together():  # the output, its sidecar and the report appear together or not at all
         formats.save(doc.with_clips([d.clip for d in done]), output, write_options)
         if report_path:
-            write_json(report, report_path)
+            write_json(report.to_json(), report_path)
         if report_html_path:
             sheets = [
                 Sheet(
-                    c.meta.name or input.name, d.clip, d.key_frames, d.generated, d.ground_truth, *feet_and_up(d.clip), d.report
+                    c.meta.name or input.name,
+                    d.clip,
+                    d.key_frames,
+                    d.generated,
+                    d.ground_truth,
+                    *feet_and_up(d.clip),
+                    d.report.to_json(),
                 )
                 for c, d in zip(doc.clips, done)
             ]

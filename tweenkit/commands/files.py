@@ -30,6 +30,17 @@ def _done_line(input: Path, output: Path) -> None:
     say(f"{input} ({_size(input)}) -> {output} ({_size(output)})")
 
 
+def _said(result, json_out: bool) -> None:
+    """What a one-file completion prints: the report, the notes, the map (with -v) and the done line."""
+    print_report(result.to_json(), json_out)
+    for note in (n for c in result.completions for n in c.notes):
+        say(f"note: {result.input}: {note}")
+    if State.verbose:
+        for rt in (c.report.retarget for c in result.completions if c.report.retarget):
+            say(f"retarget map: {rt['map']} ({rt['found']})")
+    _done_line(result.input, result.output)
+
+
 def complete(
     inputs: p.Inputs,
     output: p.Output,
@@ -109,14 +120,7 @@ def complete(
         if report_html:
             raise UsageError("--report-html takes one input file (a batch writes --summary and --junit)")
         return batch.run_files("complete", inputs, output, settings, {"options": completion, **files}, fail_on or [])
-    result = pipeline.complete(inputs[0], output, completion, report_path=report, report_html_path=report_html, **files)
-    print_report(result.report, json_out)
-    for note in (n for c in result.completions for n in c.notes):
-        say(f"note: {inputs[0]}: {note}")
-    if State.verbose:
-        for rt in (c.report["retarget"] for c in result.completions if "retarget" in c.report):
-            say(f"retarget map: {rt['map']} ({rt['found']})")
-    _done_line(inputs[0], output)
+    _said(pipeline.complete(inputs[0], output, completion, report_path=report, report_html_path=report_html, **files), json_out)
 
 
 def convert(

@@ -36,6 +36,25 @@ def extension(path: str | Path) -> str:
     return Path(path).suffix.lower().lstrip(".")
 
 
+def companions(path: str | Path) -> list[Path]:
+    """The files a writer may put beside ``path`` (a .gltf's .bin), which an overwrite check and a
+    clean-up after a killed writer must see too."""
+    path = Path(path)
+    return gltf.companions(path) if extension(path) in gltf.writers else []
+
+
+def evenly_spaced(path: str | Path) -> bool:
+    """Whether the format of ``path`` stores evenly spaced frames only (BVH), so keys between grid
+    frames cannot be frames of their own."""
+    return extension(path) in bvh.writers and bvh.EVEN_FRAMES
+
+
+def skinned_mesh(doc: Document) -> tuple[bytes, list[int]] | None:
+    """The bytes of the file a viewer can draw ``doc``'s skinned mesh from, and the node of each
+    clip joint; None where the format or the file has none to offer (glTF only, for now)."""
+    return gltf.skinned_mesh(doc) if doc.format == "gltf" else None
+
+
 def _check_options(table: dict[str, set[str]], ext: str, options: ReadOptions | WriteOptions, path: Path) -> dict[str, Any]:
     given = options.given()
     unknown = sorted(set(given) - table.get(ext, set()))

@@ -478,5 +478,6 @@ def save_bvh(doc: Document, path: Path, final: Path) -> None:
     write_bvh(doc.single(final), path)
 
 
+EVEN_FRAMES = True  # every frame one Frame Time after the last: a key between grid frames cannot be kept as it is
 readers = {"bvh": load_bvh}
 writers = {"bvh": save_bvh}

@@ -777,5 +777,20 @@ def save_gltf(doc: Document, path: Path, final: Path, keep_original: bool = Fals
         _create(clip, path, final, clip.meta.name or (Path(doc.path).stem if doc.path else final.stem))
 
 
+def companions(path: Path) -> list[Path]:
+    """The files writing ``path`` may put beside it: a .gltf's .bin buffer (written unless the source's buffers were inline)."""
+    return [path.with_suffix(".bin")] if path.suffix.lower() == ".gltf" else []
+
+
+def skinned_mesh(doc: Document) -> tuple[bytes, list[int]] | None:
+    """The file's bytes and the glTF node of each clip joint, where a viewer can draw the document's
+    skinned mesh from the file alone: a .glb, or a .gltf with its buffers inline; else None."""
+    if not doc.source.doc.get("meshes"):
+        return None
+    raw = doc.path.read_bytes()
+    inline = all(str(b.get("uri", "data:")).startswith("data:") for b in doc.source.doc.get("buffers", []))
+    return (raw, [int(n) for n in doc.source.joints]) if raw[:4] == GLB_MAGIC or inline else None
+
+
 readers = {"gltf": load_gltf, "glb": load_gltf}
 writers = {"gltf": save_gltf, "glb": save_gltf}

@@ -219,8 +219,32 @@ def _rest_transforms(query, skel, parents: np.ndarray, path: Path):
     return local
 
 
+def _sampled_pose(anim_q, codes: list, n_anim: int, skel_to_anim: np.ndarray, rest: tuple, path: Path) -> tuple:
+    """The animation's local translations, rotations (normalized) and scales at ``codes``, on the
+    skeleton's joints (``skel_to_anim``: each joint's animation index, -1 where the rest pose holds)."""
+    from pxr import Usd
+
+    T, J = len(codes), len(skel_to_anim)
+    trans, rots, scales = (np.broadcast_to(r, (T, J, r.shape[-1])).copy() for r in rest)
+    mapped = skel_to_anim >= 0
+    for i, code in enumerate(codes if n_anim else []):
+        t, r, s = anim_q.ComputeJointLocalTransformComponents(Usd.TimeCode(code))
+        if len(t) != n_anim or len(r) != n_anim:
+            raise FormatError(
+                f"SkelAnimation {anim_q.GetPrim().GetPath()}: at time {code}, {len(r)} rotations for {n_anim} joints", path
+            )
+        trans[i, mapped] = np.array(t, dtype=np.float64)[skel_to_anim[mapped]]
+        rots[i, mapped] = _quats(r)[skel_to_anim[mapped]]
+        if len(s) == n_anim:
+            scales[i, mapped] = np.array(s, dtype=np.float64)[skel_to_anim[mapped]]
+    norms = np.linalg.norm(rots, axis=-1)
+    if not np.all(np.isfinite(norms)) or np.any(norms < 1e-6):
+        raise FormatError(f"SkelAnimation {anim_q.GetPrim().GetPath()}: a rotation is zero or not a number", path)
+    return trans, quat.normalize(rots), scales
+
+
 def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) -> tuple[Clip, UsdSource]:
-    from pxr import Usd, UsdSkel, Vt
+    from pxr import UsdSkel, Vt
 
     query = _skel_query(prim)
     if not query:
@@ -257,31 +281,10 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) ->
     if not codes:
         codes = [stage.GetStartTimeCode() if stage.HasAuthoredTimeCodeRange() else 0.0]
     T = len(codes)
-    trans = np.broadcast_to(rest_t, (T, J, 3)).copy()
-    rots = np.broadcast_to(rest_r, (T, J, 4)).copy()
-    scales = np.broadcast_to(rest_s, (T, J, 3)).copy()
-    mapped = skel_to_anim >= 0
-    for i, code in enumerate(codes):
-        if not anim_order:
-            break
-        t, r, s = anim_q.ComputeJointLocalTransformComponents(Usd.TimeCode(code))
-        if len(t) != len(anim_order) or len(r) != len(anim_order):
-            raise FormatError(
-                f"SkelAnimation {anim_q.GetPrim().GetPath()}: at time {code}, {len(r)} rotations for {len(anim_order)} joints",
-                path,
-            )
-        trans[i, mapped] = np.array(t, dtype=np.float64)[skel_to_anim[mapped]]
-        rots[i, mapped] = _quats(r)[skel_to_anim[mapped]]
-        if len(s) == len(anim_order):
-            scales[i, mapped] = np.array(s, dtype=np.float64)[skel_to_anim[mapped]]
-    norms = np.linalg.norm(rots, axis=-1)
-    if not np.all(np.isfinite(norms)) or np.any(norms < 1e-6):
-        raise FormatError(f"SkelAnimation {anim_q.GetPrim().GetPath()}: a rotation is zero or not a number", path)
-    rots = quat.normalize(rots)
+    trans, rots, scales = _sampled_pose(anim_q, codes, len(anim_order), skel_to_anim, (rest_t, rest_r, rest_s), path)
 
-    places = (
-        {T: _world_placement(prim, codes), 1: _world_placement(prim, codes[:1])} if world else {}
-    )  # the frames, the rest pose
+    # The placement of the frames and of the rest pose.
+    places = {T: _world_placement(prim, codes), 1: _world_placement(prim, codes[:1])} if world else {}
 
     def to_clip(r, p):
         if places:
@@ -304,12 +307,8 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) ->
     animated = {}
     if anim_prim:
         anim = UsdSkel.Animation(anim_prim)
-        for name, attr in (
-            ("translations", anim.GetTranslationsAttr()),
-            ("rotations", anim.GetRotationsAttr()),
-            ("scales", anim.GetScalesAttr()),
-        ):
-            animated[name] = attr.GetNumTimeSamples() > 0
+        attrs = {"translations": anim.GetTranslationsAttr(), "rotations": anim.GetRotationsAttr(), "scales": anim.GetScalesAttr()}
+        animated = {name: attr.GetNumTimeSamples() > 0 for name, attr in attrs.items()}
     source = UsdSource(
         path=path,
         skeleton=str(prim.GetPath()),

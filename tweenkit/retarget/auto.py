@@ -196,6 +196,40 @@ def _left_first(
     return (legs if sides[0] == "L" else legs[::-1]), "names"
 
 
+def _chest_in(tree: _Tree, branch: int) -> tuple[int, list[int]] | None:
+    """Up ``branch`` from the pelvis, the first joint where two arms and a neck branch off, and the
+    spine joints on the way; None if the branch ends first."""
+    path = [branch]
+    while True:
+        j = path[-1]
+        if len(tree.long_children(j)) >= 2 and len(tree.children[j]) >= 3:
+            return j, path
+        if not tree.children[j]:
+            return None
+        path.append(max(tree.children[j], key=lambda c: tree.bone(c) + tree.reach[c]))
+
+
+def _spine_and_head(tree: _Tree, spine: list[int], neck_branch: list[int]) -> dict[str, int]:
+    """LaFAN1's Spine/Spine1/Spine2 picked along ``spine`` by place, and the Neck and Head of the
+    longest ``neck_branch`` (end markers left out)."""
+    names = ["Spine", "Spine2"] if len(spine) == 2 else ["Spine", "Spine1", "Spine2"]
+    if len(spine) == 1:
+        picks = [spine[0]]
+    elif len(spine) == 2:
+        picks = [spine[0], spine[-1]]
+    else:
+        picks = [spine[0], spine[len(spine) // 2], spine[-1]]
+    joints = dict(zip(names, picks))
+    if neck_branch:
+        neck = tree.main_chain(max(neck_branch, key=lambda c: tree.bone(c) + tree.reach[c]), stop_at_fork=True)
+        while len(neck) > 1 and tree.end_marker(neck[-1]):
+            neck.pop()
+        joints["Head"] = neck[-1]
+        if len(neck) > 1:
+            joints["Neck"] = neck[0]
+    return joints
+
+
 def detect(
     skeleton: Skeleton, poses: np.ndarray, rest: np.ndarray | None = None
 ) -> tuple[dict[str, int], str, float, dict[str, str]]:
@@ -209,18 +243,8 @@ def detect(
     if pelvis is None:
         raise RetargetError("no joint where two legs and a spine meet")
 
-    def chest_in(branch: int) -> tuple[int, list[int]] | None:
-        path = [branch]
-        while True:
-            j = path[-1]
-            if len(tree.long_children(j)) >= 2 and len(tree.children[j]) >= 3:
-                return j, path
-            if not tree.children[j]:
-                return None
-            path.append(max(tree.children[j], key=lambda c: tree.bone(c) + tree.reach[c]))
-
     branches = tree.long_children(pelvis)
-    found = [(b, chest_in(b)) for b in branches]
+    found = [(b, _chest_in(tree, b)) for b in branches]
     spines = [(b, r) for b, r in found if r is not None]
     if not spines:
         raise RetargetError("no chest: no joint up the body where two arms branch off")
@@ -265,22 +289,7 @@ def detect(
     for side, leg, arm in zip(("Left", "Right"), legs_lr, arms_lr):
         joints.update({side + k: v for k, v in leg.items()})
         joints.update({side + k: v for k, v in arm.items()})
-    names = ["Spine", "Spine2"] if len(spine) == 2 else ["Spine", "Spine1", "Spine2"]
-    picks = (
-        [spine[0]]
-        if len(spine) == 1
-        else [spine[0], spine[-1]]
-        if len(spine) == 2
-        else [spine[0], spine[len(spine) // 2], spine[-1]]
-    )
-    joints.update(dict(zip(names, picks)))
-    if neck_branch:
-        neck = tree.main_chain(max(neck_branch, key=lambda c: tree.bone(c) + tree.reach[c]), stop_at_fork=True)
-        while len(neck) > 1 and tree.end_marker(neck[-1]):
-            neck.pop()
-        joints["Head"] = neck[-1]
-        if len(neck) > 1:
-            joints["Neck"] = neck[0]
+    joints |= _spine_and_head(tree, spine, neck_branch)
     lengths = [sum(tree.bone(j) for j in c) for c in (leg_chains + arm_chains)]
     confidence = float(
         min(spine_up, 1 - abs(lengths[0] - lengths[1]) / max(lengths[:2]), 1 - abs(lengths[2] - lengths[3]) / max(lengths[2:]))

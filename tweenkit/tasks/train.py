@@ -149,6 +149,69 @@ def validation_set(val: LafanSet, n_windows: int, seed: int) -> tuple[np.ndarray
     return rot[pick], pos[pick]
 
 
+def _model_and_optimizer(cfg: TrainConfig, out: Path, init: str | Path | None, device) -> tuple:
+    """The network and its optimizer: resumed from ``out`` (through :func:`checkpoint.load`, whose
+    checks every load makes), or new, from ``init``'s weights when given. Also the step and history."""
+    import torch
+
+    from tweenkit.model.network import Twtr
+
+    torch.manual_seed(cfg.seed)
+    model = Twtr(cfg.model).to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    if (out / checkpoint.CONFIG).exists() and (out / checkpoint.WEIGHTS).exists():
+        saved, info = checkpoint.load(out)
+        model.load_state_dict(saved.state_dict())
+        _load_optimizer(opt, out)
+        return model, opt, int(info.get("step", 0)), info.get("history", [])
+    if init:
+        model.load_state_dict(_weights_of(init, cfg.model))
+    return model, opt, 0, []
+
+
+def _validation(method_class, model, val, slerp_val: dict, mean, std, parents) -> dict:
+    """The validation L2P of the model (and SLERP's, measured once) at each validation length."""
+    model.eval()
+    method, record = method_class(model), {}
+    for n in VALIDATION_LENGTHS:
+        record[f"val_l2p_{n}"] = evaluate(method, *val, n, mean, std, parents)["l2p"]
+        record[f"val_l2p_{n}_slerp"] = slerp_val[n]
+    return record
+
+
+def _info(cfg: TrainConfig, step: int, data, split, history: list, mean, std) -> dict:
+    """The checkpoint's config.json (the optimizer's state is added beside it)."""
+    return {
+        "format": "tweenkit-twtr",
+        "model": cfg.model.to_dict(),
+        "config": cfg.to_dict(),
+        "step": step,
+        "data": str(data),
+        "split": str(split) if split else None,
+        "history": history,
+        "position_stats": {"mean": mean.tolist(), "std": std.tolist()},
+    }
+
+
+def _finish(out: Path, cfg: TrainConfig, rank: int, world: int) -> None:
+    """The end of a run: model.onnx exported (unless ``onnx = false``), the process group closed."""
+    if rank == 0 and cfg.onnx and (out / checkpoint.WEIGHTS).exists():
+        from tweenkit.model.export import export_checkpoint
+
+        export_checkpoint(out)
+    if world > 1:
+        import torch.distributed as dist
+
+        dist.barrier()
+        dist.destroy_process_group()
+
+
+def _log(out: Path, record: dict) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "log.jsonl", "a") as f:
+        f.write(json.dumps(record) + "\n")
+
+
 def train(
     data: str | Path,
     split: str | Path | None,
@@ -166,7 +229,6 @@ def train(
     from tweenkit.methods.twtr import TwtrMethod
     from tweenkit.model.data import WindowSampler
     from tweenkit.model.losses import twtr_loss
-    from tweenkit.model.network import Twtr
 
     cfg = config or TrainConfig()
     world, rank = _distributed()
@@ -181,18 +243,7 @@ def train(
     offsets = torch.as_tensor(train_set.skeleton.offsets, dtype=torch.float32, device=device)
     mean, std, _ = training_stats(train_set)
     val = validation_set(val_set, cfg.val_windows, cfg.seed) if val_set else None
-
-    torch.manual_seed(cfg.seed)
-    model = Twtr(cfg.model).to(device)
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    step, history = 0, []
-    if (out / checkpoint.CONFIG).exists() and (out / checkpoint.WEIGHTS).exists():
-        saved, info = checkpoint.load(out)  # the same checks as any load: a corrupt or foreign checkpoint is said
-        model.load_state_dict(saved.state_dict())
-        _load_optimizer(opt, out)
-        step, history = int(info.get("step", 0)), info.get("history", [])
-    elif init:
-        model.load_state_dict(_weights_of(init, cfg.model))
+    model, opt, step, history = _model_and_optimizer(cfg, out, init, device)
     net = model
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
@@ -231,41 +282,16 @@ def train(
         if progress and rank == 0:
             progress(step, cfg.steps, last)
         if rank == 0 and step % 100 == 0:
-            out.mkdir(parents=True, exist_ok=True)
-            with open(out / "log.jsonl", "a") as f:
-                f.write(json.dumps({**last, "seconds": round(time.time() - started, 1)}) + "\n")
+            _log(out, {**last, "seconds": round(time.time() - started, 1)})
         if rank == 0 and (step % cfg.eval_every == 0 or step == cfg.steps):
             record = {**last, "seconds": round(time.time() - started, 1)}
             if val:
-                model.eval()
-                method = TwtrMethod(model)
-                for n in VALIDATION_LENGTHS:
-                    record[f"val_l2p_{n}"] = evaluate(method, *val, n, mean, std, parents)["l2p"]
-                    record[f"val_l2p_{n}_slerp"] = slerp_val[n]
+                record |= _validation(TwtrMethod, model, val, slerp_val, mean, std, parents)
             history.append(record)
-            info = {
-                "format": "tweenkit-twtr",
-                "model": cfg.model.to_dict(),
-                "config": cfg.to_dict(),
-                "step": step,
-                "data": str(data),
-                "split": str(split) if split else None,
-                "history": history,
-                "position_stats": {"mean": mean.tolist(), "std": std.tolist()},
-            }
-            tensors, meta = _optimizer_tensors(opt)
-            info["optimizer"] = meta
+            info = _info(cfg, step, data, split, history, mean, std)
+            tensors, info["optimizer"] = _optimizer_tensors(opt)
             checkpoint.save(model, info, out, tensors)
-            with open(out / "log.jsonl", "a") as f:
-                f.write(json.dumps(record) + "\n")
+            _log(out, record)
             last = record
-    if rank == 0 and cfg.onnx and (out / checkpoint.WEIGHTS).exists():
-        from tweenkit.model.export import export_checkpoint
-
-        export_checkpoint(out)
-    if world > 1:
-        import torch.distributed as dist
-
-        dist.barrier()
-        dist.destroy_process_group()
+    _finish(out, cfg, rank, world)
     return last

@@ -159,6 +159,15 @@ def create_app(
         return JSONResponse({"error": str(e.detail)}, status_code=e.status_code, headers=getattr(e, "headers", None))
 
     sessions = Sessions()
+    _page_routes(app, root)
+    _session_routes(app, sessions, queue, root, limit, checkpoint, runtime)
+    _info_routes(app, queue, root, max_upload_mb)
+    _complete_route(app, queue, root, limit, checkpoint, runtime)
+    return app
+
+
+def _page_routes(app: FastAPI, root: Path | None) -> None:
+    """The generator page and the files it may open."""
 
     @app.get("/", include_in_schema=False)
     def index() -> HTMLResponse:
@@ -173,6 +182,12 @@ def create_app(
             str(p.relative_to(root)) for p in root.rglob("*") if p.is_file() and formats.extension(p) in formats.READERS
         )
         return {"root": str(root), "files": found[:MAX_LISTED]}
+
+
+def _session_routes(
+    app: FastAPI, sessions: Sessions, queue: WorkQueue, root: Path | None, limit: int, checkpoint: Path | None, runtime: str
+) -> None:
+    """The generator's sessions: open a clip, generate from edited keys, download a result."""
 
     @app.post("/api/sessions")
     async def open_session(
@@ -225,11 +240,15 @@ def create_app(
         work = Path(tempfile.mkdtemp(prefix="tweenkit-serve-"))
         try:
             out, report = session.download(index, work)
-            return _file_answer(out.read_bytes(), out.name, {**report, "input": session.name, "output": out.name})
+            return _file_answer(out.read_bytes(), out.name, report.to_json())
         except TweenkitError as e:
             raise _http_error(e, session.name) from None
         finally:
             shutil.rmtree(work, ignore_errors=True)
+
+
+def _info_routes(app: FastAPI, queue: WorkQueue, root: Path | None, max_upload_mb: float) -> None:
+    """The API page (Swagger UI from the package) and the health check."""
 
     @app.get("/docs", include_in_schema=False)
     def docs() -> HTMLResponse:  # Swagger UI from the package (npm's swagger-ui-dist), not from a CDN
@@ -253,6 +272,10 @@ def create_app(
             "root": str(root) if root else None,
             **queue.describe(),
         }
+
+
+def _complete_route(app: FastAPI, queue: WorkQueue, root: Path | None, limit: int, checkpoint: Path | None, runtime: str) -> None:
+    """POST /api/complete: one clip in, the completed clip out."""
 
     @app.post(
         "/api/complete",
@@ -282,11 +305,9 @@ def create_app(
             finally:
                 shutil.rmtree(work, ignore_errors=True)
             download = f"{Path(name).stem}_tweened{Path(name).suffix}"
-            return _file_answer(data, download, {**result.report, "input": name, "output": download})
+            return _file_answer(data, download, {**result.to_json(), "input": name, "output": download})
 
         return await queue.run(request, job)
-
-    return app
 
 
 def _model(name: str, doc: str, fields: list[str], **more: Any) -> type[BaseModel]:

@@ -27,6 +27,7 @@ from tweenkit.formats.document import Document
 from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import Completion, complete_clip
 from tweenkit.report.completion import feet_and_up
+from tweenkit.report.records import CompletionReport
 from tweenkit.web.viewer import ViewClip, clip_data, encode_floats, with_errors
 
 DEFAULT_EVERY = 10
@@ -91,16 +92,17 @@ class Session:
             self.results.append(done)
             index = len(self.results) - 1
         view = with_errors([ViewClip(f"result {index + 1} ({done.method})", done.clip, done.key_frames)], edited)[0]
-        return {"result": index, "clip": clip_data(view, "#2f7bd9"), "report": done.report}
+        return {"result": index, "clip": clip_data(view, "#2f7bd9"), "report": done.report.to_json()}
 
-    def download(self, index: int, folder: Path) -> tuple[Path, dict[str, Any]]:
+    def download(self, index: int, folder: Path) -> tuple[Path, CompletionReport]:
         """Result ``index`` written in the input's format into ``folder``; its path and report."""
         if not 0 <= index < len(self.results):
             raise UsageError(f"no result {index} (this session has {len(self.results)})")
         done = self.results[index]
         out = folder / f"{Path(self.name).stem}_tweened{Path(self.name).suffix}"
         formats.save(self.document.with_clips([done.clip]), out)
-        return out, done.report
+        keys = f"keys {','.join(str(int(k)) for k in done.key_frames)}"
+        return out, CompletionReport(self.name, out.name, keys, self.document.info, [done.report])
 
 
 class Sessions:

@@ -58,13 +58,10 @@ class ViewClip:
 
 
 def mesh_of(doc: Document) -> Mesh | None:
-    """The skinned mesh of a glTF document read from a .glb or a .gltf with its buffers inline (a
-    .gltf with files beside it is drawn as a skeleton only), else None."""
-    if doc.format != "gltf" or not doc.source.doc.get("meshes"):
-        return None
-    raw = doc.path.read_bytes()
-    inline = all(str(b.get("uri", "data:")).startswith("data:") for b in doc.source.doc.get("buffers", []))
-    return Mesh(raw, [int(n) for n in doc.source.joints]) if raw[:4] == b"glTF" or inline else None
+    """The document's skinned mesh where its format offers one (:func:`tweenkit.formats.skinned_mesh`),
+    else None (a .gltf with files beside it is drawn as a skeleton only)."""
+    found = formats.skinned_mesh(doc)
+    return Mesh(*found) if found else None
 
 
 def variants(
