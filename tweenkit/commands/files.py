@@ -274,7 +274,7 @@ def export_lafan1(
         Optional[Path], typer.Option("--split", metavar="FILE", help="Split JSON (train -> subject1-4, test -> subject5).")
     ] = None,
     map_choice: p.MapChoice = None,
-    workers: Annotated[int, typer.Option("--workers", help="Processes for the dataset.")] = 2,
+    workers: Annotated[int, typer.Option("--workers", metavar="N", help="Processes for the dataset.")] = 2,
     force: p.Force = False,
 ) -> None:
     """Write a whole dataset retargeted onto LaFAN1, in LaFAN1's own layout ({action}_{subject}.bvh).

@@ -47,7 +47,7 @@ Data = Annotated[
 Split = Annotated[
     Optional[Path], typer.Option("--split", metavar="FILE", help="Split JSON (not needed for LaFAN1's own layout).")
 ]
-Workers = Annotated[int, typer.Option("--workers", help="Processes for loading and retargeting.")]
+Workers = Annotated[int, typer.Option("--workers", metavar="N", help="Processes for loading and retargeting.")]
 
 
 def _field(name: str, metavar: str | None = None) -> typer.models.OptionInfo:

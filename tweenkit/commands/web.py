@@ -42,8 +42,8 @@ def view(
     every: p.Every = None,
     checkpoint: p.Checkpoint = None,
     runtime: p.Runtime = "onnx",
-    host: Annotated[str, typer.Option("--host", help="Without -o: address to serve the page on.")] = "127.0.0.1",
-    port: Annotated[int, typer.Option("--port", help="Without -o: port (0: a free one).")] = 0,
+    host: Annotated[str, typer.Option("--host", metavar="HOST", help="Without -o: address to serve the page on.")] = "127.0.0.1",
+    port: Annotated[int, typer.Option("--port", metavar="PORT", help="Without -o: port (0: a free one).")] = 0,
     no_browser: Annotated[bool, typer.Option("--no-browser", help="Without -o: do not open a browser.")] = False,
     force: p.Force = False,
 ) -> None:
@@ -85,8 +85,10 @@ def view(
 
 
 def serve(
-    host: Annotated[str, typer.Option("--host", help="Address to bind (default: this machine only).")] = "127.0.0.1",
-    port: Annotated[int, typer.Option("--port", help="Port to listen on.")] = 8000,
+    host: Annotated[
+        str, typer.Option("--host", metavar="HOST", help="Address to bind (default: this machine only).")
+    ] = "127.0.0.1",
+    port: Annotated[int, typer.Option("--port", metavar="PORT", help="Port to listen on.")] = 8000,
     root: Annotated[
         Optional[Path],
         typer.Option("--root", metavar="FOLDER", help="A folder whose files requests may name by path (besides uploads)."),

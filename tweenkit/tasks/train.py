@@ -169,6 +169,14 @@ def _model_and_optimizer(cfg: TrainConfig, out: Path, init: str | Path | None, d
     return model, opt, 0, []
 
 
+def _sampler(train_set, cfg: TrainConfig, seed: int):
+    """The training windows, with the config's mix and augmentations (mirroring needs the T-pose)."""
+    from tweenkit.model.data import WindowSampler
+
+    tpose = skeleton_retargeter(train_set.skeleton, "lafan1").t_rot
+    return WindowSampler(train_set, seed=seed, mix=cfg.mix, interpolation=cfg.model.interpolation, aug=cfg.augment, tpose=tpose)
+
+
 def _validation(method_class, model, val, slerp_val: dict, mean, std, parents) -> dict:
     """The validation L2P of the model (and SLERP's, measured once) at each validation length."""
     model.eval()
@@ -227,7 +235,6 @@ def train(
 
     from tweenkit.methods.baselines import Slerp
     from tweenkit.methods.twtr import TwtrMethod
-    from tweenkit.model.data import WindowSampler
     from tweenkit.model.losses import twtr_loss
 
     cfg = config or TrainConfig()
@@ -247,15 +254,7 @@ def train(
     net = model
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
-    tpose = skeleton_retargeter(train_set.skeleton, "lafan1").t_rot
-    sampler = WindowSampler(
-        train_set,
-        seed=cfg.seed * 1000 + rank + step,
-        mix=cfg.mix,
-        interpolation=cfg.model.interpolation,
-        aug=cfg.augment,
-        tpose=tpose,
-    )
+    sampler = _sampler(train_set, cfg, cfg.seed * 1000 + rank + step)
     slerp_val = {n: evaluate(Slerp(), *val, n, mean, std, parents)["l2p"] for n in VALIDATION_LENGTHS} if val else {}
     started = time.time()
     last: dict = {}
