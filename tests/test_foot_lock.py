@@ -110,3 +110,23 @@ def test_foot_lock_on_a_gltf_keeps_its_keys(tmp_path):
     at = np.searchsorted(done.frame_times, src.frame_times - 1e-6)
     assert np.allclose(done.frame_times[at], src.frame_times, atol=1e-5)
     assert np.allclose(np.abs(np.sum(done.rotations[at] * src.rotations, axis=-1)), 1.0, atol=1e-6)  # every key as it was
+
+
+def test_the_report_measures_the_feet_of_the_map_the_user_gave(cli, tmp_path):
+    """Foot figures (and the --fail-on gates on them) use the joints the user's --map calls feet,
+    the ones --foot-lock holds, not a map the report would find on its own."""
+    src = ASSETS / "gltf" / "CesiumMan_embedded.gltf"
+    found = cli("map", "suggest", src).stdout
+    (tmp_path / "found.toml").write_text(found)
+    hands = found.replace('LeftFoot = "node9"', 'LeftFoot = "node18"').replace('RightFoot = "node5"', 'RightFoot = "node15"')
+    hands = hands.replace('LeftToe = "node10"\n', "").replace('RightToe = "node6"\n', "")
+    (tmp_path / "hands.toml").write_text(hands)  # the hands called feet: a different set of joints to measure
+
+    def sliding(map_file: str) -> float:
+        res = cli(
+            "complete", src, "-o", tmp_path / f"{map_file}.glb", "--every", "5", "--map", tmp_path / map_file, "--json", "-f"
+        )
+        assert res.exit_code == 0, res.output
+        return clip_report(json.loads(res.stdout))["checks"]["foot_sliding"]
+
+    assert sliding("found.toml") != pytest.approx(sliding("hands.toml"), rel=1e-3)

@@ -27,7 +27,7 @@ from tweenkit.methods import AUTO, Keyframes, Method, get_method, preload
 from tweenkit.methods.baselines import Slerp
 from tweenkit.methods.foot_lock import legs_of, lock_feet
 from tweenkit.options import CompletionOptions
-from tweenkit.report.completion import completion_report, feet_and_up, mapped_joints, up_axis
+from tweenkit.report.completion import completion_report, feet_and_up, rig_of
 from tweenkit.report.html import Sheet, report_page
 from tweenkit.report.records import ClipReport, CompletionReport
 from tweenkit.retarget import Retargeter, RetargetMap, find_map, retargeter_for
@@ -49,6 +49,7 @@ class Completion:
     seconds: float = 0.0
     report: ClipReport | None = None
     notes: list[str] = field(default_factory=list)  # what the user should know: fallbacks, a failed self-check
+    rig: tuple[dict[str, int], int] | None = None  # the LaFAN1 joints and up axis its feet were locked and measured by
 
 
 def _output_times(clip: Clip, key_idx: np.ndarray, fps: float | None, exact_key_times: bool) -> tuple[np.ndarray, float]:
@@ -259,14 +260,15 @@ def complete_clip(
         from tweenkit.methods.smoothing import smooth_clip
 
         out = smooth_clip(out, out_keys, smooth)
-    locked = None
-    if foot_lock:  # on the map the method used, else the one asked for, else the clip's own
-        rmap = rt.map if rt else find_map(clip.skeleton, map_choice, clip=clip) if map_choice else None
-        locked = _lock_feet(out, out_keys, rmap, notes)
-        out = locked[0] if locked else out
+    # Feet are locked and measured on the map the method used, else the one asked for, else the clip's own.
+    rig = rig_of(clip, rt.map if rt else _asked_map(clip, map_choice, strict=foot_lock))
+    locked = _lock_feet(out, out_keys, rig, notes) if foot_lock else None
+    out = locked[0] if locked else out
     generated = np.setdiff1d(np.arange(out.num_frames), out_keys)
     dense = fps is None and len(key_idx) < clip.num_frames
-    result = Completion(out, out_keys, generated, clip if dense else None, m.name, time.perf_counter() - start, notes=notes)
+    result = Completion(
+        out, out_keys, generated, clip if dense else None, m.name, time.perf_counter() - start, notes=notes, rig=rig
+    )
     rep = result.report = report(result, stats)
     rep.name, rep.method_requested, rep.heldout_check, rep.notes = clip.meta.name, AUTO if auto else None, check or None, notes
     rep.foot_lock = {"legs": locked[1], "frames_changed": locked[2]} if locked else None
@@ -290,10 +292,25 @@ def _key_frames(clip: Clip, options: CompletionOptions, key_frames: np.ndarray |
     return key_idx, fps
 
 
-def _lock_feet(clip: Clip, key_frames: np.ndarray, rmap: RetargetMap | None, notes: list[str]) -> tuple[Clip, int, int] | None:
-    """:func:`lock_feet` on the legs ``rmap`` (None: the clip's own map, :func:`mapped_joints`) names:
-    the clip, how many legs and how many frames were changed; None (and a note) where no map names them."""
-    joints, up = (rmap.source_indices(clip.skeleton), up_axis(rmap, clip)) if rmap else mapped_joints(clip)
+def _asked_map(clip: Clip, map_choice: str | Path | None, strict: bool) -> RetargetMap | None:
+    """The user's ``--map`` for a completion that did not retarget: for foot locking it must fit
+    (``strict``: its error is the user's), for measuring feet the clip's own map stands in."""
+    if not map_choice:
+        return None
+    try:
+        return find_map(clip.skeleton, map_choice, clip=clip)
+    except RetargetError:
+        if strict:
+            raise
+        return None
+
+
+def _lock_feet(
+    clip: Clip, key_frames: np.ndarray, rig: tuple[dict[str, int], int], notes: list[str]
+) -> tuple[Clip, int, int] | None:
+    """:func:`lock_feet` on the legs ``rig`` (:func:`tweenkit.report.completion.rig_of`) names: the
+    clip, how many legs and how many frames were changed; None (and a note) where no map names them."""
+    joints, up = rig
     legs = legs_of(joints)
     if not legs:
         notes.append("--foot-lock needs the legs a retarget map names, and none fits this skeleton: feet left as generated")
@@ -314,7 +331,7 @@ def _bvh_reference(layout: BvhLayout, key_idx: np.ndarray, key_times: np.ndarray
 def report(result: Completion, stats: metrics.PositionStats | None = None) -> ClipReport:
     """A completion's report: what was done, and the metrics of :func:`tweenkit.report.completion.completion_report`."""
     out = result.clip
-    figures = completion_report(out, result.key_frames, result.generated, result.ground_truth, stats)
+    figures = completion_report(out, result.key_frames, result.generated, result.ground_truth, stats, result.rig)
     checks = figures.pop("checks")
     return ClipReport(
         result.method,
@@ -403,7 +420,7 @@ def complete(
                     d.key_frames,
                     d.generated,
                     d.ground_truth,
-                    *feet_and_up(d.clip),
+                    *feet_and_up(d.clip, d.rig),
                     d.report.to_json(),
                 )
                 for c, d in zip(doc.clips, done)

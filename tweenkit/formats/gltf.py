@@ -6,7 +6,7 @@ are the placement, folded into the clip so it is in world space, Y-up centimetre
 Animations: all by default, one clip each; ``animation=`` (name or index) or ``first``
 picks one. A clip's frames are the union of the key times of the channels that drive its
 joints; each channel is evaluated at the others' times with its own sampler (LINEAR, STEP,
-CUBICSPLINE), so every frame is a key (``clip.meta["keyed"]``). Sparse accessors and
+CUBICSPLINE), so every frame is a key (``clip.meta.keyed``). Sparse accessors and
 normalised-integer rotations are read; zero or NaN rotations are an error.
 
 Writing back into the document it came from: the JSON is kept object for object (meshes,

@@ -4,7 +4,7 @@ Reading: one Skeleton of the stage (``skeleton=`` picks it; default: the first w
 animation) and the SkelAnimation bound to it, directly or inherited from its SkelRoot. The
 animation may list a subset of the joints in its own order (mapped with
 ``UsdSkel.AnimMapper``); joints it does not animate hold their rest transforms. Every
-authored time sample is a frame and a key (``clip.meta["keyed"]``); sample times may be
+authored time sample is a frame and a key (``clip.meta.keyed``); sample times may be
 fractional. The clip is in tweenkit's frame, Y-up centimetres, whatever the stage's
 ``upAxis`` and ``metersPerUnit``: roots are turned up and every translation scaled. The
 Skeleton's placement in the scene (its prim transforms) is not baked into the clip: the

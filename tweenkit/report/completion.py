@@ -25,10 +25,12 @@ def completion_report(
     generated: np.ndarray,
     ground_truth: Clip | None,
     stats: metrics.PositionStats | None = None,
+    rig: tuple[dict[str, int], int] | None = None,
 ) -> dict[str, Any]:
     """Checks of ``out`` (keyframe error, bone length drift, foot sliding, jerk) and, with a
-    ``ground_truth`` of the same frames, the benchmark metrics of the ``generated`` frames."""
-    feet, up = feet_and_up(out)
+    ``ground_truth`` of the same frames, the benchmark metrics of the ``generated`` frames; the
+    feet are those of ``rig`` (the completion's map, :func:`rig_of`)."""
+    feet, up = feet_and_up(out, rig)
     T = out.num_frames
     mask = np.zeros(T, dtype=bool)
     mask[generated] = True
@@ -200,9 +202,15 @@ def up_axis(rmap: RetargetMap, clip: Clip) -> int:
     return 2 if rmap.up == "Z" and clip.meta.up != "Y" else 1
 
 
-def feet_and_up(clip: Clip) -> tuple[list[int], int]:
-    """The clip's foot and toe joints and its up axis (:func:`mapped_joints`); where no map names
-    them, the joints named foot, toe or ankle."""
-    joints, up = mapped_joints(clip)
+def rig_of(clip: Clip, rmap: RetargetMap | None) -> tuple[dict[str, int], int]:
+    """The LaFAN1 joints and up axis of ``clip`` by ``rmap`` (the map a completion used), else by
+    the clip's own map (:func:`mapped_joints`)."""
+    return (rmap.source_indices(clip.skeleton), up_axis(rmap, clip)) if rmap else mapped_joints(clip)
+
+
+def feet_and_up(clip: Clip, rig: tuple[dict[str, int], int] | None = None) -> tuple[list[int], int]:
+    """The clip's foot and toe joints and its up axis by ``rig`` (:func:`rig_of`; None: the clip's
+    own map); where no map names them, the joints named foot, toe or ankle."""
+    joints, up = rig or mapped_joints(clip)
     feet = [joints[n] for n in ("LeftFoot", "LeftToe", "RightFoot", "RightToe") if n in joints]
     return feet or metrics.foot_joints(clip.skeleton.names), up
