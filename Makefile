@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint fuzz bench train clean web
+.PHONY: demo test lint fuzz bench train train-varied clean web
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -65,3 +65,8 @@ train: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build *.egg-info node_modules tweenkit/web/dist
+
+# Issue #23, the next step (about 60-90 minutes on 2 CPU cores): the packaged model fine-tuned with the
+# varied-motion pack mixed in (configs/twtr_varied.toml), then judged by the rule written in the issue.
+train-varied: $(STAMP)
+	$(BIN)/tweenkit train $(DATA) -o runs/twtr_varied --config configs/twtr_varied.toml --init tweenkit/data/twtr_default

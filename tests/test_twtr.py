@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from helpers import ASSETS, SPLIT, ZIP, clip_report, need_shared, raw_block, split_names
+from helpers import ASSETS, SHARED, SPLIT, ZIP, clip_report, need_shared, raw_block, split_names
 
 from tweenkit.errors import CheckpointError
 from tweenkit.model import checkpoint
@@ -423,3 +423,21 @@ def test_twtr_beats_slerp_on_characters_it_never_saw(file, every, bound):
     t, s = twtr.accuracy["position_error"], slerp.accuracy["position_error"]
     assert t < bound * s, (t, s)
     assert twtr.checks["foot_sliding"] <= slerp.checks["foot_sliding"]
+
+
+def test_training_mixes_the_varied_motion_pack_in_its_shares(lafan_small, tmp_path, monkeypatch):
+    """Issue #23: the pack's takes join the training clips, each group drawn in its share, the joints
+    a rig lacks masked out of the loss; the shares are recorded with the checkpoint."""
+    from tweenkit.tasks.train import TrainConfig, train
+
+    pack = SHARED / "data" / "varied-motion.zip"
+    if not pack.exists():
+        pytest.skip("the varied-motion pack is not in ../shared")
+    monkeypatch.setenv("TWEENKIT_CACHE", str(lafan_small.parent / "cache"))
+    shares = "[sources]\nmain = 0.5\nidle = 0.15\nsalsa = 0.1\nmartial = 0.1\nindian = 0.05\ndeepmimic = 0.1\n"
+    (tmp_path / "mixed.toml").write_text(TINY_TOML.replace("steps = 1", f'steps = 2\nvaried = "{pack}"') + shares)
+    cfg = TrainConfig.from_file(tmp_path / "mixed.toml")
+    last = train(lafan_small, None, tmp_path / "run", cfg, workers=1)
+    assert last["step"] == 2 and np.isfinite(last["loss"])
+    info = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert info["config"]["sources"]["idle"] == 0.15 and info["config"]["train"]["varied"] == str(pack)

@@ -24,12 +24,32 @@ N_CONTEXT = 10
 
 @dataclass
 class LafanSet:
-    """Clips on the LaFAN1 skeleton: lists of (T_i, 22, 4) rotations and (T_i, 22, 3) positions."""
+    """Clips on the LaFAN1 skeleton: lists of (T_i, 22, 4) rotations and (T_i, 22, 3) positions;
+    ``groups`` the source or category of each clip (None: one group), ``known`` the LaFAN1 joints
+    each clip's rig has ((22,) bool; None: all), the others masked out of training's truth and losses."""
 
     names: list[str]
     rotations: list[np.ndarray]
     positions: list[np.ndarray]
     skeleton: Skeleton
+    groups: list[str] | None = None
+    known: list[np.ndarray] | None = None
+
+    def __add__(self, other: LafanSet) -> LafanSet:
+        def groups(s: LafanSet, default: str) -> list[str]:
+            return s.groups or [default] * len(s.names)
+
+        def known(s: LafanSet) -> list[np.ndarray]:
+            return s.known or [np.ones(s.skeleton.num_joints, dtype=bool)] * len(s.names)
+
+        return LafanSet(
+            self.names + other.names,
+            self.rotations + other.rotations,
+            self.positions + other.positions,
+            self.skeleton,
+            groups(self, "main") + groups(other, "other"),
+            known(self) + known(other),
+        )
 
 
 @dataclass
@@ -39,6 +59,7 @@ class Batch:
     gt_root: np.ndarray  # (B, T, 3)
     gt_vel: np.ndarray  # (B, T, 3)
     known: np.ndarray  # (B, T)
+    joints: np.ndarray | None = None  # (B, J) bool: the joints each window's rig has (None: all)
 
 
 @dataclass
@@ -46,6 +67,19 @@ class LayoutMix:
     transition: float = 0.5
     sparse: float = 0.35
     long: float = 0.15
+
+
+def group_shares(data: LafanSet, shares: dict[str, float] | None) -> tuple[np.ndarray, np.ndarray] | None:
+    """Each clip's group (clips,) and each group's share (groups,), from ``shares`` (group -> share of
+    the sampled windows); None without shares, where every window counts once."""
+    if not shares or not data.groups:
+        return None
+    names = sorted(shares)
+    differ = sorted(set(names) ^ set(data.groups))
+    if differ:
+        raise ValueError(f"the source shares and the data's groups differ: {', '.join(differ)}")
+    index = {g: k for k, g in enumerate(names)}
+    return np.array([index[g] for g in data.groups]), np.array([float(shares[g]) for g in names])
 
 
 def transition_layout(n: int) -> tuple[int, np.ndarray]:
@@ -65,7 +99,8 @@ def sparse_layout(k: int, gaps: int) -> tuple[int, np.ndarray]:
 class WindowSampler:
     """Batches of windows from ``data``; with ``aug`` (and the skeleton's canonical ``tpose (J, 4)``
     global rotations, for mirroring) each batch may be retimed (its speed
-    warped), spliced, mirrored, given another posture, reversed and its root path scaled."""
+    warped), spliced, mirrored, given another posture, reversed and its root path scaled.
+    ``shares`` (group -> share) draws each of ``data.groups`` in that share of the windows."""
 
     def __init__(
         self,
@@ -75,6 +110,7 @@ class WindowSampler:
         interpolation: str = "slerp",
         aug: augment.Augment | None = None,
         tpose: np.ndarray | None = None,
+        shares: dict[str, float] | None = None,
     ):
         self.skeleton = data.skeleton
         self.aug = aug
@@ -83,6 +119,8 @@ class WindowSampler:
         self.root = np.concatenate([p[:, 0] for p in data.positions])
         self.lengths = np.array([len(r) for r in data.rotations])
         self.starts = np.concatenate([[0], np.cumsum(self.lengths)[:-1]])
+        self.known = np.stack(data.known) if data.known else None  # (clips, J)
+        self.groups = group_shares(data, shares)
         self.rng = np.random.default_rng(seed)
         self.mix = mix or LayoutMix()
         self.interpolation = interpolation
@@ -112,10 +150,16 @@ class WindowSampler:
             return augment.warped_offsets(T, speed, amplitude, cycles, phase)
         return np.arange(T) * speed
 
-    def _starts(self, batch: int, counts: np.ndarray) -> np.ndarray:
-        """``batch`` window starts in the concatenated clips, each clip by how many windows it holds (``counts``)."""
-        clip = self.rng.choice(len(counts), size=batch, p=counts / counts.sum())
-        return self.starts[clip] + (self.rng.random(batch) * counts[clip]).astype(np.int64)
+    def _starts(self, batch: int, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``batch`` window starts in the concatenated clips, each clip by how many windows it holds
+        (``counts``) and its group's share; and the clips they are in."""
+        p = counts.astype(float)
+        if self.groups is not None:  # each group in its share of the windows this layout can take, whatever its size
+            group, share = self.groups
+            windows = np.bincount(group, weights=counts, minlength=len(share))
+            p = np.where(windows[group] > 0, counts * share[group] / np.maximum(windows[group], 1), 0.0)
+        clip = self.rng.choice(len(counts), size=batch, p=p / p.sum())
+        return self.starts[clip] + (self.rng.random(batch) * counts[clip]).astype(np.int64), clip
 
     def _frames(self, start: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Rotations and roots of the windows from ``start (B,)`` at ``offsets (T,)``."""
@@ -135,10 +179,11 @@ class WindowSampler:
             T, known_1 = transition_layout(5)
             offsets = np.arange(T, dtype=float)
             counts = np.maximum(self.lengths - T + 1, 0)
-        rot, root = self._frames(self._starts(batch, counts), offsets)
+        starts, clips = self._starts(batch, counts)
+        rot, root = self._frames(starts, offsets)
         if aug and aug.splice:
             which = self.rng.random(batch) < aug.splice
-            donor, _ = self._frames(self._starts(batch, counts), offsets)
+            donor, _ = self._frames(self._starts(batch, counts)[0], offsets)
             rot = augment.splice(rot, donor, augment.upper_body(self.skeleton), which)
         if aug and self.tpose is not None and self.rng.random() < aug.mirror:
             rot, root = augment.mirror(rot, root, self.skeleton, self.tpose)
@@ -154,4 +199,5 @@ class WindowSampler:
         valid = np.ones((batch, T), dtype=bool)
         window = make_window(rot, root, known, valid, self.interpolation)
         gt_vel = np.diff(window.canon_root, axis=1, prepend=window.canon_root[:, :1])
-        return Batch(window, window.canon_rot, window.canon_root, gt_vel, known)
+        joints = self.known[clips] if self.known is not None else None
+        return Batch(window, window.canon_rot, window.canon_root, gt_vel, known, joints)

@@ -28,14 +28,20 @@ def align_signs(target: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:
     return torch.where((target * reference).sum(-1, keepdim=True) < 0, -target, target)
 
 
-def window_losses(pred_q, pred_p, pred_v, gt_q, gt_p, gt_v, unknown, offsets, parents) -> tuple[torch.Tensor, dict]:
+def window_losses(pred_q, pred_p, pred_v, gt_q, gt_p, gt_v, unknown, offsets, parents, joints=None) -> tuple[torch.Tensor, dict]:
     """Each window's loss (B,), and the batch's mean terms; shapes as :func:`twtr_loss`."""
     gt_q = align_signs(gt_q, pred_q.detach())
     w = unknown.to(pred_q.dtype)
     n = w.sum(1).clamp_min(1.0)
+    jw = None if joints is None else joints.to(pred_q.dtype)[:, None, :]  # (B, 1, J)
 
     def masked_l1(a, b):
-        return ((a - b).abs().flatten(2).mean(-1) * w).sum(1) / n
+        err = (a - b).abs()
+        if jw is not None and err.dim() == 4:  # per joint: only the joints the window's rig has
+            per_frame = (err.mean(-1) * jw).sum(-1) / jw.sum(-1).clamp_min(1.0)
+        else:
+            per_frame = err.flatten(2).mean(-1)
+        return (per_frame * w).sum(1) / n
 
     def positions(q, p):
         J = q.shape[2]
@@ -52,15 +58,18 @@ def window_losses(pred_q, pred_p, pred_v, gt_q, gt_p, gt_v, unknown, offsets, pa
     return total, {"rec": float(rec.mean().detach()), "fk": float(fk.mean().detach()), "vel": float(vel.mean().detach())}
 
 
-def twtr_loss(pred_q, pred_p, pred_v, gt_q, gt_p, gt_v, unknown, offsets, parents, baseline=None) -> tuple[torch.Tensor, dict]:
+def twtr_loss(
+    pred_q, pred_p, pred_v, gt_q, gt_p, gt_v, unknown, offsets, parents, baseline=None, joints=None
+) -> tuple[torch.Tensor, dict]:
     """pred/gt q (B, T, J, 4), p/v (B, T, 3); unknown (B, T) bool; offsets (J, 3) cm.
-    ``baseline``: the input filling (q, p, v): the loss becomes the mean ratio to its loss."""
-    per_window, parts = window_losses(pred_q, pred_p, pred_v, gt_q, gt_p, gt_v, unknown, offsets, parents)
+    ``baseline``: the input filling (q, p, v): the loss becomes the mean ratio to its loss.
+    ``joints`` (B, J) bool: the joints each window's rig has; the others count for nothing."""
+    per_window, parts = window_losses(pred_q, pred_p, pred_v, gt_q, gt_p, gt_v, unknown, offsets, parents, joints)
     if baseline is None:
         weights = unknown.sum(1).to(per_window.dtype)  # every unknown frame counts once, as the paper's mean
         return (per_window * weights).sum() / weights.sum().clamp_min(1.0), parts
     with torch.no_grad():
-        base, _ = window_losses(*baseline, gt_q, gt_p, gt_v, unknown, offsets, parents)
+        base, _ = window_losses(*baseline, gt_q, gt_p, gt_v, unknown, offsets, parents, joints)
         base = base.clamp_min(RELATIVE_FLOOR * base.mean())
     parts["baseline"] = float(base.mean())
     return (per_window / base).mean(), parts

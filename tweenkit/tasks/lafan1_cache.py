@@ -69,7 +69,7 @@ def load_split(dataset: Dataset, split: str, workers: int = 2, progress: Callabl
         roots = np.split(data["roots"], cuts)
         if progress:
             progress(len(names), len(names))
-        return _lafan_set(list(data["names"]), rots, roots, sk)
+        return lafan_set(list(data["names"]), rots, roots, sk)
     out: dict[str, tuple] = {}
     jobs = [(dataset, n) for n in names]
     for k, (n, r, p) in enumerate(_converted(jobs, workers)):
@@ -86,7 +86,7 @@ def load_split(dataset: Dataset, split: str, workers: int = 2, progress: Callabl
             rotations=np.concatenate(rots),
             roots=np.concatenate(roots),
         )
-    return _lafan_set(names, rots, roots, sk)
+    return lafan_set(names, rots, roots, sk)
 
 
 def _converted(jobs: list[tuple[Dataset, str]], workers: int):
@@ -98,7 +98,8 @@ def _converted(jobs: list[tuple[Dataset, str]], workers: int):
         yield from map(_convert, jobs)
 
 
-def _lafan_set(names: list[str], rots: list[np.ndarray], roots: list[np.ndarray], sk: Skeleton) -> LafanSet:
+def lafan_set(names: list[str], rots: list[np.ndarray], roots: list[np.ndarray], sk: Skeleton) -> LafanSet:
+    """Rotations and root paths as a :class:`LafanSet` (float64; every other joint at its offset)."""
     return LafanSet(names, [r.astype(np.float64) for r in rots], [_positions(sk, r.astype(np.float64)) for r in roots], sk)
 
 

@@ -49,6 +49,8 @@ class TrainConfig:
     model: TwtrConfig = field(default_factory=TwtrConfig)
     mix: LayoutMix = field(default_factory=LayoutMix)
     augment: Augment | None = None  # None: no augmentation (the first packaged model's setting)
+    varied: str | None = None  # the varied-motion pack, mixed into the training clips (tweenkit.tasks.varied)
+    sources: dict[str, float] | None = None  # [sources]: share of the windows per group ("main" and the pack's categories)
 
     @classmethod
     def from_file(cls, path: str | Path | None) -> TrainConfig:
@@ -67,18 +69,21 @@ class TrainConfig:
                 model=TwtrConfig.from_dict(data.get("model", {})),
                 mix=LayoutMix(**data.get("mix", {})),
                 augment=aug,
+                sources=data.get("sources"),
             )
         except (TypeError, ValueError) as e:
             raise UsageError(f"bad setting ({e})", path) from None
 
     def to_dict(self) -> dict:
         out = {
-            "train": {k: v for k, v in asdict(self).items() if k not in ("model", "mix", "augment")},
+            "train": {k: v for k, v in asdict(self).items() if k not in ("model", "mix", "augment", "sources")},
             "model": self.model.to_dict(),
             "mix": asdict(self.mix),
         }
         if self.augment:
             out["augment"] = asdict(self.augment)
+        if self.sources:
+            out["sources"] = dict(self.sources)
         return out
 
 
@@ -174,7 +179,9 @@ def _sampler(train_set, cfg: TrainConfig, seed: int):
     from tweenkit.model.data import WindowSampler
 
     tpose = skeleton_retargeter(train_set.skeleton, "lafan1").t_rot
-    return WindowSampler(train_set, seed=seed, mix=cfg.mix, interpolation=cfg.model.interpolation, aug=cfg.augment, tpose=tpose)
+    return WindowSampler(
+        train_set, seed=seed, mix=cfg.mix, interpolation=cfg.model.interpolation, aug=cfg.augment, tpose=tpose, shares=cfg.sources
+    )
 
 
 def _validation(method_class, model, val, slerp_val: dict, mean, std, parents) -> dict:
@@ -248,7 +255,11 @@ def train(
     val_set = load_split(ds, "val", workers) if "val" in ds.splits else None
     parents = train_set.skeleton.parents
     offsets = torch.as_tensor(train_set.skeleton.offsets, dtype=torch.float32, device=device)
-    mean, std, _ = training_stats(train_set)
+    mean, std, _ = training_stats(train_set)  # L2P's statistics stay the main dataset's
+    if cfg.varied:
+        from tweenkit.tasks import varied
+
+        train_set = train_set + varied.load(cfg.varied, "train")
     val = validation_set(val_set, cfg.val_windows, cfg.seed) if val_set else None
     model, opt, step, history = _model_and_optimizer(cfg, out, init, device)
     net = model
@@ -271,7 +282,8 @@ def train(
         q, p, v = net(t(w.rot), t(w.root), t(w.vel), t(w.tta), t(w.kind, torch.long))
         unknown = t(~b.known, torch.bool)
         baseline = (t(w.rot), t(w.root), t(w.vel)) if cfg.relative_loss else None
-        loss, parts = twtr_loss(q, p, v, t(b.gt_rot), t(b.gt_root), t(b.gt_vel), unknown, offsets, parents, baseline)
+        joints = t(b.joints, torch.bool) if b.joints is not None else None
+        loss, parts = twtr_loss(q, p, v, t(b.gt_rot), t(b.gt_root), t(b.gt_vel), unknown, offsets, parents, baseline, joints)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
