@@ -97,3 +97,38 @@ def one_error_line(res, code: int, *words: str) -> None:
     assert res.exit_code == code, res.output
     lines = res.output.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and all(w in lines[0] for w in words), res.output
+
+
+def interrupt_a_batch(library: Path, tmp_path: Path, *how: str) -> None:
+    """Ctrl-C (SIGINT) a TWTR batch of 40 clips run ``how`` once its first output appears: exit 130,
+    no temporary file left, some outputs and each of them whole."""
+    import signal
+    import sys
+    import time
+
+    from tweenkit import batch
+
+    src = tmp_path / "many"
+    src.mkdir()
+    for i in range(40):
+        shutil.copy(next(library.glob("*.bvh")), src / f"clip{i:02d}.bvh")
+    out = tmp_path / "out"
+    exe = Path(sys.executable).with_name("tweenkit")
+    proc = subprocess.Popen(
+        [exe, "complete", src, "-o", out, "--every", "5", "--method", "twtr", *how],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and not any(out.glob("clip*.bvh")):
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=90)
+    assert proc.returncode == 130, err[-2000:]
+    time.sleep(2)  # nothing is written after the command has gone
+    assert not [p for p in out.iterdir() if p.name.startswith(".") and p.name != batch.MANIFEST]
+    done = sorted(out.glob("clip*.bvh"))
+    assert 0 < len(done) < 40
+    for p in done:
+        assert raw_block(p.read_text()).shape == raw_block((src / p.name).read_text()).shape  # whole files only

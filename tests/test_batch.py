@@ -2,16 +2,14 @@
 
 import json
 import shutil
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 from xml.etree import ElementTree
 
 import numpy as np
 import pytest
-from helpers import raw_block
+from helpers import interrupt_a_batch, raw_block
 
 from tweenkit import batch
 from tweenkit.core.keys import KeySpec
@@ -150,27 +148,4 @@ def test_check_reports_without_writing(cli, library, tmp_path):
 
 @pytest.mark.slow
 def test_ctrl_c_stops_the_workers_and_leaves_no_partial_output(library, tmp_path):
-    src = tmp_path / "many"
-    src.mkdir()
-    for i in range(40):
-        shutil.copy(next(library.glob("*.bvh")), src / f"clip{i:02d}.bvh")
-    out = tmp_path / "out"
-    exe = Path(sys.executable).with_name("tweenkit")
-    proc = subprocess.Popen(
-        [exe, "complete", src, "-o", out, "--every", "5", "--method", "twtr", "--jobs", "2"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.time() + 120
-    while time.time() < deadline and not any(out.glob("clip*.bvh")):
-        time.sleep(0.1)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err[-2000:]
-    left = [p for p in out.iterdir() if p.name.startswith(".") and p.name != batch.MANIFEST]
-    assert not left
-    done = sorted(out.glob("clip*.bvh"))
-    assert 0 < len(done) < 40
-    for p in done:
-        assert raw_block(p.read_text()).shape == raw_block((src / p.name).read_text()).shape  # whole files only
+    interrupt_a_batch(library, tmp_path, "--jobs", "2")

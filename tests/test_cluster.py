@@ -3,7 +3,6 @@
 import json
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -12,7 +11,7 @@ from pathlib import Path
 from xml.etree import ElementTree
 
 import pytest
-from helpers import raw_block
+from helpers import interrupt_a_batch
 
 from tweenkit import batch
 
@@ -214,27 +213,4 @@ def test_a_path_the_workers_cannot_see_is_said_before_the_run(library_module, tm
 
 @pytest.mark.slow
 def test_ctrl_c_cancels_the_cluster_run_and_leaves_no_partial_output(library_module, tmp_path):
-    src = tmp_path / "many"
-    src.mkdir()
-    for i in range(40):
-        shutil.copy(next(library_module.glob("*.bvh")), src / f"clip{i:02d}.bvh")
-    out = tmp_path / "out"
-    proc = subprocess.Popen(
-        [TWEENKIT, "complete", src, "-o", out, "--every", "5", "--method", "twtr", "--scheduler", "local:2"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.time() + 120
-    while time.time() < deadline and not any(out.glob("clip*.bvh")):
-        time.sleep(0.1)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=90)
-    assert proc.returncode == 130, err[-2000:]
-    time.sleep(2)  # nothing is written after the command has gone
-    left = [p for p in out.iterdir() if p.name.startswith(".") and p.name != batch.MANIFEST]
-    assert not left
-    done = sorted(out.glob("clip*.bvh"))
-    assert 0 < len(done) < 40
-    for p in done:
-        assert raw_block(p.read_text()).shape == raw_block((src / p.name).read_text()).shape  # whole files only
+    interrupt_a_batch(library_module, tmp_path, "--scheduler", "local:2")

@@ -21,6 +21,11 @@ def _batch(to, jobs, scheduler, summary, junit, shard, skip_existing):
     return BatchSettings(to, jobs, scheduler, summary, junit, shard, skip_existing)
 
 
+def _files(force: bool, read_options: ReadOptions, write_options: WriteOptions) -> dict:
+    """The per-file keywords of the pipeline's functions."""
+    return {"force": force, "read_options": read_options, "write_options": write_options}
+
+
 def _size(path: Path) -> str:
     n = path.stat().st_size
     return f"{n / 1e6:.2f} MB" if n >= 1e5 else f"{n / 1e3:.1f} kB"
@@ -110,10 +115,8 @@ def complete(
         checkpoint=checkpoint,
         runtime=runtime,
     )
-    files = dict(
-        force=force,
-        read_options=ReadOptions(skeleton, world, animation, first, skin),
-        write_options=WriteOptions(new_animation, as_layer, keep_original),
+    files = _files(
+        force, ReadOptions(skeleton, world, animation, first, skin), WriteOptions(new_animation, as_layer, keep_original)
     )
     settings = _batch(to, jobs, scheduler, summary, junit, shard, skip_existing)
     if not batch.is_single(inputs, output, settings) or fail_on:
@@ -150,10 +153,8 @@ def convert(
     """
     from tweenkit import batch, pipeline
 
-    files = dict(
-        force=force,
-        read_options=ReadOptions(skeleton, world, animation, first, skin),
-        write_options=WriteOptions(new_animation, as_layer, keep_original),
+    files = _files(
+        force, ReadOptions(skeleton, world, animation, first, skin), WriteOptions(new_animation, as_layer, keep_original)
     )
     settings = _batch(to, jobs, scheduler, summary, junit, shard, skip_existing)
     if not batch.is_single(inputs, output, settings):

@@ -1,0 +1,95 @@
+"""TWTR against SLERP on the held-out takes of the varied-motion pack, by category (issue #23).
+
+Each validation take of ``tweenkit.tasks.varied.split`` (whole takes, never trained on) is read at
+its true rate, resampled to 30 fps, cut to its first ``--frames`` frames, and completed on its own
+rig from keys every 5, 10, 15 and 30 frames by TWTR (the packaged model, or ``--checkpoint``) and
+by SLERP. Per category and spacing: the geometric mean of TWTR's mean joint position error over
+SLERP's, the runs TWTR loses, and (for the idles) the runs where a foot goes lower between keys
+than the keys put it.
+
+    .venv/bin/python bench/twtr_varied.py [--checkpoint DIR] [--frames 900] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import zipfile
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from tweenkit.core.keys import KeySpec
+from tweenkit.options import CompletionOptions
+from tweenkit.pipeline import complete_clip
+from tweenkit.tasks import varied
+
+ROOT = Path(__file__).resolve().parents[1]
+PACK = ROOT.parent / "shared" / "data" / "varied-motion.zip"
+SPACINGS = (5, 10, 15, 30)
+
+
+def lowest_foot(clip, frames: np.ndarray, feet: list[int], up: int) -> float:
+    _, pos = clip.frames(frames).global_transforms()
+    return float(pos[:, feet, up].min())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--checkpoint", default=None)
+    ap.add_argument("--frames", type=int, default=900, help="the first N frames of each take at 30 fps")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    rows = []
+    with zipfile.ZipFile(PACK) as pack:
+        for take in varied.split(varied.takes(pack))["val"]:
+            clip = varied.resampled(varied.read_take(pack, take), varied.RATE)
+            clip = clip.frames(slice(0, args.frames))
+            if clip.num_frames < 61:
+                continue
+            for every in SPACINGS:
+                twtr = complete_clip(clip, CompletionOptions(KeySpec(every=every), "twtr", checkpoint=args.checkpoint))
+                slerp = complete_clip(clip, CompletionOptions(KeySpec(every=every), "slerp"))
+                feet, up = twtr.rig and ([twtr.rig[0][n] for n in ("LeftFoot", "RightFoot") if n in twtr.rig[0]], twtr.rig[1])
+                keys_low = lowest_foot(clip, twtr.key_frames, feet, up)
+                rows.append(
+                    {
+                        "take": take.name,
+                        "category": take.category,
+                        "every": every,
+                        "twtr": twtr.report.accuracy["position_error"],
+                        "slerp": slerp.report.accuracy["position_error"],
+                        "foot_below_keys_cm": keys_low - lowest_foot(twtr.clip, twtr.generated, feet, up),
+                    }
+                )
+    table = Table(
+        title=f"TWTR / SLERP on the varied-motion validation takes ({args.checkpoint or 'packaged model'}; {platform.machine()})"
+    )
+    for col in ("category", "takes", *[f"every {e}" for e in SPACINGS], "runs lost", "foot below keys (runs > 0.5 cm)"):
+        table.add_column(col, justify="right")
+    summary = {}
+    for category in varied.CATEGORIES:
+        mine = [r for r in rows if r["category"] == category]
+        if not mine:
+            continue
+        ratios = {e: float(np.exp(np.mean([np.log(r["twtr"] / r["slerp"]) for r in mine if r["every"] == e]))) for e in SPACINGS}
+        lost = sum(r["twtr"] > r["slerp"] for r in mine)
+        sunk = sum(r["foot_below_keys_cm"] > 0.5 for r in mine)
+        summary[category] = {"ratios": ratios, "lost": lost, "runs": len(mine), "foot_below_keys": sunk}
+        table.add_row(
+            category,
+            str(len({r["take"] for r in mine})),
+            *[f"{ratios[e]:.3f}" for e in SPACINGS],
+            f"{lost} / {len(mine)}",
+            f"{sunk} / {len(mine)}",
+        )
+    Console(width=160).print(table)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"rows": rows, "summary": summary}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
