@@ -153,18 +153,23 @@ def test_jobs_and_scheduler_together_are_refused(library_module, tmp_path):
 
 
 class CrashOn(distributed.WorkerPlugin):
-    """Makes every worker (restarted ones too) die as a segfault would, on one file."""
+    """Makes every worker (restarted ones too) die as a segfault would, on one file; with ``once``
+    (a marker file's path), only the first time."""
 
-    def __init__(self, name: str):
-        self.name = name
+    def __init__(self, name: str, once: str | None = None, after: bool = False):
+        self.name, self.once, self.after = name, once, after
 
     def setup(self, worker) -> None:
         from tweenkit import batch as b
 
-        real, name = b._process, self.name
+        real, name, once, after = b._process, self.name, self.once, self.after
 
         def crashing(task, job, options, gates):
-            if job.input.name == name:
+            if job.input.name == name and not (once and Path(once).exists()):
+                if after:  # the file written, its record not yet sent
+                    real(task, job, options, gates)
+                if once:
+                    Path(once).touch()
                 os._exit(11)
             return real(task, job, options, gates)
 
@@ -186,6 +191,23 @@ def test_a_worker_that_dies_fails_only_its_file(library_module, tmp_path):
     assert status["figure.usdz"] == ("failed", f"{library_module.resolve() / 'figure.usdz'}: {cluster.DIED}")
     assert sum(s == "completed" for s, _ in status.values()) == 4, status  # the 4 BVH clips; the 3 broken fail on their own
     assert not any(p.name.startswith(".figure") for p in (tmp_path / "out").iterdir())
+
+
+@pytest.mark.parametrize("after", [False, True], ids=["while-working", "after-writing-its-output"])
+def test_a_file_whose_worker_died_once_is_run_again_and_completes(library_module, tmp_path, after):
+    import cloudpickle
+
+    from tweenkit import cluster
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    jobs = batch.plan("convert", batch.find_inputs([library_module]), tmp_path / "out", to="bvh")
+    with cluster.local_cluster(2) as local, distributed.Client(local) as client:
+        client.register_plugin(CrashOn("dataset-2_raise-up-both-hands_active_010.bvh", once=str(tmp_path / "died"), after=after))
+        result = batch.run("convert", jobs, out_dir=tmp_path / "out", client=client)
+    assert (tmp_path / "died").exists()  # its worker did die on it
+    status = {Path(r.input).name: r.status for r in result.records}
+    assert status["dataset-2_raise-up-both-hands_active_010.bvh"] == "completed"
+    assert sum(s == "completed" for s in status.values()) == 5  # 4 BVH clips and the figure; the 3 broken fail on their own
 
 
 def _can_hide_folders() -> bool:

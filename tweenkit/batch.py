@@ -15,6 +15,7 @@ the summary JSON and JUnit XML that CI systems read.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import glob
 import hashlib
@@ -65,6 +66,7 @@ TASKS = {
         Task("check", False, "checked"),
     )
 }
+CLOCK_SLACK_S = 5.0  # a shared filesystem's clock may run this far behind this machine's
 MANIFEST = ".tweenkit-batch.json"  # in the output folder: what --skip-existing compares with
 _MAGIC = re.compile(r"[*?\[]")
 
@@ -126,6 +128,9 @@ class Job:
     input: Path
     output: Path | None  # None for check
     rel: str
+    # On a cluster, a file run again after its worker died: an output newer than this (the run's
+    # start, seconds since the epoch) was written by this run before the death, and is overwritten.
+    rerun_after: float | None = None
 
 
 def plan(task: str, inputs: list[tuple[Path, Path]], out_dir: str | Path | None, to: str | None = None) -> list[Job]:
@@ -219,6 +224,9 @@ def _process(task: str, job: Job, options: dict, gates: list[Gate]) -> Record:
 def _remote(task: str, options: dict, gates: list[Gate], job: Job, flag_name: str) -> Record:
     """One file on a Dask worker (:mod:`tweenkit.cluster`): stopped at its next stage once the run is called off."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")  # one thread per task: the worker runs as many as it has threads
+    if job.rerun_after is not None and job.output is not None and job.output.exists():
+        if job.output.stat().st_mtime >= job.rerun_after:
+            options = {**options, "force": True}
     with cancel.watching(cluster.flag(flag_name)):
         cancel.check()  # a file not started when the run was called off is not started
         return _process(task, job, options, gates)
@@ -457,8 +465,13 @@ def _on_cluster(
         if job.output is not None:
             _remove_partial(job.output)
 
+    started = time.time() - CLOCK_SLACK_S
+
+    def again(job: Job) -> Job:
+        return dataclasses.replace(job, rerun_after=started)
+
     fn = functools.partial(_remote, task, options, gates)
-    cluster.run_on(client, fn, absolute, lambda job, record: finish(job.index, as_given(job, record)), lost, cleanup)
+    cluster.run_on(client, fn, absolute, lambda job, record: finish(job.index, as_given(job, record)), lost, cleanup, again)
 
 
 def _remove_partial(output: Path) -> None:

@@ -11,6 +11,7 @@ themselves, so they must see the same paths as this machine (a shared filesystem
 
 from __future__ import annotations
 
+import itertools
 import logging
 import os
 import pickle
@@ -186,11 +187,13 @@ def run_on(
     done: Callable[[Any, Any], None],
     lost: Callable[[Any, str], None],
     cleanup: Callable[[Any], None],
+    again: Callable[[Any], Any] = lambda job: job,
 ) -> None:
     """Run ``fn(job, flag_name)`` for each job on the cluster, a few jobs per task; ``done(job, result)``
     for each as it finishes, ``lost(job, why)`` for one that raised, or whose worker died on it twice
-    (the second time on its own). On an interrupt the flag is set, the tasks cancelled,
-    ``cleanup(job)`` called for every job not done, and the interrupt raised again."""
+    (the second time on its own); a job run again after its worker died is ``again(job)``. On an
+    interrupt the flag is set, the tasks cancelled, ``cleanup(job)`` called for every job not done,
+    and the interrupt raised again."""
     from distributed import Event, wait
     from distributed.scheduler import KilledWorker
 
@@ -203,8 +206,11 @@ def run_on(
     retried: set[int] = set()
     pending: dict[Any, list[Any]] = {}
 
+    submitted = itertools.count()  # every task its own key: a retry under an old key would be the old, failed task
+
     def submit(group: list[Any]) -> None:
-        pending[client.submit(_run_chunk, fn, name, group, key=f"{name}-{group[0].index}-{len(pending)}", pure=False)] = group
+        key = f"{name}-{next(submitted)}-{group[0].index}"
+        pending[client.submit(_run_chunk, fn, name, group, key=key, pure=False)] = group
 
     def collect() -> None:
         while not arrived.empty():
@@ -223,15 +229,17 @@ def run_on(
                 recorded.add(job.index)
                 lost(job, f"{type(e).__name__}: {e}" if e else "its result never came back")
             return
-        first, rest = left[0], left[1:]  # the worker died on the first file without a result
+        # The worker died on the first file without a result (or just after it, before its result went
+        # out): that one runs again on its own, the rest again as a group; ``again`` marks them as such.
+        first, rest = left[0], left[1:]
         if first.index in retried:
             recorded.add(first.index)
             lost(first, DIED)
         else:
             retried.add(first.index)
-            submit([first])
+            submit([again(first)])
         if rest:
-            submit(rest)
+            submit([again(j) for j in rest])
 
     size = chunk_size(len(jobs), sum(client.nthreads().values()))
     for i in range(0, len(jobs), size):
