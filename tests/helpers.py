@@ -99,9 +99,13 @@ def one_error_line(res, code: int, *words: str) -> None:
     assert len(lines) == 1 and lines[0].startswith("error: ") and all(w in lines[0] for w in words), res.output
 
 
+COPIES = 200
+
+
 def interrupt_a_batch(library: Path, tmp_path: Path, *how: str) -> None:
-    """Ctrl-C (SIGINT) a TWTR batch of 40 clips run ``how`` once its first output appears: exit 130,
-    no temporary file left, some outputs and each of them whole."""
+    """Ctrl-C (SIGINT) a TWTR batch of COPIES clips run ``how`` once its first output appears: exit 130,
+    no temporary file left, some outputs and each of them whole (enough copies of the longest clip
+    that the run cannot end before the signal comes, on a fast machine too)."""
     import signal
     import sys
     import time
@@ -110,8 +114,9 @@ def interrupt_a_batch(library: Path, tmp_path: Path, *how: str) -> None:
 
     src = tmp_path / "many"
     src.mkdir()
-    for i in range(40):
-        shutil.copy(next(library.glob("*.bvh")), src / f"clip{i:02d}.bvh")
+    longest = max(library.glob("*.bvh"), key=lambda f: f.stat().st_size)
+    for i in range(COPIES):
+        shutil.copy(longest, src / f"clip{i:03d}.bvh")
     out = tmp_path / "out"
     exe = Path(sys.executable).with_name("tweenkit")
     proc = subprocess.Popen(
@@ -129,6 +134,6 @@ def interrupt_a_batch(library: Path, tmp_path: Path, *how: str) -> None:
     time.sleep(2)  # nothing is written after the command has gone
     assert not [p for p in out.iterdir() if p.name.startswith(".") and p.name != batch.MANIFEST]
     done = sorted(out.glob("clip*.bvh"))
-    assert 0 < len(done) < 40
+    assert 0 < len(done) < COPIES
     for p in done:
         assert raw_block(p.read_text()).shape == raw_block((src / p.name).read_text()).shape  # whole files only

@@ -194,76 +194,95 @@ def run_on(
     (the second time on its own); a job run again after its worker died is ``again(job)``. On an
     interrupt the flag is set, the tasks cancelled, ``cleanup(job)`` called for every job not done,
     and the interrupt raised again."""
-    from distributed import Event, wait
-    from distributed.scheduler import KilledWorker
+    run = _Run(client, fn, jobs, done, lost, again)
+    try:
+        run.until_done()
+    except BaseException:
+        run.call_off(cleanup)
+        raise
+    finally:
+        client.unsubscribe_topic(run.name)
 
-    name = f"tweenkit-{uuid.uuid4().hex}"
-    event = Event(name, client=client)
-    arrived: queue.SimpleQueue = queue.SimpleQueue()  # filled on the client's event loop, read here
-    client.subscribe_topic(name, lambda e: arrived.put(e[1]))
-    by_index = {job.index: job for job in jobs}
-    recorded: set[int] = set()
-    retried: set[int] = set()
-    pending: dict[Any, list[Any]] = {}
 
-    submitted = itertools.count()  # every task its own key: a retry under an old key would be the old, failed task
+class _Run:
+    """One batch on a cluster: its tasks, the records that came back, the files run again."""
 
-    def submit(group: list[Any]) -> None:
-        key = f"{name}-{next(submitted)}-{group[0].index}"
-        pending[client.submit(_run_chunk, fn, name, group, key=key, pure=False)] = group
+    def __init__(self, client: Any, fn: Callable, jobs: Sequence[Any], done: Callable, lost: Callable, again: Callable):
+        from distributed import Event
 
-    def collect() -> None:
-        while not arrived.empty():
-            index, ok, value = arrived.get()
-            if index not in recorded:  # a file Dask ran again (its worker died later in the task) is taken once
-                recorded.add(index)
-                done(by_index[index], pickle.loads(value)) if ok else lost(by_index[index], value)
+        self.client, self.fn, self.jobs, self.done, self.lost, self.again = client, fn, jobs, done, lost, again
+        self.name = f"tweenkit-{uuid.uuid4().hex}"
+        self.event = Event(self.name, client=client)
+        self.arrived: queue.SimpleQueue = queue.SimpleQueue()  # filled on the client's event loop, read here
+        client.subscribe_topic(self.name, lambda e: self.arrived.put(e[1]))
+        self.by_index = {job.index: job for job in jobs}
+        self.recorded: set[int] = set()
+        self.retried: set[int] = set()
+        self.pending: dict[Any, list[Any]] = {}
+        self.submitted = itertools.count()  # every task its own key: a retry under an old key would be the old, failed task
 
-    def settle(future: Any, group: list[Any]) -> None:
-        left = [j for j in group if j.index not in recorded]
+    def submit(self, group: list[Any]) -> None:
+        key = f"{self.name}-{next(self.submitted)}-{group[0].index}"
+        self.pending[self.client.submit(_run_chunk, self.fn, self.name, group, key=key, pure=False)] = group
+
+    def until_done(self) -> None:
+        from distributed import wait
+
+        size = chunk_size(len(self.jobs), sum(self.client.nthreads().values()))
+        for i in range(0, len(self.jobs), size):
+            self.submit(list(self.jobs[i : i + size]))
+        while self.pending:
+            try:
+                finished, _ = wait(list(self.pending), timeout=PROGRESS_S, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # none finished yet: collect what files did
+                finished = set()
+            self.collect()
+            for future in finished:
+                self.settle(future, self.pending.pop(future))
+                future.release()
+
+    def collect(self) -> None:
+        while not self.arrived.empty():
+            index, ok, value = self.arrived.get()
+            if index not in self.recorded:  # a file Dask ran again (its worker died later in the task) is taken once
+                self.recorded.add(index)
+                job = self.by_index[index]
+                self.done(job, pickle.loads(value)) if ok else self.lost(job, value)
+
+    def settle(self, future: Any, group: list[Any]) -> None:
+        from distributed.scheduler import KilledWorker
+
+        left = [j for j in group if j.index not in self.recorded]
         if not left:
             return
         e = future.exception() if future.status == "error" else None
         if not isinstance(e, KilledWorker):
             for job in left:
-                recorded.add(job.index)
-                lost(job, f"{type(e).__name__}: {e}" if e else "its result never came back")
+                self.recorded.add(job.index)
+                self.lost(job, f"{type(e).__name__}: {e}" if e else "its result never came back")
             return
         # The worker died on the first file without a result (or just after it, before its result went
         # out): that one runs again on its own, the rest again as a group; ``again`` marks them as such.
         first, rest = left[0], left[1:]
-        if first.index in retried:
-            recorded.add(first.index)
-            lost(first, DIED)
+        if first.index in self.retried:
+            self.recorded.add(first.index)
+            self.lost(first, DIED)
         else:
-            retried.add(first.index)
-            submit([again(first)])
+            self.retried.add(first.index)
+            self.submit([self.again(first)])
         if rest:
-            submit([again(j) for j in rest])
+            self.submit([self.again(j) for j in rest])
 
-    size = chunk_size(len(jobs), sum(client.nthreads().values()))
-    for i in range(0, len(jobs), size):
-        submit(list(jobs[i : i + size]))
-    try:
-        while pending:
-            try:
-                finished, _ = wait(list(pending), timeout=PROGRESS_S, return_when="FIRST_COMPLETED")
-            except TimeoutError:  # none finished yet: collect what files did
-                finished = set()
-            collect()
-            for future in finished:
-                settle(future, pending.pop(future))
-                future.release()
-    except BaseException:
-        event.set()
+    def call_off(self, cleanup: Callable[[Any], None]) -> None:
+        """Set the flag, let the files under way stop, cancel the rest, clean up after every file not done."""
+        from distributed import wait
+
+        self.event.set()
         try:
-            wait(list(pending), timeout=CANCEL_WAIT_S)
+            wait(list(self.pending), timeout=CANCEL_WAIT_S)
         except Exception:  # a timeout or a lost connection: clean up all the same
             pass
-        client.cancel(list(pending))
-        for job in (j for j in jobs if j.index not in recorded):
+        self.client.cancel(list(self.pending))
+        for job in (j for j in self.jobs if j.index not in self.recorded):
             cleanup(job)
-        event.clear()  # the scheduler forgets the flag
-        raise
-    finally:
-        client.unsubscribe_topic(name)
+        self.event.clear()  # the scheduler forgets the flag
