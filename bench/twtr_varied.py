@@ -53,7 +53,8 @@ def main() -> None:
             for every in SPACINGS:
                 twtr = complete_clip(clip, CompletionOptions(KeySpec(every=every), "twtr", checkpoint=args.checkpoint))
                 slerp = complete_clip(clip, CompletionOptions(KeySpec(every=every), "slerp"))
-                feet, up = twtr.rig and ([twtr.rig[0][n] for n in ("LeftFoot", "RightFoot") if n in twtr.rig[0]], twtr.rig[1])
+                joints, up = twtr.rig
+                feet = [joints[n] for n in ("LeftFoot", "RightFoot") if n in joints]
                 keys_low = lowest_foot(clip, twtr.key_frames, feet, up)
                 rows.append(
                     {

@@ -22,8 +22,8 @@ TWEENKIT = BIN / "tweenkit"
 RUN = ["complete", "--every", "10", "--method", "twtr"]
 
 
-def tweenkit(*args, timeout: int = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([TWEENKIT, *map(str, args)], capture_output=True, text=True, timeout=timeout)
+def tweenkit(*args, timeout: int = 300, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([TWEENKIT, *map(str, args)], capture_output=True, text=True, timeout=timeout, cwd=cwd)
 
 
 def batch_run(library: Path, out: Path, *how: str) -> subprocess.CompletedProcess:
@@ -141,6 +141,20 @@ def test_a_scheduler_and_workers_started_apart_give_what_jobs_2_gives(library_mo
     with distributed.Client(scheduler) as client:
         loads = client.run(lambda: __import__("tweenkit.methods", fromlist=["_load_twtr"])._load_twtr.cache_info().misses)
     assert sorted(loads.values()) == [1, 1], loads  # the model once per worker process, for five files
+
+
+def test_relative_paths_are_named_as_given_in_the_summary(library_module, tmp_path):
+    """Workers get absolute paths; the records, messages and reports name the files as the user did."""
+    shutil.copytree(library_module, tmp_path / "lib")
+    runs = {}
+    for how in (["--jobs", "2"], ["--scheduler", "local:2"]):
+        out = f"out_{how[0][2:]}"
+        run = tweenkit("convert", "lib", "-o", out, "--to", "bvh", "--summary", f"{out}.json", *how, cwd=tmp_path)
+        assert run.returncode == 1, run.stderr[-2000:]  # the three broken files
+        text = (tmp_path / f"{out}.json").read_text().replace(out, "OUT")
+        runs[how[0]] = [(r["input"], r["output"], r["status"], r["error"], r["report"]) for r in json.loads(text)["files"]]
+    assert runs["--jobs"] == runs["--scheduler"]
+    assert all(not r[1].startswith("/") for r in runs["--scheduler"] if r[1])
 
 
 def test_jobs_and_scheduler_together_are_refused(library_module, tmp_path):

@@ -227,7 +227,7 @@ def _remote(task: str, options: dict, gates: list[Gate], job: Job, flag_name: st
     if job.rerun_after is not None and job.output is not None and job.output.exists():
         if job.output.stat().st_mtime >= job.rerun_after:
             options = {**options, "force": True}
-    with cancel.watching(cluster.flag(flag_name)):
+    with cancel.watching(cluster.Flag(flag_name)):
         cancel.check()  # a file not started when the run was called off is not started
         return _process(task, job, options, gates)
 
@@ -452,11 +452,13 @@ def _on_cluster(
 
     def as_given(job: Job, record: Record) -> Record:
         given = spelled[job.index]
-        error = record.error
-        for path, own in ((job.input, given.input), (job.output, given.output)):
-            if path is not None and error:
-                error = error.replace(str(path), str(own))
-        return Record.of(given, record.status, error, record.seconds, record.report)
+        error, report = record.error, dict(record.report)
+        for key, path, own in (("input", job.input, given.input), ("output", job.output, given.output)):
+            if path is not None:
+                error = error.replace(str(path), str(own)) if error else error
+                if report.get(key) == str(path):  # the report names the files as --jobs would
+                    report[key] = str(own)
+        return Record.of(given, record.status, error, record.seconds, report)
 
     def lost(job: Job, why: str) -> None:
         finish(job.index, as_given(job, Record.of(job, "failed", f"{job.input}: {why}")))

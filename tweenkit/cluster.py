@@ -136,7 +136,7 @@ def check_visible(client: Any, path: Path) -> None:
         raise UsageError(f"the Dask workers cannot see {path}: give paths on a filesystem they share with this machine")
 
 
-class _Flag:
+class Flag:
     """A cancellation flag for :mod:`tweenkit.cancel` that a worker reads from the scheduler, at most
     every FLAG_POLL_S (a file looks at it several times; asking each time slowed short files)."""
 
@@ -153,11 +153,6 @@ class _Flag:
             answer = Event(self.name).is_set()
             self._seen[self.name] = (time.monotonic(), answer)
         return answer
-
-
-def flag(name: str) -> _Flag:
-    """The flag a task polls to learn that the run was called off (set by :func:`run_on` on Ctrl-C)."""
-    return _Flag(name)
 
 
 def _run_chunk(fn: Callable[[Any, str], Any], name: str, jobs: list[Any]) -> None:

@@ -14,7 +14,7 @@ from typing import Any, NamedTuple
 
 from tweenkit.core.keys import KeySpec, parse_keys
 from tweenkit.errors import UsageError
-from tweenkit.methods import DEFAULT_METHOD, METHOD_NAMES, check_method
+from tweenkit.methods import AUTO, DEFAULT_METHOD, METHOD_NAMES, check_method
 
 RUNTIMES = ("onnx", "torch")
 
@@ -35,7 +35,7 @@ FIELDS: dict[str, Field] = {
         str | None,
         None,
         "--method",
-        f"{', '.join(METHOD_NAMES[:-1])}, or auto: whichever of twtr (where a retarget map fits), cubic and slerp fills the clip's own held-out keys best. Default: {DEFAULT_METHOD}.",
+        f"{', '.join(n for n in METHOD_NAMES if n != AUTO)}, or auto: whichever of twtr (where a retarget map fits), cubic and slerp fills the clip's own held-out keys best. Default: {DEFAULT_METHOD}.",
     ),
     "keys": Field(
         str | None,

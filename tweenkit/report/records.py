@@ -51,10 +51,6 @@ class ClipReport:
             out["notes"] = list(self.notes)
         return out
 
-    def figure(self, name: str) -> float | None:
-        """A number of the report by name (``foot_sliding`` is found under ``checks`` too; dots go deeper)."""
-        return figure(self.to_json(), name)
-
 
 @dataclass
 class CompletionReport:

@@ -101,7 +101,7 @@ class Session:
         done = self.results[index]
         out = folder / f"{Path(self.name).stem}_tweened{Path(self.name).suffix}"
         formats.save(self.document.with_clips([done.clip]), out)
-        keys = f"keys {','.join(str(int(k)) for k in done.key_frames)}"
+        keys = f"{len(done.key_frames)} keys set in the generator"  # not the list: it travels in a header
         return out, CompletionReport(self.name, out.name, keys, self.document.info, [done.report])
 
 
