@@ -9,7 +9,7 @@ from helpers import ASSETS, clip_report
 from tweenkit import formats
 from tweenkit.core import quat
 from tweenkit.core.keys import KeySpec
-from tweenkit.methods.foot_lock import legs_of, lock_feet
+from tweenkit.methods.foot_lock import keep_above_keys, legs_of, lock_feet
 from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import complete_clip
 from tweenkit.report.completion import mapped_joints
@@ -130,3 +130,67 @@ def test_the_report_measures_the_feet_of_the_map_the_user_gave(cli, tmp_path):
         return clip_report(json.loads(res.stdout))["checks"]["foot_sliding"]
 
     assert sliding("found.toml") != pytest.approx(sliding("hands.toml"), rel=1e-3)
+
+
+def _dipping_stance(bandai_clips):
+    """A real standing pose as keys at frames 0 and 20, the root sinking 3 cm between them (as an
+    in-between that puts the feet through the floor might)."""
+    clip = formats.read(bandai_clips[0]).frames(np.zeros(21, dtype=np.int64))
+    positions = clip.positions.copy()
+    positions[:, 0, 1] -= 3.0 * np.sin(np.pi * np.arange(21) / 20)
+    return clip.replace(positions=positions, times=None)
+
+
+def test_no_generated_foot_goes_under_the_lowest_the_keys_put_it(bandai_clips):
+    clip = _dipping_stance(bandai_clips)
+    joints = mapped_joints(formats.read(bandai_clips[0]))[0]
+    legs = legs_of(joints)
+    feet = [joints[n] for n in ("LeftFoot", "LeftToe", "RightFoot", "RightToe")]
+    keys = np.array([0, 20])
+    out, changed = keep_above_keys(clip, keys, legs, 1)
+    _, before = clip.global_transforms()
+    grot_before = clip.global_transforms()[0]
+    grot, after = out.global_transforms()
+    assert changed == 19
+    assert before[1:20, feet, 1].min() < before[keys][:, feet, 1].min() - 2.9  # it sank ...
+    assert (after[:, feet, 1] >= before[keys][:, feet, 1].min(axis=0) - 1e-6).all()  # ... and now stands on the keys' floor
+    assert np.allclose(quat.angle(grot[:, feet], grot_before[:, feet]), 0.0, atol=1e-6)  # the feet keep their orientation
+    assert np.array_equal(out.rotations[keys], clip.rotations[keys]) and np.array_equal(out.positions, clip.positions)
+    assert np.abs(after[:, 0] - before[:, 0]).max() == 0.0  # the body stays where it was: the legs bend
+
+
+def test_feet_that_stay_above_the_keys_floor_are_left_alone(bandai_clips):
+    clip = formats.read(bandai_clips[0]).frames(np.zeros(21, dtype=np.int64))
+    positions = clip.positions.copy()
+    positions[:, 0, 1] += 3.0 * np.sin(np.pi * np.arange(21) / 20)  # rising between the keys: nothing to lift
+    rising = clip.replace(positions=positions, times=None)
+    legs = legs_of(mapped_joints(formats.read(bandai_clips[0]))[0])
+    out, changed = keep_above_keys(rising, np.array([0, 20]), legs, 1)
+    assert changed == 0 and np.array_equal(out.rotations, rising.rotations)
+
+
+def test_twtr_keeps_the_idle_validation_takes_feet_on_the_keys_floor():
+    """The held-out ReActIdle takes of the varied-motion pack (standing idles, never trained on) at
+    30 fps, keys every 15 and 30: no generated ankle goes lower than the lowest any key puts it."""
+    import zipfile
+
+    from helpers import SHARED
+
+    from tweenkit.tasks import varied
+
+    pack_path = SHARED / "data" / "varied-motion.zip"
+    if not pack_path.exists():
+        pytest.skip("the varied-motion pack is not in ../shared")
+    with zipfile.ZipFile(pack_path) as pack:
+        idles = [t for t in varied.split(varied.takes(pack))["val"] if t.category == "idle"]
+        assert len(idles) >= 4
+        for take in idles:
+            clip = varied.resampled(varied.read_take(pack, take), varied.RATE).frames(slice(0, 600))
+            for every in (15, 30):
+                done = complete_clip(clip, CompletionOptions(KeySpec(every=every), "twtr"))
+                joints, up = done.rig
+                feet = [joints[n] for n in ("LeftFoot", "RightFoot", "LeftToe", "RightToe") if n in joints]
+                _, keys = clip.frames(done.key_frames).global_transforms()
+                _, generated = done.clip.frames(done.generated).global_transforms()
+                assert len(feet) >= 2
+                assert (generated[:, feet, up].min(axis=0) >= keys[:, feet, up].min(axis=0) - 1e-6).all(), (take.name, every)

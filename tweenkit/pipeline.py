@@ -25,7 +25,7 @@ from tweenkit.errors import FormatError, RetargetError, UsageError, about
 from tweenkit.formats import ReadOptions, WriteOptions
 from tweenkit.methods import AUTO, Keyframes, Method, get_method, preload
 from tweenkit.methods.baselines import Slerp
-from tweenkit.methods.foot_lock import legs_of, lock_feet
+from tweenkit.methods.foot_lock import keep_above_keys, legs_of, lock_feet
 from tweenkit.options import CompletionOptions
 from tweenkit.report.completion import completion_report, feet_and_up, rig_of
 from tweenkit.report.html import Sheet, report_page
@@ -262,6 +262,8 @@ def complete_clip(
         out = smooth_clip(out, out_keys, smooth)
     # Feet are locked and measured on the map the method used, else the one asked for, else the clip's own.
     rig = rig_of(clip, rt.map if rt else _asked_map(clip, map_choice, strict=foot_lock))
+    floored = _floor(out, out_keys, rig) if m.floor else None  # first, so a foot is locked where it stands on the floor
+    out = floored[0] if floored else out
     locked = _lock_feet(out, out_keys, rig, notes) if foot_lock else None
     out = locked[0] if locked else out
     generated = np.setdiff1d(np.arange(out.num_frames), out_keys)
@@ -272,6 +274,7 @@ def complete_clip(
     rep = result.report = report(result, stats)
     rep.name, rep.method_requested, rep.heldout_check, rep.notes = clip.meta.name, AUTO if auto else None, check or None, notes
     rep.foot_lock = {"legs": locked[1], "frames_changed": locked[2]} if locked else None
+    rep.floor = {"legs": floored[1], "frames_changed": floored[2]} if floored and floored[2] else None
     if rt is not None:
         rep.retarget = {"map": rt.map.name, "found": rt.map.found, "twist_deg": rt.twist_deg, "missing": rt.missing}
     return result
@@ -316,6 +319,16 @@ def _lock_feet(
         notes.append("--foot-lock needs the legs a retarget map names, and none fits this skeleton: feet left as generated")
         return None
     out, changed = lock_feet(clip, key_frames, legs, up, in_place=True)  # the clip's arrays are complete_clip's own
+    return out, len(legs), changed
+
+
+def _floor(clip: Clip, key_frames: np.ndarray, rig: tuple[dict[str, int], int]) -> tuple[Clip, int, int] | None:
+    """:func:`keep_above_keys` on the legs ``rig`` names: the clip, legs and frames changed; None without legs."""
+    joints, up = rig
+    legs = legs_of(joints)
+    if not legs:
+        return None
+    out, changed = keep_above_keys(clip, key_frames, legs, up, in_place=True)  # the clip's arrays are complete_clip's own
     return out, len(legs), changed
 
 

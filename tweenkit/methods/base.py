@@ -68,10 +68,12 @@ class Method(Protocol):
 
     ``needs_lafan1`` says whether the method works on the LaFAN1 skeleton only (the
     pipeline then retargets there and back; such a method may name an ``unmapped`` baseline
-    for the source joints LaFAN1 lacks, SLERP if not).
+    for the source joints LaFAN1 lacks, SLERP if not). ``floor`` says whether the pipeline keeps
+    generated feet at or above the lowest the keys put them (:func:`tweenkit.methods.foot_lock.keep_above_keys`).
     """
 
     name: str
     needs_lafan1: bool
+    floor: bool
 
     def fill(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...

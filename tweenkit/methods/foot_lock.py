@@ -8,6 +8,9 @@ foot is moved horizontally by the weighted mean of its planted joints' distances
 the weights fading in and out over ``FADE_S`` seconds around each run and to zero at any key
 outside it, so no key moves and nothing jumps. The leg reaches the moved ankle by two-bone IK: the
 knee bends in its own plane, the hip swings the leg, the foot keeps its global orientation.
+
+:func:`keep_above_keys` is the floor: no generated frame puts an ankle or toe lower than the
+lowest height the keys give that joint; a leg that dips under it is lifted by the same IK.
 """
 
 from __future__ import annotations
@@ -53,15 +56,7 @@ def lock_feet(clip: Clip, key_frames: np.ndarray, legs: list[Leg], up: int, in_p
     legs = [leg for leg in legs if parents[leg.hip] >= 0]
     if clip.num_frames < 3 or not legs:
         return clip, 0
-    g = _Globals.of(
-        clip,
-        [
-            j
-            for leg in legs
-            for j in (leg.hip, leg.knee, leg.ankle, leg.toe, parents[leg.hip], parents[leg.knee], parents[leg.ankle])
-            if j is not None
-        ],
-    )
+    g = _Globals.of(clip, [j for leg in legs for j in _leg_joints(leg, parents)])
     flat = [a for a in range(3) if a != up]
     t = clip.frame_times
     is_key = np.zeros(clip.num_frames, dtype=bool)
@@ -91,6 +86,42 @@ def lock_feet(clip: Clip, key_frames: np.ndarray, legs: list[Leg], up: int, in_p
             _two_bone_ik(rot, g, parents, leg, frames, g.pos(leg.ankle, frames) + shift[moved])
             changed |= moved
     return clip.replace(rotations=rot), int(changed.sum())
+
+
+def keep_above_keys(clip: Clip, key_frames: np.ndarray, legs: list[Leg], up: int, in_place: bool = False) -> tuple[Clip, int]:
+    """``clip`` with every generated frame's ankles and toes at or above the lowest height any key
+    gives them, each leg lifted by two-bone IK (the foot keeps its global rotation, so a toe rises
+    with its ankle); returns the clip and how many frames were changed."""
+    parents = clip.skeleton.parents
+    legs = [leg for leg in legs if parents[leg.hip] >= 0]
+    if clip.num_frames < 3 or len(key_frames) == 0 or not legs:
+        return clip, 0
+    g = _Globals.of(clip, [j for leg in legs for j in _leg_joints(leg, parents)])
+    is_key = np.zeros(clip.num_frames, dtype=bool)
+    is_key[key_frames] = True
+    rot = clip.rotations if in_place else clip.rotations.copy()
+    changed = np.zeros(clip.num_frames, dtype=bool)
+    for leg in legs:
+        lift = np.zeros(clip.num_frames)
+        for j in (leg.ankle, leg.toe):
+            if j is not None:
+                height = g.pos(j)[:, up]
+                lift = np.maximum(lift, height[is_key].min() - height)
+        lift[is_key] = 0.0
+        moved = lift > 0.0
+        if moved.any():
+            frames = np.nonzero(moved)[0]
+            target = g.pos(leg.ankle, frames).copy()
+            target[:, up] += lift[moved]
+            _two_bone_ik(rot, g, parents, leg, frames, target)
+            changed |= moved
+    return clip.replace(rotations=rot), int(changed.sum())
+
+
+def _leg_joints(leg: Leg, parents: np.ndarray) -> list[int]:
+    """The joints whose globals two-bone IK on ``leg`` reads."""
+    joints = (leg.hip, leg.knee, leg.ankle, leg.toe, parents[leg.hip], parents[leg.knee], parents[leg.ankle])
+    return [j for j in joints if j is not None]
 
 
 @dataclass

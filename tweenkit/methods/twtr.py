@@ -43,6 +43,7 @@ class TwtrMethod:
     info: dict = field(default_factory=dict)
     name: str = "twtr"
     needs_lafan1: bool = True
+    floor: bool = True  # a generated foot never goes under the lowest a key puts it
     batch_size: int = 32  # windows per network call: at 32 a batch's activations stay in the caches
 
     @classmethod

@@ -28,6 +28,7 @@ class ClipReport:
     method_requested: str | None = None  # "auto" when the method was chosen per clip
     retarget: dict[str, Any] | None = None  # map, found, twist_deg, missing
     foot_lock: dict[str, int] | None = None  # legs, frames_changed
+    floor: dict[str, int] | None = None  # legs, frames_changed: feet lifted to the lowest the keys put them
     heldout_check: dict[str, Any] | None = None  # held_out_keys, position_error per method, ratio, best
     notes: list[str] = field(default_factory=list)
 
@@ -44,7 +45,7 @@ class ClipReport:
             **self.accuracy,
             "checks": dict(self.checks),
         }
-        for key in ("retarget", "foot_lock", "heldout_check"):
+        for key in ("retarget", "foot_lock", "floor", "heldout_check"):
             if getattr(self, key) is not None:
                 out[key] = getattr(self, key)
         if self.notes:
