@@ -86,7 +86,7 @@ def test_calibrate_writes_a_weight_per_layout_and_gap(tmp_path, monkeypatch, pos
     monkeypatch.setattr(
         cal,
         "window_errors",
-        lambda m, d, lay, n, seed, aug, tpose: made.append((n, aug)) or errors(m, d, lay, n, seed, aug, tpose),
+        lambda m, d, lay, n, seed, aug, tpose, shares: made.append((n, aug)) or errors(m, d, lay, n, seed, aug, tpose, shares),
     )
     table = cal.calibrate(folder, val, windows=16, posture=posture, unfamiliar_share=unfamiliar)
     parts = {(n, None if a is None else (a.posture, a.splice, a.warp)) for n, a in made}
@@ -104,6 +104,42 @@ def test_calibrate_writes_a_weight_per_layout_and_gap(tmp_path, monkeypatch, pos
     assert info["calibration"]["windows"] == 16 and info["calibration"]["posture"] is posture
     assert info["calibration"]["unfamiliar"] == unfamiliar
     assert TwtrMethod.load(folder).info["correction_weights"] == table  # model.onnx carries the table too
+
+
+def test_calibrating_on_both_datasets_records_its_sources(tmp_path, monkeypatch):
+    """``calibrate --varied``: windows from the Bandai-Namco val clips and each category of the
+    pack's validation takes, recorded in the checkpoint; a LaFAN1 joint a take's rig lacks counts in no error."""
+    import shutil
+
+    from helpers import SHARED, SPLIT, ZIP, split_names
+
+    from tweenkit.tasks import calibrate as cal
+    from tweenkit.tasks import varied
+    from tweenkit.tasks.datasets import open_dataset
+    from tweenkit.tasks.lafan1_cache import load_split
+
+    need_shared()
+    pack = SHARED / "data" / "varied-motion.zip"
+    if not pack.exists():
+        pytest.skip("the varied-motion pack is not in ../shared")
+    monkeypatch.setenv("TWEENKIT_CACHE", str(tmp_path / "cache"))
+    ds = open_dataset(ZIP, SPLIT)
+    ds.splits = {"val": split_names("val")[::40]}
+    takes = varied.load(str(pack), "val")
+    data = load_split(ds, "val", workers=1) + takes
+    method = TwtrMethod.load(DEFAULT_CHECKPOINT)
+    layout = cal._layout("sparse", 10)
+    errors = cal.window_errors(method, data, layout, 64, 3, shares=cal.VARIED_SHARES)
+    assert errors.shape == (len(cal.STEPS), 64) and np.isfinite(errors).all()
+    assert any(not k.all() for k in takes.known)  # ReActIdle has no hands or toes, DeepMimic no clavicles either
+    idle_only = {g: 1.0 if g == "idle" else 1e-9 for g in cal.VARIED_SHARES}
+    assert np.isfinite(cal.window_errors(method, data, layout, 16, 5, shares=idle_only)).all()
+    folder = tmp_path / "ck"
+    shutil.copytree(DEFAULT_CHECKPOINT, folder)
+    monkeypatch.setattr(cal, "CONTEXT_GAPS", (5,))
+    monkeypatch.setattr(cal, "SPARSE_GAPS", (10,))
+    cal.calibrate(folder, data, windows=16, shares=cal.VARIED_SHARES)
+    assert json.loads((folder / "config.json").read_text())["calibration"]["sources"] == cal.VARIED_SHARES
 
 
 def _with_posture(folder, p: float) -> None:

@@ -115,6 +115,14 @@ def calibrate(
             help="With --posture: this share of the windows also gets another window's upper body and a speed swinging along it (motion unlike the training actions).",
         ),
     ] = 0.0,
+    varied: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--varied",
+            metavar="PACK",
+            help="Also the varied-motion pack's validation takes: half the windows, its five categories alike.",
+        ),
+    ] = None,
     workers: p.Workers = 2,
 ) -> None:
     """Fit how much of TWTR's correction to keep per gap length, on the validation split.
@@ -134,9 +142,21 @@ def calibrate(
     if "val" not in ds.splits:
         raise UsageError("the split has no val clips to calibrate on", split or data)
     val = load_split(ds, "val", workers)
+    shares = None
+    if varied:
+        from tweenkit.tasks import varied as pack
+        from tweenkit.tasks.calibrate import VARIED_SHARES
+
+        val, shares = val + pack.load(str(varied), "val"), VARIED_SHARES
     with progress() as update:
         table = do_calibrate(
-            output, val, windows, progress=lambda i, n: update("calibrating", i, n), posture=posture, unfamiliar_share=unfamiliar
+            output,
+            val,
+            windows,
+            progress=lambda i, n: update("calibrating", i, n),
+            posture=posture,
+            unfamiliar_share=unfamiliar,
+            shares=shares,
         )
     say(f"{output}: correction weights by gap: {describe(table)}")
 

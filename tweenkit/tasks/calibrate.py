@@ -10,7 +10,10 @@ right) the weight falls and the completion keeps the curves. With ``posture`` ev
 first given another carriage (:func:`tweenkit.model.augment.posture`, the checkpoint's own
 training settings), as users' characters have (``docs/benchmarks.md``); with ``unfamiliar_share``
 that share of them is also spliced and speed-warped (:func:`unfamiliar`), motion the network
-has not seen, so the weights serve such motion too.
+has not seen, so the weights serve such motion too. With ``shares`` (group -> share, as
+training's ``[sources]``) the windows come from each of the data's groups in that share: the
+Bandai-Namco validation clips and the varied-motion pack's validation takes, by category
+(:data:`VARIED_SHARES`); a joint a rig lacks counts in no window's error.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from tweenkit.retarget import skeleton_retargeter
 CONTEXT_GAPS = (1, 2, 3, 5, 7, 10, 15, 20, 30, 45, 60, 88)
 SPARSE_GAPS = (2, 3, 5, 7, 10, 15, 20, 30)
 STEPS = np.linspace(0.0, 1.0, 11)
+VARIED_SHARES = {"main": 0.5, "idle": 0.1, "salsa": 0.1, "martial": 0.1, "indian": 0.1, "deepmimic": 0.1}
 
 
 def _layout(name: str, gap: int) -> tuple[int, np.ndarray]:
@@ -46,11 +50,13 @@ def window_errors(
     seed: int,
     aug: Augment | None = None,
     tpose: np.ndarray | None = None,
+    shares: dict[str, float] | None = None,
 ) -> np.ndarray:
     """(len(STEPS), windows): each validation window's mean global joint position error over its
     unknown frames at each weight in STEPS (``aug`` and the skeleton's canonical T-pose ``tpose``:
-    the windows augmented first)."""
-    sampler = WindowSampler(data, seed=seed, interpolation=method.model.config.interpolation, aug=aug, tpose=tpose)
+    the windows augmented first; ``shares``: each group of ``data`` in that share of the windows).
+    A joint the window's rig lacks (``Batch.joints``) is left out of its error."""
+    sampler = WindowSampler(data, seed=seed, interpolation=method.model.config.interpolation, aug=aug, tpose=tpose, shares=shares)
     batch = sampler.sample(windows, layout)
     w = batch.window  # the windows are in their canonical frame already, so predict's answer is too
     q, p = method.predict(batch.gt_rot, batch.gt_root, batch.known, np.ones_like(batch.known))
@@ -58,12 +64,13 @@ def window_errors(
     offsets = np.broadcast_to(data.skeleton.offsets, q.shape[:-1] + (3,)).copy()
     offsets[:, :, 0] = batch.gt_root
     _, truth = forward_kinematics(batch.gt_rot, offsets, data.skeleton.parents)
+    has = np.ones((len(q), q.shape[2]), dtype=bool) if batch.joints is None else batch.joints  # (B, J)
     per_window = []
     for a in STEPS:
         rot, root = correction.blend(w.rot, w.root, q, p, np.full(unknown.shape, a))
         offsets[:, :, 0] = root
         _, got = forward_kinematics(rot, offsets, data.skeleton.parents)
-        e = np.linalg.norm(got - truth, axis=-1).mean(-1)  # (B, T)
+        e = (np.linalg.norm(got - truth, axis=-1) * has[:, None]).sum(-1) / has.sum(-1)[:, None]  # (B, T)
         per_window.append((e * unknown).sum(1) / unknown.sum(1))
     return np.array(per_window)
 
@@ -110,9 +117,11 @@ def calibrate(
     progress=None,
     posture: bool = False,
     unfamiliar_share: float = 0.0,
+    shares: dict[str, float] | None = None,
 ) -> dict:
     """Fit the ``correction_weights`` table of the checkpoint in ``folder`` on ``data`` and write it
-    there; with ``unfamiliar_share`` that share of the windows is made :func:`unfamiliar` (with ``posture``)."""
+    there; with ``unfamiliar_share`` that share of the windows is made :func:`unfamiliar` (with
+    ``posture``), with ``shares`` each of the data's groups gives that share of them."""
     folder = Path(folder)
     model, info = checkpoint.load(folder)
     if not folder.is_dir():
@@ -126,7 +135,8 @@ def calibrate(
         table.setdefault(name, {"gap": [], "weight": []})
         table[name]["gap"].append(gap)
         errors = [
-            window_errors(method, data, _layout(name, gap), n, seed + i + 1000 * k, a, tpose) for k, (n, a) in enumerate(parts)
+            window_errors(method, data, _layout(name, gap), n, seed + i + 1000 * k, a, tpose, shares)
+            for k, (n, a) in enumerate(parts)
         ]
         table[name]["weight"].append(best_weight(np.concatenate(errors, axis=1)))
         if progress:
@@ -138,6 +148,7 @@ def calibrate(
         "clips": len(data.names),
         "posture": posture,
         "unfamiliar": sum(n for n, a in parts if a and a.splice) / windows,
+        **({"sources": dict(shares)} if shares else {}),
     }
     write_json(info, folder / checkpoint.CONFIG)
     onnx = folder / checkpoint.ONNX
