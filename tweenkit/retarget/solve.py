@@ -214,12 +214,12 @@ class Retargeter:
             d = quat.mul(rt._lafan1_globals(gs), quat.conj(self.t_rot))
             world = calibrate(d, self.target.parents, self.target.names, bones)
             total = quat.mul(total, world)
-            for t in range(1, self.target.num_joints):  # every joint but the root, whatever the rig maps
-                local = quat.mul(quat.conj(self.t_rot[t]), quat.mul(world[t], self.t_rot[t]))
-                if t in rt.offset:
-                    rt.offset[t] = quat.mul(rt.offset[t], local)
-                else:
-                    rt.turn[t] = quat.mul(rt.turn.get(t, quat.IDENTITY), local)
+            local = quat.mul(quat.conj(self.t_rot), quat.mul(world, self.t_rot))
+            joints = range(1, self.target.num_joints)  # every joint but the root, whatever the rig maps
+            before = np.stack([rt.offset[t] if t in rt.offset else rt.turn.get(t, quat.IDENTITY) for t in joints])
+            after = quat.mul(before, local[1:])
+            for k, t in enumerate(joints):
+                (rt.offset if t in rt.offset else rt.turn)[t] = after[k]
         angles = np.degrees(quat.angle(total, quat.IDENTITY))
         rt.twist_deg = {n: round(float(a), 2) for n, a in zip(self.target.names[1:], angles[1:])}
         return rt
@@ -233,8 +233,8 @@ class Retargeter:
         """LaFAN1 global rotations (T, 22, 4) from the source's (Y up)."""
         T, J = gs.shape[0], self.target.num_joints
         gt = np.zeros((T, J, 4))
-        for t, s in self.pairs.items():
-            gt[:, t] = quat.mul(gs[:, s], self.offset[t])
+        ts, ss = list(self.pairs), list(self.pairs.values())
+        gt[:, ts] = quat.mul(gs[:, ss], np.stack([self.offset[t] for t in ts]))  # every mapped joint at once
         for t, a, d, frac in self.unmapped:
             delta_a = quat.mul(gt[:, a], quat.conj(self.t_rot[a]))
             delta = delta_a if d is None else quat.slerp(delta_a, quat.mul(gt[:, d], quat.conj(self.t_rot[d])), np.full(T, frac))
@@ -285,7 +285,9 @@ class Retargeter:
     ) -> tuple[np.ndarray, np.ndarray]:
         gt, pt = forward_kinematics(rotations, positions, self.target.parents)
         inv_axis = quat.conj(self.axis)
-        mapped = {s: quat.mul(inv_axis, quat.mul(gt[:, t], quat.conj(self.offset[t]))) for t, s in self.pairs.items()}
+        ts = list(self.pairs)
+        every = quat.mul(inv_axis, quat.mul(gt[:, ts], quat.conj(np.stack([self.offset[t] for t in ts]))))
+        mapped = {s: every[:, k] for k, s in enumerate(self.pairs.values())}
         hips_t = self.target.index("Hips")
         hips_s = self.pairs[hips_t]
         hips_world = quat.rotate(inv_axis, pt[:, hips_t] / self.ratio) / self.scale
