@@ -75,11 +75,14 @@ def library_module(bandai_clips, tmp_path_factory):
     return make_library(bandai_clips, tmp_path_factory.mktemp("lib"))
 
 
-def start_scheduler(folder: Path, workers: int, wrap: list[str] = ()) -> tuple[str, list[subprocess.Popen]]:
+def start_scheduler(
+    folder: Path, workers: int, wrap: list[str] = (), env: dict[str, str] | None = None
+) -> tuple[str, list[subprocess.Popen]]:
     """A ``dask scheduler`` and ``workers`` one-thread ``dask worker`` processes on 127.0.0.1 (each run
-    through ``wrap``), as a user starts them by hand. Returns the address and the processes."""
+    through ``wrap``, with ``env`` added to the environment), as a user starts them by hand.
+    Returns the address and the processes."""
     file = folder / "scheduler.json"
-    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": {**os.environ, **(env or {})}}
     procs = [
         subprocess.Popen(
             [BIN / "dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", file], **quiet
@@ -188,6 +191,26 @@ class CrashOn(distributed.WorkerPlugin):
             return real(task, job, options, gates)
 
         b._process = crashing
+
+
+def test_workers_keep_glibcs_own_memory_settings(tmp_path):
+    """A nanny starts its worker with MALLOC_TRIM_THRESHOLD_=65536 (every array of 128 kB or more
+    then mapped afresh: a file's numpy work 8-28% slower); a local cluster's workers, and workers
+    started by hand with ``tuning_environment()``, have it unset, and still one thread for BLAS."""
+    from tweenkit import cluster
+
+    def environment():
+        return {k: os.environ.get(k) for k in ("MALLOC_TRIM_THRESHOLD_", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+
+    want = {"MALLOC_TRIM_THRESHOLD_": None, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    with cluster.local_cluster(1) as local, distributed.Client(local) as client:
+        assert list(client.run(environment).values()) == [want]
+    address, procs = start_scheduler(tmp_path, 1, env=cluster.tuning_environment())
+    try:
+        with distributed.Client(address, timeout=30) as client:
+            assert list(client.run(environment).values()) == [want]
+    finally:
+        stop(procs)
 
 
 def test_a_worker_that_dies_fails_only_its_file(library_module, tmp_path):

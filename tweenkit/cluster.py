@@ -41,7 +41,10 @@ CHUNK = 16
 # statistical profiler samples every worker thread's stack every 10 ms, every process wakes 50
 # times a second to see whether its event loop is stuck, memory is looked at 10 times a second,
 # and the scheduler weighs moving tasks between workers 10 times a second (with one task per
-# worker at a time there is nothing to move). Off, or slower, here.
+# worker at a time there is nothing to move). Off, or slower, here. And a nanny starts its
+# worker with MALLOC_TRIM_THRESHOLD_=65536, which stops glibc from raising its mmap threshold as
+# it does by default: every array of 128 kB or more is then mapped and unmapped afresh, page
+# faults and all, and a file's numpy work took 8-28% longer. Unset here (None unsets it).
 LOCAL_CONFIG = {
     "distributed.scheduler.allowed-failures": 0,
     "distributed.scheduler.worker-saturation": 1.0,
@@ -50,6 +53,12 @@ LOCAL_CONFIG = {
     "distributed.admin.system-monitor.interval": "2s",
     "distributed.worker.memory.monitor-interval": "1s",
     "distributed.scheduler.work-stealing": False,
+    "distributed.nanny.pre-spawn-environ": {
+        "MALLOC_TRIM_THRESHOLD_": None,
+        "OMP_NUM_THREADS": 1,
+        "MKL_NUM_THREADS": 1,
+        "OPENBLAS_NUM_THREADS": 1,
+    },
 }
 
 
