@@ -1,10 +1,11 @@
 """TWTR against SLERP on whole Bandai-Namco test clips, through `complete` (retargeting there and back).
 
 Run: .venv/bin/python bench/twtr_sparse.py [--checkpoint PATH]
-Settings: keys every 15 and every 30 frames; and benchmark-style gaps of 45, 60 and 88
+Settings: keys every 15 and every 30 frames; and benchmark-style gaps of 30, 45, 60 and 88
 frames (10 context keys, the gap, 1 target, repeated). Per clip, the report's L2P
 (positions normalised by the clip's own statistics), mean joint position error (cm) and
-foot sliding (cm per frame at contacts), over the generated frames; the table shows means over the clips long enough.
+foot sliding (cm per frame at contacts), over the generated frames; the table shows means over
+the clips long enough, and how many clips' joint error is above SLERP's ("lost").
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ SHARED = ROOT.parent / "shared"
 SETTINGS = {
     "every 15": KeySpec(every=15),
     "every 30": KeySpec(every=30),
+    "gap 30": KeySpec(context=10, gap=30),
     "gap 45": KeySpec(context=10, gap=45),
     "gap 60": KeySpec(context=10, gap=60),
     "gap 88": KeySpec(context=10, gap=88),
@@ -55,7 +57,18 @@ def main() -> None:
                     rep = complete_clip(clip, CompletionOptions(spec), method=method).report.to_json()
                     rows[setting][m].append((rep["l2p"], rep["checks"]["foot_sliding"], rep["position_error"]))
     table = Table(title="TWTR vs SLERP on whole Bandai-Namco test clips (means over clips)")
-    for col in ("keys", "clips", "L2P twtr", "L2P slerp", "ratio", "joint error cm twtr", "slerp", "foot sliding twtr", "slerp"):
+    for col in (
+        "keys",
+        "clips",
+        "L2P twtr",
+        "L2P slerp",
+        "ratio",
+        "joint error cm twtr",
+        "slerp",
+        "lost",
+        "foot sliding twtr",
+        "slerp",
+    ):
         table.add_column(col, justify="right")
     out = {}
     for setting, by_m in rows.items():
@@ -70,6 +83,7 @@ def main() -> None:
             "slide_slerp": s[:, 1].mean(),
             "error_twtr": t[:, 2].mean(),
             "error_slerp": s[:, 2].mean(),
+            "clips_lost": int((t[:, 2] > s[:, 2]).sum()),
         }
         o = out[setting]
         table.add_row(
@@ -80,6 +94,7 @@ def main() -> None:
             f"{o['l2p_twtr'] / o['l2p_slerp']:.2f}",
             f"{o['error_twtr']:.2f}",
             f"{o['error_slerp']:.2f}",
+            str(o["clips_lost"]),
             f"{o['slide_twtr']:.3f}",
             f"{o['slide_slerp']:.3f}",
         )

@@ -4,8 +4,9 @@ Each validation take of ``tweenkit.tasks.varied.split`` (whole takes, never trai
 its true rate, resampled to 30 fps, cut to its first ``--frames`` frames, and completed on its own
 rig from keys every 5, 10, 15 and 30 frames by TWTR (the packaged model, or ``--checkpoint``) and
 by SLERP. Per category and spacing: the geometric mean of TWTR's mean joint position error over
-SLERP's, the runs TWTR loses, and (for the idles) the runs where a foot goes lower between keys
-than the keys put it.
+SLERP's, the runs TWTR loses, the runs where a foot goes lower between keys than the keys put
+it, and how the held-out self-check did: how many of the runs TWTR lost it warned on, and how
+many of those it won it warned on anyway.
 
     .venv/bin/python bench/twtr_varied.py [--checkpoint DIR] [--frames 900] [--json out.json]
 """
@@ -64,12 +65,20 @@ def main() -> None:
                         "twtr": twtr.report.accuracy["position_error"],
                         "slerp": slerp.report.accuracy["position_error"],
                         "foot_below_keys_cm": keys_low - lowest_foot(twtr.clip, twtr.generated, feet, up),
+                        "check_ratio": (twtr.report.heldout_check or {}).get("ratio"),
                     }
                 )
     table = Table(
         title=f"TWTR / SLERP on the varied-motion validation takes ({args.checkpoint or 'packaged model'}; {platform.machine()})"
     )
-    for col in ("category", "takes", *[f"every {e}" for e in SPACINGS], "runs lost", "foot below keys (runs > 0.5 cm)"):
+    for col in (
+        "category",
+        "takes",
+        *[f"every {e}" for e in SPACINGS],
+        "runs lost",
+        "foot below keys (runs > 0.5 cm)",
+        "check warned: lost / won",
+    ):
         table.add_column(col, justify="right")
     summary = {}
     for category in varied.CATEGORIES:
@@ -79,13 +88,23 @@ def main() -> None:
         ratios = {e: float(np.exp(np.mean([np.log(r["twtr"] / r["slerp"]) for r in mine if r["every"] == e]))) for e in SPACINGS}
         lost = sum(r["twtr"] > r["slerp"] for r in mine)
         sunk = sum(r["foot_below_keys_cm"] > 0.5 for r in mine)
-        summary[category] = {"ratios": ratios, "lost": lost, "runs": len(mine), "foot_below_keys": sunk}
+        warned = [r for r in mine if (r["check_ratio"] or 0.0) > 1.0]
+        caught, wolf = sum(r["twtr"] > r["slerp"] for r in warned), sum(r["twtr"] <= r["slerp"] for r in warned)
+        summary[category] = {
+            "ratios": ratios,
+            "lost": lost,
+            "runs": len(mine),
+            "foot_below_keys": sunk,
+            "check_caught": caught,
+            "check_false": wolf,
+        }
         table.add_row(
             category,
             str(len({r["take"] for r in mine})),
             *[f"{ratios[e]:.3f}" for e in SPACINGS],
             f"{lost} / {len(mine)}",
             f"{sunk} / {len(mine)}",
+            f"{caught} of {lost} / {wolf} of {len(mine) - lost}",
         )
     Console(width=160).print(table)
     if args.json:
