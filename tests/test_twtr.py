@@ -373,6 +373,13 @@ def test_the_report_says_when_a_method_on_lafan1_does_worse_than_slerp(bandai_cl
     check = done.report.heldout_check
     assert check["held_out_keys"] >= 3 and check["ratio"] > 1.0
     assert any("did worse than slerp" in n for n in done.report.notes) and done.notes
+    # With runs of context keys the check leaves out whole runs and fills the long gaps they leave
+    # (not the one-frame holes between context keys, where holding a key is as good as anything).
+    spec = CompletionOptions(KeySpec(context=10, gap=30))
+    check = complete_clip(read(bandai_clips[4]), spec, method=HoldOnLafan1()).report.heldout_check
+    slerp_at_gap_30 = complete_clip(read(bandai_clips[4]), spec).report.accuracy["position_error"]
+    assert check["held_out_keys"] >= 11 and check["ratio"] > 1.0
+    assert check["position_error"]["slerp"] > slerp_at_gap_30  # gaps as long as the clip's own, or longer
     for path in (bandai_clips[2], bandai_clips[4]):  # a raised hand (little motion), a walk
         rep = complete_clip(read(path), CompletionOptions(KeySpec(every=10), "twtr")).report
         assert bool(rep.notes) == (rep.heldout_check["ratio"] > 1.0)  # said exactly when it lost

@@ -33,7 +33,7 @@ from tweenkit.report.records import ClipReport, CompletionReport
 from tweenkit.retarget import Retargeter, RetargetMap, find_map, retargeter_for
 
 KEY_SNAP_S = 1e-4  # seconds: closer than this to a key, a new frame would be a duplicate of it
-CHECK_KEYS = 16  # held-out keys the self-check of a method on LaFAN1 fills at most
+CHECK_KEYS = 16  # held-out runs of keys the self-check of a method on LaFAN1 fills at most
 MAX_OUTPUT_FRAMES = 2_000_000  # about 18 hours at 30 fps: more is a broken time, not an animation
 
 
@@ -158,18 +158,16 @@ def _own_rate(clip: Clip) -> float:
 
 
 def heldout_check(clip: Clip, key_idx: np.ndarray, methods: list[Method], rt: Retargeter | None) -> dict[str, Any] | None:
-    """How each of ``methods`` does on this very clip, with no ground truth: every other key (up to
-    CHECK_KEYS of them) is left out, filled from the keys around it, and compared with the real key
-    pose (mean joint position error, the clip's units). SLERP is measured too when not among them;
+    """How each of ``methods`` does on this very clip, with no ground truth: every other run of
+    consecutive keys (a lone key is a run; up to CHECK_KEYS runs) is left out, filled from the keys
+    around it, and compared with the real key poses (mean joint position error, the clip's units).
+    Whole runs, so that with ``--context K --gap G`` the check fills long gaps as the clip's own
+    are, not the one-frame holes between context keys. SLERP is measured too when not among them;
     ``ratio`` is the first method's error over SLERP's, ``best`` the method with the lowest error.
-    ``rt`` retargets the methods on LaFAN1. None with fewer than 3 keys."""
-    keys = key_idx[: 2 * CHECK_KEYS + 1]
-    if len(keys) < 3:
+    ``rt`` retargets the methods on LaFAN1. None with fewer than 3 runs."""
+    held, kept = held_out_runs(key_idx)
+    if not len(held):
         return None
-    kept, held = keys[::2], keys[1::2]
-    if kept[-1] != keys[-1]:
-        kept = np.r_[kept, keys[-1]]
-        held = held[held != keys[-1]]
     times = clip.frame_times[held]
     _, truth = clip.frames(held).global_transforms()
     error = {}
@@ -180,6 +178,18 @@ def heldout_check(clip: Clip, key_idx: np.ndarray, methods: list[Method], rt: Re
     ratio = error[methods[0].name] / max(error["slerp"], 1e-12)
     best = min((m.name for m in methods), key=error.__getitem__)
     return {"held_out_keys": int(len(held)), "position_error": error, "ratio": round(ratio, 4), "best": best}
+
+
+def held_out_runs(key_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The keys :func:`heldout_check` leaves out (every other run of consecutive keys, the first
+    and last runs kept) and the keys it fills them from, among the first 2 * CHECK_KEYS + 1 runs."""
+    runs = np.split(key_idx, np.flatnonzero(np.diff(key_idx) > 1) + 1)[: 2 * CHECK_KEYS + 1]
+    if len(runs) < 3:
+        return np.zeros(0, dtype=np.int64), key_idx
+    last = len(runs) - 1
+    held = [r for i, r in enumerate(runs) if i % 2 and i != last]
+    kept = [r for i, r in enumerate(runs) if not i % 2 or i == last]
+    return np.concatenate(held), np.concatenate(kept)
 
 
 def _auto(
