@@ -91,30 +91,35 @@ def lock_feet(clip: Clip, key_frames: np.ndarray, legs: list[Leg], up: int, in_p
 def keep_above_keys(clip: Clip, key_frames: np.ndarray, legs: list[Leg], up: int, in_place: bool = False) -> tuple[Clip, int]:
     """``clip`` with every generated frame's ankles and toes at or above the lowest height any key
     gives them, each leg lifted by two-bone IK (the foot keeps its global rotation, so a toe rises
-    with its ankle); returns the clip and how many frames were changed."""
+    with its ankle); returns the clip and how many frames were changed. Only the feet's heights
+    are worked out for every frame; the legs' globals only where a foot is too low."""
     parents = clip.skeleton.parents
     legs = [leg for leg in legs if parents[leg.hip] >= 0]
     if clip.num_frames < 3 or len(key_frames) == 0 or not legs:
         return clip, 0
-    g = _Globals.of(clip, [j for leg in legs for j in _leg_joints(leg, parents)])
-    is_key = np.zeros(clip.num_frames, dtype=bool)
-    is_key[key_frames] = True
+    feet = [j for leg in legs for j in (leg.ankle, leg.toe) if j is not None]
+    _, at = forward_kinematics_blocks(clip.rotations, clip.positions, parents, np.float64, feet)
+    height = dict(zip(feet, np.moveaxis(at[..., up], 1, 0)))
     rot = clip.rotations if in_place else clip.rotations.copy()
     changed = np.zeros(clip.num_frames, dtype=bool)
     for leg in legs:
         lift = np.zeros(clip.num_frames)
         for j in (leg.ankle, leg.toe):
             if j is not None:
-                height = g.pos(j)[:, up]
-                lift = np.maximum(lift, height[is_key].min() - height)
-        lift[is_key] = 0.0
-        moved = lift > 0.0
-        if moved.any():
-            frames = np.nonzero(moved)[0]
-            target = g.pos(leg.ankle, frames).copy()
-            target[:, up] += lift[moved]
-            _two_bone_ik(rot, g, parents, leg, frames, target)
-            changed |= moved
+                lift = np.maximum(lift, height[j][key_frames].min() - height[j])
+        lift[key_frames] = 0.0
+        frames = np.flatnonzero(lift > 0.0)
+        if len(frames):
+            low = clip.replace(
+                rotations=rot[frames], positions=clip.positions[frames], times=None, meta=clip.meta.replace(bvh=None)
+            )
+            g = _Globals.of(low, _leg_joints(leg, parents))
+            target = g.pos(leg.ankle).copy()
+            target[:, up] += lift[frames]
+            legs_rot = low.rotations.copy()
+            _two_bone_ik(legs_rot, g, parents, leg, np.arange(len(frames)), target)
+            rot[frames] = legs_rot
+            changed[frames] = True
     return clip.replace(rotations=rot), int(changed.sum())
 
 
