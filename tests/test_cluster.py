@@ -195,7 +195,7 @@ class CrashOn(distributed.WorkerPlugin):
 
 def test_workers_keep_glibcs_own_memory_settings(tmp_path):
     """A nanny starts its worker with MALLOC_TRIM_THRESHOLD_=65536 (every array of 128 kB or more
-    then mapped afresh: a file's numpy work 8-28% slower); a local cluster's workers, and workers
+    then mapped afresh: a run 8-10% slower); a local cluster's workers, and workers
     started by hand with ``tuning_environment()``, have it unset, and still one thread for BLAS."""
     from tweenkit import cluster
 

@@ -44,7 +44,8 @@ CHUNK = 16
 # worker at a time there is nothing to move). Off, or slower, here. And a nanny starts its
 # worker with MALLOC_TRIM_THRESHOLD_=65536, which stops glibc from raising its mmap threshold as
 # it does by default: every array of 128 kB or more is then mapped and unmapped afresh, page
-# faults and all, and a file's numpy work took 8-28% longer. Unset here (None unsets it).
+# faults and all (SLERP files in one process: 6% longer; 2,902 files on a local cluster of two:
+# 8-10% longer). Unset here (None unsets it).
 LOCAL_CONFIG = {
     "distributed.scheduler.allowed-failures": 0,
     "distributed.scheduler.worker-saturation": 1.0,
