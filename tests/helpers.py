@@ -124,6 +124,9 @@ def interrupt_a_batch(library: Path, tmp_path: Path, *how: str) -> None:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # Ctrl-C as a terminal delivers it: a suite started in the background (`make test &`) ignores
+        # SIGINT, and a child inherits that, so the command would never see the signal.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.time() + 120
     while time.time() < deadline and not any(out.glob("clip*.bvh")):
