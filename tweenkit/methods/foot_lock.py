@@ -22,6 +22,7 @@ import numpy as np
 from tweenkit.core import quat
 from tweenkit.core.clip import Clip, forward_kinematics_blocks
 from tweenkit.core.metrics import runs
+from tweenkit.core.timeline import blocks
 
 PLANT_HEIGHT = 0.06  # leg lengths above the joint's lowest point
 PLANT_SPEED = 1.0  # leg lengths per second, horizontal
@@ -108,18 +109,18 @@ def keep_above_keys(clip: Clip, key_frames: np.ndarray, legs: list[Leg], up: int
             if j is not None:
                 lift = np.maximum(lift, height[j][key_frames].min() - height[j])
         lift[key_frames] = 0.0
-        frames = np.flatnonzero(lift > 0.0)
-        if len(frames):
-            low = clip.replace(
+        low = np.flatnonzero(lift > 0.0)
+        for b in blocks(len(low)):  # a block of lifted frames at a time: a long clip's temporaries stay small
+            frames = low[b]
+            sub = clip.replace(
                 rotations=rot[frames], positions=clip.positions[frames], times=None, meta=clip.meta.replace(bvh=None)
             )
-            g = _Globals.of(low, _leg_joints(leg, parents))
+            g = _Globals.of(sub, _leg_joints(leg, parents))
             target = g.pos(leg.ankle).copy()
             target[:, up] += lift[frames]
-            legs_rot = low.rotations.copy()
-            _two_bone_ik(legs_rot, g, parents, leg, np.arange(len(frames)), target)
-            rot[frames] = legs_rot
-            changed[frames] = True
+            _two_bone_ik(sub.rotations, g, parents, leg, np.arange(len(frames)), target)  # sub's rotations are a copy
+            rot[frames] = sub.rotations
+        changed[low] = True
     return clip.replace(rotations=rot), int(changed.sum())
 
 
