@@ -449,3 +449,18 @@ def test_training_mixes_the_varied_motion_pack_in_its_shares(lafan_small, tmp_pa
     assert last["step"] == 2 and np.isfinite(last["loss"])
     info = json.loads((tmp_path / "run" / "config.json").read_text())
     assert info["config"]["sources"]["idle"] == 0.15 and info["config"]["train"]["varied"] == str(pack)
+
+
+def test_the_self_check_of_a_key_only_file_leaves_out_every_other_key(bandai_clips):
+    """A key-only file's keys are consecutive frames far apart in time: each is a run of its own,
+    so the check still leaves every other one out (runs of consecutive frames are for dense clips)."""
+    from tweenkit import read
+    from tweenkit.core.keys import KeySpec
+    from tweenkit.pipeline import complete_clip
+
+    clip = read(bandai_clips[4])
+    keys = np.arange(0, clip.num_frames, 10)
+    keyed = clip.frames(keys)
+    keyed = keyed.replace(meta=keyed.meta.replace(keyed=True))
+    check = complete_clip(keyed, CompletionOptions(KeySpec(), "twtr", fps=clip.fps)).report.heldout_check
+    assert check is not None and check["held_out_keys"] == min((len(keys) - 1) // 2, 16) >= 3

@@ -161,11 +161,12 @@ def heldout_check(clip: Clip, key_idx: np.ndarray, methods: list[Method], rt: Re
     """How each of ``methods`` does on this very clip, with no ground truth: every other run of
     consecutive keys (a lone key is a run; up to CHECK_KEYS runs) is left out, filled from the keys
     around it, and compared with the real key poses (mean joint position error, the clip's units).
-    Whole runs, so that with ``--context K --gap G`` the check fills long gaps as the clip's own
-    are, not the one-frame holes between context keys. SLERP is measured too when not among them;
+    Whole runs, so that with ``--context K --gap G`` the check fills long gaps, as the clip's own are,
+    not the one-frame holes between context keys; in a key-only file (``meta.keyed``: frames far
+    apart in time) every key is a run of its own. SLERP is measured too when not among them;
     ``ratio`` is the first method's error over SLERP's, ``best`` the method with the lowest error.
     ``rt`` retargets the methods on LaFAN1. None with fewer than 3 runs."""
-    held, kept = held_out_runs(key_idx)
+    held, kept = held_out_runs(key_idx, lone=clip.meta.keyed)
     if not len(held):
         return None
     times = clip.frame_times[held]
@@ -180,10 +181,12 @@ def heldout_check(clip: Clip, key_idx: np.ndarray, methods: list[Method], rt: Re
     return {"held_out_keys": int(len(held)), "position_error": error, "ratio": round(ratio, 4), "best": best}
 
 
-def held_out_runs(key_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def held_out_runs(key_idx: np.ndarray, lone: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """The keys :func:`heldout_check` leaves out (every other run of consecutive keys, the first
-    and last runs kept) and the keys it fills them from, among the first 2 * CHECK_KEYS + 1 runs."""
-    runs = np.split(key_idx, np.flatnonzero(np.diff(key_idx) > 1) + 1)[: 2 * CHECK_KEYS + 1]
+    and last runs kept; with ``lone`` every key a run) and the keys it fills them from, among the
+    first 2 * CHECK_KEYS + 1 runs."""
+    breaks = np.arange(1, len(key_idx)) if lone else np.flatnonzero(np.diff(key_idx) > 1) + 1
+    runs = np.split(key_idx, breaks)[: 2 * CHECK_KEYS + 1]
     if len(runs) < 3:
         return np.zeros(0, dtype=np.int64), key_idx
     last = len(runs) - 1
