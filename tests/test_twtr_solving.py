@@ -132,8 +132,19 @@ def test_calibrating_on_both_datasets_records_its_sources(tmp_path, monkeypatch)
     errors = cal.window_errors(method, data, layout, 64, 3, shares=cal.VARIED_SHARES)
     assert errors.shape == (len(cal.STEPS), 64) and np.isfinite(errors).all()
     assert any(not k.all() for k in takes.known)  # ReActIdle has no hands or toes, DeepMimic no clavicles either
+    # Idle windows only: their rig has no toes or hands, and those joints count in no error. The
+    # same windows with every joint counted (the sampler's joint masks dropped) score otherwise.
+    from dataclasses import replace
+
+    from tweenkit.model.data import WindowSampler
+
     idle_only = {g: 1.0 if g == "idle" else 1e-9 for g in cal.VARIED_SHARES}
-    assert np.isfinite(cal.window_errors(method, data, layout, 16, 5, shares=idle_only)).all()
+    masked = cal.window_errors(method, data, layout, 16, 5, shares=idle_only)
+    sample = WindowSampler.sample
+    monkeypatch.setattr(WindowSampler, "sample", lambda self, *a, **k: replace(sample(self, *a, **k), joints=None))
+    unmasked = cal.window_errors(method, data, layout, 16, 5, shares=idle_only)
+    monkeypatch.setattr(WindowSampler, "sample", sample)
+    assert np.isfinite(masked).all() and not np.allclose(masked, unmasked)
     folder = tmp_path / "ck"
     shutil.copytree(DEFAULT_CHECKPOINT, folder)
     monkeypatch.setattr(cal, "CONTEXT_GAPS", (5,))
