@@ -366,7 +366,6 @@ def test_the_report_says_when_a_method_on_lafan1_does_worse_than_slerp(bandai_cl
     class HoldOnLafan1(ZeroVelocity):  # a poor method: holds each key, through retargeting like TWTR
         name: str = "hold"
         needs_lafan1: bool = True
-        floor: bool = False
 
     clip = read(bandai_clips[2])
     done = complete_clip(clip, CompletionOptions(KeySpec(every=10)), method=HoldOnLafan1())

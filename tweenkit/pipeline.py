@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -275,9 +276,11 @@ def complete_clip(
         out = smooth_clip(out, out_keys, smooth)
     # Feet are locked and measured on the map the method used, else the one asked for, else the clip's own.
     rig = rig_of(clip, rt.map if rt else _asked_map(clip, map_choice, strict=foot_lock))
-    floored = _floor(out, out_keys, rig) if m.floor else None  # first, so a foot is locked where it stands on the floor
+    floored = _on_legs(keep_above_keys, out, out_keys, rig) if m.floor else None  # first: a foot is locked on the floor
     out = floored[0] if floored else out
-    locked = _lock_feet(out, out_keys, rig, notes) if foot_lock else None
+    locked = _on_legs(lock_feet, out, out_keys, rig) if foot_lock else None
+    if foot_lock and not locked:
+        notes.append("--foot-lock needs the legs a retarget map names, and none fits this skeleton: feet left as generated")
     out = locked[0] if locked else out
     generated = np.setdiff1d(np.arange(out.num_frames), out_keys)
     dense = fps is None and len(key_idx) < clip.num_frames
@@ -321,27 +324,15 @@ def _asked_map(clip: Clip, map_choice: str | Path | None, strict: bool) -> Retar
         return None
 
 
-def _lock_feet(
-    clip: Clip, key_frames: np.ndarray, rig: tuple[dict[str, int], int], notes: list[str]
-) -> tuple[Clip, int, int] | None:
-    """:func:`lock_feet` on the legs ``rig`` (:func:`tweenkit.report.completion.rig_of`) names: the
-    clip, how many legs and how many frames were changed; None (and a note) where no map names them."""
-    joints, up = rig
-    legs = legs_of(joints)
-    if not legs:
-        notes.append("--foot-lock needs the legs a retarget map names, and none fits this skeleton: feet left as generated")
-        return None
-    out, changed = lock_feet(clip, key_frames, legs, up, in_place=True)  # the clip's arrays are complete_clip's own
-    return out, len(legs), changed
-
-
-def _floor(clip: Clip, key_frames: np.ndarray, rig: tuple[dict[str, int], int]) -> tuple[Clip, int, int] | None:
-    """:func:`keep_above_keys` on the legs ``rig`` names: the clip, legs and frames changed; None without legs."""
+def _on_legs(fix: Callable, clip: Clip, key_frames: np.ndarray, rig: tuple[dict[str, int], int]) -> tuple[Clip, int, int] | None:
+    """``fix`` (:func:`lock_feet` or :func:`keep_above_keys`) on the legs ``rig``
+    (:func:`tweenkit.report.completion.rig_of`) names: the clip, how many legs and how many frames
+    were changed; None where no map names any legs."""
     joints, up = rig
     legs = legs_of(joints)
     if not legs:
         return None
-    out, changed = keep_above_keys(clip, key_frames, legs, up, in_place=True)  # the clip's arrays are complete_clip's own
+    out, changed = fix(clip, key_frames, legs, up, in_place=True)  # the clip's arrays are complete_clip's own
     return out, len(legs), changed
 
 

@@ -24,7 +24,7 @@ class ZeroVelocity:
 
     name: str = "zerovel"
     needs_lafan1: bool = False
-    floor: bool = False  # the baselines are left as their curves give them
+    floor: bool = False
 
     @on_own_keys
     def fill(self, keys: Keyframes, times: np.ndarray, dtype=np.float64) -> tuple[np.ndarray, np.ndarray]:
@@ -58,7 +58,7 @@ class Lerp(_Blending):
 
     name: str = "lerp"
     needs_lafan1: bool = False
-    floor: bool = False  # the baselines are left as their curves give them
+    floor: bool = False
 
     def blend(self, q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:
         q1 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0.0, -q1, q1)
@@ -71,7 +71,7 @@ class Slerp(_Blending):
 
     name: str = "slerp"
     needs_lafan1: bool = False
-    floor: bool = False  # the baselines are left as their curves give them
+    floor: bool = False
 
     def blend(self, q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:
         return quat.slerp(q0, q1, a)
@@ -84,7 +84,7 @@ class Cubic:
 
     name: str = "cubic"
     needs_lafan1: bool = False
-    floor: bool = False  # the baselines are left as their curves give them
+    floor: bool = False
 
     @on_own_keys
     def fill(self, keys: Keyframes, times: np.ndarray, dtype=np.float64) -> tuple[np.ndarray, np.ndarray]:
