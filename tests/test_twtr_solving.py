@@ -256,3 +256,26 @@ def test_each_joints_share_of_the_correction_follows_how_far_its_keys_move():
     root[1, 20] = [50.0, 0.0, 0.0]  # not a key: the keys' motion is what counts
     moving, travelling = correction.stillness(rot, root, known)
     assert np.allclose(moving, [[0.0, 0.0, 1.0], [0.5, 0.0, 0.0]]) and np.allclose(travelling, [0.0, 0.5])
+
+
+def test_a_context_whose_joint_turns_keeps_the_correction_though_the_next_key_is_back():
+    """A context implies the motion of its velocity: a joint that starts turning 0.3 degrees a frame
+    at the end of 10 context keys keeps all of the correction over the gap after them, though the
+    key after the gap is back at the pose the context started from. Keys every N frames (and runs of
+    fewer than four keys) imply no velocity: their shares are the keys' own motion, as before."""
+    from tweenkit.model import correction
+
+    T, J = 41, 2
+    axis = np.array([0.0, 1.0, 0.0])
+    rot = np.tile(quat.IDENTITY, (3, T, J, 1))
+    rot[:, :10, 0] = quat.from_axis_angle(axis, np.radians(np.r_[np.zeros(7), 0.3, 0.6, 0.9]))[:, None].swapaxes(0, 1)
+    rot[:, 20, 0] = quat.from_axis_angle(axis, np.radians(40.0))  # a key only in the spaced layouts
+    root = np.zeros((3, T, 3))
+    known = np.zeros((3, T), dtype=bool)
+    known[0, :10] = known[0, 40] = True  # context 10: 0.3 degrees a frame over 31 frames, 9.3 degrees
+    known[1, [0, 10, 20, 30, 40]] = True  # keys every 10: joint 0 moves 40 degrees at a key
+    known[2, [0, 8, 9, 40]] = True  # a run of two keys: too short to tell a velocity
+    assert np.allclose(correction.implied_turn(rot, known)[0], [np.radians(0.3 * 31), 0.0], atol=1e-9)
+    assert not correction.implied_turn(rot, known)[1:].any()
+    moving, _ = correction.stillness(rot, root, known)
+    assert np.allclose(moving, [[1.0, 0.0], [1.0, 0.0], [0.16, 0.0]])  # the last: its keys' 0.9 degrees

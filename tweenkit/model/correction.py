@@ -9,9 +9,11 @@ validation windows (:mod:`tweenkit.tasks.calibrate`), never on the clips a model
 between the fitted lengths they are interpolated, beyond them held.
 
 Where the keys hold still, so do the in-betweens (:func:`stillness`): each joint's share of the
-correction also shrinks with how far that joint's keys in the window move (its rotation; the
-root's path for the root position), from all of it at ``MOVING`` down to none at ``STILL``.
-A held pose comes back as the input filling holds it, exactly; moving joints are untouched.
+correction also shrinks with the motion its keys imply (its rotation; the root's path for the
+root position), from all of it at ``MOVING`` down to none at ``STILL``. A run of consecutive keys
+(a context) implies the motion its velocity would cover across the gap, so a joint turning at
+the end of the context keeps its correction even when the key after the gap is back where it
+started. A held pose comes back as the input filling holds it, exactly; moving joints are untouched.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from tweenkit.model.features import next_known, previous_known
 LAYOUTS = ("context", "sparse")
 STILL = {"degrees": 0.5, "cm": 0.5}  # keys that move less than this imply no motion: no correction
 MOVING = {"degrees": 3.0, "cm": 3.0}  # keys that move this much or more: the whole correction
+SPEED_SPAN = 3  # a joint's speed inside a run of keys: its turn over this many frames, per frame
 
 
 def gap_layout(known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -51,8 +54,9 @@ def weights_for(table: dict, known: np.ndarray) -> np.ndarray:
 def stillness(rot: np.ndarray, root: np.ndarray, known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """How much each joint's keys in a window move, as a share of the correction to keep: (B, J) for
     the rotations and (B,) for the root position, 0 for keys that hold still, 1 for keys that move.
-    A joint's motion is the largest angle between its rotation at any key and at the window's first
-    key; the root's, the largest distance between its positions there (cm)."""
+    A joint's motion is the larger of the largest angle between its rotation at any key and at the
+    window's first key, and :func:`implied_turn`; the root's, the largest distance between its
+    positions there (cm)."""
     first = np.argmax(known, axis=1)
     b = np.arange(len(rot))
     turn = np.where(known[..., None], quat.angle(rot, rot[b, first][:, None]), 0.0).max(axis=1)  # (B, J)
@@ -61,7 +65,19 @@ def stillness(rot: np.ndarray, root: np.ndarray, known: np.ndarray) -> tuple[np.
     def share(motion: np.ndarray, unit: str) -> np.ndarray:
         return np.clip((motion - STILL[unit]) / (MOVING[unit] - STILL[unit]), 0.0, 1.0)
 
-    return share(np.degrees(turn), "degrees"), share(shift, "cm")
+    return share(np.degrees(np.maximum(turn, implied_turn(rot, known))), "degrees"), share(shift, "cm")
+
+
+def implied_turn(rot: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """The turn (radians, (B, J)) the keys' own velocity implies across the window's longest gap: each
+    joint's largest turn over ``SPEED_SPAN`` frames inside runs of consecutive keys, per frame, times
+    that gap. 0 where no run is ``SPEED_SPAN + 1`` keys long (keys every N frames imply no velocity)."""
+    k, T = SPEED_SPAN, known.shape[1]
+    if T <= k:
+        return np.zeros((rot.shape[0], rot.shape[2]))
+    run = np.logical_and.reduce([known[:, d : T - k + d] for d in range(k + 1)])  # frames t-k .. t all keys
+    speed = np.where(run[..., None], quat.angle(rot[:, k:], rot[:, :-k]), 0.0).max(axis=1) / k
+    return speed * gap_layout(known)[0].max(axis=1)[:, None]
 
 
 def blend(
