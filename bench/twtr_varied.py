@@ -5,8 +5,10 @@ its true rate, resampled to 30 fps, cut to its first ``--frames`` frames, and co
 rig from keys every 5, 10, 15 and 30 frames by TWTR (the packaged model, or ``--checkpoint``) and
 by SLERP. Per category and spacing: the geometric mean of TWTR's mean joint position error over
 SLERP's, the runs TWTR loses, the runs where a foot goes lower between keys than the keys put
-it, and how the held-out self-check did: how many of the runs TWTR lost it warned on, and how
-many of those it won it warned on anyway.
+it, and how the self-check did: how many of the runs TWTR lost it warned on, and how many of
+those it won it warned on anyway. On these dense takes the check compares with the takes' own
+in-between frames; the last column is the estimate a key-only file gets instead (every other
+key left out and filled, ``heldout_check``), run on the same keys.
 
     .venv/bin/python bench/twtr_varied.py [--checkpoint DIR] [--frames 900] [--json out.json]
 """
@@ -24,8 +26,10 @@ from rich.console import Console
 from rich.table import Table
 
 from tweenkit.core.keys import KeySpec
+from tweenkit.methods import get_method
 from tweenkit.options import CompletionOptions
-from tweenkit.pipeline import complete_clip
+from tweenkit.pipeline import complete_clip, heldout_check
+from tweenkit.retarget import retargeter_for
 from tweenkit.tasks import varied
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,6 +42,12 @@ def lowest_foot(clip, frames: np.ndarray, feet: list[int], up: int) -> float:
     return float(pos[:, feet, up].min())
 
 
+def _warned(rows: list[dict], field: str) -> tuple[int, int]:
+    """Of the runs a check warned on (its ratio above 1): how many TWTR lost, how many it won."""
+    warned = [r for r in rows if (r[field] or 0.0) > 1.0]
+    return sum(r["twtr"] > r["slerp"] for r in warned), sum(r["twtr"] <= r["slerp"] for r in warned)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--checkpoint", default=None)
@@ -45,6 +55,7 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     rows = []
+    method = get_method("twtr", args.checkpoint)
     with zipfile.ZipFile(PACK) as pack:
         for take in varied.split(varied.takes(pack))["val"]:
             clip = varied.resampled(varied.read_take(pack, take), varied.RATE)
@@ -57,6 +68,8 @@ def main() -> None:
                 joints, up = twtr.rig
                 feet = [joints[n] for n in ("LeftFoot", "RightFoot") if n in joints]
                 keys_low = lowest_foot(clip, twtr.key_frames, feet, up)
+                keys = twtr.key_frames
+                estimate = heldout_check(clip, keys, [method], retargeter_for(clip, None, frames=keys))
                 rows.append(
                     {
                         "take": take.name,
@@ -66,6 +79,7 @@ def main() -> None:
                         "slerp": slerp.report.accuracy["position_error"],
                         "foot_below_keys_cm": keys_low - lowest_foot(twtr.clip, twtr.generated, feet, up),
                         "check_ratio": (twtr.report.heldout_check or {}).get("ratio"),
+                        "estimate_ratio": (estimate or {}).get("ratio"),
                     }
                 )
     table = Table(
@@ -78,6 +92,7 @@ def main() -> None:
         "runs lost",
         "foot below keys (runs > 0.5 cm)",
         "check warned: lost / won",
+        "held-out estimate warned: lost / won",
     ):
         table.add_column(col, justify="right")
     summary = {}
@@ -88,8 +103,8 @@ def main() -> None:
         ratios = {e: float(np.exp(np.mean([np.log(r["twtr"] / r["slerp"]) for r in mine if r["every"] == e]))) for e in SPACINGS}
         lost = sum(r["twtr"] > r["slerp"] for r in mine)
         sunk = sum(r["foot_below_keys_cm"] > 0.5 for r in mine)
-        warned = [r for r in mine if (r["check_ratio"] or 0.0) > 1.0]
-        caught, wolf = sum(r["twtr"] > r["slerp"] for r in warned), sum(r["twtr"] <= r["slerp"] for r in warned)
+        caught, wolf = _warned(mine, "check_ratio")
+        est_caught, est_wolf = _warned(mine, "estimate_ratio")
         summary[category] = {
             "ratios": ratios,
             "lost": lost,
@@ -97,6 +112,8 @@ def main() -> None:
             "foot_below_keys": sunk,
             "check_caught": caught,
             "check_false": wolf,
+            "estimate_caught": est_caught,
+            "estimate_false": est_wolf,
         }
         table.add_row(
             category,
@@ -105,6 +122,7 @@ def main() -> None:
             f"{lost} / {len(mine)}",
             f"{sunk} / {len(mine)}",
             f"{caught} of {lost} / {wolf} of {len(mine) - lost}",
+            f"{est_caught} of {lost} / {est_wolf} of {len(mine) - lost}",
         )
     Console(width=160).print(table)
     if args.json:

@@ -360,23 +360,32 @@ def test_the_report_says_when_a_method_on_lafan1_does_worse_than_slerp(bandai_cl
     from tweenkit import read
     from tweenkit.core.keys import KeySpec
     from tweenkit.methods.baselines import ZeroVelocity
-    from tweenkit.pipeline import complete_clip
+    from tweenkit.pipeline import complete_clip, heldout_check
+    from tweenkit.retarget import retargeter_for
 
     @dataclass
     class HoldOnLafan1(ZeroVelocity):  # a poor method: holds each key, through retargeting like TWTR
         name: str = "hold"
         needs_lafan1: bool = True
 
+    # Keys picked from a dense clip: the check is against the clip's own in-between frames, the
+    # errors the completions' accuracy reports give.
     clip = read(bandai_clips[2])
     done = complete_clip(clip, CompletionOptions(KeySpec(every=10)), method=HoldOnLafan1())
     check = done.report.heldout_check
-    assert check["held_out_keys"] >= 3 and check["ratio"] > 1.0
-    assert any("did worse than slerp" in n for n in done.report.notes) and done.notes
-    # With runs of context keys the check leaves out whole runs and fills the long gaps they leave
-    # (not the one-frame holes between context keys, where holding a key is as good as anything).
+    slerp = complete_clip(clip, CompletionOptions(KeySpec(every=10))).report.accuracy["position_error"]
+    assert check["in_between_frames"] == len(done.generated) and check["ratio"] > 1.0
+    assert np.allclose(check["position_error"]["hold"], done.report.accuracy["position_error"], rtol=1e-5)
+    assert np.allclose(check["position_error"]["slerp"], slerp, rtol=1e-5)
+    assert any("did worse than slerp on this clip's own" in n for n in done.report.notes) and done.notes
+    # Without them (here: called as for a key-only file), every other run of keys is left out; with
+    # runs of context keys it fills the long gaps they leave, not the one-frame holes between
+    # context keys, where holding a key is as good as anything.
+    clip = read(bandai_clips[4])
     spec = CompletionOptions(KeySpec(context=10, gap=30))
-    check = complete_clip(read(bandai_clips[4]), spec, method=HoldOnLafan1()).report.heldout_check
-    slerp_at_gap_30 = complete_clip(read(bandai_clips[4]), spec).report.accuracy["position_error"]
+    keys = spec.keys.resolve(clip.num_frames)
+    check = heldout_check(clip, keys, [HoldOnLafan1()], retargeter_for(clip, None, frames=keys))
+    slerp_at_gap_30 = complete_clip(clip, spec).report.accuracy["position_error"]
     assert check["held_out_keys"] >= 11 and check["ratio"] > 1.0
     assert check["position_error"]["slerp"] > slerp_at_gap_30  # gaps as long as the clip's own, or longer
     for path in (bandai_clips[2], bandai_clips[4]):  # a raised hand (little motion), a walk

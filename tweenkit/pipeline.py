@@ -21,7 +21,7 @@ from tweenkit.atomic import together, write_json, write_text
 from tweenkit.core import metrics, quat
 from tweenkit.core.clip import Clip, forward_kinematics
 from tweenkit.core.meta import BvhLayout
-from tweenkit.core.timeline import BetweenKeys, key_output_frames
+from tweenkit.core.timeline import BetweenKeys, blocks, key_output_frames
 from tweenkit.errors import FormatError, RetargetError, UsageError, about
 from tweenkit.formats import ReadOptions, WriteOptions
 from tweenkit.methods import AUTO, Keyframes, Method, get_method, preload
@@ -182,6 +182,45 @@ def heldout_check(clip: Clip, key_idx: np.ndarray, methods: list[Method], rt: Re
     return {"held_out_keys": int(len(held)), "position_error": error, "ratio": round(ratio, 4), "best": best}
 
 
+def truth_check(clip: Clip, key_idx: np.ndarray, out: Clip, generated: np.ndarray, name: str) -> dict[str, Any] | None:
+    """How the completion ``out`` (method ``name``) did beside SLERP on the ``generated`` frames, where
+    the input has them (keys picked from a dense clip): no estimate needed, the mean joint position
+    error against the clip's own frames (its units), a block of frames at a time. Same fields as
+    :func:`heldout_check`, with ``in_between_frames`` for ``held_out_keys``."""
+    if not len(generated):
+        return None
+    parents = clip.skeleton.parents
+    total = {name: 0.0, "slerp": 0.0}
+    for b in blocks(len(generated)):
+        frames = generated[b]
+        _, truth = clip.frames(frames).global_transforms()
+        s_rot, s_pos, _ = fill(clip, key_idx, Slerp(), clip.frame_times[frames])
+        for key, rot, pos in ((name, out.rotations[frames], out.positions[frames]), ("slerp", s_rot, s_pos)):
+            total[key] += float(np.linalg.norm(forward_kinematics(rot, pos, parents)[1] - truth, axis=-1).mean(axis=-1).sum())
+    error = {k: v / len(generated) for k, v in total.items()}
+    ratio = error[name] / max(error["slerp"], 1e-12)
+    return {
+        "in_between_frames": int(len(generated)),
+        "position_error": error,
+        "ratio": round(ratio, 4),
+        "best": min(error, key=error.get),
+    }
+
+
+def _lost_note(name: str, check: dict[str, Any]) -> str:
+    """The note of a self-check (:func:`heldout_check`, :func:`truth_check`) that ``name`` lost to SLERP."""
+    e = check["position_error"]
+    where = (
+        f"this clip's own {check['in_between_frames']} in-between frames"
+        if "in_between_frames" in check
+        else f"{check['held_out_keys']} held-out keys of this clip"
+    )
+    return (
+        f"{name} did worse than slerp on {where} (joint position error {e[name]:.3g} vs {e['slerp']:.3g}): "
+        "the retarget map may not suit this character; --method slerp may be better"
+    )
+
+
 def held_out_runs(key_idx: np.ndarray, lone: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """The keys :func:`heldout_check` leaves out (every other run of consecutive keys, the first
     and last runs kept; with ``lone`` every key a run) and the keys it fills them from, among the
@@ -236,7 +275,8 @@ def complete_clip(
     key option; its output is sampled at ``options.fps``, by default the file's own rate.
     Method "auto" is whichever of TWTR (where a retarget map fits), cubic and SLERP fills the
     clip's held-out keys best (:func:`_auto`, said in ``notes``). A method on LaFAN1 is checked
-    against SLERP on held-out keys (:func:`heldout_check`); a loss is in ``notes``. ``method`` (a
+    against SLERP: on the clip's own in-between frames where the input has them (:func:`truth_check`),
+    else on held-out keys (:func:`heldout_check`); a loss is in ``notes``. ``method`` (a
     :class:`Method` object) and ``key_frames`` (frame indices) stand in for the options' own;
     ``stats`` are position statistics for L2P (read from ``options.stats`` when not given)."""
     start = time.perf_counter()
@@ -251,20 +291,14 @@ def complete_clip(
         m = method or get_method(options.method, options.checkpoint, options.runtime)
     map_choice, smooth, foot_lock = options.map_choice, options.smooth, options.foot_lock
     times, out_fps = _output_times(clip, key_idx, fps, exact_key_times)
+    dense = fps is None and len(key_idx) < clip.num_frames  # the input has the frames to fill: a ground truth
     cancel.check()
     if m.needs_lafan1:
         rt = rt or retargeter_for(clip, map_choice, frames=key_idx)
         rot, pos, out_keys = retargeted_fill(clip, key_idx, m, times, rt)
         cancel.check()
-        if not auto:
+        if not auto and not dense:
             check = heldout_check(clip, key_idx, [m], rt)
-            if check and check["ratio"] > 1.0:
-                e = check["position_error"]
-                notes.append(
-                    f"{m.name} did worse than slerp on {check['held_out_keys']} held-out keys of this clip "
-                    f"(joint position error {e[m.name]:.3g} vs {e['slerp']:.3g}): the retarget map may not suit "
-                    "this character; --method slerp may be better"
-                )
     else:
         rot, pos, out_keys = fill(clip, key_idx, m, times)
     bvh = _bvh_reference(clip.meta.bvh, key_idx, clip.frame_times[key_idx], times) if clip.meta.bvh else None
@@ -283,7 +317,10 @@ def complete_clip(
         notes.append("--foot-lock needs the legs a retarget map names, and none fits this skeleton: feet left as generated")
     out = locked[0] if locked else out
     generated = np.setdiff1d(np.arange(out.num_frames), out_keys)
-    dense = fps is None and len(key_idx) < clip.num_frames
+    if m.needs_lafan1 and not auto:
+        check = truth_check(clip, key_idx, out, generated, m.name) if dense else check
+        if check and check["ratio"] > 1.0:
+            notes.append(_lost_note(m.name, check))
     result = Completion(
         out, out_keys, generated, clip if dense else None, m.name, time.perf_counter() - start, notes=notes, rig=rig
     )
