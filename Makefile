@@ -53,9 +53,9 @@ bench: $(STAMP)
 
 DATA = --data ../shared/data/bandai-namco-motion-2.zip --split ../shared/data/bandai-namco-motion-2.split.json
 
-# The packaged model: stage 1 on SLERP-filled windows, stage 2 fine-tuned on cubic-filled ones,
-# stage 3 fine-tuned with other postures and reversed windows, stage 4 fine-tuned longer at a
-# lower learning rate, then calibrated on such postures.
+# Stages 1-4 of the packaged model: stage 1 on SLERP-filled windows, stage 2 fine-tuned on cubic-filled
+# ones, stage 3 fine-tuned with other postures and reversed windows, stage 4 fine-tuned longer at a
+# lower learning rate, then calibrated on such postures (packaged until stage 6: make train-varied).
 train: $(STAMP)
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr --config configs/twtr_cpu.toml
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_cubic --config configs/twtr_cubic.toml --init runs/twtr
@@ -66,7 +66,10 @@ train: $(STAMP)
 clean:
 	rm -rf $(VENV) build *.egg-info node_modules tweenkit/web/dist
 
-# Issue #23, the next step (about 60-90 minutes on 2 CPU cores): the packaged model fine-tuned with the
-# varied-motion pack mixed in (configs/twtr_varied.toml), then judged by the rule written in the issue.
+# Stage 6, the packaged model (issue #23; about 65 minutes on 2 CPU cores): stage 4 fine-tuned with the
+# varied-motion pack mixed in (configs/twtr_varied.toml), 3,000 steps and then resumed to 6,000 (the
+# cosine restarting, as the shipped run did), then calibrated on both datasets' validation windows.
 train-varied: $(STAMP)
-	$(BIN)/tweenkit train $(DATA) -o runs/twtr_varied --config configs/twtr_varied.toml --init tweenkit/data/twtr_default
+	$(BIN)/tweenkit train $(DATA) -o runs/twtr_varied --config configs/twtr_varied.toml --init runs/twtr_stage4 --steps 3000
+	$(BIN)/tweenkit train $(DATA) -o runs/twtr_varied --config configs/twtr_varied.toml --steps 6000
+	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_varied --posture --varied ../shared/data/varied-motion.zip

@@ -169,9 +169,11 @@ def test_feet_that_stay_above_the_keys_floor_are_left_alone(bandai_clips):
     assert changed == 0 and np.array_equal(out.rotations, rising.rotations)
 
 
-def test_twtr_keeps_the_idle_validation_takes_feet_on_the_keys_floor():
+def test_twtr_keeps_the_idle_validation_takes_feet_on_the_keys_floor_and_does_no_worse_than_slerp():
     """The held-out ReActIdle takes of the varied-motion pack (standing idles, never trained on) at
-    30 fps, keys every 15 and 30: no generated ankle goes lower than the lowest any key puts it."""
+    30 fps, keys every 15 and 30: no generated ankle goes lower than the lowest any key puts it, and
+    TWTR's joint position error is at most SLERP's (measured: 0.81-0.97 of it; the model before the
+    varied-motion training lost all 12 runs, at 1.4-4.0x)."""
     import zipfile
 
     from helpers import SHARED
@@ -194,3 +196,5 @@ def test_twtr_keeps_the_idle_validation_takes_feet_on_the_keys_floor():
                 _, generated = done.clip.frames(done.generated).global_transforms()
                 assert len(feet) >= 2
                 assert (generated[:, feet, up].min(axis=0) >= keys[:, feet, up].min(axis=0) - 1e-6).all(), (take.name, every)
+                slerp = complete_clip(clip, CompletionOptions(KeySpec(every=every), "slerp"))
+                assert done.report.accuracy["position_error"] <= slerp.report.accuracy["position_error"], (take.name, every)
