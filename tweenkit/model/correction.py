@@ -59,8 +59,10 @@ def stillness(rot: np.ndarray, root: np.ndarray, known: np.ndarray) -> tuple[np.
     positions there (cm)."""
     first = np.argmax(known, axis=1)
     b = np.arange(len(rot))
-    turn = np.where(known[..., None], quat.angle(rot, rot[b, first][:, None]), 0.0).max(axis=1)  # (B, J)
-    shift = np.where(known, np.linalg.norm(root - root[b, first][:, None], axis=-1), 0.0).max(axis=1)  # (B,)
+    keys = np.flatnonzero(known.any(axis=0))  # the frames that are a key in some window: the only ones measured
+    at = known[:, keys]
+    turn = np.where(at[..., None], quat.angle(rot[:, keys], rot[b, first][:, None]), 0.0).max(axis=1)  # (B, J)
+    shift = np.where(at, np.linalg.norm(root[:, keys] - root[b, first][:, None], axis=-1), 0.0).max(axis=1)  # (B,)
 
     def share(motion: np.ndarray, unit: str) -> np.ndarray:
         return np.clip((motion - STILL[unit]) / (MOVING[unit] - STILL[unit]), 0.0, 1.0)
@@ -76,7 +78,10 @@ def implied_turn(rot: np.ndarray, known: np.ndarray) -> np.ndarray:
     if T <= k:
         return np.zeros((rot.shape[0], rot.shape[2]))
     run = np.logical_and.reduce([known[:, d : T - k + d] for d in range(k + 1)])  # frames t-k .. t all keys
-    speed = np.where(run[..., None], quat.angle(rot[:, k:], rot[:, :-k]), 0.0).max(axis=1) / k
+    ends = np.flatnonzero(run.any(axis=0))  # t - k for the frames t that end such a run in some window
+    if not len(ends):
+        return np.zeros((rot.shape[0], rot.shape[2]))
+    speed = np.where(run[:, ends, None], quat.angle(rot[:, ends + k], rot[:, ends]), 0.0).max(axis=1) / k
     return speed * gap_layout(known)[0].max(axis=1)[:, None]
 
 
