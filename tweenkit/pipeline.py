@@ -21,7 +21,7 @@ from tweenkit.atomic import together, write_json, write_text
 from tweenkit.core import metrics, quat
 from tweenkit.core.clip import Clip, forward_kinematics
 from tweenkit.core.meta import BvhLayout
-from tweenkit.core.timeline import BetweenKeys, blocks, key_output_frames
+from tweenkit.core.timeline import BetweenKeys, key_output_frames
 from tweenkit.errors import FormatError, RetargetError, UsageError, about
 from tweenkit.formats import ReadOptions, WriteOptions
 from tweenkit.methods import AUTO, Keyframes, Method, get_method, preload
@@ -182,28 +182,17 @@ def heldout_check(clip: Clip, key_idx: np.ndarray, methods: list[Method], rt: Re
     return {"held_out_keys": int(len(held)), "position_error": error, "ratio": round(ratio, 4), "best": best}
 
 
-def truth_check(clip: Clip, key_idx: np.ndarray, out: Clip, generated: np.ndarray, name: str) -> dict[str, Any] | None:
-    """How the completion ``out`` (method ``name``) did beside SLERP on the ``generated`` frames, where
-    the input has them (keys picked from a dense clip): no estimate needed, the mean joint position
-    error against the clip's own frames (its units), a block of frames at a time. Same fields as
+def truth_check(name: str, in_between_frames: int, error: float, slerp_error: float) -> dict[str, Any]:
+    """The self-check where the input has the frames between the keys (keys picked from a dense
+    clip): no estimate needed, the report's mean joint position error of the completion (method
+    ``name``) and of SLERP against those frames (its ``baseline``). Same fields as
     :func:`heldout_check`, with ``in_between_frames`` for ``held_out_keys``."""
-    if not len(generated):
-        return None
-    parents = clip.skeleton.parents
-    total = {name: 0.0, "slerp": 0.0}
-    for b in blocks(len(generated)):
-        frames = generated[b]
-        _, truth = clip.frames(frames).global_transforms()
-        s_rot, s_pos, _ = fill(clip, key_idx, Slerp(), clip.frame_times[frames])
-        for key, rot, pos in ((name, out.rotations[frames], out.positions[frames]), ("slerp", s_rot, s_pos)):
-            total[key] += float(np.linalg.norm(forward_kinematics(rot, pos, parents)[1] - truth, axis=-1).mean(axis=-1).sum())
-    error = {k: v / len(generated) for k, v in total.items()}
-    ratio = error[name] / max(error["slerp"], 1e-12)
+    errors = {name: error, "slerp": slerp_error}
     return {
-        "in_between_frames": int(len(generated)),
-        "position_error": error,
-        "ratio": round(ratio, 4),
-        "best": min(error, key=error.get),
+        "in_between_frames": int(in_between_frames),
+        "position_error": errors,
+        "ratio": round(error / max(slerp_error, 1e-12), 4),
+        "best": min(errors, key=errors.get),
     }
 
 
@@ -275,7 +264,7 @@ def complete_clip(
     key option; its output is sampled at ``options.fps``, by default the file's own rate.
     Method "auto" is whichever of TWTR (where a retarget map fits), cubic and SLERP fills the
     clip's held-out keys best (:func:`_auto`, said in ``notes``). A method on LaFAN1 is checked
-    against SLERP: on the clip's own in-between frames where the input has them (:func:`truth_check`),
+    against SLERP: on the clip's own in-between frames where the input has them (:func:`truth_check`, from the report),
     else on held-out keys (:func:`heldout_check`); a loss is in ``notes``. ``method`` (a
     :class:`Method` object) and ``key_frames`` (frame indices) stand in for the options' own;
     ``stats`` are position statistics for L2P (read from ``options.stats`` when not given)."""
@@ -317,14 +306,20 @@ def complete_clip(
         notes.append("--foot-lock needs the legs a retarget map names, and none fits this skeleton: feet left as generated")
     out = locked[0] if locked else out
     generated = np.setdiff1d(np.arange(out.num_frames), out_keys)
-    if m.needs_lafan1 and not auto:
-        check = truth_check(clip, key_idx, out, generated, m.name) if dense else check
-        if check and check["ratio"] > 1.0:
-            notes.append(_lost_note(m.name, check))
     result = Completion(
         out, out_keys, generated, clip if dense else None, m.name, time.perf_counter() - start, notes=notes, rig=rig
     )
-    rep = result.report = report(result, stats)
+    against_truth = m.needs_lafan1 and not auto and dense and len(generated)
+
+    def slerp_at(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return fill(clip, key_idx, Slerp(), clip.frame_times[frames])[:2]
+
+    rep = result.report = report(result, stats, slerp_at if against_truth else None)
+    if against_truth:
+        slerp_error = rep.accuracy.pop("baseline_position_error")
+        check = truth_check(m.name, len(generated), rep.accuracy["position_error"], slerp_error)
+    if m.needs_lafan1 and not auto and check and check["ratio"] > 1.0:
+        notes.append(_lost_note(m.name, check))
     rep.name, rep.method_requested, rep.heldout_check, rep.notes = clip.meta.name, AUTO if auto else None, check or None, notes
     rep.foot_lock = {"legs": locked[1], "frames_changed": locked[2]} if locked else None
     rep.floor = {"legs": floored[1], "frames_changed": floored[2]} if floored and floored[2] else None
@@ -382,10 +377,11 @@ def _bvh_reference(layout: BvhLayout, key_idx: np.ndarray, key_times: np.ndarray
     return layout.replace(euler_reference=BetweenKeys(np.asarray(ref[key_idx]), key_times, times))
 
 
-def report(result: Completion, stats: metrics.PositionStats | None = None) -> ClipReport:
-    """A completion's report: what was done, and the metrics of :func:`tweenkit.report.completion.completion_report`."""
+def report(result: Completion, stats: metrics.PositionStats | None = None, baseline: Callable | None = None) -> ClipReport:
+    """A completion's report: what was done, and the metrics of :func:`tweenkit.report.completion.completion_report`
+    (``baseline`` as there)."""
     out = result.clip
-    figures = completion_report(out, result.key_frames, result.generated, result.ground_truth, stats, result.rig)
+    figures = completion_report(out, result.key_frames, result.generated, result.ground_truth, stats, result.rig, baseline)
     checks = figures.pop("checks")
     return ClipReport(
         result.method,

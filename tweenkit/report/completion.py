@@ -7,7 +7,7 @@ run of generated frames' rotations. A long clip's report then costs a few MB bes
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -26,10 +26,13 @@ def completion_report(
     ground_truth: Clip | None,
     stats: metrics.PositionStats | None = None,
     rig: tuple[dict[str, int], int] | None = None,
+    baseline: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> dict[str, Any]:
     """Checks of ``out`` (keyframe error, bone length drift, foot sliding, jerk) and, with a
     ``ground_truth`` of the same frames, the benchmark metrics of the ``generated`` frames; the
-    feet are those of ``rig`` (the completion's map, :func:`rig_of`)."""
+    feet are those of ``rig`` (the completion's map, :func:`rig_of`). ``baseline`` gives another
+    completion's local rotations and positions at given frames (the self-check's SLERP), measured
+    against the same ground truth: ``baseline_position_error``."""
     feet, up = feet_and_up(out, rig)
     T = out.num_frames
     mask = np.zeros(T, dtype=bool)
@@ -51,6 +54,7 @@ def completion_report(
             "l2p": np.empty(len(generated), np.float32),
             "position_error": np.empty(len(generated), np.float32),
             "l2q": np.empty(len(generated), np.float32),
+            "baseline_position_error": np.empty(len(generated) if baseline else 0, np.float32),
         }
     runs = _Runs()
     done = 0  # generated frames measured so far
@@ -73,6 +77,9 @@ def completion_report(
             got["l2p"][k] = metrics.l2p_frames(truth[sel], own[sel], stats)
             got["position_error"][k] = np.linalg.norm(own[sel] - truth[sel], axis=-1).mean(axis=-1)
             got["l2q"][k] = metrics.l2q_frames(truth_rot[sel], rot[:n][sel])
+            if baseline is not None:
+                _, other = forward_kinematics(*baseline(b.start + np.flatnonzero(sel)), out.skeleton.parents)
+                got["baseline_position_error"][k] = np.linalg.norm(other - truth[sel], axis=-1).mean(axis=-1)
             runs.add(truth_rot, rot[:n], sel, b.stop < T and mask[b.stop])
             done = k.stop
     height = float(max(got["extent"].max(initial=0.0), 1e-6))  # the character's tallest extent along up in the clip
@@ -93,6 +100,8 @@ def completion_report(
                 "stats_source": stats.source,
             }
         )
+        if baseline is not None:
+            rep["baseline_position_error"] = float(got["baseline_position_error"].mean())
         checks["foot_sliding_ground_truth"] = metrics.foot_sliding(got["feet_gt"], F, height, generated, up)
     rep["checks"] = checks
     return rep
