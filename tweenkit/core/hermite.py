@@ -46,7 +46,7 @@ def cubic(xs: tuple, ts: tuple, u: np.ndarray, has_pp: np.ndarray, has_nn: np.nd
 
 
 def _align(q: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    return np.where(np.sum(q * ref, axis=-1, keepdims=True) < 0.0, -q, q)
+    return np.where(quat.dot(q, ref, keepdims=True) < 0.0, -q, q)
 
 
 def cubic_quat(qs: tuple, ts: tuple, u: np.ndarray, has_pp: np.ndarray, has_nn: np.ndarray) -> np.ndarray:

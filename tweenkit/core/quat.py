@@ -52,6 +52,16 @@ def mul(a: Array, b: Array) -> Array:
     )
 
 
+def dot(a: np.ndarray, b: np.ndarray, keepdims: bool = False) -> np.ndarray:
+    """Dot products of ``(..., 4)`` quaternions (or any short vectors) along the last axis,
+    component by component: the same sums as ``np.sum(a * b, axis=-1)``, bit for bit, without
+    numpy's slow reduction over an axis of four."""
+    d = a[..., 0] * b[..., 0]
+    for i in range(1, max(np.shape(a)[-1], np.shape(b)[-1])):
+        d = d + a[..., i] * b[..., i]
+    return d[..., None] if keepdims else d
+
+
 def conj(q: Array) -> Array:
     """Conjugate, the inverse of a unit quaternion."""
     return _stack([q[..., 0], -q[..., 1], -q[..., 2], -q[..., 3]], q)
@@ -75,7 +85,7 @@ def normalize(q: Array, eps: float = 1e-12) -> Array:
     """Scale to unit length."""
     if type(q).__module__.startswith("torch"):
         return q / q.norm(dim=-1, keepdim=True).clamp_min(eps)
-    return q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), eps)
+    return q / np.maximum(np.sqrt(dot(q, q, keepdims=True)), eps)
 
 
 def make_continuous(q: np.ndarray, axis: int = 0, in_place: bool = False) -> np.ndarray:
@@ -83,7 +93,7 @@ def make_continuous(q: np.ndarray, axis: int = 0, in_place: bool = False) -> np.
     or ``in_place`` in ``q`` itself, whatever its float type)."""
     q = np.moveaxis(q if in_place else np.array(q, dtype=np.float64, copy=True), axis, 0)
     if len(q) > 1:
-        dots = np.sum(q[1:] * q[:-1], axis=-1)
+        dots = dot(q[1:], q[:-1])
         flips = np.cumprod(np.where(dots < 0.0, -1.0, 1.0), axis=0)
         q[1:] *= flips[..., None]
     return np.moveaxis(q, 0, axis)
@@ -99,11 +109,11 @@ def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     t = np.asarray(t, dtype=np.float64)[..., None]
-    dot = np.sum(a * b, axis=-1, keepdims=True)
-    b = np.where(dot < 0.0, -b, b)
-    dot = np.abs(dot)
-    near = dot > 0.9995
-    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    cos = dot(a, b, keepdims=True)
+    b = np.where(cos < 0.0, -b, b)
+    cos = np.abs(cos)
+    near = cos > 0.9995
+    theta = np.arccos(np.clip(cos, -1.0, 1.0))
     sin_theta = np.sin(theta)
     safe = np.where(near, 1.0, sin_theta)
     wa = np.where(near, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
@@ -137,7 +147,8 @@ def from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
 def angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Rotation angle (radians) between unit quaternions, sign-independent."""
     d = mul(conj(a), b)
-    return 2.0 * np.arctan2(np.linalg.norm(d[..., 1:], axis=-1), np.abs(d[..., 0]))
+    v = d[..., 1:]
+    return 2.0 * np.arctan2(np.sqrt(dot(v, v)), np.abs(d[..., 0]))
 
 
 # --- conversions (numpy) -------------------------------------------------------

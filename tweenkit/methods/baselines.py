@@ -61,7 +61,7 @@ class Lerp(_Blending):
     floor: bool = False
 
     def blend(self, q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:
-        q1 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0.0, -q1, q1)
+        q1 = np.where(quat.dot(q0, q1, keepdims=True) < 0.0, -q1, q1)
         return quat.normalize(q0 + a[..., None] * (q1 - q0))
 
 

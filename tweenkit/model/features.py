@@ -90,7 +90,7 @@ def interpolate(rot: np.ndarray, root: np.ndarray, known: np.ndarray, mode: str 
         r = hermite.cubic(tuple(root[b_idx, k] for k in (pp, prev, nxt, nn)), ts, a, *has)
     else:
         if mode == "lerp":
-            q1 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0, -q1, q1)
+            q1 = np.where(quat.dot(q0, q1, keepdims=True) < 0, -q1, q1)
             q = quat.normalize(q0 + a[..., None, None] * (q1 - q0))
         else:
             q = quat.slerp(q0, q1, np.broadcast_to(a[..., None], q0.shape[:-1]))
