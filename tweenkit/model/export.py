@@ -5,7 +5,10 @@ The exported graph is :class:`InferenceGraph`: the same weights and the same ari
 projection one Gemm on (frames, features), each attention one ``Attention`` node (opset 23) on
 heads side by side, instead of ``nn.MultiheadAttention``'s transposes (on two cores 25-40% more
 windows per second than the direct export), and with the padding masks always applied
-(a graph has no branch on the data; where nothing is padded they mask nothing). Batch and window
+(a graph has no branch on the data; where nothing is padded they mask nothing). With the
+envelope the last decoder layer runs only for the frames that are unknown in some window of the
+batch: at keys and padding the envelope is 0 and the output is the input whatever the network
+says (the context keys of benchmark windows: about 5% of a call). Batch and window
 length are dynamic. The metadata key ``tweenkit`` holds the checkpoint's ``config.json`` (the
 model settings, ``correction_weights``, the training record) and ``tweenkit_version`` the
 version that wrote it, so :mod:`tweenkit.model.onnx_runtime` needs nothing beside the file.
@@ -61,13 +64,23 @@ def _attention_onnx(q, k, v, mask, heads: int):
     return y
 
 
-def _attention(m: nn.MultiheadAttention, x: torch.Tensor, kv: torch.Tensor, mask: torch.Tensor, B: int, T: int) -> torch.Tensor:
-    """``m`` (packed in-projection) on queries ``x`` and keys/values ``kv``, both (B * T, E) so that
-    every projection is one Gemm."""
+def _attention(m: nn.MultiheadAttention, x: torch.Tensor, kv: torch.Tensor, mask: torch.Tensor, B: int) -> torch.Tensor:
+    """``m`` (packed in-projection) on queries ``x`` (B * Tq, E) and keys/values ``kv`` (B * T, E),
+    flat so that every projection is one Gemm."""
     E = x.shape[-1]
     w, b = m.in_proj_weight, m.in_proj_bias
-    q, k, v = (F.linear(y, w[i * E : (i + 1) * E], b[i * E : (i + 1) * E]).reshape(B, T, E) for i, y in enumerate((x, kv, kv)))
-    return m.out_proj(attention(q, k, v, mask, m.num_heads).reshape(B * T, E))
+    q, k, v = (F.linear(y, w[i * E : (i + 1) * E], b[i * E : (i + 1) * E]).reshape(B, -1, E) for i, y in enumerate((x, kv, kv)))
+    return m.out_proj(attention(q, k, v, mask, m.num_heads).reshape(-1, E))
+
+
+def _decoder_layer(
+    layer: nn.Module, y: torch.Tensor, x: torch.Tensor, memory: torch.Tensor, mask: torch.Tensor, B: int
+) -> torch.Tensor:
+    """A pre-norm decoder layer on the frames ``y`` (B * Tq, E) of the decoder's input ``x``
+    (B * T, E), attending to all of ``x`` and ``memory``; ``mask`` (B, 1, Tq, T)."""
+    y = y + _attention(layer.self_attn, layer.norm1(y), layer.norm1(x), mask, B)
+    y = y + _attention(layer.multihead_attn, layer.norm2(y), memory, mask, B)
+    return y + layer.linear2(F.relu(layer.linear1(layer.norm3(y))))
 
 
 class InferenceGraph(nn.Module):
@@ -86,15 +99,22 @@ class InferenceGraph(nn.Module):
         memory = tokens
         for layer in m.transformer.encoder.layers:
             h = layer.norm1(memory)
-            memory = memory + _attention(layer.self_attn, h, h, mask, B, T)
+            memory = memory + _attention(layer.self_attn, h, h, mask, B)
             memory = memory + layer.linear2(F.relu(layer.linear1(layer.norm2(memory))))
         memory = m.transformer.encoder.norm(memory)
         y = tokens
-        for layer in m.transformer.decoder.layers:
-            h = layer.norm1(y)
-            y = y + _attention(layer.self_attn, h, h, mask, B, T)
-            y = y + _attention(layer.multihead_attn, layer.norm2(y), memory, mask, B, T)
-            y = y + layer.linear2(F.relu(layer.linear1(layer.norm3(y))))
+        *layers, last = m.transformer.decoder.layers
+        for layer in layers:
+            y = _decoder_layer(layer, y, y, memory, mask, B)
+        if not (m.config.residual and m.config.envelope):
+            y = _decoder_layer(last, y, y, memory, mask, B)
+            return m.decode(m.transformer.decoder.norm(y).reshape(B, T, -1), q, p, v, kind)
+        # The last layer only for the frames unknown in some window: elsewhere (keys, padding) the
+        # envelope is 0 and the output is the input whatever the network says.
+        cols = torch.nonzero((kind == 1).any(dim=0)).squeeze(1)
+        rows = (torch.arange(B, device=cols.device)[:, None] * T + cols[None]).reshape(-1)  # those frames of every window
+        part = _decoder_layer(last, y[rows], y, memory, mask[:, :, cols], B)
+        y = y.index_copy(0, rows, part)
         return m.decode(m.transformer.decoder.norm(y).reshape(B, T, -1), q, p, v, kind)
 
 
