@@ -81,7 +81,9 @@ class TwtrMethod:
             weight = correction.weights_for(self.info["correction_weights"], keys) if self.calibrated else np.ones(keys.shape)
             moving, travelling = correction.stillness(w.rot, w.root, keys)
             if self.calibrated or moving.min() < 1.0 or travelling.min() < 1.0:
-                q, p = correction.blend(w.rot, w.root, q, p, weight[..., None] * moving[:, None], weight * travelling[:, None])
+                at = np.nonzero(~keys)  # the frames whose answer is kept (predict puts the keys back)
+                w_rot, w_root = weight[at][:, None] * moving[at[0]], weight[at] * travelling[at[0]]
+                q[at], p[at] = correction.blend(w.rot[at], w.root[at], q[at], p[at], w_rot, w_root)
             return uncanonicalize(q, p, w.yaw, w.origin, w.sign)
 
         workers = min(self.model.concurrency, len(batches))

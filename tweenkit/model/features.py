@@ -56,10 +56,9 @@ def _neighbours(known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return prev, nxt
 
 
-def _outer_neighbours(known: np.ndarray, prev: np.ndarray, nxt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The known frame before ``prev`` and after ``nxt`` (-1 and T where there is none)."""
+def _outer_neighbours(known: np.ndarray, b: np.ndarray, prev: np.ndarray, nxt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The known frame before ``prev`` and after ``nxt`` in windows ``b`` (-1 and T where there is none)."""
     T = known.shape[1]
-    b = np.arange(known.shape[0])[:, None]
     before = np.concatenate([np.full((len(known), 1), -1), previous_known(known)[:, :-1]], axis=1)
     after = np.concatenate([next_known(known)[:, 1:], np.full((len(known), 1), T)], axis=1)
     return before[b, prev], after[b, nxt]
@@ -74,30 +73,30 @@ def next_known(known: np.ndarray) -> np.ndarray:
 
 
 def interpolate(rot: np.ndarray, root: np.ndarray, known: np.ndarray, mode: str = "slerp") -> tuple[np.ndarray, np.ndarray]:
-    """Fill unknown frames from the surrounding keys (B, T, ...)."""
+    """Fill unknown frames from the surrounding keys (B, T, ...); only those frames are worked out."""
     prev, nxt = _neighbours(known)
-    span = np.maximum(nxt - prev, 1)
-    t = np.arange(rot.shape[1])[None]
-    a = np.clip((t - prev) / span, 0.0, 1.0)
-    b_idx = np.arange(rot.shape[0])[:, None]
-    q0, q1 = rot[b_idx, prev], rot[b_idx, nxt]
+    fill = np.nonzero(~known)  # (window, frame) of every frame to fill
+    b_idx, t = fill
+    prev, nxt = prev[fill], nxt[fill]
+    a = np.clip((t - prev) / np.maximum(nxt - prev, 1), 0.0, 1.0)
+    q_out, r_out = rot.copy(), root.copy()
     if mode == "cubic":
-        pp, nn = _outer_neighbours(known, prev, nxt)
+        pp, nn = _outer_neighbours(known, b_idx, prev, nxt)
         has = (pp >= 0) & (prev < nxt), (nn < rot.shape[1]) & (prev < nxt)
         pp, nn = np.where(has[0], pp, prev), np.where(has[1], nn, nxt)
         ts = (pp, prev, np.maximum(nxt, prev + 1), nn)  # a held frame (prev == nxt) has u = 0 on any span
         q = hermite.cubic_quat(tuple(rot[b_idx, k] for k in (pp, prev, nxt, nn)), ts, a, *has)
         r = hermite.cubic(tuple(root[b_idx, k] for k in (pp, prev, nxt, nn)), ts, a, *has)
     else:
+        q0, q1 = rot[b_idx, prev], rot[b_idx, nxt]
         if mode == "lerp":
             q1 = np.where(quat.dot(q0, q1, keepdims=True) < 0, -q1, q1)
-            q = quat.normalize(q0 + a[..., None, None] * (q1 - q0))
+            q = quat.normalize(q0 + a[:, None, None] * (q1 - q0))
         else:
-            q = quat.slerp(q0, q1, np.broadcast_to(a[..., None], q0.shape[:-1]))
-        r = root[b_idx, prev] + a[..., None] * (root[b_idx, nxt] - root[b_idx, prev])
-    q = np.where(known[..., None, None], rot, q)
-    r = np.where(known[..., None], root, r)
-    return q, r
+            q = quat.slerp(q0, q1, np.broadcast_to(a[:, None], q0.shape[:-1]))
+        r = root[b_idx, prev] + a[:, None] * (root[b_idx, nxt] - root[b_idx, prev])
+    q_out[fill], r_out[fill] = q, r
+    return q_out, r_out
 
 
 def reference_frame(known: np.ndarray, valid: np.ndarray) -> np.ndarray:
