@@ -75,11 +75,11 @@ def completion_report(
             sel = mask[b]
             k = slice(done, done + int(sel.sum()))
             got["l2p"][k] = metrics.l2p_frames(truth[sel], own[sel], stats)
-            got["position_error"][k] = np.linalg.norm(own[sel] - truth[sel], axis=-1).mean(axis=-1)
+            got["position_error"][k] = _joint_error(own[sel], truth[sel])
             got["l2q"][k] = metrics.l2q_frames(truth_rot[sel], rot[:n][sel])
             if baseline is not None:
                 _, other = forward_kinematics(*baseline(b.start + np.flatnonzero(sel)), out.skeleton.parents)
-                got["baseline_position_error"][k] = np.linalg.norm(other - truth[sel], axis=-1).mean(axis=-1)
+                got["baseline_position_error"][k] = _joint_error(other, truth[sel])
             runs.add(truth_rot, rot[:n], sel, b.stop < T and mask[b.stop])
             done = k.stop
     height = float(max(got["extent"].max(initial=0.0), 1e-6))  # the character's tallest extent along up in the clip
@@ -91,20 +91,21 @@ def completion_report(
     }
     rep: dict[str, Any] = {}
     if gt is not None:
-        rep["npss"] = runs.pool.value()
-        rep.update(
-            {
-                "l2q": float(got["l2q"].mean()),
-                "l2p": float(got["l2p"].mean()),
-                "position_error": float(got["position_error"].mean()),
-                "stats_source": stats.source,
-            }
-        )
-        if baseline is not None:
-            rep["baseline_position_error"] = float(got["baseline_position_error"].mean())
+        rep = {"npss": runs.pool.value(), **_means(got, ("l2q", "l2p", "position_error")), "stats_source": stats.source}
+        rep |= _means(got, ("baseline_position_error",)) if baseline is not None else {}
         checks["foot_sliding_ground_truth"] = metrics.foot_sliding(got["feet_gt"], F, height, generated, up)
     rep["checks"] = checks
     return rep
+
+
+def _joint_error(pos: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Mean joint position error of each frame (frames, J, 3) -> (frames,)."""
+    return np.linalg.norm(pos - truth, axis=-1).mean(axis=-1)
+
+
+def _means(got: dict[str, np.ndarray], names: tuple[str, ...]) -> dict[str, float]:
+    """The mean over the generated frames of each per-frame figure in ``names``."""
+    return {name: float(got[name].mean()) for name in names}
 
 
 def _key_bone_lengths(clip: Clip, key_frames: np.ndarray) -> np.ndarray:
