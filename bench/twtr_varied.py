@@ -8,7 +8,8 @@ SLERP's, the runs TWTR loses, the runs where a foot goes lower between keys than
 it, and how the self-check did: how many of the runs TWTR lost it warned on, and how many of
 those it won it warned on anyway. On these dense takes the check compares with the takes' own
 in-between frames; the last column is the estimate a key-only file gets instead (every other
-key left out and filled, ``heldout_check``), run on the same keys.
+key left out and filled, ``heldout_check``, which warns above ``ESTIMATE_MARGIN``), run on the
+same keys.
 
     .venv/bin/python bench/twtr_varied.py [--checkpoint DIR] [--frames 900] [--json out.json]
 """
@@ -28,7 +29,7 @@ from rich.table import Table
 from tweenkit.core.keys import KeySpec
 from tweenkit.methods import get_method
 from tweenkit.options import CompletionOptions
-from tweenkit.pipeline import complete_clip, heldout_check
+from tweenkit.pipeline import ESTIMATE_MARGIN, complete_clip, heldout_check
 from tweenkit.retarget import retargeter_for
 from tweenkit.tasks import varied
 
@@ -42,9 +43,10 @@ def lowest_foot(clip, frames: np.ndarray, feet: list[int], up: int) -> float:
     return float(pos[:, feet, up].min())
 
 
-def _warned(rows: list[dict], field: str) -> tuple[int, int]:
-    """Of the runs a check warned on (its ratio above 1): how many TWTR lost, how many it won."""
-    warned = [r for r in rows if (r[field] or 0.0) > 1.0]
+def _warned(rows: list[dict], field: str, above: float) -> tuple[int, int]:
+    """Of the runs a check warned on (its ratio above ``above``, as the pipeline's notes): how many
+    TWTR lost, how many it won."""
+    warned = [r for r in rows if (r[field] or 0.0) > above]
     return sum(r["twtr"] > r["slerp"] for r in warned), sum(r["twtr"] <= r["slerp"] for r in warned)
 
 
@@ -103,8 +105,8 @@ def main() -> None:
         ratios = {e: float(np.exp(np.mean([np.log(r["twtr"] / r["slerp"]) for r in mine if r["every"] == e]))) for e in SPACINGS}
         lost = sum(r["twtr"] > r["slerp"] for r in mine)
         sunk = sum(r["foot_below_keys_cm"] > 0.5 for r in mine)
-        caught, wolf = _warned(mine, "check_ratio")
-        est_caught, est_wolf = _warned(mine, "estimate_ratio")
+        caught, wolf = _warned(mine, "check_ratio", 1.0)
+        est_caught, est_wolf = _warned(mine, "estimate_ratio", ESTIMATE_MARGIN)
         summary[category] = {
             "ratios": ratios,
             "lost": lost,

@@ -472,3 +472,37 @@ def test_the_self_check_of_a_key_only_file_leaves_out_every_other_key(bandai_cli
     keyed = keyed.replace(meta=keyed.meta.replace(keyed=True))
     check = complete_clip(keyed, CompletionOptions(KeySpec(), "twtr", fps=clip.fps)).report.heldout_check
     assert check is not None and check["held_out_keys"] == min((len(keys) - 1) // 2, 16) >= 3
+
+
+def test_the_estimate_of_a_key_only_file_calls_a_tie_no_loss(bandai_clips):
+    """On held-out keys (an estimate, from gaps twice the file's own) a method a hair behind SLERP is
+    no loss: SLERP a hundredth of a second late, 1.01 of SLERP's error there on a raised-hands clip,
+    gets no note; a method that holds each key (far behind) does."""
+    from dataclasses import dataclass
+
+    from tweenkit import read
+    from tweenkit.core.keys import KeySpec
+    from tweenkit.methods.baselines import Slerp, ZeroVelocity
+    from tweenkit.pipeline import complete_clip
+
+    @dataclass
+    class LateSlerp(Slerp):
+        name: str = "late"
+        needs_lafan1: bool = True
+
+        def fill(self, keys, times, dtype=np.float64):
+            return Slerp.fill(self, keys, np.maximum(times - 0.01, keys.times[0]), dtype)
+
+    @dataclass
+    class HoldOnLafan1(ZeroVelocity):
+        name: str = "hold"
+        needs_lafan1: bool = True
+
+    clip = read(bandai_clips[0])
+    keyed = clip.frames(np.arange(0, clip.num_frames, 10))
+    keyed = keyed.replace(meta=keyed.meta.replace(keyed=True))
+    options = CompletionOptions(KeySpec(), fps=clip.fps)
+    late = complete_clip(keyed, options, method=LateSlerp()).report
+    assert 1.0 < late.heldout_check["ratio"] < 1.05 and not late.notes
+    hold = complete_clip(keyed, options, method=HoldOnLafan1()).report
+    assert hold.heldout_check["ratio"] > 1.05 and any("held-out keys" in n for n in hold.notes)

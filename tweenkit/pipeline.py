@@ -35,6 +35,7 @@ from tweenkit.retarget import Retargeter, RetargetMap, find_map, retargeter_for
 
 KEY_SNAP_S = 1e-4  # seconds: closer than this to a key, a new frame would be a duplicate of it
 CHECK_KEYS = 16  # held-out runs of keys the self-check of a method on LaFAN1 fills at most
+ESTIMATE_MARGIN = 1.05  # a check on held-out keys (an estimate) calls a loss only this far above SLERP: a tie is none
 MAX_OUTPUT_FRAMES = 2_000_000  # about 18 hours at 30 fps: more is a broken time, not an animation
 
 
@@ -196,6 +197,13 @@ def truth_check(name: str, in_between_frames: int, error: float, slerp_error: fl
     }
 
 
+def lost_to_slerp(check: dict[str, Any]) -> bool:
+    """Whether a self-check says its method did worse than SLERP: on the input's own frames
+    (:func:`truth_check`) by any amount; on held-out keys (:func:`heldout_check`, an estimate from
+    gaps twice the clip's own) by more than ``ESTIMATE_MARGIN``."""
+    return check["ratio"] > (1.0 if "in_between_frames" in check else ESTIMATE_MARGIN)
+
+
 def _lost_note(name: str, check: dict[str, Any]) -> str:
     """The note of a self-check (:func:`heldout_check`, :func:`truth_check`) that ``name`` lost to SLERP."""
     e = check["position_error"]
@@ -318,7 +326,7 @@ def complete_clip(
     if against_truth:
         slerp_error = rep.accuracy.pop("baseline_position_error")
         check = truth_check(m.name, len(generated), rep.accuracy["position_error"], slerp_error)
-    if m.needs_lafan1 and not auto and check and check["ratio"] > 1.0:
+    if m.needs_lafan1 and not auto and check and lost_to_slerp(check):
         notes.append(_lost_note(m.name, check))
     rep.name, rep.method_requested, rep.heldout_check, rep.notes = clip.meta.name, AUTO if auto else None, check or None, notes
     rep.foot_lock = {"legs": locked[1], "frames_changed": locked[2]} if locked else None
