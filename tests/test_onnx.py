@@ -53,6 +53,21 @@ def test_onnx_matches_torch_on_the_benchmark_windows():
         assert rad < RAD and cm < CM, (n, rad, cm)
 
 
+def test_windows_with_nothing_to_fill_come_back_as_they_went_in():
+    """The exported graph runs its last layer only for frames unknown in some window; a batch with
+    none (all keys, or keys and padding) still runs, and gives what torch gives: the input."""
+    onnx, torch_path = (checkpoint.load_network(None, runtime)[0] for runtime in ("onnx", "torch"))
+    rng = np.random.default_rng(1)
+    B, T = 3, 12
+    rot = quat.normalize(rng.normal(size=(B, T, 22, 4)))
+    root, vel = rng.normal(size=(B, T, 3)) * 50, rng.normal(size=(B, T, 3))
+    tta = np.maximum(T - 1 - np.arange(T), 0)[None].repeat(B, 0).astype(float)
+    for kind in (np.zeros((B, T), np.int64), np.where(np.arange(T) < 8, 0, 2)[None].repeat(B, 0)):
+        a, b = onnx.run(rot, root, vel, tta, kind), torch_path.run(rot, root, vel, tta, kind)
+        rad, cm = _close(a[0], a[1], b[0], b[1])
+        assert rad < RAD and cm < CM and _close(a[0], a[1], rot, root)[0] < RAD
+
+
 def _asset_clips():
     """Every shared BVH asset a map fits, at 30 fps (as bench/twtr_assets.py runs them)."""
     for path in sorted((ASSETS / "bvh").glob("*.bvh")):

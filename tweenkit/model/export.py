@@ -111,7 +111,8 @@ class InferenceGraph(nn.Module):
             return m.decode(m.transformer.decoder.norm(y).reshape(B, T, -1), q, p, v, kind)
         # The last layer only for the frames unknown in some window: elsewhere (keys, padding) the
         # envelope is 0 and the output is the input whatever the network says.
-        cols = torch.nonzero((kind == 1).any(dim=0)).squeeze(1)
+        last_frame = torch.arange(T, device=kind.device) == T - 1  # never no frame: Attention takes no empty query
+        cols = torch.nonzero((kind == 1).any(dim=0) | last_frame).squeeze(1)
         rows = (torch.arange(B, device=cols.device)[:, None] * T + cols[None]).reshape(-1)  # those frames of every window
         part = _decoder_layer(last, y[rows], y, memory, mask[:, :, cols], B)
         y = y.index_copy(0, rows, part)
