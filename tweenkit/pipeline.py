@@ -7,6 +7,7 @@ The CLI's ``complete``, ``convert`` and ``retarget`` commands are thin wrappers 
 
 from __future__ import annotations
 
+import functools
 import json
 import time
 from collections.abc import Callable
@@ -197,6 +198,12 @@ def truth_check(name: str, in_between_frames: int, error: float, slerp_error: fl
     }
 
 
+def _slerp_at(clip: Clip, key_idx: np.ndarray, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """SLERP's local rotations and positions at ``frames`` of ``clip`` from its keys ``key_idx``
+    (the report's baseline for :func:`truth_check`)."""
+    return fill(clip, key_idx, Slerp(), clip.frame_times[frames])[:2]
+
+
 def lost_to_slerp(check: dict[str, Any]) -> bool:
     """Whether a self-check says its method did worse than SLERP: on the input's own frames
     (:func:`truth_check`) by any amount; on held-out keys (:func:`heldout_check`, an estimate from
@@ -289,12 +296,13 @@ def complete_clip(
     map_choice, smooth, foot_lock = options.map_choice, options.smooth, options.foot_lock
     times, out_fps = _output_times(clip, key_idx, fps, exact_key_times)
     dense = fps is None and len(key_idx) < clip.num_frames  # the input has the frames to fill: a ground truth
+    checked = m.needs_lafan1 and not auto  # checked against SLERP (auto's own check chose it)
     cancel.check()
     if m.needs_lafan1:
         rt = rt or retargeter_for(clip, map_choice, frames=key_idx)
         rot, pos, out_keys = retargeted_fill(clip, key_idx, m, times, rt)
         cancel.check()
-        if not auto and not dense:
+        if checked and not dense:
             check = heldout_check(clip, key_idx, [m], rt)
     else:
         rot, pos, out_keys = fill(clip, key_idx, m, times)
@@ -317,16 +325,13 @@ def complete_clip(
     result = Completion(
         out, out_keys, generated, clip if dense else None, m.name, time.perf_counter() - start, notes=notes, rig=rig
     )
-    against_truth = m.needs_lafan1 and not auto and dense and len(generated)
-
-    def slerp_at(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return fill(clip, key_idx, Slerp(), clip.frame_times[frames])[:2]
-
-    rep = result.report = report(result, stats, slerp_at if against_truth else None)
+    against_truth = checked and dense and len(generated)
+    slerp_at = functools.partial(_slerp_at, clip, key_idx) if against_truth else None
+    rep = result.report = report(result, stats, slerp_at)
     if against_truth:
         slerp_error = rep.accuracy.pop("baseline_position_error")
         check = truth_check(m.name, len(generated), rep.accuracy["position_error"], slerp_error)
-    if m.needs_lafan1 and not auto and check and lost_to_slerp(check):
+    if checked and check and lost_to_slerp(check):
         notes.append(_lost_note(m.name, check))
     rep.name, rep.method_requested, rep.heldout_check, rep.notes = clip.meta.name, AUTO if auto else None, check or None, notes
     rep.foot_lock = {"legs": locked[1], "frames_changed": locked[2]} if locked else None

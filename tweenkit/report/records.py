@@ -29,7 +29,7 @@ class ClipReport:
     retarget: dict[str, Any] | None = None  # map, found, twist_deg, missing
     foot_lock: dict[str, int] | None = None  # legs, frames_changed
     floor: dict[str, int] | None = None  # legs, frames_changed: feet lifted to the lowest the keys put them
-    heldout_check: dict[str, Any] | None = None  # held_out_keys, position_error per method, ratio, best
+    heldout_check: dict[str, Any] | None = None  # in_between_frames or held_out_keys, position_error per method, ratio, best
     notes: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
