@@ -202,13 +202,30 @@ def forward_kinematics_blocks(
     ``dtype`` (float32 for metrics: a long clip's globals then take half the memory, and no
     temporary is bigger than a block); with ``joints``, those joints' globals alone, (T, n, ...)."""
     T, J = rotations.shape[:2]
-    cols = slice(None) if joints is None else joints
+    parents = np.asarray(parents)
+    chain, cols = slice(None), slice(None)
+    if joints is not None:  # only the joints and their ancestors are worked out
+        chain, parents, cols = ancestry(parents, joints)
     n = J if joints is None else len(joints)
     grot, gpos = np.empty((T, n, 4), dtype=dtype), np.empty((T, n, 3), dtype=dtype)
     for b in blocks(T):
-        r, p = forward_kinematics(rotations[b], positions[b], parents)
+        r, p = forward_kinematics(rotations[b][:, chain], positions[b][:, chain], parents)
         grot[b], gpos[b] = r[:, cols], p[:, cols]
     return grot, gpos
+
+
+def ancestry(parents: np.ndarray, joints: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The hierarchy cut down to ``joints`` and their ancestors: those joints (in order, parents
+    first), their parents within it, and where each of ``joints`` is in it."""
+    keep = np.zeros(len(parents), dtype=bool)
+    for j in joints:
+        while j >= 0 and not keep[j]:
+            keep[j], j = True, parents[j]
+    chain = np.flatnonzero(keep)
+    at = np.full(len(parents), -1)
+    at[chain] = np.arange(len(chain))
+    sub = np.where(parents[chain] >= 0, at[np.maximum(parents[chain], 0)], -1)
+    return chain, sub, at[np.asarray(joints, dtype=np.int64)]
 
 
 def inverse_kinematics(global_rotations: np.ndarray, global_positions: np.ndarray, parents) -> tuple[np.ndarray, np.ndarray]:

@@ -101,7 +101,12 @@ class NpssPool:
 
     def add(self, gt: np.ndarray, pred: np.ndarray) -> None:
         """One sequence of ground truth and prediction, ``(T, ...)``."""
-        e, w = npss_terms(gt.reshape(1, len(gt), -1), pred.reshape(1, len(pred), -1))
+        self.add_many(gt[None], pred[None])
+
+    def add_many(self, gt: np.ndarray, pred: np.ndarray) -> None:
+        """Sequences of the same length, ``(N, T, ...)``, at once."""
+        N, T = gt.shape[:2]
+        e, w = npss_terms(gt.reshape(N, T, -1), pred.reshape(N, T, -1))
         self.weighted += float(np.sum(e * w))
         self.total += float(np.sum(w))
 

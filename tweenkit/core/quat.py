@@ -37,8 +37,17 @@ def _stack(parts: list, like: Array) -> Array:
     return torch.stack(parts, dim=-1)
 
 
+# The Hamilton product's terms in the order ``mul`` sums them: component k is
+# sum_m SIGN[k, m] * a[i] * b[j] with (i, j) = divmod(TERM[k, m], 4).
+_TERM = np.array([[0, 5, 10, 15], [1, 4, 11, 14], [2, 7, 8, 13], [3, 6, 9, 12]])
+_SIGN = np.array([[1.0, -1.0, -1.0, -1.0], [1.0, 1.0, 1.0, -1.0], [1.0, -1.0, 1.0, 1.0], [1.0, 1.0, -1.0, 1.0]])
+SMALL = 256  # quaternions: below this a product is mostly numpy's per-call cost, so it takes fewer calls
+
+
 def mul(a: Array, b: Array) -> Array:
     """Hamilton product ``a * b`` of ``(..., 4)`` arrays (broadcasting)."""
+    if type(a) is np.ndarray and type(b) is np.ndarray and max(a.size, b.size) <= 4 * SMALL:
+        return _mul_small(a, b)
     aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     return _stack(
@@ -52,6 +61,14 @@ def mul(a: Array, b: Array) -> Array:
     )
 
 
+def _mul_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`mul` of small numpy arrays in a handful of calls: all 16 products at once, then the
+    same sums in the same order (the same bits; float64 out, as :func:`_stack` gives)."""
+    p = a[..., :, None] * b[..., None, :]
+    t = p.reshape(p.shape[:-2] + (16,))[..., _TERM] * _SIGN.astype(p.dtype, copy=False)
+    return (t[..., 0] + t[..., 1] + t[..., 2] + t[..., 3]).astype(np.float64, copy=False)
+
+
 def dot(a: np.ndarray, b: np.ndarray, keepdims: bool = False) -> np.ndarray:
     """Dot products of ``(..., 4)`` quaternions (or any short vectors) along the last axis,
     component by component: the same sums as ``np.sum(a * b, axis=-1)``, bit for bit, without
@@ -62,8 +79,13 @@ def dot(a: np.ndarray, b: np.ndarray, keepdims: bool = False) -> np.ndarray:
     return d[..., None] if keepdims else d
 
 
+_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
+
+
 def conj(q: Array) -> Array:
     """Conjugate, the inverse of a unit quaternion."""
+    if isinstance(q, np.ndarray):
+        return q * _CONJ
     return _stack([q[..., 0], -q[..., 1], -q[..., 2], -q[..., 3]], q)
 
 

@@ -7,14 +7,14 @@ run of generated frames' rotations. A long clip's report then costs a few MB bes
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 import numpy as np
 
 from tweenkit.core import metrics, quat
 from tweenkit.core.clip import Clip, forward_kinematics
-from tweenkit.core.timeline import blocks
+from tweenkit.core.timeline import BLOCK_FRAMES, blocks
 from tweenkit.errors import RetargetError
 from tweenkit.retarget.maps import RetargetMap, find_map
 
@@ -38,8 +38,7 @@ def completion_report(
     mask = np.zeros(T, dtype=bool)
     mask[generated] = True
     gt = ground_truth if ground_truth is not None and len(generated) else None
-    if gt is not None and stats is None:
-        stats = position_stats(gt)
+    truths, stats = _truth_blocks(gt, stats) if gt is not None else (None, stats)
     J, F = out.skeleton.num_joints, list(range(len(feet)))
     got = {
         "feet": np.empty((T, len(feet), 3), np.float32),
@@ -58,7 +57,6 @@ def completion_report(
         }
     runs = _Runs()
     done = 0  # generated frames measured so far
-    truths = global_blocks(gt) if gt is not None else None
     for b, rot, pos in global_blocks(out, extra=3):  # 3 frames more for the third differences
         n = b.stop - b.start
         own = pos[:n]
@@ -96,6 +94,20 @@ def completion_report(
         checks["foot_sliding_ground_truth"] = metrics.foot_sliding(got["feet_gt"], F, height, generated, up)
     rep["checks"] = checks
     return rep
+
+
+def _truth_blocks(
+    gt: Clip, stats: metrics.PositionStats | None
+) -> tuple[Iterator[tuple[slice, np.ndarray, np.ndarray]], metrics.PositionStats]:
+    """The ground truth's :func:`global_blocks` and the position statistics (``stats``, else the
+    ground truth's own): a clip of one block is put through forward kinematics once for both."""
+    truths = global_blocks(gt)
+    if stats is not None:
+        return truths, stats
+    if gt.num_frames > BLOCK_FRAMES:
+        return truths, position_stats(global_positions(gt, b) for b in blocks(gt.num_frames))
+    truths = list(truths)
+    return iter(truths), position_stats(p for _, _, p in truths)
 
 
 def _joint_error(pos: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -156,12 +168,13 @@ def global_blocks(clip: Clip, extra: int = 0) -> Iterator[tuple[slice, np.ndarra
         yield b, grot, gpos.astype(np.float32)
 
 
-def position_stats(clip: Clip) -> metrics.PositionStats:
-    """:meth:`metrics.PositionStats.of` the clip's global positions, summed a block at a time
-    (about the first frame, so the sums of squares keep their precision)."""
+def position_stats(position_blocks: Iterable[np.ndarray]) -> metrics.PositionStats:
+    """:meth:`metrics.PositionStats.of` a clip's global positions (float32, a block of frames at a
+    time: :func:`global_positions`), summed a block at a time (about the first frame, so the sums of
+    squares keep their precision)."""
     n, total, squares, origin = 0, 0.0, 0.0, None
-    for b in blocks(clip.num_frames):
-        pos = global_positions(clip, b).astype(np.float64)
+    for block in position_blocks:
+        pos = block.astype(np.float64)
         origin = pos[0] if origin is None else origin
         d = pos - origin
         n, total, squares = n + len(d), total + d.sum(axis=0), squares + np.square(d).sum(axis=0)
@@ -178,13 +191,20 @@ class _Runs:
         self.pending: tuple[list, list] = ([], [])
 
     def add(self, gt: np.ndarray, out: np.ndarray, generated: np.ndarray, continues: bool) -> None:
-        """A block's rotations, which of its frames were generated, and whether the next block's first was."""
+        """A block's rotations, which of its frames were generated, and whether the next block's first was.
+        The runs that end in the block are measured together, those of a length at once."""
+        ended: dict[int, tuple[list, list]] = {}
         for run in metrics.runs(generated):
             self.pending[0].append(gt[run])
             self.pending[1].append(out[run])
             if not (run[-1] == len(generated) - 1 and continues):  # the run ends here
-                self.pool.add(np.concatenate(self.pending[0]), np.concatenate(self.pending[1]))
+                g, o = np.concatenate(self.pending[0]), np.concatenate(self.pending[1])
+                same = ended.setdefault(len(g), ([], []))
+                same[0].append(g)
+                same[1].append(o)
                 self.pending = ([], [])
+        for g, o in ended.values():
+            self.pool.add_many(np.stack(g), np.stack(o))
 
 
 _RIGS: dict[tuple, tuple[dict[str, int], int]] = {}  # per skeleton: a server or a batch measures the same rig again and again

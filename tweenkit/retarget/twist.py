@@ -31,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from tweenkit.core import quat
+from tweenkit.core.clip import joint_generations
 
 HINGES = {  # upper joint -> (hinge child, canonical bend axis in T-pose coordinates)
     "LeftUpLeg": ("LeftLeg", np.array([1.0, 0.0, 0.0])),
@@ -42,19 +43,22 @@ MIN_BEND = np.radians(15.0)
 MIN_EVIDENCE = 3
 
 
-def twist_quat(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rotation by ``angle`` (radians) about unit ``axis`` (3,)."""
-    return np.r_[np.cos(angle / 2), np.sin(angle / 2) * axis]
+def twist_quat(axis: np.ndarray, angle: np.ndarray | float) -> np.ndarray:
+    """Rotation by ``angle`` (radians) about unit ``axis``: (3,) and a scalar, or (n, 3) and (n,)."""
+    angle = np.asarray(angle, dtype=np.float64)[..., None]
+    return np.concatenate([np.cos(angle / 2), np.sin(angle / 2) * axis], axis=-1)
 
 
 def twist_angles(q: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """Angle (radians) of the twist part of ``q (..., 4)`` about unit ``axis`` (swing-twist)."""
-    return 2.0 * np.arctan2(q[..., 1:] @ axis, q[..., 0])
+    """Angle (radians) of the twist part of ``q (..., 4)`` about unit ``axis`` (swing-twist); ``axis``
+    (..., 3) broadcasts against ``q``'s vector part."""
+    return 2.0 * np.arctan2(quat.dot(q[..., 1:], axis), q[..., 0])
 
 
-def circular_mean(angles: np.ndarray) -> float:
-    s, c = np.sin(angles).mean(), np.cos(angles).mean()
-    return float(np.arctan2(s, c)) if np.hypot(s, c) > 1e-6 else 0.0
+def circular_mean(angles: np.ndarray) -> np.ndarray:
+    """The circular mean of ``angles (T, ...)`` over the first axis (0 where they cancel out)."""
+    s, c = np.sin(angles).mean(axis=0), np.cos(angles).mean(axis=0)
+    return np.where(np.hypot(s, c) > 1e-6, np.arctan2(s, c), 0.0)
 
 
 def hinge_twist(e_child: np.ndarray, bone: np.ndarray, canonical: np.ndarray) -> float | None:
@@ -83,24 +87,26 @@ def mean_rotation(q: np.ndarray) -> np.ndarray:
 def calibrate(d: np.ndarray, parents: np.ndarray, names: list[str], bones: np.ndarray | None) -> np.ndarray:
     """Per joint, the turn ``(J, 4)`` (T-pose coordinates) to right-multiply its ``D`` by, from the
     T-pose-relative rotations ``d (T, J, 4)``. ``bones (J, 3)``: each joint's bone direction in the
-    T-pose, NaN for a joint with none (a leaf). The root's turn is the identity."""
+    T-pose, NaN for a joint with none (a leaf). The root's turn is the identity.
+
+    A generation of joints at a time (a joint's motion is taken after its parent's turn)."""
     J = len(names)
     turn = np.tile(quat.IDENTITY, (J, 1))
     index = {n: i for i, n in enumerate(names)}
     conj_d = quat.conj(d)
-    for j in range(J):
-        p = parents[j]
-        if p < 0:
-            continue
-        e = quat.mul(quat.conj(turn[p]), quat.mul(conj_d[:, p], d[:, j]))  # after the parent's turn, already chosen
-        if np.isnan(bones[j]).any():
-            turn[j] = quat.conj(mean_rotation(e))
-            continue
-        hinge = HINGES.get(names[j])
-        theta = None
-        if hinge and hinge[0] in index:
-            theta = hinge_twist(quat.mul(conj_d[:, j], d[:, index[hinge[0]]]), bones[j], hinge[1])
-        if theta is None:
-            theta = -circular_mean(twist_angles(e, bones[j]))
-        turn[j] = twist_quat(bones[j], theta)
+    leaf = np.isnan(bones).any(axis=-1)
+    hinged = {j: HINGES[n] for j, n in enumerate(names) if n in HINGES and HINGES[n][0] in index}
+    hinge_theta = {
+        j: hinge_twist(quat.mul(conj_d[:, j], d[:, index[child]]), bones[j], axis) for j, (child, axis) in hinged.items()
+    }
+    for js in joint_generations(parents)[1:]:
+        ps = parents[js]
+        e = quat.mul(quat.conj(turn[ps]), quat.mul(conj_d[:, ps], d[:, js]))  # after the parents' turns, already chosen
+        axis = np.where(leaf[js, None], 0.0, bones[js])
+        turn[js] = twist_quat(axis, -circular_mean(twist_angles(e, axis)))
+        for k, j in enumerate(js):
+            if leaf[j]:
+                turn[j] = quat.conj(mean_rotation(e[:, k]))
+            elif hinge_theta.get(j) is not None:
+                turn[j] = twist_quat(bones[j], hinge_theta[j])
     return turn
