@@ -4,7 +4,7 @@ import torch
 from scipy.spatial.transform import Rotation, Slerp
 
 from tweenkit.core import quat
-from tweenkit.core.clip import Skeleton, forward_kinematics
+from tweenkit.core.clip import Skeleton, forward_kinematics, forward_kinematics_blocks
 
 rng = np.random.default_rng(0)
 
@@ -20,6 +20,32 @@ def test_mul_and_rotate_match_matrices():
     assert np.allclose(quat.to_matrix(quat.mul(a, b)), ma @ mb, atol=1e-12)
     assert np.allclose(quat.rotate(a, v), np.einsum("nij,nj->ni", ma, v), atol=1e-12)
     assert np.allclose(quat.mul(a, quat.conj(a)), [1, 0, 0, 0], atol=1e-12)
+
+
+def test_small_products_are_the_same_bits_as_large_ones():
+    # Below quat.SMALL quaternions a product takes another path (fewer numpy calls); a product must
+    # not depend on how many are worked out at once, nor on the path, float32 inputs included.
+    n = 4 * quat.SMALL
+    a, b = random_quats(n), Rotation.random(n, random_state=2).as_quat(scalar_first=True)
+    for dtype in (np.float64, np.float32):
+        x, y = a.astype(dtype), b.astype(dtype)
+        whole = quat.mul(x, y)
+        pieces = np.concatenate([quat.mul(x[s : s + 7], y[s : s + 7]) for s in range(0, n, 7)])
+        assert whole.dtype == pieces.dtype == np.float64 and np.array_equal(whole, pieces)
+    one, many = a[:22], b[: 14 * 22].reshape(14, 22, 4)  # broadcasting, both ways round
+    assert np.array_equal(quat.mul(one, many), np.stack([quat.mul(one, m[None])[0] for m in many]))
+    assert np.array_equal(quat.mul(many, one), np.stack([quat.mul(m[None], one)[0] for m in many]))
+    assert np.array_equal(quat.conj(a), a * [1, -1, -1, -1])
+
+
+def test_forward_kinematics_of_a_few_joints_is_theirs_of_all():
+    sk = Skeleton.lafan1()
+    rot = random_quats(30 * 22).reshape(30, 22, 4)
+    pos = np.broadcast_to(sk.offsets, (30, 22, 3)).copy()
+    feet = [sk.index(n) for n in ("RightToe", "LeftFoot", "Head")]
+    gr, gp = forward_kinematics(rot, pos, sk.parents)
+    fr, fp = forward_kinematics_blocks(rot, pos, sk.parents, np.float64, feet)
+    assert np.array_equal(fr, gr[:, feet]) and np.array_equal(fp, gp[:, feet])
 
 
 @pytest.mark.parametrize("order", ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"])
