@@ -68,6 +68,40 @@ def test_windows_with_nothing_to_fill_come_back_as_they_went_in():
         assert rad < RAD and cm < CM and _close(a[0], a[1], rot, root)[0] < RAD
 
 
+def test_the_last_layer_skips_frames_not_wanted_and_older_files_still_run(tmp_path):
+    """A clip's window around a gap holds the gaps beside it: the graph leaves its last layer out
+    there (``want``), and the wanted frames' answers are those of the whole graph. A file exported
+    before the graph took ``want`` (five inputs) still loads and runs."""
+    import onnx
+    from onnx import helper
+
+    net, info = checkpoint.load_network(None, "onnx")
+    rng = np.random.default_rng(2)
+    B, T = 2, 31
+    rot = quat.normalize(np.array([1.0, 0, 0, 0]) + 0.2 * rng.normal(size=(B, T, 22, 4)))
+    root, vel = rng.normal(size=(B, T, 3)) * 50, rng.normal(size=(B, T, 3))
+    kind = np.ones((B, T), np.int64)
+    kind[:, [0, 10, 20, 30]] = 0
+    tta = np.maximum(30 - np.arange(T), 0)[None].repeat(B, 0).astype(float)
+    want = np.zeros((B, T), bool)
+    want[:, 11:20] = True
+    whole, part = net.run(rot, root, vel, tta, kind), net.run(rot, root, vel, tta, kind, want)
+    assert np.array_equal(whole[0][want], part[0][want]) and np.array_equal(whole[1][want], part[1][want])
+    assert _close(whole[0][~want], whole[1][~want], part[0][~want], part[1][~want])[0] > 1e-3  # skipped there
+
+    model = onnx.load(str(checkpoint.DEFAULT_CHECKPOINT / "model.onnx"))
+    model.graph.input.remove(next(i for i in model.graph.input if i.name == "want"))
+    one = helper.make_node("Constant", [], ["one"], value=helper.make_tensor("one", onnx.TensorProto.INT64, [], [1]))
+    model.graph.node.insert(0, helper.make_node("Equal", ["kind", "one"], ["want"]))
+    model.graph.node.insert(0, one)
+    old = tmp_path / "old.onnx"
+    onnx.save(model, str(old))
+    method = TwtrMethod.load(old)
+    assert not method.model.wants and method.info == info
+    again = method.model.run(rot, root, vel, tta, kind, want)  # want is not for it: every frame answered
+    assert all(np.array_equal(a, b) for a, b in zip(whole, again))
+
+
 def _asset_clips():
     """Every shared BVH asset a map fits, at 30 fps (as bench/twtr_assets.py runs them)."""
     for path in sorted((ASSETS / "bvh").glob("*.bvh")):

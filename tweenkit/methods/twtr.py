@@ -62,28 +62,38 @@ class TwtrMethod:
         """The baseline TWTR's input is filled with: a retargeted completion fills the joints LaFAN1 lacks with it."""
         return Cubic() if self.model.config.interpolation == "cubic" else Slerp()
 
-    def predict(self, rot: np.ndarray, root: np.ndarray, known: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Windows (B, T, J, 4), (B, T, 3) with key/valid masks -> completed rotations and roots, keys exact."""
-        q, p = self._solve(rot, root, known, valid)
+    def predict(
+        self, rot: np.ndarray, root: np.ndarray, known: np.ndarray, valid: np.ndarray, wanted: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Windows (B, T, J, 4), (B, T, 3) with key/valid masks -> completed rotations and roots, keys
+        exact. ``wanted`` (B, T): the unknown frames whose answers the caller keeps (None: all); the
+        others keep the input's filling (the curves the network starts from)."""
+        q, p = self._solve(rot, root, known, valid, wanted)
         k = known & valid
         return np.where(k[..., None, None], rot, q), np.where(k[..., None], root, p)
 
-    def _solve(self, rot: np.ndarray, root: np.ndarray, known: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The network's answer for every frame of each window, in batches, as many at once as the
-        network runs concurrently (ONNX Runtime and numpy let go of the interpreter while they work)."""
+    def _solve(
+        self, rot: np.ndarray, root: np.ndarray, known: np.ndarray, valid: np.ndarray, wanted: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The network's answer for the wanted frames of each window, in batches, as many at once as
+        the network runs concurrently (ONNX Runtime and numpy let go of the interpreter while they work)."""
         batches = [slice(s, s + self.batch_size) for s in range(0, len(rot), self.batch_size)]
 
         def solve(sl: slice) -> tuple[np.ndarray, np.ndarray]:
             w = make_window(rot[sl], root[sl], known[sl], valid[sl], self.model.config.interpolation)
-            q, p, _ = self.model.run(w.rot, w.root, w.vel, w.tta, w.kind)
-            q, p = q.astype(np.float64), p.astype(np.float64)
             keys = known[sl] & valid[sl]
+            want = ~keys & valid[sl] if wanted is None else wanted[sl] & ~keys & valid[sl]
+            q, p, _ = self.model.run(w.rot, w.root, w.vel, w.tta, w.kind, want)
+            q, p = q.astype(np.float64), p.astype(np.float64)
+            at = np.nonzero(want)  # the frames whose answer is kept (predict puts the keys back)
             weight = correction.weights_for(self.info["correction_weights"], keys) if self.calibrated else np.ones(keys.shape)
             moving, travelling = correction.stillness(w.rot, w.root, keys)
             if self.calibrated or moving.min() < 1.0 or travelling.min() < 1.0:
-                at = np.nonzero(~keys)  # the frames whose answer is kept (predict puts the keys back)
                 w_rot, w_root = weight[at][:, None] * moving[at[0]], weight[at] * travelling[at[0]]
                 q[at], p[at] = correction.blend(w.rot[at], w.root[at], q[at], p[at], w_rot, w_root)
+            if wanted is not None:  # elsewhere the input's filling, whichever runtime answered
+                rest = np.nonzero(~want & ~keys)
+                q[rest], p[rest] = w.rot[rest], w.root[rest]
             return uncanonicalize(q, p, w.yaw, w.origin, w.sign)
 
         workers = min(self.model.concurrency, len(batches))
@@ -141,12 +151,14 @@ class TwtrMethod:
             w_root = np.empty((len(spans), L, 3))
             w_known = np.zeros((len(spans), L), dtype=bool)
             w_valid = np.zeros((len(spans), L), dtype=bool)
-            for i, (s, _, _, e) in enumerate(spans):
+            w_wanted = np.zeros((len(spans), L), dtype=bool)  # the window's own gap (the others' are theirs)
+            for i, (s, a, b, e) in enumerate(spans):
                 n = e - s + 1
                 w_rot[i, :n], w_root[i, :n] = rot[s : e + 1], pos[s : e + 1, 0]
                 w_rot[i, n:], w_root[i, n:] = rot[e], pos[e, 0]
                 w_known[i, :n], w_valid[i, :n] = known[s : e + 1], True
-            q, p = self.predict(w_rot, w_root, w_known, w_valid)
+                w_wanted[i, a + 1 - s : b - s] = True
+            q, p = self.predict(w_rot, w_root, w_known, w_valid, w_wanted)
             for i, (s, a, b, _) in enumerate(spans):
                 rot[a + 1 : b] = q[i, a + 1 - s : b - s]
                 pos[a + 1 : b, 0] = p[i, a + 1 - s : b - s]

@@ -51,11 +51,20 @@ class TwtrConfig:
 
 class Network(Protocol):
     """A TWTR network: its config, and one batch of windows through it (numpy arrays, shapes as
-    :meth:`tweenkit.model.network.Twtr.forward`), returning rotations, root positions and velocities."""
+    :meth:`tweenkit.model.network.Twtr.forward`), returning rotations, root positions and velocities.
+    ``want`` (B, T) bool, where given, are the unknown frames whose answers the caller keeps: a
+    network may answer the other unknown frames with anything (the ONNX graph skips its last layer
+    there)."""
 
     config: TwtrConfig
     concurrency: int  # calls that may run at once (each on one thread)
 
     def run(
-        self, rot: np.ndarray, root: np.ndarray, vel: np.ndarray, tta: np.ndarray, kind: np.ndarray
+        self,
+        rot: np.ndarray,
+        root: np.ndarray,
+        vel: np.ndarray,
+        tta: np.ndarray,
+        kind: np.ndarray,
+        want: np.ndarray | None = None,
     ) -> tuple[np.ndarray, ...]: ...

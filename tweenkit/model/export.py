@@ -6,9 +6,11 @@ projection one Gemm on (frames, features), each attention one ``Attention`` node
 heads side by side, instead of ``nn.MultiheadAttention``'s transposes (on two cores 25-40% more
 windows per second than the direct export), and with the padding masks always applied
 (a graph has no branch on the data; where nothing is padded they mask nothing). With the
-envelope the last decoder layer runs only for the frames that are unknown in some window of the
-batch: at keys and padding the envelope is 0 and the output is the input whatever the network
-says (the context keys of benchmark windows: about 5% of a call). Batch and window
+envelope the last decoder layer runs only for the frames that are wanted (the input ``want``: the
+unknown frames whose answers the caller keeps) in some window of the batch: at keys and padding
+the envelope is 0 and the output is the input whatever the network says, and a whole clip's
+window around a gap also holds the gaps beside it, which other windows answer (with keys every
+10, 18 of its 27 unknown frames). Batch and window
 length are dynamic. The metadata key ``tweenkit`` holds the checkpoint's ``config.json`` (the
 model settings, ``correction_weights``, the training record) and ``tweenkit_version`` the
 version that wrote it, so :mod:`tweenkit.model.onnx_runtime` needs nothing beside the file.
@@ -92,7 +94,7 @@ class InferenceGraph(nn.Module):
             raise ValueError("only pre-norm TWTR models export")
         self.model = model.eval()
 
-    def forward(self, q, p, v, tta, kind):
+    def forward(self, q, p, v, tta, kind, want):
         m, (B, T) = self.model, kind.shape
         tokens = m.embed(q, p, v, tta, kind).reshape(B * T, -1)
         mask = (kind != 2)[:, None, None, :].expand(B, 1, T, T)  # padded frames are never attended to
@@ -109,10 +111,10 @@ class InferenceGraph(nn.Module):
         if not (m.config.residual and m.config.envelope):
             y = _decoder_layer(last, y, y, memory, mask, B)
             return m.decode(m.transformer.decoder.norm(y).reshape(B, T, -1), q, p, v, kind)
-        # The last layer only for the frames unknown in some window: elsewhere (keys, padding) the
-        # envelope is 0 and the output is the input whatever the network says.
+        # The last layer only for the frames wanted in some window: elsewhere the caller keeps nothing,
+        # and at keys and padding the envelope is 0 and the output is the input whatever the network says.
         last_frame = torch.arange(T, device=kind.device) == T - 1  # never no frame: Attention takes no empty query
-        cols = torch.nonzero((kind == 1).any(dim=0) | last_frame).squeeze(1)
+        cols = torch.nonzero((want & (kind == 1)).any(dim=0) | last_frame).squeeze(1)
         rows = (torch.arange(B, device=cols.device)[:, None] * T + cols[None]).reshape(-1)  # those frames of every window
         part = _decoder_layer(last, y[rows], y, memory, mask[:, :, cols], B)
         y = y.index_copy(0, rows, part)
@@ -127,7 +129,7 @@ def export_onnx(model: Twtr, info: dict, path: str | Path) -> Path:
     B, T, J = 2, 41, model.config.joints
     kind = torch.ones(B, T, dtype=torch.long)
     kind[:, [0, -1]] = 0
-    example = (torch.zeros(B, T, J, 4), torch.zeros(B, T, 3), torch.zeros(B, T, 3), torch.zeros(B, T), kind)
+    example = (torch.zeros(B, T, J, 4), torch.zeros(B, T, 3), torch.zeros(B, T, 3), torch.zeros(B, T), kind, kind == 1)
     batch, frames = torch.export.Dim("batch"), torch.export.Dim("frames", min=2, max=4096)
     with torch.no_grad(), _quiet():
         program = torch.onnx.export(

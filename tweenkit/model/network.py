@@ -141,9 +141,16 @@ class Twtr(nn.Module):
         return self.decode(self.transformer(tokens, tokens, **self._padding_masks(kind == 2)), q, p, v, kind)
 
     def run(
-        self, rot: np.ndarray, root: np.ndarray, vel: np.ndarray, tta: np.ndarray, kind: np.ndarray
+        self,
+        rot: np.ndarray,
+        root: np.ndarray,
+        vel: np.ndarray,
+        tta: np.ndarray,
+        kind: np.ndarray,
+        want: np.ndarray | None = None,
     ) -> tuple[np.ndarray, ...]:
-        """The :class:`tweenkit.model.config.Network` call: numpy in, numpy out (float64), no gradients."""
+        """The :class:`tweenkit.model.config.Network` call: numpy in, numpy out (float64), no gradients
+        (every frame answered, ``want`` or not)."""
         with torch.no_grad():
             out = self(*(torch.as_tensor(x, dtype=torch.float32) for x in (rot, root, vel, tta)), torch.as_tensor(kind))
         return tuple(x.double().numpy() for x in out)

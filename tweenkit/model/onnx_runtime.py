@@ -22,7 +22,7 @@ from tweenkit.errors import CheckpointError
 from tweenkit.model.config import TwtrConfig
 
 METADATA_KEY = "tweenkit"  # the checkpoint's config.json, as tweenkit.model.export writes it
-INPUTS = ("rot", "root", "vel", "tta", "kind")
+INPUTS = ("rot", "root", "vel", "tta", "kind", "want")  # files exported before "want" came have the first five
 
 
 @dataclass
@@ -33,11 +33,21 @@ class OnnxNetwork:
     config: TwtrConfig
     concurrency: int = 1  # calls that may run at once, each on one thread
 
+    wants: bool = True  # whether the file takes the "want" input
+
     def run(
-        self, rot: np.ndarray, root: np.ndarray, vel: np.ndarray, tta: np.ndarray, kind: np.ndarray
+        self,
+        rot: np.ndarray,
+        root: np.ndarray,
+        vel: np.ndarray,
+        tta: np.ndarray,
+        kind: np.ndarray,
+        want: np.ndarray | None = None,
     ) -> tuple[np.ndarray, ...]:
         feed = {n: np.ascontiguousarray(x, dtype=np.float32) for n, x in zip(INPUTS, (rot, root, vel, tta))}
         feed["kind"] = np.ascontiguousarray(kind, dtype=np.int64)
+        if self.wants:
+            feed["want"] = np.ascontiguousarray(kind == 1 if want is None else want, dtype=bool)
         return tuple(self.session.run(None, feed))
 
 
@@ -79,6 +89,6 @@ def load(path: str | Path) -> tuple[OnnxNetwork, dict]:
     except (TypeError, ValueError, KeyError) as e:
         raise CheckpointError(f"not a tweenkit TWTR model: its metadata has no TWTR config ({e})", path) from None
     names = [i.name for i in session.get_inputs()]
-    if names != list(INPUTS):
+    if names not in (list(INPUTS), list(INPUTS[:-1])):
         raise CheckpointError(f"not a tweenkit TWTR model: its inputs are {', '.join(names)}", path)
-    return OnnxNetwork(session, config, threads()), info
+    return OnnxNetwork(session, config, threads(), wants="want" in names), info
