@@ -61,27 +61,28 @@ def circular_mean(angles: np.ndarray) -> np.ndarray:
     return np.where(np.hypot(s, c) > 1e-6, np.arctan2(s, c), 0.0)
 
 
-def hinge_twist(e_child: np.ndarray, bone: np.ndarray, canonical: np.ndarray) -> float | None:
-    """Twist about ``bone`` that turns the child's mean bend axis onto ``canonical`` (None: too little bend)."""
+def hinge_twists(e_child: np.ndarray, bones: np.ndarray, canonical: np.ndarray) -> np.ndarray:
+    """Per joint, the twist about its bone ``bones (n, 3)`` that turns its hinge child's mean bend
+    axis onto ``canonical (n, 3)``, from the child's motions ``e_child (T, n, 4)``; NaN where the
+    child bends too little."""
     q = e_child * np.where(e_child[..., :1] < 0, -1.0, 1.0)
     bend = 2.0 * np.arccos(np.clip(q[..., 0], -1.0, 1.0))
     axis = q[..., 1:] / np.maximum(np.linalg.norm(q[..., 1:], axis=-1, keepdims=True), 1e-12)
     bent = bend > MIN_BEND
-    if bent.sum() < MIN_EVIDENCE:
-        return None
-    a = (axis[bent] * np.sin(bend[bent])[:, None]).sum(axis=0)
-    a -= (a @ bone) * bone
-    if np.linalg.norm(a) < 1e-6:
-        return None
-    a /= np.linalg.norm(a)
-    return float(np.arctan2(bone @ np.cross(canonical, a), canonical @ a))
+    a = (axis * np.where(bent, np.sin(bend), 0.0)[..., None]).sum(axis=0)
+    a -= quat.dot(a, bones, keepdims=True) * bones
+    norm = np.linalg.norm(a, axis=-1)
+    a /= np.maximum(norm, 1e-12)[:, None]
+    theta = np.arctan2(quat.dot(bones, np.cross(canonical, a)), quat.dot(canonical, a))
+    return np.where((bent.sum(axis=0) >= MIN_EVIDENCE) & (norm >= 1e-6), theta, np.nan)
 
 
-def mean_rotation(q: np.ndarray) -> np.ndarray:
-    """The average of unit quaternions ``q (T, 4)`` (principal eigenvector, sign-independent), w >= 0."""
-    w, v = np.linalg.eigh(q.T @ q)
-    m = v[:, -1]
-    return m if m[0] >= 0 else -m
+def mean_rotations(q: np.ndarray) -> np.ndarray:
+    """Per track, the average of unit quaternions ``q (T, n, 4)`` (principal eigenvector,
+    sign-independent), (n, 4) with w >= 0."""
+    _, v = np.linalg.eigh(np.einsum("tni,tnj->nij", q, q))
+    m = v[..., -1]
+    return m * np.where(m[:, :1] < 0, -1.0, 1.0)
 
 
 def calibrate(d: np.ndarray, parents: np.ndarray, names: list[str], bones: np.ndarray | None) -> np.ndarray:
@@ -95,18 +96,18 @@ def calibrate(d: np.ndarray, parents: np.ndarray, names: list[str], bones: np.nd
     index = {n: i for i, n in enumerate(names)}
     conj_d = quat.conj(d)
     leaf = np.isnan(bones).any(axis=-1)
-    hinged = {j: HINGES[n] for j, n in enumerate(names) if n in HINGES and HINGES[n][0] in index}
-    hinge_theta = {
-        j: hinge_twist(quat.mul(conj_d[:, j], d[:, index[child]]), bones[j], axis) for j, (child, axis) in hinged.items()
-    }
+    hinged = [(j, index[HINGES[n][0]], HINGES[n][1]) for j, n in enumerate(names) if n in HINGES and HINGES[n][0] in index]
+    theta = np.full(J, np.nan)
+    if hinged:
+        js, children, canonical = (np.array(x) for x in zip(*hinged))
+        theta[js] = hinge_twists(quat.mul(conj_d[:, js], d[:, children]), bones[js], canonical)
+    own = quat.mul(conj_d[:, np.maximum(parents, 0)], d)  # each joint's motion against its parent's D
     for js in joint_generations(parents)[1:]:
-        ps = parents[js]
-        e = quat.mul(quat.conj(turn[ps]), quat.mul(conj_d[:, ps], d[:, js]))  # after the parents' turns, already chosen
+        e = quat.mul(quat.conj(turn[parents[js]]), own[:, js])  # after the parents' turns, already chosen
         axis = np.where(leaf[js, None], 0.0, bones[js])
-        turn[js] = twist_quat(axis, -circular_mean(twist_angles(e, axis)))
-        for k, j in enumerate(js):
-            if leaf[j]:
-                turn[j] = quat.conj(mean_rotation(e[:, k]))
-            elif hinge_theta.get(j) is not None:
-                turn[j] = twist_quat(bones[j], hinge_theta[j])
+        angle = np.where(np.isnan(theta[js]), -circular_mean(twist_angles(e, axis)), theta[js])
+        turn[js] = twist_quat(axis, angle)
+        leaves = leaf[js]
+        if leaves.any():
+            turn[js[leaves]] = quat.conj(mean_rotations(e[:, leaves]))
     return turn
