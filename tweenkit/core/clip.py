@@ -150,16 +150,28 @@ def forward_kinematics(rotations, positions, parents) -> tuple:
     """
     if type(rotations).__module__.startswith("torch"):
         return _forward_kinematics_torch(rotations, positions, parents)
+    return _forward_kinematics_numpy(rotations, positions, parents)
+
+
+def global_rotations(rotations: np.ndarray, parents) -> np.ndarray:
+    """The global rotations alone of :func:`forward_kinematics` (numpy), the same bits."""
+    return _forward_kinematics_numpy(rotations, None, parents)[0]
+
+
+def _forward_kinematics_numpy(rotations: np.ndarray, positions: np.ndarray | None, parents) -> tuple:
     parents = np.asarray(parents)
     grot = np.empty(np.shape(rotations), dtype=np.float64)
-    gpos = np.empty(np.shape(positions), dtype=np.float64)
+    gpos = None if positions is None else np.empty(np.shape(positions), dtype=np.float64)
     roots, *generations = joint_generations(parents)
-    grot[..., roots, :], gpos[..., roots, :] = rotations[..., roots, :], positions[..., roots, :]
+    grot[..., roots, :] = rotations[..., roots, :]
+    if gpos is not None:
+        gpos[..., roots, :] = positions[..., roots, :]
     for joints in generations:
         up = parents[joints]
         above = grot[..., up, :]
         grot[..., joints, :] = quat.mul(above, rotations[..., joints, :])
-        gpos[..., joints, :] = gpos[..., up, :] + quat.rotate(above, positions[..., joints, :])
+        if gpos is not None:
+            gpos[..., joints, :] = gpos[..., up, :] + quat.rotate(above, positions[..., joints, :])
     return grot, gpos
 
 

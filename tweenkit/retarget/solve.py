@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from tweenkit.core import quat
-from tweenkit.core.clip import Clip, Skeleton, forward_kinematics, inverse_kinematics, joint_generations
+from tweenkit.core.clip import Clip, Skeleton, forward_kinematics, global_rotations, inverse_kinematics, joint_generations
 from tweenkit.core.meta import ClipMeta
 from tweenkit.core.timeline import blocks
 from tweenkit.retarget.maps import RetargetMap
@@ -209,7 +209,7 @@ class Retargeter:
         rt.offset, rt.turn = dict(self.offset), dict(self.turn)
         bones = self.bone_directions()
         total = np.tile(quat.IDENTITY, (self.target.num_joints, 1))
-        gs, _ = self._source_globals(clip)
+        gs = quat.mul(self.axis, global_rotations(clip.rotations, clip.skeleton.parents))  # the source's, Y up
         for _ in range(CALIBRATION_PASSES):  # later passes settle joints interpolated from corrected ones
             d = quat.mul(rt._lafan1_globals(gs), quat.conj(self.t_rot))
             world = calibrate(d, self.target.parents, self.target.names, bones)
@@ -283,31 +283,39 @@ class Retargeter:
     def _from_lafan1(
         self, rotations: np.ndarray, positions: np.ndarray, fallback_rot: np.ndarray, fallback_pos: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        gt, pt = forward_kinematics(rotations, positions, self.target.parents)
+        hips_t = self.target.index("Hips")
+        if self.target.parents[hips_t] < 0:  # LaFAN1's hips are its root: only the rotations need the chain
+            gt, hips_at = global_rotations(rotations, self.target.parents), positions[:, hips_t].astype(np.float64)
+        else:
+            gt, pt = forward_kinematics(rotations, positions, self.target.parents)
+            hips_at = pt[:, hips_t]
         inv_axis = quat.conj(self.axis)
         ts = list(self.pairs)
         every = quat.mul(inv_axis, quat.mul(gt[:, ts], quat.conj(np.stack([self.offset[t] for t in ts]))))
-        mapped = {s: every[:, k] for k, s in enumerate(self.pairs.values())}
-        hips_t = self.target.index("Hips")
+        column = {s: k for k, s in enumerate(self.pairs.values())}
         hips_s = self.pairs[hips_t]
-        hips_world = quat.rotate(inv_axis, pt[:, hips_t] / self.ratio) / self.scale
+        hips_world = quat.rotate(inv_axis, hips_at / self.ratio) / self.scale
         parents = self.source.parents
         T = rotations.shape[0]
         rot = fallback_rot.copy()
         pos = fallback_pos.copy()
         g = np.zeros((T, len(parents), 4))
         p = np.zeros((T, len(parents), 3))
+        placed = False  # whether the hips are placed: positions below them are not needed
         for js in joint_generations(parents):  # a generation of joints at a time, parents first
             par = parents[js]
             root = (par < 0)[None, :, None]
             pg = np.where(root, quat.IDENTITY, g[:, np.maximum(par, 0)])
-            pp = np.where(root, 0.0, p[:, np.maximum(par, 0)])
-            here = [k for k, j in enumerate(js) if j in mapped]
+            here = [k for k, j in enumerate(js) if j in column]
             if here:
-                rot[:, js[here]] = quat.mul(quat.conj(pg[:, here]), np.stack([mapped[j] for j in js[here]], axis=1))
+                rot[:, js[here]] = quat.mul(quat.conj(pg[:, here]), every[:, [column[j] for j in js[here]]])
+            g[:, js] = quat.mul(pg, rot[:, js])
+            if placed:
+                continue
+            pp = np.where(root, 0.0, p[:, np.maximum(par, 0)])
             if hips_s in js:
                 k = int(np.flatnonzero(js == hips_s)[0])
                 pos[:, hips_s] = quat.rotate(quat.conj(pg[:, k]), hips_world - pp[:, k])
-            g[:, js] = quat.mul(pg, rot[:, js])
+                placed = True
             p[:, js] = pp + quat.rotate(pg, pos[:, js])
         return quat.normalize(rot), pos
