@@ -159,6 +159,19 @@ def test_no_generated_foot_goes_under_the_lowest_the_keys_put_it(bandai_clips):
     assert np.abs(after[:, 0] - before[:, 0]).max() == 0.0  # the body stays where it was: the legs bend
 
 
+def test_the_floor_of_a_long_clip_is_the_floor_of_a_short_one(bandai_clips, monkeypatch):
+    """A clip of one block has its legs' globals worked out once; a longer one its feet's heights,
+    then each lifted leg's globals, a block at a time. Both give the same bits."""
+    from tweenkit.methods import foot_lock
+
+    clip = _dipping_stance(bandai_clips)
+    legs = legs_of(mapped_joints(formats.read(bandai_clips[0]))[0])
+    short, n_short = keep_above_keys(clip, np.array([0, 20]), legs, 1)
+    monkeypatch.setattr(foot_lock, "BLOCK_FRAMES", 8)  # the clip's 21 frames now count as long
+    long, n_long = keep_above_keys(clip, np.array([0, 20]), legs, 1)
+    assert n_short == n_long == 19 and np.array_equal(short.rotations, long.rotations)
+
+
 def test_feet_that_stay_above_the_keys_floor_are_left_alone(bandai_clips):
     clip = formats.read(bandai_clips[0]).frames(np.zeros(21, dtype=np.int64))
     positions = clip.positions.copy()

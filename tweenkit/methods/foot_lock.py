@@ -22,7 +22,7 @@ import numpy as np
 from tweenkit.core import quat
 from tweenkit.core.clip import Clip, forward_kinematics_blocks
 from tweenkit.core.metrics import runs
-from tweenkit.core.timeline import blocks
+from tweenkit.core.timeline import BLOCK_FRAMES, blocks
 
 PLANT_HEIGHT = 0.06  # leg lengths above the joint's lowest point
 PLANT_SPEED = 1.0  # leg lengths per second, horizontal
@@ -92,14 +92,20 @@ def lock_feet(clip: Clip, key_frames: np.ndarray, legs: list[Leg], up: int, in_p
 def keep_above_keys(clip: Clip, key_frames: np.ndarray, legs: list[Leg], up: int, in_place: bool = False) -> tuple[Clip, int]:
     """``clip`` with every generated frame's ankles and toes at or above the lowest height any key
     gives them, each leg lifted by two-bone IK (the foot keeps its global rotation, so a toe rises
-    with its ankle); returns the clip and how many frames were changed. Only the feet's heights
-    are worked out for every frame; the legs' globals only where a foot is too low."""
+    with its ankle); returns the clip and how many frames were changed. A clip of one block has
+    its legs' globals worked out once; a longer one only the feet's heights for every frame, and
+    the legs' globals only where a foot is too low. (One leg's IK leaves the other's globals as they were.)"""
     parents = clip.skeleton.parents
     legs = [leg for leg in legs if parents[leg.hip] >= 0]
     if clip.num_frames < 3 or len(key_frames) == 0 or not legs:
         return clip, 0
     feet = [j for leg in legs for j in (leg.ankle, leg.toe) if j is not None]
-    _, at = forward_kinematics_blocks(clip.rotations, clip.positions, parents, np.float64, feet)
+    whole = (
+        _Globals.of(clip, feet + [j for leg in legs for j in _leg_joints(leg, parents)])
+        if clip.num_frames <= BLOCK_FRAMES
+        else None
+    )
+    at = whole.positions[:, [whole.column[j] for j in feet]] if whole else _feet_positions(clip, feet)
     height = dict(zip(feet, np.moveaxis(at[..., up], 1, 0)))
     rot = clip.rotations if in_place else clip.rotations.copy()
     changed = np.zeros(clip.num_frames, dtype=bool)
@@ -112,16 +118,23 @@ def keep_above_keys(clip: Clip, key_frames: np.ndarray, legs: list[Leg], up: int
         low = np.flatnonzero(lift > 0.0)
         for b in blocks(len(low)):  # a block of lifted frames at a time: a long clip's temporaries stay small
             frames = low[b]
-            sub = clip.replace(
-                rotations=rot[frames], positions=clip.positions[frames], times=None, meta=clip.meta.replace(bvh=None)
-            )
-            g = _Globals.of(sub, _leg_joints(leg, parents))
-            target = g.pos(leg.ankle).copy()
+            g, rows = (whole, frames) if whole else (_lifted_globals(clip, rot, frames, leg), slice(None))
+            target = g.pos(leg.ankle, rows).copy()
             target[:, up] += lift[frames]
-            _two_bone_ik(sub.rotations, g, parents, leg, np.arange(len(frames)), target)  # sub's rotations are a copy
-            rot[frames] = sub.rotations
+            _two_bone_ik(rot, g, parents, leg, frames, target, rows)
         changed[low] = True
     return clip.replace(rotations=rot), int(changed.sum())
+
+
+def _lifted_globals(clip: Clip, rot: np.ndarray, frames: np.ndarray, leg: Leg) -> _Globals:
+    """The globals two-bone IK on ``leg`` reads, at ``frames`` of the clip with rotations ``rot``."""
+    sub = clip.replace(rotations=rot[frames], positions=clip.positions[frames], times=None, meta=clip.meta.replace(bvh=None))
+    return _Globals.of(sub, _leg_joints(leg, clip.skeleton.parents))
+
+
+def _feet_positions(clip: Clip, feet: list[int]) -> np.ndarray:
+    """The global positions (T, n, 3) of the joints ``feet``, a block of frames at a time."""
+    return forward_kinematics_blocks(clip.rotations, clip.positions, clip.skeleton.parents, np.float64, feet)[1]
 
 
 def _leg_joints(leg: Leg, parents: np.ndarray) -> list[int]:
@@ -208,11 +221,15 @@ def _nearest(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return near, np.abs(frames - near)
 
 
-def _two_bone_ik(rot: np.ndarray, g: _Globals, parents: np.ndarray, leg: Leg, frames: np.ndarray, target: np.ndarray) -> None:
+def _two_bone_ik(
+    rot: np.ndarray, g: _Globals, parents: np.ndarray, leg: Leg, frames: np.ndarray, target: np.ndarray, rows=None
+) -> None:
     """Set the local rotations ``rot`` of ``leg``'s hip, knee and ankle at ``frames`` so that the ankle
-    reaches ``target`` (as near as the leg allows) and the foot keeps its global rotation."""
-    H, K, A = g.pos(leg.hip, frames), g.pos(leg.knee, frames), g.pos(leg.ankle, frames)
-    knee = g.rot(leg.knee, frames)
+    reaches ``target`` (as near as the leg allows) and the foot keeps its global rotation; the
+    globals ``g`` of those frames are its ``rows`` (default: ``frames``)."""
+    rows = frames if rows is None else rows
+    H, K, A = g.pos(leg.hip, rows), g.pos(leg.knee, rows), g.pos(leg.ankle, rows)
+    knee = g.rot(leg.knee, rows)
     thigh, shin = K - H, A - K
     l1, l2 = np.linalg.norm(thigh, axis=-1), np.linalg.norm(shin, axis=-1)
     reach = np.clip(np.linalg.norm(target - H, axis=-1), np.abs(l1 - l2) + 1e-6 * (l1 + l2), (l1 + l2) * (1 - 1e-4))
@@ -228,10 +245,10 @@ def _two_bone_ik(rot: np.ndarray, g: _Globals, parents: np.ndarray, leg: Leg, fr
     bend_new = np.pi - np.arccos(np.clip((l1**2 + l2**2 - reach**2) / (2 * l1 * l2), -1.0, 1.0))
     knee_turn = quat.from_axis_angle(axis, bend_new - bend_now)
     swing = quat.between(K + quat.rotate(knee_turn, shin) - H, target - H)
-    g_hip = quat.mul(swing, g.rot(leg.hip, frames))
-    g_knee_parent = quat.mul(swing, g.rot(parents[leg.knee], frames))
+    g_hip = quat.mul(swing, g.rot(leg.hip, rows))
+    g_knee_parent = quat.mul(swing, g.rot(parents[leg.knee], rows))
     g_knee = quat.mul(swing, quat.mul(knee_turn, knee))
-    g_ankle_parent = quat.mul(g_knee, quat.mul(quat.conj(knee), g.rot(parents[leg.ankle], frames)))
-    rot[frames, leg.hip] = quat.normalize(quat.mul(quat.conj(g.rot(parents[leg.hip], frames)), g_hip))
+    g_ankle_parent = quat.mul(g_knee, quat.mul(quat.conj(knee), g.rot(parents[leg.ankle], rows)))
+    rot[frames, leg.hip] = quat.normalize(quat.mul(quat.conj(g.rot(parents[leg.hip], rows)), g_hip))
     rot[frames, leg.knee] = quat.normalize(quat.mul(quat.conj(g_knee_parent), g_knee))
-    rot[frames, leg.ankle] = quat.normalize(quat.mul(quat.conj(g_ankle_parent), g.rot(leg.ankle, frames)))
+    rot[frames, leg.ankle] = quat.normalize(quat.mul(quat.conj(g_ankle_parent), g.rot(leg.ankle, rows)))
