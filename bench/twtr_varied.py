@@ -9,9 +9,10 @@ it, and how the self-check did: how many of the runs TWTR lost it warned on, and
 those it won it warned on anyway. On these dense takes the check compares with the takes' own
 in-between frames; the last column is the estimate a key-only file gets instead (every other
 key left out and filled, ``heldout_check``, which warns above ``ESTIMATE_MARGIN``), run on the
-same keys.
+same keys. ``--split train`` measures the training takes instead (the first ``--takes`` of each
+category): how far the network fits the motion it was taught, beside how far it carries.
 
-    .venv/bin/python bench/twtr_varied.py [--checkpoint DIR] [--frames 900] [--json out.json]
+    .venv/bin/python bench/twtr_varied.py [--checkpoint DIR] [--frames 900] [--split train --takes 6] [--json out.json]
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from rich.console import Console
 from rich.table import Table
 
 from tweenkit.core.keys import KeySpec
+from tweenkit.errors import RetargetError
 from tweenkit.methods import get_method
 from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import ESTIMATE_MARGIN, complete_clip, heldout_check
@@ -54,15 +56,25 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--checkpoint", default=None)
     ap.add_argument("--frames", type=int, default=900, help="the first N frames of each take at 30 fps")
+    ap.add_argument("--split", choices=("val", "train"), default="val", help="the held-out takes, or the training takes")
+    ap.add_argument("--takes", type=int, default=None, help="at most this many takes of each category")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     rows = []
     method = get_method("twtr", args.checkpoint)
     with zipfile.ZipFile(PACK) as pack:
-        for take in varied.split(varied.takes(pack))["val"]:
+        chosen = varied.split(varied.takes(pack))[args.split]
+        if args.takes:
+            chosen = [t for c in varied.CATEGORIES for t in [t for t in chosen if t.category == c][: args.takes]]
+        for take in chosen:
             clip = varied.resampled(varied.read_take(pack, take), varied.RATE)
             clip = clip.frames(slice(0, args.frames))
             if clip.num_frames < 61:
+                continue
+            try:
+                retargeter_for(clip)
+            except RetargetError as e:  # a training take that starts lying down: no map is found by shape
+                print(f"skipped {take.name}: {e.message[:80]}")
                 continue
             for every in SPACINGS:
                 twtr = complete_clip(clip, CompletionOptions(KeySpec(every=every), "twtr", checkpoint=args.checkpoint))
@@ -85,7 +97,7 @@ def main() -> None:
                     }
                 )
     table = Table(
-        title=f"TWTR / SLERP on the varied-motion validation takes ({args.checkpoint or 'packaged model'}; {platform.machine()})"
+        title=f"TWTR / SLERP on the varied-motion {'validation' if args.split == 'val' else 'training'} takes ({args.checkpoint or 'packaged model'}; {platform.machine()})"
     )
     for col in (
         "category",
