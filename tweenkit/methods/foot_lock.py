@@ -222,7 +222,13 @@ def _nearest(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _two_bone_ik(
-    rot: np.ndarray, g: _Globals, parents: np.ndarray, leg: Leg, frames: np.ndarray, target: np.ndarray, rows=None
+    rot: np.ndarray,
+    g: _Globals,
+    parents: np.ndarray,
+    leg: Leg,
+    frames: np.ndarray,
+    target: np.ndarray,
+    rows: np.ndarray | slice | None = None,
 ) -> None:
     """Set the local rotations ``rot`` of ``leg``'s hip, knee and ankle at ``frames`` so that the ankle
     reaches ``target`` (as near as the leg allows) and the foot keeps its global rotation; the
