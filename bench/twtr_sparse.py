@@ -1,6 +1,6 @@
 """TWTR against SLERP on whole Bandai-Namco test clips, through `complete` (retargeting there and back).
 
-Run: .venv/bin/python bench/twtr_sparse.py [--checkpoint PATH]
+Run: .venv/bin/python bench/twtr_sparse.py [--checkpoint PATH] [--split test|val] [--cubic]
 Settings: keys every 15 and every 30 frames; and benchmark-style gaps of 30, 45, 60 and 88
 frames (10 context keys, the gap, 1 target, repeated). Per clip, the report's L2P
 (positions normalised by the clip's own statistics), mean joint position error (cm) and
@@ -43,9 +43,15 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--checkpoint", default=None)
     ap.add_argument("--json", default=None)
+    ap.add_argument(
+        "--split", default="test", choices=("test", "val"), help="val: for diagnosis, the test split stays for judging"
+    )
+    ap.add_argument("--cubic", action="store_true", help="also the cubic curves TWTR starts from (columns 'cubic')")
     args = ap.parse_args()
-    split = json.loads((SHARED / "data" / "bandai-namco-motion-2.split.json").read_text())["clips"]["test"]
+    split = json.loads((SHARED / "data" / "bandai-namco-motion-2.split.json").read_text())["clips"][args.split]
     methods = {"twtr": get_method("twtr", args.checkpoint), "slerp": get_method("slerp")}
+    if args.cubic:
+        methods["cubic"] = get_method("cubic")
     rows: dict[str, dict[str, list]] = {s: {m: [] for m in methods} for s in SETTINGS}
     with zipfile.ZipFile(SHARED / "data" / "bandai-namco-motion-2.zip") as z:
         for name in split:
@@ -56,7 +62,7 @@ def main() -> None:
                 for m, method in methods.items():
                     rep = complete_clip(clip, CompletionOptions(spec), method=method).report.to_json()
                     rows[setting][m].append((rep["l2p"], rep["checks"]["foot_sliding"], rep["position_error"]))
-    table = Table(title="TWTR vs SLERP on whole Bandai-Namco test clips (means over clips)")
+    table = Table(title=f"TWTR vs SLERP on whole Bandai-Namco {args.split} clips (means over clips)")
     for col in (
         "keys",
         "clips",
@@ -68,6 +74,7 @@ def main() -> None:
         "lost",
         "foot sliding twtr",
         "slerp",
+        *(["L2P cubic", "joint error cm cubic", "lost to cubic"] if args.cubic else []),
     ):
         table.add_column(col, justify="right")
     out = {}
@@ -86,6 +93,11 @@ def main() -> None:
             "clips_lost": int((t[:, 2] > s[:, 2]).sum()),
         }
         o = out[setting]
+        cubic = []
+        if args.cubic:
+            c = np.array(by_m["cubic"])
+            o.update(l2p_cubic=c[:, 0].mean(), error_cubic=c[:, 2].mean(), clips_lost_cubic=int((t[:, 2] > c[:, 2]).sum()))
+            cubic = [f"{o['l2p_cubic']:.3f}", f"{o['error_cubic']:.2f}", str(o["clips_lost_cubic"])]
         table.add_row(
             setting,
             str(len(t)),
@@ -97,6 +109,7 @@ def main() -> None:
             str(o["clips_lost"]),
             f"{o['slide_twtr']:.3f}",
             f"{o['slide_slerp']:.3f}",
+            *cubic,
         )
     Console().print(table)
     if args.json:
