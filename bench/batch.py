@@ -9,6 +9,9 @@ Extracts the 2,902 clips to a temporary folder, then times, in one run:
   * the shell loop of ``examples/batch_complete.sh`` on a sample of the same files, per file.
 
     .venv/bin/python bench/batch.py [--sample 30] [--jobs 2] [--runs slerp,dask-local,dask-scheduler]
+
+Each run is also shown as a multiple of the slerp run's seconds (when slerp is among the runs): machines
+here differ by more than the code does, and the ratio carries from one to another better.
 """
 
 from __future__ import annotations
@@ -157,10 +160,16 @@ def main() -> None:
         )
         loop = (time.perf_counter() - start) / n
     table = Table(title=f"Batch mode, Bandai-Namco ({len(members)} files), {os.cpu_count()} cores, {platform.machine()}")
-    for col in ("run", "files", "seconds", "files/s", "peak RSS MB", "exit", "x the shell loop"):
+    for col in ("run", "files", "seconds", "files/s", "peak RSS MB", "exit", "x the shell loop", "x the slerp run"):
         table.add_column(col, justify="right")
+    slerp = rows[chosen.index("slerp")][2] if "slerp" in chosen else None  # rows are in the order of the runs
     for name, files, secs, peak, rc in rows:
-        table.add_row(name, str(files), f"{secs:.1f}", f"{files / secs:.1f}", str(peak), str(rc), f"{loop * files / secs:.1f}x")
+        vs_slerp = (
+            f"{secs / slerp:.2f}x" if slerp else "-"
+        )  # machines differ: the ratio to SLERP's run carries better than seconds
+        table.add_row(
+            name, str(files), f"{secs:.1f}", f"{files / secs:.1f}", str(peak), str(rc), f"{loop * files / secs:.1f}x", vs_slerp
+        )
     table.add_row(
         f"examples/batch_complete.sh (slerp, {n} files, one process each)",
         str(n),
@@ -169,6 +178,7 @@ def main() -> None:
         "-",
         "0",
         f"1x ({loop:.2f} s/file; {loop * len(members):.0f} s for all)",
+        "-",
     )
     Console(width=160).print(table)
 
