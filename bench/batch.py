@@ -164,9 +164,7 @@ def main() -> None:
         table.add_column(col, justify="right")
     slerp = rows[chosen.index("slerp")][2] if "slerp" in chosen else None  # rows are in the order of the runs
     for name, files, secs, peak, rc in rows:
-        vs_slerp = (
-            f"{secs / slerp:.2f}x" if slerp else "-"
-        )  # machines differ: the ratio to SLERP's run carries better than seconds
+        vs_slerp = f"{secs / slerp:.2f}x" if slerp else "-"
         table.add_row(
             name, str(files), f"{secs:.1f}", f"{files / secs:.1f}", str(peak), str(rc), f"{loop * files / secs:.1f}x", vs_slerp
         )
