@@ -1,4 +1,5 @@
-"""TWTR against SLERP on whole Bandai-Namco test clips, through `complete` (retargeting there and back).
+"""TWTR against SLERP on whole Bandai-Namco test clips (or val clips, for diagnosis), through `complete`
+(retargeting there and back).
 
 Run: .venv/bin/python bench/twtr_sparse.py [--checkpoint PATH] [--split test|val] [--cubic]
 Settings: keys every 15 and every 30 frames; and benchmark-style gaps of 30, 45, 60 and 88
