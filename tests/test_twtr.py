@@ -291,6 +291,26 @@ def test_twtr_complete_keeps_keys_exact(cli, bandai_clips, tmp_path):
     assert np.abs(b - a).max() > 1e-3  # and the in-betweens were generated, not copied
 
 
+def test_giving_freed_memory_back_after_a_long_network_pass_changes_no_frame(bandai_clips, monkeypatch):
+    """A long clip's network pass ends by giving the heap's free pages back (tweenkit.core.heap.trim);
+    with the threshold lowered so a short clip takes that path, the completion is the same, bit for bit."""
+    from tweenkit import formats
+    from tweenkit.core import heap
+    from tweenkit.core.keys import KeySpec
+    from tweenkit.methods import twtr
+    from tweenkit.pipeline import complete_clip
+
+    clip = formats.read(bandai_clips[3])
+    options = CompletionOptions(KeySpec(every=10), "twtr")
+    before = complete_clip(clip, options).clip
+    trims, real = [], heap.trim
+    monkeypatch.setattr(twtr, "TRIM_FRAMES", 2)
+    monkeypatch.setattr(heap, "trim", lambda: (trims.append(1), real()))
+    after = complete_clip(clip, options).clip
+    assert trims == [1]
+    assert np.array_equal(before.rotations, after.rotations) and np.array_equal(before.positions, after.positions)
+
+
 def test_training_resumes_from_its_checkpoint(lafan_small, tmp_path, monkeypatch):
     from tweenkit.tasks.train import TrainConfig, train
 

@@ -18,6 +18,7 @@ import typer
 
 from tweenkit.commands import files, model, web
 from tweenkit.console import State, error
+from tweenkit.core import heap
 from tweenkit.errors import TweenkitError
 
 EXIT_HELP = "Exit codes: 0 success, 1 bad input file, 2 bad usage, 130 interrupted."
@@ -104,24 +105,9 @@ def _modernise(argv: list[str]) -> list[str]:
     return out
 
 
-def _return_freed_memory() -> None:
-    """glibc raises its mmap threshold each time a big array is freed, until arrays of up to 32 MB
-    come from a heap that seldom shrinks; a fixed threshold gives freed temporaries back to the
-    system (a long clip's TWTR run peaked 8 % lower, about 20 % slower). Elsewhere than glibc: nothing."""
-    import ctypes
-    import ctypes.util
-
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        libc.mallopt(-3, 4 << 20)  # M_MMAP_THRESHOLD: arrays from 4 MB up are mapped and unmapped whole
-        libc.mallopt(-1, 4 << 20)  # M_TRIM_THRESHOLD: the heap's free top goes back past 4 MB
-    except (OSError, AttributeError):
-        pass
-
-
 def main() -> None:
     """Console-script entry point: usage errors are one line too (``error: No such option: --x``), exit 2."""
-    _return_freed_memory()
+    heap.map_large_arrays()
     try:
         code = app(args=_modernise(sys.argv[1:]), prog_name="tweenkit", standalone_mode=False)
         sys.exit(code if isinstance(code, int) else 0)  # a command's typer.Exit comes back as its code here

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from tweenkit import cancel
-from tweenkit.core import quat
+from tweenkit.core import heap, quat
 from tweenkit.core.timeline import blocks, key_output_frames, segments
 from tweenkit.methods.base import Keyframes, Method
 from tweenkit.methods.baselines import Cubic, Slerp
@@ -35,6 +35,7 @@ CONTEXT = 10
 MAX_WINDOW = 100
 CHUNK = 64  # windows assembled at once from a clip
 NETWORK_FPS = 30.0  # the training data's rate
+TRIM_FRAMES = 20_000  # a network pass this long gives its temporaries' heap pages back before the output is made
 
 
 @dataclass
@@ -123,6 +124,8 @@ class TwtrMethod:
             return Slerp().fill(keys, times)
         grid = network_times(keys.times)
         rot, pos = self._fill_on(keys, grid)
+        if len(grid) >= TRIM_FRAMES:  # the 100,000-frame clip of bench/memory.py peaked 13-39 MiB lower
+            heap.trim()
         if len(grid) == len(times) and np.allclose(grid, times, atol=1e-6):
             return rot, pos
         i, a = segments(grid, times)  # holds the first and last key outside the key range
