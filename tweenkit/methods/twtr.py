@@ -124,7 +124,7 @@ class TwtrMethod:
             return Slerp().fill(keys, times)
         grid = network_times(keys.times)
         rot, pos = self._fill_on(keys, grid)
-        if len(grid) >= TRIM_FRAMES:  # the 100,000-frame clip of bench/memory.py peaked 13-39 MiB lower
+        if len(grid) >= TRIM_FRAMES:  # bench/memory.py's 100,000-frame clip peaked 12-34 MiB lower
             heap.trim()
         if len(grid) == len(times) and np.allclose(grid, times, atol=1e-6):
             return rot, pos
