@@ -30,13 +30,12 @@ from rich.console import Console
 from rich.table import Table
 
 from tweenkit.core import quat
-from tweenkit.core.clip import forward_kinematics
 from tweenkit.methods.twtr import TwtrMethod
 from tweenkit.model import checkpoint
-from tweenkit.model.data import LafanSet, WindowSampler, sparse_layout
+from tweenkit.model.data import LafanSet, sparse_layout
 from tweenkit.retarget import skeleton_retargeter
 from tweenkit.tasks import varied
-from tweenkit.tasks.calibrate import posture_only
+from tweenkit.tasks.calibrate import answered_windows, blend_errors, posture_only
 from tweenkit.tasks.datasets import open_dataset
 from tweenkit.tasks.lafan1_cache import load_split
 
@@ -56,25 +55,11 @@ def turn(curve: np.ndarray, rot: np.ndarray) -> np.ndarray:
 
 def measure(method: TwtrMethod, data: LafanSet, gap: int, windows: int, seed: int, aug, tpose, shares) -> dict:
     """The row's figures on ``windows`` windows of ``data`` (``shares``: one group of it)."""
-    sampler = WindowSampler(data, seed=seed, interpolation="cubic", aug=aug, tpose=tpose, shares=shares)
-    b = sampler.sample(windows, sparse_layout(gap, 3))
-    q, p = method.predict(b.gt_rot, b.gt_root, b.known, np.ones_like(b.known))
-    curve_rot, curve_root = b.window.rot, b.window.root
+    b, q, p = answered_windows(method, data, sparse_layout(gap, 3), windows, seed, aug, tpose, shares)
     has = np.ones((len(q), q.shape[2]), dtype=bool) if b.joints is None else b.joints
-    unknown = ~b.known
-    at = unknown[:, :, None] & has[:, None, :]
-    need, got = turn(curve_rot, b.gt_rot)[at], turn(curve_rot, q)[at]
-    offsets = np.broadcast_to(data.skeleton.offsets, q.shape[:-1] + (3,)).copy()
-
-    def joint_error(rot: np.ndarray, root: np.ndarray) -> np.ndarray:
-        offsets[:, :, 0] = root
-        pos = forward_kinematics(rot, offsets, data.skeleton.parents)[1]
-        offsets[:, :, 0] = b.gt_root
-        truth = forward_kinematics(b.gt_rot, offsets, data.skeleton.parents)[1]
-        e = (np.linalg.norm(pos - truth, axis=-1) * has[:, None]).sum(-1) / has.sum(-1)[:, None]
-        return (e * unknown).sum(1) / unknown.sum(1)
-
-    ratio = np.log(np.maximum(joint_error(q, p), 1e-6)) - np.log(np.maximum(joint_error(curve_rot, curve_root), 1e-6))
+    at = ~b.known[:, :, None] & has[:, None, :]
+    need, got = turn(b.window.rot, b.gt_rot)[at], turn(b.window.rot, q)[at]
+    curves, network = np.log(np.maximum(blend_errors(data, b, q, p, np.array([0.0, 1.0])), 1e-6))
     needed, given = np.degrees(np.linalg.norm(need, axis=-1)).mean(), np.degrees(np.linalg.norm(got, axis=-1)).mean()
     cosine = (need * got).sum() / max(np.sqrt((need**2).sum() * (got**2).sum()), 1e-12)
     return {
@@ -82,7 +67,7 @@ def measure(method: TwtrMethod, data: LafanSet, gap: int, windows: int, seed: in
         "given_deg": given,
         "size": given / needed,
         "cosine": cosine,
-        "error_ratio": np.exp(ratio.mean()),
+        "error_ratio": np.exp((network - curves).mean()),
     }
 
 

@@ -29,7 +29,7 @@ from tweenkit.errors import UsageError
 from tweenkit.methods.twtr import TwtrMethod
 from tweenkit.model import checkpoint, correction
 from tweenkit.model.augment import Augment
-from tweenkit.model.data import LafanSet, WindowSampler, sparse_layout, transition_layout
+from tweenkit.model.data import Batch, LafanSet, WindowSampler, sparse_layout, transition_layout
 from tweenkit.retarget import skeleton_retargeter
 
 CONTEXT_GAPS = (1, 2, 3, 5, 7, 10, 15, 20, 30, 45, 60, 88)
@@ -56,17 +56,39 @@ def window_errors(
     unknown frames at each weight in STEPS (``aug`` and the skeleton's canonical T-pose ``tpose``:
     the windows augmented first; ``shares``: each group of ``data`` in that share of the windows).
     A joint the window's rig lacks (``Batch.joints``) is left out of its error."""
+    return blend_errors(data, *answered_windows(method, data, layout, windows, seed, aug, tpose, shares))
+
+
+def answered_windows(
+    method: TwtrMethod,
+    data: LafanSet,
+    layout: tuple[int, np.ndarray],
+    windows: int,
+    seed: int,
+    aug: Augment | None = None,
+    tpose: np.ndarray | None = None,
+    shares: dict[str, float] | None = None,
+) -> tuple[Batch, np.ndarray, np.ndarray]:
+    """``windows`` validation windows of ``layout`` (as :func:`window_errors` draws them) and the
+    network's whole answer for them (rotations, root). The windows are in their canonical frame
+    already, so the answer is too."""
     sampler = WindowSampler(data, seed=seed, interpolation=method.model.config.interpolation, aug=aug, tpose=tpose, shares=shares)
     batch = sampler.sample(windows, layout)
-    w = batch.window  # the windows are in their canonical frame already, so predict's answer is too
     q, p = method.predict(batch.gt_rot, batch.gt_root, batch.known, np.ones_like(batch.known))
+    return batch, q, p
+
+
+def blend_errors(data: LafanSet, batch: Batch, q: np.ndarray, p: np.ndarray, steps: np.ndarray = STEPS) -> np.ndarray:
+    """(len(steps), B): each window's mean joint position error over its unknown frames with the
+    network's answer ``q, p`` kept at each weight in ``steps`` (0: the input curves, 1: the network)."""
+    w = batch.window
     unknown = ~batch.known
     offsets = np.broadcast_to(data.skeleton.offsets, q.shape[:-1] + (3,)).copy()
     offsets[:, :, 0] = batch.gt_root
     _, truth = forward_kinematics(batch.gt_rot, offsets, data.skeleton.parents)
     has = np.ones((len(q), q.shape[2]), dtype=bool) if batch.joints is None else batch.joints  # (B, J)
     per_window = []
-    for a in STEPS:
+    for a in steps:
         rot, root = correction.blend(w.rot, w.root, q, p, np.full(unknown.shape, a))
         offsets[:, :, 0] = root
         _, got = forward_kinematics(rot, offsets, data.skeleton.parents)
