@@ -82,11 +82,11 @@ def test_calibrate_writes_a_weight_per_layout_and_gap(tmp_path, monkeypatch, pos
     shutil.copytree(DEFAULT_CHECKPOINT, folder)
     _with_posture(folder, 0.5)
     made = []  # (windows, augmentation) of every part of every setting
-    errors = cal.window_errors
+    answered = cal.answered_windows
     monkeypatch.setattr(
         cal,
-        "window_errors",
-        lambda m, d, lay, n, seed, aug, tpose, shares: made.append((n, aug)) or errors(m, d, lay, n, seed, aug, tpose, shares),
+        "answered_windows",
+        lambda m, d, lay, n, seed, aug, tpose, shares: made.append((n, aug)) or answered(m, d, lay, n, seed, aug, tpose, shares),
     )
     table = cal.calibrate(folder, val, windows=16, posture=posture, unfamiliar_share=unfamiliar)
     parts = {(n, None if a is None else (a.posture, a.splice, a.warp)) for n, a in made}
@@ -129,7 +129,7 @@ def test_calibrating_on_both_datasets_records_its_sources(tmp_path, monkeypatch)
     data = load_split(ds, "val", workers=1) + takes
     method = TwtrMethod.load(DEFAULT_CHECKPOINT)
     layout = cal._layout("sparse", 10)
-    errors = cal.window_errors(method, data, layout, 64, 3, shares=cal.VARIED_SHARES)
+    errors = cal.blend_errors(data, *cal.answered_windows(method, data, layout, 64, 3, shares=cal.VARIED_SHARES))
     assert errors.shape == (len(cal.STEPS), 64) and np.isfinite(errors).all()
     assert any(not k.all() for k in takes.known)  # ReActIdle has no hands or toes, DeepMimic no clavicles either
     # Idle windows only: their rig has no toes or hands, and those joints count in no error. The
@@ -139,10 +139,10 @@ def test_calibrating_on_both_datasets_records_its_sources(tmp_path, monkeypatch)
     from tweenkit.model.data import WindowSampler
 
     idle_only = {g: 1.0 if g == "idle" else 1e-9 for g in cal.VARIED_SHARES}
-    masked = cal.window_errors(method, data, layout, 16, 5, shares=idle_only)
+    masked = cal.blend_errors(data, *cal.answered_windows(method, data, layout, 16, 5, shares=idle_only))
     sample = WindowSampler.sample
     monkeypatch.setattr(WindowSampler, "sample", lambda self, *a, **k: replace(sample(self, *a, **k), joints=None))
-    unmasked = cal.window_errors(method, data, layout, 16, 5, shares=idle_only)
+    unmasked = cal.blend_errors(data, *cal.answered_windows(method, data, layout, 16, 5, shares=idle_only))
     monkeypatch.setattr(WindowSampler, "sample", sample)
     assert np.isfinite(masked).all() and not np.allclose(masked, unmasked)
     folder = tmp_path / "ck"

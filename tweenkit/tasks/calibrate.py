@@ -42,23 +42,6 @@ def _layout(name: str, gap: int) -> tuple[int, np.ndarray]:
     return transition_layout(gap) if name == "context" else sparse_layout(gap, 3)
 
 
-def window_errors(
-    method: TwtrMethod,
-    data: LafanSet,
-    layout: tuple[int, np.ndarray],
-    windows: int,
-    seed: int,
-    aug: Augment | None = None,
-    tpose: np.ndarray | None = None,
-    shares: dict[str, float] | None = None,
-) -> np.ndarray:
-    """(len(STEPS), windows): each validation window's mean global joint position error over its
-    unknown frames at each weight in STEPS (``aug`` and the skeleton's canonical T-pose ``tpose``:
-    the windows augmented first; ``shares``: each group of ``data`` in that share of the windows).
-    A joint the window's rig lacks (``Batch.joints``) is left out of its error."""
-    return blend_errors(data, *answered_windows(method, data, layout, windows, seed, aug, tpose, shares))
-
-
 def answered_windows(
     method: TwtrMethod,
     data: LafanSet,
@@ -69,9 +52,10 @@ def answered_windows(
     tpose: np.ndarray | None = None,
     shares: dict[str, float] | None = None,
 ) -> tuple[Batch, np.ndarray, np.ndarray]:
-    """``windows`` validation windows of ``layout`` (as :func:`window_errors` draws them) and the
-    network's whole answer for them (rotations, root). The windows are in their canonical frame
-    already, so the answer is too."""
+    """``windows`` validation windows of ``layout`` and the network's whole answer for them
+    (rotations, root); ``aug`` and the skeleton's canonical T-pose ``tpose``: the windows augmented
+    first; ``shares``: each group of ``data`` in that share of the windows. The windows are in
+    their canonical frame already, so the answer is too."""
     sampler = WindowSampler(data, seed=seed, interpolation=method.model.config.interpolation, aug=aug, tpose=tpose, shares=shares)
     batch = sampler.sample(windows, layout)
     q, p = method.predict(batch.gt_rot, batch.gt_root, batch.known, np.ones_like(batch.known))
@@ -79,8 +63,9 @@ def answered_windows(
 
 
 def blend_errors(data: LafanSet, batch: Batch, q: np.ndarray, p: np.ndarray, steps: np.ndarray = STEPS) -> np.ndarray:
-    """(len(steps), B): each window's mean joint position error over its unknown frames with the
-    network's answer ``q, p`` kept at each weight in ``steps`` (0: the input curves, 1: the network)."""
+    """(len(steps), B): each window's mean global joint position error over its unknown frames with
+    the network's answer ``q, p`` kept at each weight in ``steps`` (0: the input curves, 1: the
+    network). A joint the window's rig lacks (``Batch.joints``) is left out of its error."""
     w = batch.window
     unknown = ~batch.known
     offsets = np.broadcast_to(data.skeleton.offsets, q.shape[:-1] + (3,)).copy()
@@ -157,7 +142,7 @@ def calibrate(
         table.setdefault(name, {"gap": [], "weight": []})
         table[name]["gap"].append(gap)
         errors = [
-            window_errors(method, data, _layout(name, gap), n, seed + i + 1000 * k, a, tpose, shares)
+            blend_errors(data, *answered_windows(method, data, _layout(name, gap), n, seed + i + 1000 * k, a, tpose, shares))
             for k, (n, a) in enumerate(parts)
         ]
         table[name]["weight"].append(best_weight(np.concatenate(errors, axis=1)))
