@@ -311,6 +311,34 @@ def test_giving_freed_memory_back_after_a_long_network_pass_changes_no_frame(ban
     assert np.array_equal(before.rotations, after.rotations) and np.array_equal(before.positions, after.positions)
 
 
+def test_padding_that_lines_the_gaps_up_changes_no_frame_beyond_float32(bandai_clips, monkeypatch):
+    """A clip's first window is padded in front so its gap sits in the same columns as the others'
+    (the network's last layer then runs on half the columns); with that padding at the back, as
+    before, every frame is the same within the network's float32 precision, and the aligned
+    windows are no longer than the unaligned ones."""
+    from tweenkit import formats
+    from tweenkit.core.keys import KeySpec
+    from tweenkit.methods import twtr
+    from tweenkit.pipeline import complete_clip
+
+    spans = twtr.gap_windows(np.arange(0, 61, 10))
+    lead = twtr.aligned_gaps(spans)
+    assert lead[0] == 10 and not any(lead[1:])
+    assert max(sh + e - s for sh, (s, _, _, e) in zip(lead, spans)) == max(e - s for s, _, _, e in spans)
+    assert not any(twtr.aligned_gaps(twtr.gap_windows(np.array([0, 30, 32, 34]))))  # it would lengthen them
+
+    clip = formats.read(bandai_clips[3])
+    for keys in (KeySpec(every=10), KeySpec(context=10, gap=30)):
+        options = CompletionOptions(keys, "twtr")
+        aligned = complete_clip(clip, options).clip
+        monkeypatch.setattr(twtr, "aligned_gaps", lambda spans: [0] * len(spans))
+        behind = complete_clip(clip, options).clip
+        monkeypatch.undo()
+        assert np.abs(aligned.rotations - behind.rotations).max() < 1e-5
+        assert np.abs(aligned.positions - behind.positions).max() < 1e-3  # cm
+        assert np.abs(aligned.rotations - behind.rotations).max() > 0 or keys.context  # the layout did change
+
+
 def test_training_resumes_from_its_checkpoint(lafan_small, tmp_path, monkeypatch):
     from tweenkit.tasks.train import TrainConfig, train
 

@@ -149,22 +149,24 @@ class TwtrMethod:
         for c in range(0, len(all_spans), CHUNK):  # a chunk of windows at a time: a long clip's stay small
             cancel.check()
             spans = all_spans[c : c + CHUNK]
-            L = max(e - s + 1 for s, _, _, e in spans)
+            lead = aligned_gaps(spans)
+            L = max(sh + e - s + 1 for sh, (s, _, _, e) in zip(lead, spans))
             w_rot = np.empty((len(spans), L, J, 4))
             w_root = np.empty((len(spans), L, 3))
             w_known = np.zeros((len(spans), L), dtype=bool)
             w_valid = np.zeros((len(spans), L), dtype=bool)
             w_wanted = np.zeros((len(spans), L), dtype=bool)  # the window's own gap (the others' are theirs)
-            for i, (s, a, b, e) in enumerate(spans):
-                n = e - s + 1
-                w_rot[i, :n], w_root[i, :n] = rot[s : e + 1], pos[s : e + 1, 0]
+            for i, (sh, (s, a, b, e)) in enumerate(zip(lead, spans)):
+                n = sh + e - s + 1
+                w_rot[i, :sh], w_root[i, :sh] = rot[s], pos[s, 0]
+                w_rot[i, sh:n], w_root[i, sh:n] = rot[s : e + 1], pos[s : e + 1, 0]
                 w_rot[i, n:], w_root[i, n:] = rot[e], pos[e, 0]
-                w_known[i, :n], w_valid[i, :n] = known[s : e + 1], True
-                w_wanted[i, a + 1 - s : b - s] = True
+                w_known[i, sh:n], w_valid[i, sh:n] = known[s : e + 1], True
+                w_wanted[i, sh + a + 1 - s : sh + b - s] = True
             q, p = self.predict(w_rot, w_root, w_known, w_valid, w_wanted)
-            for i, (s, a, b, _) in enumerate(spans):
-                rot[a + 1 : b] = q[i, a + 1 - s : b - s]
-                pos[a + 1 : b, 0] = p[i, a + 1 - s : b - s]
+            for i, (sh, (s, a, b, _)) in enumerate(zip(lead, spans)):
+                rot[a + 1 : b] = q[i, sh + a + 1 - s : sh + b - s]
+                pos[a + 1 : b, 0] = p[i, sh + a + 1 - s : sh + b - s]
         return rot, pos
 
 
@@ -175,6 +177,18 @@ def network_times(key_times: np.ndarray, fps: float = NETWORK_FPS) -> np.ndarray
     local = np.arange(len(seg)) - np.repeat(np.r_[0, np.cumsum(steps)[:-1]], steps)
     t = key_times[seg] + (key_times[seg + 1] - key_times[seg]) * local / steps[seg]
     return np.r_[t, key_times[-1]]
+
+
+def aligned_gaps(spans: list[tuple[int, int, int, int]]) -> list[int]:
+    """Padding frames to put before each window of ``spans`` (:func:`gap_windows`) so that every
+    window's gap starts at the same column: the exported network's last layer runs on the columns
+    some window of the batch wants (a clip's first window, with no gap before its own, would
+    otherwise double them). None (zeros) where that would make the batch's windows longer."""
+    lead = [a - s for s, a, _, _ in spans]
+    shift = [max(lead) - x for x in lead]
+    if max(sh + e - s for sh, (s, _, _, e) in zip(shift, spans)) > max(e - s for s, _, _, e in spans):
+        return [0] * len(spans)
+    return shift
 
 
 def gap_windows(key_frames: np.ndarray) -> list[tuple[int, int, int, int]]:
