@@ -28,6 +28,8 @@ than 3 frames bent by 15 degrees) falls back to the zero-twist rule.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from tweenkit.core import quat
@@ -90,24 +92,63 @@ def calibrate(d: np.ndarray, parents: np.ndarray, names: list[str], bones: np.nd
     T-pose-relative rotations ``d (T, J, 4)``. ``bones (J, 3)``: each joint's bone direction in the
     T-pose, NaN for a joint with none (a leaf). The root's turn is the identity.
 
-    A generation of joints at a time (a joint's motion is taken after its parent's turn)."""
-    J = len(names)
-    turn = np.tile(quat.IDENTITY, (J, 1))
-    index = {n: i for i, n in enumerate(names)}
+    A generation of joints at a time (a joint's motion is taken after its parent's turn); the leaves
+    without children last, all at once (no other joint's motion depends on their turn)."""
+    plan = _plan(np.asarray(parents), tuple(names), bones)
+    turn = np.tile(quat.IDENTITY, (len(names), 1))
     conj_d = quat.conj(d)
-    leaf = np.isnan(bones).any(axis=-1)
-    hinged = [(j, index[HINGES[n][0]], HINGES[n][1]) for j, n in enumerate(names) if n in HINGES and HINGES[n][0] in index]
-    theta = np.full(J, np.nan)
-    if hinged:
-        js, children, canonical = (np.array(x) for x in zip(*hinged))
-        theta[js] = hinge_twists(quat.mul(conj_d[:, js], d[:, children]), bones[js], canonical)
+    theta = np.full(len(names), np.nan)
+    if len(plan.hinged):
+        theta[plan.hinged] = hinge_twists(
+            quat.mul(conj_d[:, plan.hinged], d[:, plan.children]), bones[plan.hinged], plan.canonical
+        )
     own = quat.mul(conj_d[:, np.maximum(parents, 0)], d)  # each joint's motion against its parent's D
-    for js in joint_generations(parents)[1:]:
+    for js, axis, leaves in plan.generations:
         e = quat.mul(quat.conj(turn[parents[js]]), own[:, js])  # after the parents' turns, already chosen
-        axis = np.where(leaf[js, None], 0.0, bones[js])
-        angle = np.where(np.isnan(theta[js]), -circular_mean(twist_angles(e, axis)), theta[js])
+        angle = theta[js]
+        free = np.isnan(angle)
+        angle[free] = -circular_mean(twist_angles(e[:, free], axis[free]))
         turn[js] = twist_quat(axis, angle)
-        leaves = leaf[js]
         if leaves.any():
             turn[js[leaves]] = quat.conj(mean_rotations(e[:, leaves]))
+    if len(plan.last):
+        e = quat.mul(quat.conj(turn[parents[plan.last]]), own[:, plan.last])
+        turn[plan.last] = quat.conj(mean_rotations(e))
     return turn
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """What :func:`calibrate` does on a hierarchy, worked out once per skeleton."""
+
+    hinged: np.ndarray  # the upper joints of the hinges
+    children: np.ndarray  # their hinge children
+    canonical: np.ndarray  # (n, 3) their canonical bend axes
+    generations: list[tuple[np.ndarray, np.ndarray, np.ndarray]]  # (joints, their bones (0 for a leaf), which are leaves)
+    last: np.ndarray  # the leaves without children
+
+
+def _plan(parents: np.ndarray, names: tuple[str, ...], bones: np.ndarray) -> _Plan:
+    key = (parents.tobytes(), names, np.asarray(bones, dtype=np.float64).tobytes())
+    if key not in _PLANS:
+        _PLANS[key] = _make_plan(parents, names, np.asarray(bones, dtype=np.float64))
+    return _PLANS[key]
+
+
+_PLANS: dict[tuple, _Plan] = {}
+
+
+def _make_plan(parents: np.ndarray, names: tuple[str, ...], bones: np.ndarray) -> _Plan:
+    index = {n: i for i, n in enumerate(names)}
+    leaf = np.isnan(bones).any(axis=-1)
+    childless = leaf & ~np.isin(np.arange(len(names)), parents)
+    hinged = [(j, index[HINGES[n][0]], HINGES[n][1]) for j, n in enumerate(names) if n in HINGES and HINGES[n][0] in index]
+    js, children, canonical = (
+        (np.array(x) for x in zip(*hinged)) if hinged else (np.zeros(0, int), np.zeros(0, int), np.zeros((0, 3)))
+    )
+    generations = []
+    for gen in joint_generations(parents)[1:]:
+        gen = gen[~childless[gen]]
+        if len(gen):
+            generations.append((gen, np.where(leaf[gen, None], 0.0, bones[gen]), leaf[gen]))
+    return _Plan(js, children, canonical, generations, np.flatnonzero(childless & (parents >= 0)))
