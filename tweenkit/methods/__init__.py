@@ -31,16 +31,23 @@ def get_method(name: str, checkpoint: str | Path | None = None, runtime: str = "
     if name in BASELINES:
         return BASELINES[name]()
     if name == "twtr":
-        return _twtr(str(Path(checkpoint).resolve()) if checkpoint else None, runtime)
+        return _twtr(_key(checkpoint), runtime)
     raise UsageError("auto chooses a method for each clip: it is for complete, not here")
 
 
 _LOADING = threading.Lock()
+_LOADED: set[tuple[str | None, str]] = set()  # (checkpoint, runtime) of every TWTR this process holds
+
+
+def _key(checkpoint: str | Path | None) -> str | None:
+    return str(Path(checkpoint).resolve()) if checkpoint else None
 
 
 def _twtr(checkpoint: str | None, runtime: str) -> Method:
     with _LOADING:  # a load already under way (preload) is waited for, not repeated
-        return _load_twtr(checkpoint, runtime)
+        method = _load_twtr(checkpoint, runtime)
+    _LOADED.add((checkpoint, runtime))
+    return method
 
 
 @functools.lru_cache(maxsize=4)
@@ -54,8 +61,9 @@ def _load_twtr(checkpoint: str | None, runtime: str) -> Method:
 def preload(name: str | None, checkpoint: str | Path | None = None, runtime: str = "onnx") -> None:
     """Start loading TWTR in the background when ``name`` may need it, so that its import and session
     creation overlap reading and retargeting the clip (about 40 ms of a one-file ``complete``).
-    A failure is left for the call that needs the model to raise."""
-    if name not in ("twtr", AUTO):
+    A failure is left for the call that needs the model to raise. Nothing is started when the model
+    is already loaded (a batch worker's second file on: a thread a file cost it about half a millisecond)."""
+    if name not in ("twtr", AUTO) or (_key(checkpoint), runtime) in _LOADED:
         return
 
     def load() -> None:
