@@ -71,3 +71,24 @@ def test_cubic_beats_slerp_on_real_mocap_from_keys_every_5():
             for m in ("cubic", "slerp")
         }
         assert errors["cubic"] < 0.8 * errors["slerp"], (name, errors)
+
+
+def test_tangents_worked_out_once_a_gap_give_the_same_bits_as_once_a_frame():
+    """hermite.cubic takes each gap's keys once and a gap index per frame; the frames come out as
+    they do with every frame given its own copy of its gap's keys."""
+    from tweenkit.core import hermite
+
+    rng = np.random.default_rng(5)
+    G, J = 7, 22
+    times = np.cumsum(rng.uniform(0.1, 1.0, G + 3))
+    keys = quat.normalize(rng.normal(size=(G + 3, J, 4)))
+    g = np.arange(1, G + 1)
+    idx = (g - 1, g, g + 1, g + 2)
+    has = (g > 1, g + 2 < G + 2)
+    gap = np.sort(rng.integers(0, G, 50))
+    u = rng.uniform(0, 1, 50)
+    per_gap = hermite.cubic_quat(tuple(keys[k] for k in idx), tuple(times[k] for k in idx), u, *has, gap)
+    per_frame = hermite.cubic_quat(
+        tuple(keys[k][gap] for k in idx), tuple(times[k][gap] for k in idx), u, has[0][gap], has[1][gap]
+    )
+    assert np.array_equal(per_gap, per_frame)

@@ -95,10 +95,11 @@ class Cubic:
         J = keys.rotations.shape[1]
         rot, pos = np.empty((len(times), J, 4), dtype), np.empty((len(times), J, 3), dtype)
         for b in blocks(len(times)):
-            ib = i[b]
-            idx = (np.maximum(ib - 1, 0), ib, ib + 1, np.minimum(ib + 2, K - 1))
+            lo = int(i[b].min()) if len(i[b]) else 0
+            g = np.arange(lo, int(i[b].max(initial=lo)) + 1)  # the gaps the block's frames are in
+            idx = (np.maximum(g - 1, 0), g, g + 1, np.minimum(g + 2, K - 1))
             ts = tuple(keys.times[k] for k in idx)
-            has = (ib > 0, ib + 2 < K)
-            rot[b] = hermite.cubic_quat(tuple(keys.rotations[k] for k in idx), ts, a[b], *has)
-            pos[b] = hermite.cubic(tuple(keys.positions[k] for k in idx), ts, a[b], *has)
+            has, gap = (g > 0, g + 2 < K), i[b] - lo
+            rot[b] = hermite.cubic_quat(tuple(keys.rotations[k] for k in idx), ts, a[b], *has, gap)
+            pos[b] = hermite.cubic(tuple(keys.positions[k] for k in idx), ts, a[b], *has, gap)
         return rot, pos

@@ -81,12 +81,17 @@ def interpolate(rot: np.ndarray, root: np.ndarray, known: np.ndarray, mode: str 
     a = np.clip((t - prev) / np.maximum(nxt - prev, 1), 0.0, 1.0)
     q_out, r_out = rot.copy(), root.copy()
     if mode == "cubic":
-        pp, nn = _outer_neighbours(known, b_idx, prev, nxt)
-        has = (pp >= 0) & (prev < nxt), (nn < rot.shape[1]) & (prev < nxt)
-        pp, nn = np.where(has[0], pp, prev), np.where(has[1], nn, nxt)
-        ts = (pp, prev, np.maximum(nxt, prev + 1), nn)  # a held frame (prev == nxt) has u = 0 on any span
-        q = hermite.cubic_quat(tuple(rot[b_idx, k] for k in (pp, prev, nxt, nn)), ts, a, *has)
-        r = hermite.cubic(tuple(root[b_idx, k] for k in (pp, prev, nxt, nn)), ts, a, *has)
+        # The frames to fill come window by window, in order: a gap's run ends where its keys change.
+        starts = np.ones(len(b_idx), dtype=bool)
+        starts[1:] = (np.diff(b_idx) != 0) | (np.diff(prev) != 0) | (np.diff(nxt) != 0)
+        first, gap = np.flatnonzero(starts), np.cumsum(starts) - 1
+        b_g, prev_g, nxt_g = b_idx[first], prev[first], nxt[first]
+        pp, nn = _outer_neighbours(known, b_g, prev_g, nxt_g)
+        has = (pp >= 0) & (prev_g < nxt_g), (nn < rot.shape[1]) & (prev_g < nxt_g)
+        pp, nn = np.where(has[0], pp, prev_g), np.where(has[1], nn, nxt_g)
+        ts = (pp, prev_g, np.maximum(nxt_g, prev_g + 1), nn)  # a held frame (prev == nxt) has u = 0 on any span
+        q = hermite.cubic_quat(tuple(rot[b_g, k] for k in (pp, prev_g, nxt_g, nn)), ts, a, *has, gap)
+        r = hermite.cubic(tuple(root[b_g, k] for k in (pp, prev_g, nxt_g, nn)), ts, a, *has, gap)
     else:
         q0, q1 = rot[b_idx, prev], rot[b_idx, nxt]
         if mode == "lerp":
