@@ -40,3 +40,31 @@ def test_the_report_file_and_the_json_are_the_same_document(cli, bandai_clips, t
     for doc in (printed, written):
         doc["clips"][0].pop("seconds")
     assert printed == written
+
+
+def test_bone_length_drift_is_the_largest_stretch_of_a_rigid_bone_between_the_keys(bandai_clips):
+    """The check compares every generated frame's bones with their lengths at the keys (worked out
+    from the same blocks of global positions as the rest of the report): the figure straight from
+    the definition, and a forearm stretched by 3 % in four generated frames shows as 0.03."""
+    import numpy as np
+
+    from tweenkit import formats
+    from tweenkit.core import metrics
+    from tweenkit.report.completion import completion_report
+
+    clip = formats.read(bandai_clips[2])
+    keys = np.arange(0, clip.num_frames, 10)
+    generated = np.setdiff1d(np.arange(clip.num_frames), keys)
+
+    def by_definition(c):
+        _, pos = c.global_transforms()
+        lengths = metrics.bone_lengths(pos, c.skeleton.parents)
+        return metrics.bone_length_drift(lengths[generated], *metrics.rigid_bones(lengths[keys]))
+
+    hand = clip.skeleton.names.index("Hand_L")
+    positions = clip.positions.copy()
+    positions[generated[5:9], hand] *= 1.03
+    stretched = clip.replace(positions=positions)
+    for c in (clip, stretched):
+        assert abs(completion_report(c, keys, generated, None)["checks"]["bone_length_drift"] - by_definition(c)) < 1e-6
+    assert abs(by_definition(stretched) - 0.03) < 1e-4

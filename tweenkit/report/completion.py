@@ -45,8 +45,9 @@ def completion_report(
         "extent": np.empty(T, np.float32),
         "third": np.empty(max(T - 3, 0), np.float32),
     }
-    ref, rigid = metrics.rigid_bones(_key_bone_lengths(out, key_frames)) if len(key_frames) else (None, np.zeros(J - 1, bool))
-    drift = 0.0
+    is_key = np.zeros(T, dtype=bool)
+    is_key[key_frames] = True
+    bones = _BoneLengths(J - 1)
     if gt is not None:
         got |= {
             "feet_gt": np.empty((T, len(feet), 3), np.float32),
@@ -61,8 +62,7 @@ def completion_report(
         n = b.stop - b.start
         own = pos[:n]
         got["feet"][b] = own[:, feet]
-        if mask[b].any() and rigid.any():
-            drift = max(drift, metrics.bone_length_drift(metrics.bone_lengths(own[mask[b]], out.skeleton.parents), ref, rigid))
+        bones.add(own, mask[b], is_key[b], out.skeleton.parents)
         got["extent"][b] = np.ptp(own[..., up], axis=-1)
         if len(pos) >= 4:
             third = np.linalg.norm(np.diff(pos, n=3, axis=0), axis=-1)[:n].mean(axis=-1)  # over the joints
@@ -83,7 +83,7 @@ def completion_report(
     height = float(max(got["extent"].max(initial=0.0), 1e-6))  # the character's tallest extent along up in the clip
     checks: dict[str, Any] = {
         "keyframe_error_deg": keyframe_error_deg(out, ground_truth, key_frames),
-        "bone_length_drift": drift,
+        "bone_length_drift": bones.drift(),
         "foot_sliding": metrics.foot_sliding(got["feet"], F, height, generated, up),
         "jerk": metrics.jerk(got["third"], out.fps, generated),
     }
@@ -120,17 +120,28 @@ def _means(got: dict[str, np.ndarray], names: tuple[str, ...]) -> dict[str, floa
     return {name: float(got[name].mean()) for name in names}
 
 
-def _key_bone_lengths(clip: Clip, key_frames: np.ndarray) -> np.ndarray:
-    """Bone lengths (K, J-1) at the key frames, a block of keys at a time."""
-    parents = clip.skeleton.parents
-    return np.concatenate(
-        [
-            metrics.bone_lengths(
-                forward_kinematics(clip.rotations[key_frames[b]], clip.positions[key_frames[b]], parents)[1], parents
-            )
-            for b in blocks(len(key_frames))
-        ]
-    )
+class _BoneLengths:
+    """Bone-length drift fed a block of global positions at a time: the keys' lengths (the reference,
+    :func:`metrics.rigid_bones`) and each bone's shortest and longest over the generated frames, so the
+    keys need no forward kinematics of their own."""
+
+    def __init__(self, bones: int) -> None:
+        self.keys: list[np.ndarray] = []
+        self.low, self.high = np.full(bones, np.inf), np.full(bones, -np.inf)
+
+    def add(self, pos: np.ndarray, generated: np.ndarray, keys: np.ndarray, parents: np.ndarray) -> None:
+        if keys.any():
+            self.keys.append(metrics.bone_lengths(pos[keys].astype(np.float64), parents))
+        if generated.any():
+            lengths = metrics.bone_lengths(pos[generated].astype(np.float64), parents)
+            self.low, self.high = np.minimum(self.low, lengths.min(axis=0)), np.maximum(self.high, lengths.max(axis=0))
+
+    def drift(self) -> float:
+        """:func:`metrics.bone_length_drift` over the generated frames (0 without keys or generated frames)."""
+        if not self.keys or not np.isfinite(self.low).all():
+            return 0.0
+        ref, rigid = metrics.rigid_bones(np.concatenate(self.keys))
+        return metrics.bone_length_drift(np.stack([self.low, self.high]), ref, rigid)
 
 
 def keyframe_error_deg(out: Clip, ground_truth: Clip | None, key_frames: np.ndarray) -> float:
