@@ -136,6 +136,9 @@ class Retargeter:
         self.turn: dict[int, np.ndarray] = {}  # unmapped LaFAN1 joint -> twist calibration (local)
         self.twist_deg: dict[str, float] = {}
         self._plan_unmapped()
+        mapped = np.isin(np.arange(source.num_joints), list(self.pairs.values()))
+        # The source joints without a LaFAN1 counterpart, by generation: the only ones from_lafan1 chains.
+        self._unmapped_generations = [js[~mapped[js]] for js in joint_generations(source.parents) if (~mapped[js]).any()]
 
     def _twist(self, name: str, index) -> tuple[int, int] | None:
         return tuple(index(x) for x in TWIST[name]) if name in TWIST else None
@@ -292,30 +295,29 @@ class Retargeter:
         inv_axis = quat.conj(self.axis)
         ts = list(self.pairs)
         every = quat.mul(inv_axis, quat.mul(gt[:, ts], quat.conj(np.stack([self.offset[t] for t in ts]))))
-        column = {s: k for k, s in enumerate(self.pairs.values())}
         hips_s = self.pairs[hips_t]
         hips_world = quat.rotate(inv_axis, hips_at / self.ratio) / self.scale
         parents = self.source.parents
-        T = rotations.shape[0]
+        mapped = np.fromiter(self.pairs.values(), dtype=np.int64, count=len(self.pairs))  # the columns of ``every``
         rot = fallback_rot.copy()
         pos = fallback_pos.copy()
-        g = np.zeros((T, len(parents), 4))
-        p = np.zeros((T, len(parents), 3))
-        placed = False  # whether the hips are placed: positions below them are not needed
-        for js in joint_generations(parents):  # a generation of joints at a time, parents first
+        # Global rotations: a mapped joint's is its LaFAN1 counterpart's; only the others (extra roots,
+        # twist and end joints) take theirs from their parents and fallbacks, a generation at a time.
+        g = np.empty(rot.shape)
+        g[:, mapped] = every
+        for js in self._unmapped_generations:
             par = parents[js]
-            root = (par < 0)[None, :, None]
-            pg = np.where(root, quat.IDENTITY, g[:, np.maximum(par, 0)])
-            here = [k for k, j in enumerate(js) if j in column]
-            if here:
-                rot[:, js[here]] = quat.mul(quat.conj(pg[:, here]), every[:, [column[j] for j in js[here]]])
-            g[:, js] = quat.mul(pg, rot[:, js])
-            if placed:
-                continue
-            pp = np.where(root, 0.0, p[:, np.maximum(par, 0)])
-            if hips_s in js:
-                k = int(np.flatnonzero(js == hips_s)[0])
-                pos[:, hips_s] = quat.rotate(quat.conj(pg[:, k]), hips_world - pp[:, k])
-                placed = True
-            p[:, js] = pp + quat.rotate(pg, pos[:, js])
+            g[:, js[par < 0]] = rot[:, js[par < 0]]
+            g[:, js[par >= 0]] = quat.mul(g[:, par[par >= 0]], rot[:, js[par >= 0]])
+        par = parents[mapped]
+        rot[:, mapped[par < 0]] = every[:, par < 0]
+        rot[:, mapped[par >= 0]] = quat.mul(quat.conj(g[:, par[par >= 0]]), every[:, par >= 0])
+        # The hips go where LaFAN1's are: the joints above them carry their fallback translations.
+        chain = [hips_s]
+        while parents[chain[-1]] >= 0:
+            chain.append(int(parents[chain[-1]]))
+        above = np.zeros(hips_world.shape)
+        for j in reversed(chain[1:]):  # from the root down to the hips' parent
+            above = pos[:, j] if parents[j] < 0 else above + quat.rotate(g[:, parents[j]], pos[:, j])
+        pos[:, hips_s] = hips_world if len(chain) == 1 else quat.rotate(quat.conj(g[:, chain[1]]), hips_world - above)
         return quat.normalize(rot), pos
