@@ -17,7 +17,15 @@ from __future__ import annotations
 import numpy as np
 
 from tweenkit.core import quat
-from tweenkit.core.clip import Clip, Skeleton, forward_kinematics, global_rotations, inverse_kinematics, joint_generations
+from tweenkit.core.clip import (
+    Clip,
+    Skeleton,
+    forward_kinematics,
+    forward_kinematics_blocks,
+    global_rotations,
+    inverse_kinematics,
+    joint_generations,
+)
 from tweenkit.core.meta import ClipMeta
 from tweenkit.core.timeline import blocks
 from tweenkit.retarget.maps import RetargetMap
@@ -228,9 +236,13 @@ class Retargeter:
         return rt
 
     def _source_globals(self, clip: Clip) -> tuple[np.ndarray, np.ndarray]:
-        """The source's global rotations and positions, Y up, in cm."""
-        gs, ps = clip.global_transforms()
-        return quat.mul(self.axis, gs), quat.rotate(self.axis, ps) * self.scale
+        """The source's global rotations (T, Js, 4) and its hips' global position (T, 3), Y up, in cm
+        (the other joints' positions are not needed: LaFAN1 takes its own bones)."""
+        hips = self.pairs[self.target.index("Hips")]
+        parents = clip.skeleton.parents
+        _, hips_at = forward_kinematics_blocks(clip.rotations, clip.positions, parents, np.float64, [hips])
+        gs = global_rotations(clip.rotations, parents)
+        return quat.mul(self.axis, gs), quat.rotate(self.axis, hips_at[:, 0]) * self.scale
 
     def _lafan1_globals(self, gs: np.ndarray) -> np.ndarray:
         """LaFAN1 global rotations (T, 22, 4) from the source's (Y up)."""
@@ -246,12 +258,12 @@ class Retargeter:
 
     def to_lafan1(self, clip: Clip) -> Clip:
         """The clip on the LaFAN1 skeleton (Y up, cm)."""
-        gs, ps = self._source_globals(clip)
+        gs, hips_at = self._source_globals(clip)
         gt = self._lafan1_globals(gs)
         T, J = clip.num_frames, self.target.num_joints
         hips = self.target.index("Hips")
         positions = np.broadcast_to(self.target.offsets, (T, J, 3)).copy()
-        positions[:, hips] = ps[:, self.pairs[hips]] * self.ratio
+        positions[:, hips] = hips_at * self.ratio
         local, _ = inverse_kinematics(gt, np.zeros((T, J, 3)), self.target.parents)
         return Clip(
             self.target,
