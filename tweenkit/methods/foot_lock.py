@@ -84,7 +84,7 @@ def lock_feet(clip: Clip, key_frames: np.ndarray, legs: list[Leg], up: int, in_p
         moved = ~is_key & (np.linalg.norm(shift, axis=-1) > 1e-6 * length)
         if moved.any():
             frames = np.nonzero(moved)[0]
-            _two_bone_ik(rot, g, parents, leg, frames, g.pos(leg.ankle, frames) + shift[moved])
+            _two_bone_ik(rot, parents, [_Reach(g, leg, frames, g.pos(leg.ankle, frames) + shift[moved])])
             changed |= moved
     return clip.replace(rotations=rot), int(changed.sum())
 
@@ -109,6 +109,7 @@ def keep_above_keys(clip: Clip, key_frames: np.ndarray, legs: list[Leg], up: int
     height = dict(zip(feet, np.moveaxis(at[..., up], 1, 0)))
     rot = clip.rotations if in_place else clip.rotations.copy()
     changed = np.zeros(clip.num_frames, dtype=bool)
+    reaches = []  # a clip of one block: both legs' IK at once, on the globals worked out before either
     for leg in legs:
         lift = np.zeros(clip.num_frames)
         for j in (leg.ankle, leg.toe):
@@ -121,8 +122,12 @@ def keep_above_keys(clip: Clip, key_frames: np.ndarray, legs: list[Leg], up: int
             g, rows = (whole, frames) if whole else (_lifted_globals(clip, rot, frames, leg), slice(None))
             target = g.pos(leg.ankle, rows).copy()
             target[:, up] += lift[frames]
-            _two_bone_ik(rot, g, parents, leg, frames, target, rows)
+            reaches.append(_Reach(g, leg, frames, target, rows))
+            if not whole:
+                _two_bone_ik(rot, parents, [reaches.pop()])
         changed[low] = True
+    if reaches:
+        _two_bone_ik(rot, parents, reaches)
     return clip.replace(rotations=rot), int(changed.sum())
 
 
@@ -221,21 +226,35 @@ def _nearest(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return near, np.abs(frames - near)
 
 
-def _two_bone_ik(
-    rot: np.ndarray,
-    g: _Globals,
-    parents: np.ndarray,
-    leg: Leg,
-    frames: np.ndarray,
-    target: np.ndarray,
-    rows: np.ndarray | slice | None = None,
-) -> None:
-    """Set the local rotations ``rot`` of ``leg``'s hip, knee and ankle at ``frames`` so that the ankle
-    reaches ``target`` (as near as the leg allows) and the foot keeps its global rotation; the
-    globals ``g`` of those frames are its ``rows`` (default: ``frames``)."""
-    rows = frames if rows is None else rows
-    H, K, A = g.pos(leg.hip, rows), g.pos(leg.knee, rows), g.pos(leg.ankle, rows)
-    knee = g.rot(leg.knee, rows)
+@dataclass
+class _Reach:
+    """One leg's two-bone IK: its ankle to ``target`` at ``frames``, whose globals are ``rows`` of ``g``."""
+
+    g: _Globals
+    leg: Leg
+    frames: np.ndarray
+    target: np.ndarray
+    rows: np.ndarray | slice | None = None
+
+    def pos(self, joint: int) -> np.ndarray:
+        return self.g.pos(joint, self.frames if self.rows is None else self.rows)
+
+    def rot(self, joint: int) -> np.ndarray:
+        return self.g.rot(joint, self.frames if self.rows is None else self.rows)
+
+
+def _two_bone_ik(rot: np.ndarray, parents: np.ndarray, reaches: list[_Reach]) -> None:
+    """Set the local rotations ``rot`` of each reach's hip, knee and ankle at its frames so that the
+    ankle reaches its target (as near as the leg allows) and the foot keeps its global rotation;
+    the reaches of several legs are worked out together (none may read another's joints)."""
+
+    def stacked(joint_of, kind: str = "pos") -> np.ndarray:
+        return np.concatenate([getattr(r, kind)(joint_of(r.leg)) for r in reaches])
+
+    sizes = [len(r.frames) for r in reaches]
+    H, K, A = (stacked(lambda leg, n=n: getattr(leg, n)) for n in ("hip", "knee", "ankle"))
+    target = np.concatenate([r.target for r in reaches])
+    knee = stacked(lambda leg: leg.knee, "rot")
     thigh, shin = K - H, A - K
     l1, l2 = np.linalg.norm(thigh, axis=-1), np.linalg.norm(shin, axis=-1)
     reach = np.clip(np.linalg.norm(target - H, axis=-1), np.abs(l1 - l2) + 1e-6 * (l1 + l2), (l1 + l2) * (1 - 1e-4))
@@ -244,17 +263,23 @@ def _two_bone_ik(
     norm = np.linalg.norm(axis, axis=-1)
     good = norm > 1e-4 * l1 * l2
     local = quat.rotate(quat.conj(knee), axis / np.maximum(norm, 1e-12)[:, None])
-    fallback = local[good].mean(axis=0) if good.any() else np.array([1.0, 0.0, 0.0])
-    local[~good] = fallback / max(np.linalg.norm(fallback), 1e-12)
+    for part in np.split(np.arange(len(good)), np.cumsum(sizes)[:-1]):  # each leg's straight frames from its own bent ones
+        ok = good[part]
+        if not ok.all():
+            fallback = local[part[ok]].mean(axis=0) if ok.any() else np.array([1.0, 0.0, 0.0])
+            local[part[~ok]] = fallback / max(np.linalg.norm(fallback), 1e-12)
     axis = quat.rotate(knee, local)
     bend_now = np.arccos(np.clip(np.sum(thigh * shin, axis=-1) / (l1 * l2), -1.0, 1.0))
     bend_new = np.pi - np.arccos(np.clip((l1**2 + l2**2 - reach**2) / (2 * l1 * l2), -1.0, 1.0))
     knee_turn = quat.from_axis_angle(axis, bend_new - bend_now)
     swing = quat.between(K + quat.rotate(knee_turn, shin) - H, target - H)
-    g_hip = quat.mul(swing, g.rot(leg.hip, rows))
-    g_knee_parent = quat.mul(swing, g.rot(parents[leg.knee], rows))
+    g_hip = quat.mul(swing, stacked(lambda leg: leg.hip, "rot"))
+    g_knee_parent = quat.mul(swing, stacked(lambda leg: parents[leg.knee], "rot"))
     g_knee = quat.mul(swing, quat.mul(knee_turn, knee))
-    g_ankle_parent = quat.mul(g_knee, quat.mul(quat.conj(knee), g.rot(parents[leg.ankle], rows)))
-    rot[frames, leg.hip] = quat.normalize(quat.mul(quat.conj(g.rot(parents[leg.hip], rows)), g_hip))
-    rot[frames, leg.knee] = quat.normalize(quat.mul(quat.conj(g_knee_parent), g_knee))
-    rot[frames, leg.ankle] = quat.normalize(quat.mul(quat.conj(g_ankle_parent), g.rot(leg.ankle, rows)))
+    g_ankle_parent = quat.mul(g_knee, quat.mul(quat.conj(knee), stacked(lambda leg: parents[leg.ankle], "rot")))
+    hip = quat.normalize(quat.mul(quat.conj(stacked(lambda leg: parents[leg.hip], "rot")), g_hip))
+    knee_local = quat.normalize(quat.mul(quat.conj(g_knee_parent), g_knee))
+    ankle = quat.normalize(quat.mul(quat.conj(g_ankle_parent), stacked(lambda leg: leg.ankle, "rot")))
+    at = np.cumsum([0] + sizes)
+    for r, a, b in zip(reaches, at[:-1], at[1:]):
+        rot[r.frames, r.leg.hip], rot[r.frames, r.leg.knee], rot[r.frames, r.leg.ankle] = hip[a:b], knee_local[a:b], ankle[a:b]
