@@ -135,7 +135,7 @@ def _plan(parents: np.ndarray, names: tuple[str, ...], bones: np.ndarray) -> _Pl
     return _PLANS[key]
 
 
-_PLANS: dict[tuple, _Plan] = {}
+_PLANS: dict[tuple, _Plan] = {}  # one entry in practice: calibrate runs on the LaFAN1 skeleton
 
 
 def _make_plan(parents: np.ndarray, names: tuple[str, ...], bones: np.ndarray) -> _Plan:
