@@ -55,7 +55,11 @@ def turn(curve: np.ndarray, rot: np.ndarray) -> np.ndarray:
 
 def measure(method: TwtrMethod, data: LafanSet, gap: int, windows: int, seed: int, aug, tpose, shares) -> dict:
     """The row's figures on ``windows`` windows of ``data`` (``shares``: one group of it)."""
-    b, q, p = answered_windows(method, data, sparse_layout(gap, 3), windows, seed, aug, tpose, shares)
+    return figures(data, *answered_windows(method, data, sparse_layout(gap, 3), windows, seed, aug, tpose, shares))
+
+
+def figures(data: LafanSet, b, q: np.ndarray, p: np.ndarray) -> dict:
+    """The figures of the network's answer ``q, p`` on the windows of batch ``b``."""
     has = np.ones((len(q), q.shape[2]), dtype=bool) if b.joints is None else b.joints
     at = ~b.known[:, :, None] & has[:, None, :]
     need, got = turn(b.window.rot, b.gt_rot)[at], turn(b.window.rot, q)[at]

@@ -227,6 +227,30 @@ def _log(out: Path, record: dict) -> None:
         f.write(json.dumps(record) + "\n")
 
 
+def train_step(net, model, opt, b, offsets, parents, relative_loss: bool = False) -> tuple[float, dict]:
+    """One optimiser step of ``net`` (``model``, or its DDP wrapper) on the batch ``b`` (a
+    :class:`tweenkit.model.data.Batch`): the loss (:func:`tweenkit.model.losses.twtr_loss`) and its terms."""
+    import torch
+
+    from tweenkit.model.losses import twtr_loss
+
+    def t(x, dtype=torch.float32):
+        return torch.as_tensor(x, dtype=dtype, device=offsets.device)
+
+    model.train()
+    w = b.window
+    q, p, v = net(t(w.rot), t(w.root), t(w.vel), t(w.tta), t(w.kind, torch.long))
+    unknown = t(~b.known, torch.bool)
+    baseline = (t(w.rot), t(w.root), t(w.vel)) if relative_loss else None
+    joints = t(b.joints, torch.bool) if b.joints is not None else None
+    loss, parts = twtr_loss(q, p, v, t(b.gt_rot), t(b.gt_root), t(b.gt_vel), unknown, offsets, parents, baseline, joints)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+    opt.step()
+    return loss.item(), parts
+
+
 def train(
     data: str | Path,
     split: str | Path | None,
@@ -242,7 +266,6 @@ def train(
 
     from tweenkit.methods.baselines import Slerp
     from tweenkit.methods.twtr import TwtrMethod
-    from tweenkit.model.losses import twtr_loss
 
     cfg = config or TrainConfig()
     world, rank = _distributed()
@@ -270,26 +293,12 @@ def train(
     started = time.time()
     last: dict = {}
 
-    def t(x, dtype=torch.float32):
-        return torch.as_tensor(x, dtype=dtype, device=device)
-
     while step < cfg.steps:
-        model.train()
         for g in opt.param_groups:
             g["lr"] = learning_rate(cfg, step)
-        b = sampler.sample(cfg.batch)
-        w = b.window
-        q, p, v = net(t(w.rot), t(w.root), t(w.vel), t(w.tta), t(w.kind, torch.long))
-        unknown = t(~b.known, torch.bool)
-        baseline = (t(w.rot), t(w.root), t(w.vel)) if cfg.relative_loss else None
-        joints = t(b.joints, torch.bool) if b.joints is not None else None
-        loss, parts = twtr_loss(q, p, v, t(b.gt_rot), t(b.gt_root), t(b.gt_vel), unknown, offsets, parents, baseline, joints)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-        opt.step()
+        loss, parts = train_step(net, model, opt, sampler.sample(cfg.batch), offsets, parents, cfg.relative_loss)
         step += 1
-        last = {"step": step, "loss": loss.item(), **parts, "lr": opt.param_groups[0]["lr"]}
+        last = {"step": step, "loss": loss, **parts, "lr": opt.param_groups[0]["lr"]}
         if progress and rank == 0:
             progress(step, cfg.steps, last)
         if rank == 0 and step % 100 == 0:
