@@ -327,16 +327,15 @@ def test_padding_that_lines_the_gaps_up_changes_no_frame_beyond_float32(bandai_c
     assert max(sh + e - s for sh, (s, _, _, e) in zip(lead, spans)) == max(e - s for s, _, _, e in spans)
     assert not any(twtr.aligned_gaps(twtr.gap_windows(np.array([0, 30, 32, 34]))))  # it would lengthen them
 
-    clip = formats.read(bandai_clips[3])
-    for keys in (KeySpec(every=10), KeySpec(context=10, gap=30)):
-        options = CompletionOptions(keys, "twtr")
+    clip = next(c for c in map(formats.read, bandai_clips) if c.num_frames > 3 * 30 + 1)  # three gaps at every 30
+    for every in (10, 30):  # at every 30 the first window's padding is 30 frames
+        options = CompletionOptions(KeySpec(every=every), "twtr")
         aligned = complete_clip(clip, options).clip
         monkeypatch.setattr(twtr, "aligned_gaps", lambda spans: [0] * len(spans))
         behind = complete_clip(clip, options).clip
         monkeypatch.undo()
-        assert np.abs(aligned.rotations - behind.rotations).max() < 1e-5
+        assert 0 < np.abs(aligned.rotations - behind.rotations).max() < 1e-5  # the layout changed; the frames did not
         assert np.abs(aligned.positions - behind.positions).max() < 1e-3  # cm
-        assert np.abs(aligned.rotations - behind.rotations).max() > 0 or keys.context  # the layout did change
 
 
 def test_training_resumes_from_its_checkpoint(lafan_small, tmp_path, monkeypatch):
