@@ -88,7 +88,7 @@ def test_tangents_worked_out_once_a_gap_give_the_same_bits_as_once_a_frame():
     gap = np.sort(rng.integers(0, G, 50))
     u = rng.uniform(0, 1, 50)
     per_gap = hermite.cubic_quat(tuple(keys[k] for k in idx), tuple(times[k] for k in idx), u, *has, gap)
-    per_frame = hermite.cubic_quat(
-        tuple(keys[k][gap] for k in idx), tuple(times[k][gap] for k in idx), u, has[0][gap], has[1][gap]
+    per_frame = hermite.cubic_quat(  # every frame given its own copy of its gap's keys
+        tuple(keys[k][gap] for k in idx), tuple(times[k][gap] for k in idx), u, has[0][gap], has[1][gap], np.arange(len(gap))
     )
     assert np.array_equal(per_gap, per_frame)

@@ -29,23 +29,19 @@ def _tangents(xs: tuple, ts: tuple, has_pp: np.ndarray, has_nn: np.ndarray) -> t
     return np.where(has_pp[expand], m_p, chord), np.where(has_nn[expand], m_n, chord)
 
 
-def cubic(
-    xs: tuple, ts: tuple, u: np.ndarray, has_pp: np.ndarray, has_nn: np.ndarray, gap: np.ndarray | None = None
-) -> np.ndarray:
+def cubic(xs: tuple, ts: tuple, u: np.ndarray, has_pp: np.ndarray, has_nn: np.ndarray, gap: np.ndarray) -> np.ndarray:
     """Values at fraction ``u`` of the way from key p to key n.
 
     xs : (x_pp, x_p, x_n, x_nn), each (G, ..., D): per gap, the key before p, p, n and the key after n;
     ts : their times, each broadcastable to xs' leading shape; has_pp, has_nn : whether the outer keys
     exist (where not, their values are ignored). u : (N,) in [0, 1], and ``gap`` (N,) the gap of each
-    value (None: one value per gap, u of the gaps' leading shape). The tangents are worked out once a gap.
+    value: the tangents are worked out once a gap.
     """
     m_p, m_n = _tangents(xs, ts, np.asarray(has_pp), np.asarray(has_nn))
     h = np.asarray(ts[2], dtype=np.float64) - np.asarray(ts[1], dtype=np.float64)
     h = h[(...,) + (None,) * (xs[1].ndim - np.ndim(h))]
-    x_p, x_n = xs[1], xs[2]
-    if gap is not None:
-        h = np.broadcast_to(h, (len(x_p),) + h.shape[1:])[gap] if h.ndim else h
-        x_p, x_n, m_p, m_n = x_p[gap], x_n[gap], m_p[gap], m_n[gap]
+    h = np.broadcast_to(h, (len(xs[1]),) + h.shape[1:])[gap] if h.ndim else h
+    x_p, x_n, m_p, m_n = xs[1][gap], xs[2][gap], m_p[gap], m_n[gap]
     u = np.asarray(u, dtype=np.float64)
     u = u[(...,) + (None,) * (x_p.ndim - u.ndim)]
     u2, u3 = u * u, u * u * u
@@ -56,9 +52,7 @@ def _align(q: np.ndarray, ref: np.ndarray) -> np.ndarray:
     return np.where(quat.dot(q, ref, keepdims=True) < 0.0, -q, q)
 
 
-def cubic_quat(
-    qs: tuple, ts: tuple, u: np.ndarray, has_pp: np.ndarray, has_nn: np.ndarray, gap: np.ndarray | None = None
-) -> np.ndarray:
+def cubic_quat(qs: tuple, ts: tuple, u: np.ndarray, has_pp: np.ndarray, has_nn: np.ndarray, gap: np.ndarray) -> np.ndarray:
     """:func:`cubic` for unit quaternions ``(G, ..., 4)``: keys sign-aligned to their neighbour towards the gap."""
     q_pp, q_p, q_n, q_nn = qs
     q_n = _align(q_n, q_p)
