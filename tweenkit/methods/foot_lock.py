@@ -237,10 +237,14 @@ class _Reach:
     rows: np.ndarray | slice | None = None
 
     def pos(self, joint: int) -> np.ndarray:
-        return self.g.pos(joint, self.frames if self.rows is None else self.rows)
+        return self.g.pos(joint, self._rows)
 
     def rot(self, joint: int) -> np.ndarray:
-        return self.g.rot(joint, self.frames if self.rows is None else self.rows)
+        return self.g.rot(joint, self._rows)
+
+    @property
+    def _rows(self) -> np.ndarray | slice:
+        return self.frames if self.rows is None else self.rows
 
 
 def _two_bone_ik(rot: np.ndarray, parents: np.ndarray, reaches: list[_Reach]) -> None:

@@ -3,7 +3,8 @@
 Every gap between two consecutive keys becomes one window: with sparse keys it spans the
 key before and the key after the gap as well (as training's ``sparse`` layout), with a
 run of contiguous keys before the gap it takes up to 10 of them as context (as the
-``transition`` layout). All windows of a clip run as one padded batch. Keys are exact.
+``transition`` layout). All windows of a clip run as one padded batch (the first window padded
+in front where that puts every gap in the same columns, :func:`aligned_gaps`). Keys are exact.
 The network runs at the rate it was trained at (30 fps), whatever the output's: each gap
 between keys is cut into round(seconds x 30) network frames (so the keys land on network
 frames exactly), and the result is resampled onto the output times (SLERP between network
