@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint fuzz bench train train-varied clean web
+.PHONY: demo test lint fuzz bench train train-varied train-stage10 clean web
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -73,3 +73,12 @@ train-varied: $(STAMP)
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_varied --config configs/twtr_varied.toml --init runs/twtr_stage4 --steps 3000
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_varied --config configs/twtr_varied.toml --steps 6000
 	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_varied --posture --varied ../shared/data/varied-motion.zip
+
+# Stage 10 (issue #23; not yet measured, about 1.5-2 hours on 2 CPU cores, resumable: run it again to
+# go on from the last checkpoint): the packaged model fine-tuned with each varied category but the
+# idles given about 880 steps' worth of its own windows (configs/twtr_stage10.toml), then calibrated
+# as stage 6 was.
+# Judged by docs/rules/stage10.txt before it replaces tweenkit/data/twtr_default.
+train-stage10: $(STAMP)
+	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage10 --config configs/twtr_stage10.toml --init tweenkit/data/twtr_default
+	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage10 --posture --varied ../shared/data/varied-motion.zip
