@@ -14,7 +14,8 @@ With ``--takes 1,2,4,...`` it asks instead how that carrying grows with the data
 packaged model is trained on fresh windows every step (the checkpoint's training augmentations) from
 the category's first k training takes, and measured on the k takes, on the validation batch (the
 same windows for every k) and on Bandai-Namco validation windows (what it costs the rest).
-``--mixed`` trains on the checkpoint's mix of layouts instead of keys every 15 alone, ``--main-share``
+``--mixed`` trains on the checkpoint's mix of layouts instead of keys every 15 alone, ``--sparse-only`` on
+that mix's sparse layouts alone (keys every 5-30 frames over 2-3 gaps), ``--main-share``
 draws that share of the windows from the Bandai-Namco train split, and ``--measure-every`` records the
 validation figures along the way.
 
@@ -95,6 +96,7 @@ def first_takes(data: LafanSet, category: str, k: int) -> LafanSet:
 class Recipe:
     """How :func:`probe_takes` trains: Adam at ``lr`` for ``steps`` steps of 64 windows; ``mixed``: on the
     checkpoint's training mix of layouts rather than keys every 15 alone (the measured layout);
+    ``sparse_only``: on that mix's sparse layouts alone (keys every 5-30 frames, no transitions);
     ``main_share``: that share of the windows from the Bandai-Namco train split, as a mixed run keeps
     what it knows; ``relative``: the loss relative to the input curves' (``relative_loss``, as the
     packaged model was trained); ``measure_every``: the validation figures every so many steps too."""
@@ -102,6 +104,7 @@ class Recipe:
     steps: int
     lr: float
     mixed: bool = False
+    sparse_only: bool = False
     main_share: float = 0.0
     relative: bool = False
     measure_every: int = 0
@@ -122,7 +125,7 @@ def probe_takes(
     sources = {"main": main_share, category: 1.0 - main_share} if main_share else None
     sampled = parts["main"] + train_set if main_share else train_set
     trained = {name: tuple(v) if isinstance(v, list) else v for name, v in info["config"]["augment"].items()}
-    mix = LayoutMix(**info["config"]["mix"]) if recipe.mixed else None
+    mix = LayoutMix(0.0, 1.0, 0.0) if recipe.sparse_only else LayoutMix(**info["config"]["mix"]) if recipe.mixed else None
     sampler = WindowSampler(
         sampled,
         seed=seed,
@@ -137,7 +140,7 @@ def probe_takes(
     offsets = torch.as_tensor(train_set.skeleton.offsets, dtype=torch.float32)
     started, loss, curve = time.time(), None, []
     for step in range(1, recipe.steps + 1):
-        batch = sampler.sample(64, None if recipe.mixed else layout)
+        batch = sampler.sample(64, None if mix else layout)
         loss, _ = train_step(model, model, opt, batch, offsets, train_set.skeleton.parents, recipe.relative)
         if recipe.measure_every and step % recipe.measure_every == 0 and step < recipe.steps:
             model.eval()
@@ -150,7 +153,7 @@ def probe_takes(
         "takes": k,
         "seed": seed,
         "steps": recipe.steps,
-        "layouts": "mix" if recipe.mixed else f"every {GAP}",
+        "layouts": "sparse" if recipe.sparse_only else "mix" if recipe.mixed else f"every {GAP}",
         "main_share": main_share,
         "relative_loss": recipe.relative,
         "loss": loss,
@@ -194,6 +197,7 @@ def main() -> None:
     ap.add_argument("--takes", default=None, help="counts of training takes, e.g. 1,2,4 (fresh windows)")
     ap.add_argument("--seeds", default="0", help="with --takes: seeds, e.g. 0,1")
     ap.add_argument("--mixed", action="store_true", help="with --takes: train on the checkpoint's mix of layouts")
+    ap.add_argument("--sparse-only", action="store_true", help="with --takes: train on the mix's sparse layouts alone")
     ap.add_argument("--measure-every", type=int, default=0, help="with --takes: the validation figures every N steps too")
     ap.add_argument(
         "--main-share", type=float, default=0.0, help="with --takes: this share of the windows from Bandai-Namco train"
@@ -206,7 +210,7 @@ def main() -> None:
     tpose = skeleton_retargeter(bandai_val.skeleton, "lafan1").t_rot
     if args.takes:
         folder, rows = Path(args.checkpoint), []
-        recipe = Recipe(args.steps, args.lr, args.mixed, args.main_share, args.relative, args.measure_every)
+        recipe = Recipe(args.steps, args.lr, args.mixed, args.sparse_only, args.main_share, args.relative, args.measure_every)
         parts = {part: varied.load(str(SHARED / "varied-motion.zip"), part) for part in ("train", "val")}
         parts["bandai"] = bandai_val
         if args.main_share:
