@@ -15,7 +15,7 @@ packaged model is trained on fresh windows every step (the checkpoint's training
 the category's first k training takes, and measured on the k takes, on the validation batch (the
 same windows for every k) and on Bandai-Namco validation windows (what it costs the rest).
 ``--mixed`` trains on the checkpoint's mix of layouts instead of keys every 15 alone, ``--sparse-only`` on
-that mix's sparse layouts alone (keys every 5-30 frames over 2-3 gaps), ``--main-share``
+that mix's sparse layouts alone (keys every 5-30 frames over 2-3 gaps), ``--lr-final`` decays the rate, ``--main-share``
 draws that share of the windows from the Bandai-Namco train split, and ``--measure-every`` records the
 validation figures along the way.
 
@@ -48,7 +48,7 @@ from tweenkit.tasks import varied
 from tweenkit.tasks.calibrate import answered_windows, posture_only
 from tweenkit.tasks.datasets import open_dataset
 from tweenkit.tasks.lafan1_cache import load_split
-from tweenkit.tasks.train import train_step
+from tweenkit.tasks.train import TrainConfig, learning_rate, train_step
 
 GAP = 15
 
@@ -99,7 +99,8 @@ class Recipe:
     ``sparse_only``: on that mix's sparse layouts alone (keys every 5-30 frames, no transitions);
     ``main_share``: that share of the windows from the Bandai-Namco train split, as a mixed run keeps
     what it knows; ``relative``: the loss relative to the input curves' (``relative_loss``, as the
-    packaged model was trained); ``measure_every``: the validation figures every so many steps too."""
+    packaged model was trained); ``measure_every``: the validation figures every so many steps too;
+    ``lr_final``: a cosine decay of the rate to this over the steps, as training's (None: constant)."""
 
     steps: int
     lr: float
@@ -108,6 +109,7 @@ class Recipe:
     main_share: float = 0.0
     relative: bool = False
     measure_every: int = 0
+    lr_final: float | None = None
 
 
 def probe_takes(
@@ -137,9 +139,12 @@ def probe_takes(
     )
     torch.manual_seed(seed)
     opt = torch.optim.Adam(model.parameters(), lr=recipe.lr)
+    schedule = TrainConfig(steps=recipe.steps, lr=recipe.lr, lr_final=recipe.lr_final)
     offsets = torch.as_tensor(train_set.skeleton.offsets, dtype=torch.float32)
     started, loss, curve = time.time(), None, []
     for step in range(1, recipe.steps + 1):
+        for group in opt.param_groups:
+            group["lr"] = learning_rate(schedule, step - 1)
         batch = sampler.sample(64, None if mix else layout)
         loss, _ = train_step(model, model, opt, batch, offsets, train_set.skeleton.parents, recipe.relative)
         if recipe.measure_every and step % recipe.measure_every == 0 and step < recipe.steps:
@@ -156,6 +161,7 @@ def probe_takes(
         "layouts": "sparse" if recipe.sparse_only else "mix" if recipe.mixed else f"every {GAP}",
         "main_share": main_share,
         "relative_loss": recipe.relative,
+        "lr_final": recipe.lr_final,
         "loss": loss,
         "seconds": round(time.time() - started, 1),
         "curve": curve,
@@ -203,6 +209,7 @@ def main() -> None:
         "--main-share", type=float, default=0.0, help="with --takes: this share of the windows from Bandai-Namco train"
     )
     ap.add_argument("--relative", action="store_true", help="with --takes: the loss relative to the input curves'")
+    ap.add_argument("--lr-final", type=float, default=None, help="with --takes: cosine decay of the rate to this")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     bandai = open_dataset(SHARED / "bandai-namco-motion-2.zip", SHARED / "bandai-namco-motion-2.split.json")
@@ -210,7 +217,9 @@ def main() -> None:
     tpose = skeleton_retargeter(bandai_val.skeleton, "lafan1").t_rot
     if args.takes:
         folder, rows = Path(args.checkpoint), []
-        recipe = Recipe(args.steps, args.lr, args.mixed, args.sparse_only, args.main_share, args.relative, args.measure_every)
+        recipe = Recipe(
+            args.steps, args.lr, args.mixed, args.sparse_only, args.main_share, args.relative, args.measure_every, args.lr_final
+        )
         parts = {part: varied.load(str(SHARED / "varied-motion.zip"), part) for part in ("train", "val")}
         parts["bandai"] = bandai_val
         if args.main_share:
