@@ -74,7 +74,7 @@ train-varied: $(STAMP)
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_varied --config configs/twtr_varied.toml --steps 6000
 	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_varied --posture --varied ../shared/data/varied-motion.zip
 
-# Stage 10 (issue #23; about 65 minutes on 2 CPU cores, resumable: run it again to go on from the
+# Stage 10 (issue #23; 65-110 minutes on 2 CPU cores, resumable: run it again to go on from the
 # last checkpoint): the packaged model fine-tuned with each varied category but the idles given about
 # 880 steps' worth of its own windows (configs/twtr_stage10.toml), then calibrated as stage 6 was.
 # Judged by docs/rules/stage10.txt and not shipped (docs/benchmarks.md, "Stage 10 judged").
