@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint fuzz bench train train-varied train-stage10 clean web
+.PHONY: demo test lint fuzz bench train train-varied train-stage10 train-stage11 clean web
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -81,3 +81,10 @@ train-varied: $(STAMP)
 train-stage10: $(STAMP)
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage10 --config configs/twtr_stage10.toml --init tweenkit/data/twtr_default
 	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage10 --posture --varied ../shared/data/varied-motion.zip
+
+# Stage 11 (issue #23; 70-120 minutes on 2 CPU cores, resumable): as stage 10, with the sources drawn
+# per layout, the varied categories filling most of the sparse batches (configs/twtr_stage11.toml).
+# Judged by docs/rules/stage11.txt.
+train-stage11: $(STAMP)
+	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage11 --config configs/twtr_stage11.toml --init tweenkit/data/twtr_default
+	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage11 --posture --varied ../shared/data/varied-motion.zip

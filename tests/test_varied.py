@@ -9,7 +9,7 @@ import pytest
 from helpers import SHARED
 
 from tweenkit.core.clip import Skeleton
-from tweenkit.model.data import LafanSet, WindowSampler
+from tweenkit.model.data import LafanSet, WindowSampler, layout_kind, layout_shares, sparse_layout, transition_layout
 from tweenkit.tasks import varied
 
 PACK = SHARED / "data" / "varied-motion.zip"
@@ -70,7 +70,7 @@ def test_groups_are_drawn_in_their_shares_and_carry_their_masks(val):
     sampler = WindowSampler(val, seed=1, shares=shares)
     drawn = Counter()
     for _ in range(40):
-        starts, clips = sampler._starts(64, np.maximum(sampler.lengths - 30, 0))
+        starts, clips = sampler._starts(64, np.maximum(sampler.lengths - 30, 0), "sparse")
         drawn.update(val.groups[c] for c in clips)
     total = sum(drawn.values())
     for group, share in shares.items():
@@ -79,6 +79,34 @@ def test_groups_are_drawn_in_their_shares_and_carry_their_masks(val):
     assert batch.joints.shape == (16, 22) and not batch.joints.all()
     plain = WindowSampler(LafanSet(val.names, val.rotations, val.positions, val.skeleton), seed=1).sample(4)
     assert plain.joints is None  # one rig: nothing masked
+
+
+def test_each_layout_draws_its_own_sources(val):
+    per_layout = {
+        "transition": {"idle": 1.0, "salsa": 0.0, "martial": 0.0, "indian": 0.0, "deepmimic": 0.0},
+        "long": {"idle": 0.0, "salsa": 0.0, "martial": 0.0, "indian": 0.0, "deepmimic": 1.0},
+        "sparse": {"idle": 0.0, "salsa": 0.5, "martial": 0.5, "indian": 0.0, "deepmimic": 0.0},
+    }
+    sampler = WindowSampler(val, seed=2, shares=per_layout)
+    drawn = {}
+    for layout in (transition_layout(20), transition_layout(60), sparse_layout(10, 2)):
+        kind = layout_kind(layout[1])
+        batch = sampler.sample(64, layout)
+        drawn[kind] = batch.joints  # each category's rig lacks its own joints: the mask says where a window came from
+    idle, deepmimic, cmu = (val.known[val.groups.index(g)] for g in ("idle", "deepmimic", "salsa"))
+    assert (drawn["transition"] == idle).all() and (drawn["long"] == deepmimic).all()
+    assert (drawn["sparse"] == cmu).all()  # salsa and martial arts: the CMU rig's joints
+
+
+def test_layouts_are_told_apart_and_bad_share_tables_are_refused():
+    assert [layout_kind(transition_layout(n)[1]) for n in (5, 44, 45, 88)] == ["transition"] * 2 + ["long"] * 2
+    assert {layout_kind(sparse_layout(k, g)[1]) for k in (5, 10, 30) for g in (2, 3)} == {"sparse"}
+    flat = {"main": 1.0}
+    assert layout_shares(flat) == dict.fromkeys(("transition", "sparse", "long"), flat)
+    with pytest.raises(ValueError, match="one table for each"):
+        layout_shares({"sparse": flat, "transition": flat})
+    with pytest.raises(ValueError, match="one table for each"):
+        layout_shares({"sparse": flat, "transition": flat, "long": flat, "main": 0.5})
 
 
 def test_the_loss_ignores_the_joints_a_rig_lacks():

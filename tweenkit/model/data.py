@@ -7,6 +7,10 @@ Each batch has one layout, so no batch needs padding:
 * ``sparse``: keys every k frames (k uniform in [5, 30]) over 2 or 3 gaps, as ``--every``
   produces;
 * ``long``: as ``transition`` with n uniform in [45, 88], for gaps longer than the paper's.
+
+The windows' sources may be drawn in shares (training's ``[sources]``): one table for every
+layout, or one per layout (:func:`layout_shares`), so that, say, the varied motion fills the
+sparse batches while the paper's transitions stay on the main data.
 """
 
 from __future__ import annotations
@@ -69,7 +73,31 @@ class LayoutMix:
     long: float = 0.15
 
 
-def group_shares(data: LafanSet, shares: dict[str, float] | None) -> tuple[np.ndarray, np.ndarray] | None:
+LAYOUTS = ("transition", "sparse", "long")
+Shares = dict[str, float]
+
+
+def layout_shares(shares: Shares | dict[str, Shares] | None) -> dict[str, Shares | None]:
+    """The source shares of each layout in :data:`LAYOUTS`: ``shares`` is one table (group -> share)
+    for them all, or a table per layout, where every layout needs its own."""
+    if not shares:
+        return dict.fromkeys(LAYOUTS)
+    tables = [k for k, v in shares.items() if isinstance(v, dict)]
+    if not tables:
+        return dict.fromkeys(LAYOUTS, shares)
+    if sorted(shares) != sorted(LAYOUTS) or len(tables) != len(shares):
+        raise ValueError(f"per-layout source shares need one table for each of {', '.join(LAYOUTS)}, and only those")
+    return {k: shares[k] for k in LAYOUTS}
+
+
+def layout_kind(known: np.ndarray) -> str:
+    """Which of :data:`LAYOUTS` a window's key mask (T,) is."""
+    if known[:N_CONTEXT].all() and known.sum() == N_CONTEXT + 1:
+        return "long" if len(known) - N_CONTEXT - 1 >= 45 else "transition"
+    return "sparse"
+
+
+def group_shares(data: LafanSet, shares: Shares | None) -> tuple[np.ndarray, np.ndarray] | None:
     """Each clip's group (clips,) and each group's share (groups,), from ``shares`` (group -> share of
     the sampled windows); None without shares, where every window counts once."""
     if not shares or not data.groups:
@@ -78,6 +106,8 @@ def group_shares(data: LafanSet, shares: dict[str, float] | None) -> tuple[np.nd
     differ = sorted(set(names) ^ set(data.groups))
     if differ:
         raise ValueError(f"the source shares and the data's groups differ: {', '.join(differ)}")
+    if sum(shares.values()) <= 0:
+        raise ValueError("the source shares add up to nothing")
     index = {g: k for k, g in enumerate(names)}
     return np.array([index[g] for g in data.groups]), np.array([float(shares[g]) for g in names])
 
@@ -100,7 +130,8 @@ class WindowSampler:
     """Batches of windows from ``data``; with ``aug`` (and the skeleton's canonical ``tpose (J, 4)``
     global rotations, for mirroring) each batch may be retimed (its speed
     warped), spliced, mirrored, given another posture, reversed and its root path scaled.
-    ``shares`` (group -> share) draws each of ``data.groups`` in that share of the windows."""
+    ``shares`` (group -> share, or a table per layout: :func:`layout_shares`) draws each of
+    ``data.groups`` in that share of the windows."""
 
     def __init__(
         self,
@@ -110,7 +141,7 @@ class WindowSampler:
         interpolation: str = "slerp",
         aug: augment.Augment | None = None,
         tpose: np.ndarray | None = None,
-        shares: dict[str, float] | None = None,
+        shares: Shares | dict[str, Shares] | None = None,
     ):
         self.skeleton = data.skeleton
         self.aug = aug
@@ -120,7 +151,7 @@ class WindowSampler:
         self.lengths = np.array([len(r) for r in data.rotations])
         self.starts = np.concatenate([[0], np.cumsum(self.lengths)[:-1]])
         self.known = np.stack(data.known) if data.known else None  # (clips, J)
-        self.groups = group_shares(data, shares)
+        self.groups = {kind: group_shares(data, table) for kind, table in layout_shares(shares).items()}
         self.rng = np.random.default_rng(seed)
         self.mix = mix or LayoutMix()
         self.interpolation = interpolation
@@ -150,12 +181,12 @@ class WindowSampler:
             return augment.warped_offsets(T, speed, amplitude, cycles, phase)
         return np.arange(T) * speed
 
-    def _starts(self, batch: int, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _starts(self, batch: int, counts: np.ndarray, kind: str) -> tuple[np.ndarray, np.ndarray]:
         """``batch`` window starts in the concatenated clips, each clip by how many windows it holds
-        (``counts``) and its group's share; and the clips they are in."""
+        (``counts``) and its group's share in layout ``kind``; and the clips they are in."""
         p = counts.astype(float)
-        if self.groups is not None:  # each group in its share of the windows this layout can take, whatever its size
-            group, share = self.groups
+        if self.groups[kind] is not None:  # each group in its share of the windows this layout can take, whatever its size
+            group, share = self.groups[kind]
             windows = np.bincount(group, weights=counts, minlength=len(share))
             p = np.where(windows[group] > 0, counts * share[group] / np.maximum(windows[group], 1), 0.0)
         clip = self.rng.choice(len(counts), size=batch, p=p / p.sum())
@@ -179,11 +210,12 @@ class WindowSampler:
             T, known_1 = transition_layout(5)
             offsets = np.arange(T, dtype=float)
             counts = np.maximum(self.lengths - T + 1, 0)
-        starts, clips = self._starts(batch, counts)
+        kind = layout_kind(known_1)
+        starts, clips = self._starts(batch, counts, kind)
         rot, root = self._frames(starts, offsets)
         if aug and aug.splice:
             which = self.rng.random(batch) < aug.splice
-            donor, _ = self._frames(self._starts(batch, counts)[0], offsets)
+            donor, _ = self._frames(self._starts(batch, counts, kind)[0], offsets)
             rot = augment.splice(rot, donor, augment.upper_body(self.skeleton), which)
         if aug and self.tpose is not None and self.rng.random() < aug.mirror:
             rot, root = augment.mirror(rot, root, self.skeleton, self.tpose)

@@ -25,7 +25,7 @@ from tweenkit.errors import UsageError
 from tweenkit.model import checkpoint
 from tweenkit.model.augment import Augment
 from tweenkit.model.config import TwtrConfig
-from tweenkit.model.data import LafanSet, LayoutMix
+from tweenkit.model.data import LafanSet, LayoutMix, layout_shares
 from tweenkit.retarget import skeleton_retargeter
 from tweenkit.tasks.benchmark import evaluate
 from tweenkit.tasks.datasets import open_dataset
@@ -50,7 +50,7 @@ class TrainConfig:
     mix: LayoutMix = field(default_factory=LayoutMix)
     augment: Augment | None = None  # None: no augmentation (the first packaged model's setting)
     varied: str | None = None  # the varied-motion pack, mixed into the training clips (tweenkit.tasks.varied)
-    sources: dict[str, float] | None = None  # [sources]: share of the windows per group ("main" and the pack's categories)
+    sources: dict | None = None  # [sources]: share of the windows per group ("main", the pack's categories), or per layout
 
     @classmethod
     def from_file(cls, path: str | Path | None) -> TrainConfig:
@@ -64,6 +64,7 @@ class TrainConfig:
             raise UsageError(f"not valid TOML ({e})", path) from None
         try:
             aug = Augment(**data["augment"]) if "augment" in data else None
+            layout_shares(data.get("sources"))
             return cls(
                 **data.get("train", {}),
                 model=TwtrConfig.from_dict(data.get("model", {})),
