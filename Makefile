@@ -82,9 +82,9 @@ train-stage10: $(STAMP)
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage10 --config configs/twtr_stage10.toml --init tweenkit/data/twtr_default
 	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage10 --posture --varied ../shared/data/varied-motion.zip
 
-# Stage 11 (issue #23; 70-120 minutes on 2 CPU cores, resumable): as stage 10, with the sources drawn
+# Stage 11 (issue #23; about 85 minutes on 2 CPU cores, resumable): as stage 10, with the sources drawn
 # per layout, the varied categories filling most of the sparse batches (configs/twtr_stage11.toml).
-# Judged by docs/rules/stage11.txt.
+# Judged by docs/rules/stage11.txt and not shipped (docs/benchmarks.md, "Stage 11 judged").
 train-stage11: $(STAMP)
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage11 --config configs/twtr_stage11.toml --init tweenkit/data/twtr_default
 	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage11 --posture --varied ../shared/data/varied-motion.zip
