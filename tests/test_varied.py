@@ -6,7 +6,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from helpers import SHARED
+from helpers import SHARED, one_error_line
 
 from tweenkit.core.clip import Skeleton
 from tweenkit.model.data import LafanSet, WindowSampler, layout_kind, layout_shares, sparse_layout, transition_layout
@@ -107,6 +107,14 @@ def test_layouts_are_told_apart_and_bad_share_tables_are_refused():
         layout_shares({"sparse": flat, "transition": flat})
     with pytest.raises(ValueError, match="one table for each"):
         layout_shares({"sparse": flat, "transition": flat, "long": flat, "main": 0.5})
+
+
+def test_a_config_with_too_few_layout_tables_is_refused_in_one_line(cli, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[sources.sparse]\nmain = 0.5\nsalsa = 0.5\n")
+    res = cli("train", "--data", tmp_path, "-o", tmp_path / "run", "--config", bad)
+    one_error_line(res, 2, str(bad), "one table for each of transition, sparse, long")
+    assert not (tmp_path / "run").exists()
 
 
 def test_the_loss_ignores_the_joints_a_rig_lacks():
