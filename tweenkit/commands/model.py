@@ -62,7 +62,11 @@ def train(
     split: p.Split = None,
     config: Annotated[
         Optional[Path],
-        typer.Option("--config", metavar="FILE", help="TOML with \\[train], \\[model], \\[mix] and \\[augment] settings."),
+        typer.Option(
+            "--config",
+            metavar="FILE",
+            help="TOML with \\[train], \\[model], \\[mix], \\[augment] and \\[sources] (one table, or one per layout) settings.",
+        ),
     ] = None,
     steps: Annotated[Optional[int], typer.Option("--steps", metavar="N", help="Override the number of training steps.")] = None,
     init: Annotated[
