@@ -138,7 +138,7 @@ def test_console_script_and_help(tmp_path):
     train_help = subprocess.run(
         [exe, "train", "--help"], capture_output=True, text=True, check=True, env={**os.environ, "COLUMNS": "200"}
     ).stdout
-    assert "[train], [model], [mix] and [augment]" in train_help  # brackets are not taken for markup
+    assert "[train], [model], [mix], [augment] and [sources]" in train_help  # brackets are not taken for markup
     src = write(tmp_path, TINY, "ok.bvh")
     run = subprocess.run([exe, "complete", src, "-o", tmp_path / "o.bvh", "--every", "9"], capture_output=True, text=True)
     assert run.returncode == 0 and (tmp_path / "o.bvh").exists()
