@@ -109,12 +109,27 @@ def test_layouts_are_told_apart_and_bad_share_tables_are_refused():
         layout_shares({"sparse": flat, "transition": flat, "long": flat, "main": 0.5})
 
 
-def test_a_config_with_too_few_layout_tables_is_refused_in_one_line(cli, tmp_path):
+@pytest.mark.parametrize(
+    "sources, words",
+    [
+        ("[sources.sparse]\nmain = 0.5\nsalsa = 0.5\n", "one table for each of transition, sparse, long"),
+        ("[sources]\nmain = 0.5\nsalsa = 0.5\n", "groups differ: deepmimic, idle, indian, martial"),
+        ("[sources]\nmain = 0.5\nsamba = 0.5\n", "groups differ: deepmimic, idle, indian, martial, salsa, samba"),
+        ("[sources]\nmain = 0\nidle = 0\nsalsa = 0\nmartial = 0\nindian = 0\ndeepmimic = 0\n", "add up to nothing"),
+    ],
+)
+def test_a_config_whose_sources_training_cannot_draw_is_refused_in_one_line(cli, tmp_path, sources, words):
     bad = tmp_path / "bad.toml"
-    bad.write_text("[sources.sparse]\nmain = 0.5\nsalsa = 0.5\n")
+    bad.write_text(f'[train]\nvaried = "{PACK}"\n' + sources)
     res = cli("train", "--data", tmp_path, "-o", tmp_path / "run", "--config", bad)
-    one_error_line(res, 2, str(bad), "one table for each of transition, sparse, long")
+    one_error_line(res, 2, str(bad), words)  # before any data is read: tmp_path holds none
     assert not (tmp_path / "run").exists()
+
+
+def test_sources_without_the_varied_pack_name_only_main(cli, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[sources]\nmain = 0.5\nsalsa = 0.5\n")
+    one_error_line(cli("train", "--data", tmp_path, "-o", tmp_path / "run", "--config", bad), 2, "groups differ: salsa")
 
 
 def test_the_loss_ignores_the_joints_a_rig_lacks():

@@ -24,6 +24,7 @@ from tweenkit.model import augment
 from tweenkit.model.features import Window, make_window
 
 N_CONTEXT = 10
+LONG_GAP = 45  # the shortest gap of the ``long`` layout; ``transition`` draws shorter ones
 
 
 @dataclass
@@ -93,8 +94,17 @@ def layout_shares(shares: Shares | dict[str, Shares] | None) -> dict[str, Shares
 def layout_kind(known: np.ndarray) -> str:
     """Which of :data:`LAYOUTS` a window's key mask (T,) is."""
     if known[:N_CONTEXT].all() and known.sum() == N_CONTEXT + 1:
-        return "long" if len(known) - N_CONTEXT - 1 >= 45 else "transition"
+        return "long" if len(known) - N_CONTEXT - 1 >= LONG_GAP else "transition"
     return "sparse"
+
+
+def check_shares(shares: Shares, groups: set[str]) -> None:
+    """Raise ValueError unless ``shares`` names exactly ``groups`` and its shares add up to something."""
+    differ = sorted(set(shares) ^ groups)
+    if differ:
+        raise ValueError(f"the source shares and the data's groups differ: {', '.join(differ)}")
+    if sum(shares.values()) <= 0:
+        raise ValueError("the source shares add up to nothing")
 
 
 def group_shares(data: LafanSet, shares: Shares | None) -> tuple[np.ndarray, np.ndarray] | None:
@@ -102,12 +112,8 @@ def group_shares(data: LafanSet, shares: Shares | None) -> tuple[np.ndarray, np.
     the sampled windows); None without shares, where every window counts once."""
     if not shares or not data.groups:
         return None
+    check_shares(shares, set(data.groups))
     names = sorted(shares)
-    differ = sorted(set(names) ^ set(data.groups))
-    if differ:
-        raise ValueError(f"the source shares and the data's groups differ: {', '.join(differ)}")
-    if sum(shares.values()) <= 0:
-        raise ValueError("the source shares add up to nothing")
     index = {g: k for k, g in enumerate(names)}
     return np.array([index[g] for g in data.groups]), np.array([float(shares[g]) for g in names])
 
@@ -155,7 +161,7 @@ class WindowSampler:
         self.rng = np.random.default_rng(seed)
         self.mix = mix or LayoutMix()
         self.interpolation = interpolation
-        n = np.arange(5, 45)
+        n = np.arange(5, LONG_GAP)
         self.n_weights = (1.0 / n) / np.sum(1.0 / n)
 
     def layout(self) -> tuple[int, np.ndarray]:
@@ -163,7 +169,7 @@ class WindowSampler:
         kind = self.rng.choice(3, p=[self.mix.transition, self.mix.sparse, self.mix.long])
         if kind == 1:
             return sparse_layout(int(self.rng.integers(5, 31)), int(self.rng.integers(2, 4)))
-        n = int(self.rng.choice(np.arange(5, 45), p=self.n_weights)) if kind == 0 else int(self.rng.integers(45, 89))
+        n = int(self.rng.choice(np.arange(5, LONG_GAP), p=self.n_weights)) if kind == 0 else int(self.rng.integers(LONG_GAP, 89))
         return transition_layout(n)
 
     def _offsets(self, T: int) -> np.ndarray:

@@ -25,7 +25,7 @@ from tweenkit.errors import UsageError
 from tweenkit.model import checkpoint
 from tweenkit.model.augment import Augment
 from tweenkit.model.config import TwtrConfig
-from tweenkit.model.data import LafanSet, LayoutMix, layout_shares
+from tweenkit.model.data import LafanSet, LayoutMix, check_shares, layout_shares
 from tweenkit.retarget import skeleton_retargeter
 from tweenkit.tasks.benchmark import evaluate
 from tweenkit.tasks.datasets import open_dataset
@@ -64,16 +64,27 @@ class TrainConfig:
             raise UsageError(f"not valid TOML ({e})", path) from None
         try:
             aug = Augment(**data["augment"]) if "augment" in data else None
-            layout_shares(data.get("sources"))
-            return cls(
+            cfg = cls(
                 **data.get("train", {}),
                 model=TwtrConfig.from_dict(data.get("model", {})),
                 mix=LayoutMix(**data.get("mix", {})),
                 augment=aug,
                 sources=data.get("sources"),
             )
+            cfg.check_sources()
+            return cfg
         except (TypeError, ValueError) as e:
             raise UsageError(f"bad setting ({e})", path) from None
+
+    def check_sources(self) -> None:
+        """Raise ValueError unless every ``[sources]`` table names exactly the groups training will
+        have ("main", and the varied pack's categories when ``varied`` is set), before any data is read."""
+        from tweenkit.tasks.varied import CATEGORIES
+
+        groups = {"main"} | (set(CATEGORIES) if self.varied else set())
+        for table in layout_shares(self.sources).values():
+            if table:
+                check_shares(table, groups)
 
     def to_dict(self) -> dict:
         out = {
