@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint fuzz bench train train-varied train-stage10 train-stage11 clean web
+.PHONY: demo test lint fuzz bench train train-varied train-stage10 train-stage11 train-stage12 clean web
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -88,3 +88,12 @@ train-stage10: $(STAMP)
 train-stage11: $(STAMP)
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage11 --config configs/twtr_stage11.toml --init tweenkit/data/twtr_default
 	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage11 --posture --varied ../shared/data/varied-motion.zip
+
+# Stage 12 (issue #23; about 80 minutes on 2 CPU cores, resumable): stage 11 trained on with DeepMimic
+# cut to 0.05 of the sparse batches (configs/twtr_stage12.toml). Judged by docs/rules/stage12.txt.
+train-stage12: runs/twtr_stage11/model.safetensors
+	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage12 --config configs/twtr_stage12.toml --init runs/twtr_stage11
+	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage12 --posture --varied ../shared/data/varied-motion.zip
+
+runs/twtr_stage11/model.safetensors:
+	$(MAKE) train-stage11
