@@ -6,7 +6,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from helpers import SHARED, one_error_line
+from helpers import ROOT, SHARED, one_error_line
 
 from tweenkit.core.clip import Skeleton
 from tweenkit.model.data import LafanSet, WindowSampler, layout_kind, layout_shares, sparse_layout, transition_layout
@@ -124,6 +124,14 @@ def test_a_config_whose_sources_training_cannot_draw_is_refused_in_one_line(cli,
     res = cli("train", "--data", tmp_path, "-o", tmp_path / "run", "--config", bad)
     one_error_line(res, 2, str(bad), words)  # before any data is read: tmp_path holds none
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "configs").glob("*.toml")), ids=lambda p: p.name)
+def test_every_config_the_makefile_trains_with_is_accepted(path):
+    from tweenkit.tasks.train import TrainConfig
+
+    cfg = TrainConfig.from_file(path)  # a bad table or setting would stop `make train-*` after the venv was built
+    assert cfg.steps > 0 and cfg.model.residual
 
 
 def test_sources_without_the_varied_pack_name_only_main(cli, tmp_path):
