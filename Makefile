@@ -90,11 +90,8 @@ train-stage11: $(STAMP)
 	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage11 --posture --varied ../shared/data/varied-motion.zip
 
 # Stage 12 (issue #23; about 80 minutes on 2 CPU cores, resumable): stage 11 trained on with DeepMimic
-# cut to 0.05 of the sparse batches (configs/twtr_stage12.toml).
+# cut to 0.05 of the sparse batches (configs/twtr_stage12.toml); stage 11 is finished (or resumed) first.
 # Judged by docs/rules/stage12.txt and not shipped (docs/benchmarks.md, "Stage 12 judged").
-train-stage12: runs/twtr_stage11/model.safetensors
+train-stage12: train-stage11
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage12 --config configs/twtr_stage12.toml --init runs/twtr_stage11
 	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage12 --posture --varied ../shared/data/varied-motion.zip
-
-runs/twtr_stage11/model.safetensors:
-	$(MAKE) train-stage11
