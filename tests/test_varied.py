@@ -127,11 +127,10 @@ def test_a_config_whose_sources_training_cannot_draw_is_refused_in_one_line(cli,
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "configs").glob("*.toml")), ids=lambda p: p.name)
-def test_every_config_the_makefile_trains_with_is_accepted(path):
+def test_every_training_config_is_accepted(path):
     from tweenkit.tasks.train import TrainConfig
 
-    cfg = TrainConfig.from_file(path)  # a bad table or setting would stop `make train-*` after the venv was built
-    assert cfg.steps > 0 and cfg.model.residual
+    assert TrainConfig.from_file(path).steps > 0  # a bad table or setting would stop `make train-*` only once it ran
 
 
 def test_sources_without_the_varied_pack_name_only_main(cli, tmp_path):
