@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint fuzz bench train train-varied train-stage10 train-stage11 train-stage12 clean web
+.PHONY: demo test lint fuzz bench train train-varied train-stage10 train-stage11 train-stage12 train-stage13 clean web
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -95,3 +95,10 @@ train-stage11: $(STAMP)
 train-stage12: train-stage11
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage12 --config configs/twtr_stage12.toml --init runs/twtr_stage11
 	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage12 --posture --varied ../shared/data/varied-motion.zip
+
+# Stage 13 (issue #23; about 75 minutes on 2 CPU cores, resumable): stage 6 trained with stage 12's
+# sources from the start, DeepMimic 0.05 of the sparse batches (configs/twtr_stage13.toml).
+# Judged by docs/rules/stage13.txt.
+train-stage13: $(STAMP)
+	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage13 --config configs/twtr_stage13.toml --init tweenkit/data/twtr_default
+	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage13 --posture --varied ../shared/data/varied-motion.zip
