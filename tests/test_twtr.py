@@ -401,6 +401,44 @@ def test_a_120_fps_clip_gives_the_same_twtr_result_as_its_30_fps_version():
     assert step < np.degrees(quat.angle(slow.rotations[1:], slow.rotations[:-1])).max() / 2
 
 
+def test_keys_one_network_frame_apart_come_back_as_the_cubic_curves():
+    """Keys every 4 frames at 120 fps are one network frame apart: nothing for the network to fill,
+    so the in-betweens are the curves it starts from (the cubic baseline's), not SLERP between keys."""
+    from tweenkit import formats
+    from tweenkit.core.keys import KeySpec
+    from tweenkit.pipeline import complete_clip
+
+    need_shared()
+    clip = formats.read(ASSETS / "bvh" / "cmu_60_10_salsa_sl.bvh").frames(slice(0, 361))
+    assert abs(clip.fps - 120) < 0.01
+    twtr, cubic, slerp = (complete_clip(clip, CompletionOptions(KeySpec(every=4), m)).clip for m in ("twtr", "cubic", "slerp"))
+    pos = {name: c.global_transforms()[1] for name, c in (("twtr", twtr), ("cubic", cubic), ("slerp", slerp))}
+    off = {m: np.linalg.norm(pos[m] - pos["cubic"], axis=-1).mean() for m in ("twtr", "slerp")}
+    assert off["twtr"] < 0.02 * off["slerp"], off  # the retargeting there and back, where SLERP's path is another
+
+
+@pytest.mark.parametrize("fps", [60, 120])
+def test_between_network_frames_the_correction_rides_on_the_curves(lafan_walk, fps, monkeypatch):
+    """At 60 and 120 fps keys every 5 and 10 frames are two and a half network frames apart (three
+    steps, all gaps alike). With the network's correction switched off, TWTR's output at every frame
+    is its input curves at the output's own times: nothing is lost going to the network's rate and back."""
+    from tweenkit.core import quat
+    from tweenkit.methods.base import Keyframes
+    from tweenkit.methods.baselines import Cubic
+    from tweenkit.methods.twtr import TwtrMethod
+    from tweenkit.model import correction
+
+    rot, root, _ = lafan_walk
+    pos = np.repeat(root[:, None], rot.shape[1], axis=1)
+    every = fps // 12
+    keys, t = np.arange(0, len(rot), every), np.arange(len(rot)) / fps
+    k = Keyframes(None, t[keys], rot[keys], pos[keys])
+    monkeypatch.setattr(correction, "weights_for", lambda table, known: np.zeros(known.shape))
+    r, p = TwtrMethod.load(None).fill(k, t)
+    c, cp = Cubic().fill(k, t)
+    assert np.degrees(quat.angle(r, c)).max() < 1e-3 and np.abs(p[:, 0] - cp[:, 0]).max() < 1e-3
+
+
 def test_the_report_says_when_a_method_on_lafan1_does_worse_than_slerp(bandai_clips):
     from dataclasses import dataclass
 

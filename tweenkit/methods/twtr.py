@@ -7,8 +7,9 @@ run of contiguous keys before the gap it takes up to 10 of them as context (as t
 in front where that puts every gap in the same columns, :func:`aligned_gaps`). Keys are exact.
 The network runs at the rate it was trained at (30 fps), whatever the output's: each gap
 between keys is cut into round(seconds x 30) network frames (so the keys land on network
-frames exactly), and the result is resampled onto the output times (SLERP between network
-frames). On a 30 fps output with keys on its frames the two grids are the same.
+frames exactly), and what the network changed on its input curves is resampled onto the output
+times (SLERP between network frames) and put on the curves there (:meth:`TwtrMethod._onto`). On a
+30 fps output with keys on its frames the two grids are the same.
 
 A calibrated checkpoint records ``correction_weights``: how much of the network's correction
 to keep per gap, fitted on validation windows (:mod:`tweenkit.model.correction`).
@@ -17,7 +18,7 @@ to keep per gap, fitted on validation windows (:mod:`tweenkit.model.correction`)
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -129,13 +130,31 @@ class TwtrMethod:
             heap.trim()
         if len(grid) == len(times) and np.allclose(grid, times, atol=1e-6):
             return rot, pos
+        return self._onto(keys, grid, rot, pos, times)
+
+    def _onto(
+        self, keys: Keyframes, grid: np.ndarray, rot: np.ndarray, pos: np.ndarray, times: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The network's frames at ``grid`` carried onto the output's ``times``: what it changed on the
+        curves it starts from (each joint's turn from the curve to its answer, the root's shift) is
+        interpolated between network frames and put on the curves at ``times``. So at a network frame
+        the output is the network's, and between keys closer than two network frames (a 60 or 120 fps
+        clip keyed every few frames) it is the curves themselves, not a straight line between keys."""
+        curves, plain = self.unmapped, replace(keys, mask=None, position_mask=None)  # the keys the network was given
+        frames = np.arange(len(grid)) / NETWORK_FPS  # the network's own clock: a gap's frames are equal steps
+        given = replace(plain, times=key_output_frames(keys.times, grid) / NETWORK_FPS)  # so its curves are these
+        for b in blocks(len(grid)):  # the correction on the network's frames, in place
+            c_rot, c_pos = curves.fill(given, frames[b], rot.dtype)
+            rot[b] = quat.mul(rot[b], quat.conj(c_rot))
+            pos[b] -= c_pos
         i, a = segments(grid, times)  # holds the first and last key outside the key range
         j = np.minimum(i + 1, len(grid) - 1)
         out_rot, out_pos = np.empty((len(times), *rot.shape[1:]), rot.dtype), np.empty((len(times), *pos.shape[1:]), pos.dtype)
         for b in blocks(len(times)):  # from the network's rate to the file's, a block at a time
+            c_rot, c_pos = curves.fill(plain, times[b], rot.dtype)
             w = np.broadcast_to(a[b, None], (len(a[b]), rot.shape[1]))
-            out_rot[b] = quat.slerp(rot[i[b]], rot[j[b]], w)
-            out_pos[b] = pos[i[b]] + a[b, None, None] * (pos[j[b]] - pos[i[b]])
+            out_rot[b] = quat.mul(quat.slerp(rot[i[b]], rot[j[b]], w), c_rot)
+            out_pos[b] = c_pos + pos[i[b]] + a[b, None, None] * (pos[j[b]] - pos[i[b]])
         return out_rot, out_pos
 
     def _fill_on(self, keys: Keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -172,8 +191,9 @@ class TwtrMethod:
 
 
 def network_times(key_times: np.ndarray, fps: float = NETWORK_FPS) -> np.ndarray:
-    """Times of the network's frames: each gap between keys cut into round(seconds x fps) equal steps (at least 1)."""
-    steps = np.maximum(1, np.round(np.diff(key_times) * fps).astype(np.int64))
+    """Times of the network's frames: each gap between keys cut into round(seconds x fps) equal steps (at
+    least 1), halves rounded up, so that equal gaps get equal steps whatever their times' last bits."""
+    steps = np.maximum(1, np.floor(np.diff(key_times) * fps + 0.5 + 1e-6).astype(np.int64))
     seg = np.repeat(np.arange(len(steps)), steps)
     local = np.arange(len(seg)) - np.repeat(np.r_[0, np.cumsum(steps)[:-1]], steps)
     t = key_times[seg] + (key_times[seg + 1] - key_times[seg]) * local / steps[seg]
