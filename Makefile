@@ -98,7 +98,7 @@ train-stage12: train-stage11
 
 # Stage 13 (issue #23; about 75 minutes on 2 CPU cores, resumable): stage 6 trained with stage 12's
 # sources from the start, DeepMimic 0.05 of the sparse batches (configs/twtr_stage13.toml).
-# Judged by docs/rules/stage13.txt.
+# Judged by docs/rules/stage13.txt and not shipped (docs/benchmarks.md, "Stage 13 judged").
 train-stage13: $(STAMP)
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage13 --config configs/twtr_stage13.toml --init tweenkit/data/twtr_default
 	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage13 --posture --varied ../shared/data/varied-motion.zip
