@@ -6,7 +6,7 @@ clip (its first 20 seconds) is completed from keys spaced 1/30, 1/12, 1/6, 1/2 a
 in its own frames, by TWTR, by the cubic baseline (the curves TWTR's input is filled with) and by
 SLERP; the table gives each spacing's geometric mean of TWTR / SLERP and cubic / SLERP over the
 clips (``position_error``, the report's) and how many clips TWTR does worse than cubic on by over
-1 %. Clips already at 30 fps are left out (``bench/twtr_assets.py`` covers them).
+1 %. Clips under 45 fps are left out (``bench/twtr_assets.py`` covers the 30 fps ones).
 
     .venv/bin/python bench/twtr_rates.py [--checkpoint DIR] [--json out.json]
 """

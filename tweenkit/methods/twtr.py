@@ -138,8 +138,8 @@ class TwtrMethod:
         """The network's frames at ``grid`` carried onto the output's ``times``: what it changed on the
         curves it starts from (each joint's turn from the curve to its answer, the root's shift) is
         interpolated between network frames and put on the curves at ``times``. So at a network frame
-        the output is the network's, and between keys closer than two network frames (a 60 or 120 fps
-        clip keyed every few frames) it is the curves themselves, not a straight line between keys."""
+        the output is the network's, and between keys a network frame apart (every 4 frames at 120 fps,
+        every 2 at 60) it is the curves themselves, not a straight line between keys."""
         curves, plain = self.unmapped, replace(keys, mask=None, position_mask=None)  # the keys the network was given
         frames = np.arange(len(grid)) / NETWORK_FPS  # the network's own clock: a gap's frames are equal steps
         given = replace(plain, times=key_output_frames(keys.times, grid) / NETWORK_FPS)  # so its curves are these
