@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint fuzz bench train train-varied train-stage10 train-stage11 train-stage12 train-stage13 clean web
+.PHONY: demo test lint fuzz bench train train-varied train-stage10 train-stage11 train-stage12 train-stage13 train-stage14 clean web
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -102,3 +102,10 @@ train-stage12: train-stage11
 train-stage13: $(STAMP)
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage13 --config configs/twtr_stage13.toml --init tweenkit/data/twtr_default
 	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage13 --posture --varied ../shared/data/varied-motion.zip
+
+# Stage 14 (issue #23; about 75 minutes on 2 CPU cores after stage 13, resumable): stage 13 trained on
+# with its own sources (configs/twtr_stage14.toml); stage 13 is finished (or resumed) first.
+# Judged by docs/rules/stage14.txt (started, not yet judged).
+train-stage14: train-stage13
+	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage14 --config configs/twtr_stage14.toml --init runs/twtr_stage13
+	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage14 --posture --varied ../shared/data/varied-motion.zip
