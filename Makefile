@@ -52,6 +52,14 @@ bench: $(STAMP)
 	$(BIN)/python bench/bvh_io.py
 
 DATA = --data ../shared/data/bandai-namco-motion-2.zip --split ../shared/data/bandai-namco-motion-2.split.json
+VARIED = ../shared/data/varied-motion.zip
+
+# Stages 10 and on: train configs/twtr_$(1).toml into runs/twtr_$(1) from the weights in $(2) (a run
+# again resumes it), then calibrate it as stage 6 was.
+define train_stage
+	$(BIN)/tweenkit train $(DATA) -o runs/twtr_$(1) --config configs/twtr_$(1).toml --init $(2)
+	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_$(1) --posture --varied $(VARIED)
+endef
 
 # Stages 1-4 of the packaged model: stage 1 on SLERP-filled windows, stage 2 fine-tuned on cubic-filled
 # ones, stage 3 fine-tuned with other postures and reversed windows, stage 4 fine-tuned longer at a
@@ -72,40 +80,35 @@ clean:
 train-varied: $(STAMP)
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_varied --config configs/twtr_varied.toml --init runs/twtr_stage4 --steps 3000
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_varied --config configs/twtr_varied.toml --steps 6000
-	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_varied --posture --varied ../shared/data/varied-motion.zip
+	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_varied --posture --varied $(VARIED)
 
 # Stage 10 (issue #23; 65-110 minutes on 2 CPU cores, resumable: run it again to go on from the
 # last checkpoint): the packaged model fine-tuned with each varied category but the idles given about
 # 880 steps' worth of its own windows (configs/twtr_stage10.toml), then calibrated as stage 6 was.
 # Judged by docs/rules/stage10.txt and not shipped (docs/benchmarks.md, "Stage 10 judged").
 train-stage10: $(STAMP)
-	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage10 --config configs/twtr_stage10.toml --init tweenkit/data/twtr_default
-	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage10 --posture --varied ../shared/data/varied-motion.zip
+	$(call train_stage,stage10,tweenkit/data/twtr_default)
 
 # Stage 11 (issue #23; about 85 minutes on 2 CPU cores, resumable): as stage 10, with the sources drawn
 # per layout, the varied categories filling most of the sparse batches (configs/twtr_stage11.toml).
 # Judged by docs/rules/stage11.txt and not shipped (docs/benchmarks.md, "Stage 11 judged").
 train-stage11: $(STAMP)
-	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage11 --config configs/twtr_stage11.toml --init tweenkit/data/twtr_default
-	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage11 --posture --varied ../shared/data/varied-motion.zip
+	$(call train_stage,stage11,tweenkit/data/twtr_default)
 
 # Stage 12 (issue #23; about 80 minutes on 2 CPU cores, resumable): stage 11 trained on with DeepMimic
 # cut to 0.05 of the sparse batches (configs/twtr_stage12.toml); stage 11 is finished (or resumed) first.
 # Judged by docs/rules/stage12.txt and not shipped (docs/benchmarks.md, "Stage 12 judged").
 train-stage12: train-stage11
-	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage12 --config configs/twtr_stage12.toml --init runs/twtr_stage11
-	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage12 --posture --varied ../shared/data/varied-motion.zip
+	$(call train_stage,stage12,runs/twtr_stage11)
 
 # Stage 13 (issue #23; about 75 minutes on 2 CPU cores, resumable): stage 6 trained with stage 12's
 # sources from the start, DeepMimic 0.05 of the sparse batches (configs/twtr_stage13.toml).
 # Judged by docs/rules/stage13.txt and not shipped (docs/benchmarks.md, "Stage 13 judged").
 train-stage13: $(STAMP)
-	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage13 --config configs/twtr_stage13.toml --init tweenkit/data/twtr_default
-	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage13 --posture --varied ../shared/data/varied-motion.zip
+	$(call train_stage,stage13,tweenkit/data/twtr_default)
 
 # Stage 14 (issue #23; about 75 minutes on 2 CPU cores after stage 13, resumable): stage 13 trained on
 # with its own sources (configs/twtr_stage14.toml); stage 13 is finished (or resumed) first.
 # Judged by docs/rules/stage14.txt (started, not yet judged).
 train-stage14: train-stage13
-	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage14 --config configs/twtr_stage14.toml --init runs/twtr_stage13
-	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage14 --posture --varied ../shared/data/varied-motion.zip
+	$(call train_stage,stage14,runs/twtr_stage13)

@@ -411,8 +411,10 @@ def test_keys_one_network_frame_apart_come_back_as_the_cubic_curves():
     need_shared()
     clip = formats.read(ASSETS / "bvh" / "cmu_60_10_salsa_sl.bvh").frames(slice(0, 361))
     assert abs(clip.fps - 120) < 0.01
-    twtr, cubic, slerp = (complete_clip(clip, CompletionOptions(KeySpec(every=4), m)).clip for m in ("twtr", "cubic", "slerp"))
-    pos = {name: c.global_transforms()[1] for name, c in (("twtr", twtr), ("cubic", cubic), ("slerp", slerp))}
+    pos = {
+        m: complete_clip(clip, CompletionOptions(KeySpec(every=4), m)).clip.global_transforms()[1]
+        for m in ("twtr", "cubic", "slerp")
+    }
     off = {m: np.linalg.norm(pos[m] - pos["cubic"], axis=-1).mean() for m in ("twtr", "slerp")}
     assert off["twtr"] < 0.02 * off["slerp"], off  # the retargeting there and back, where SLERP's path is another
 
