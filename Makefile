@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint fuzz bench train train-varied train-stage10 train-stage11 train-stage12 train-stage13 train-stage14 clean web
+.PHONY: demo test lint fuzz bench train train-varied train-stage10 train-stage11 train-stage12 train-stage13 train-stage14 train-stage15 clean web
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -109,6 +109,12 @@ train-stage13: $(STAMP)
 
 # Stage 14 (issue #23; about 75 minutes on 2 CPU cores after stage 13, resumable): stage 13 trained on
 # with its own sources (configs/twtr_stage14.toml); stage 13 is finished (or resumed) first.
-# Judged by docs/rules/stage14.txt (started, not yet judged).
+# Judged by docs/rules/stage14.txt and not shipped (docs/benchmarks.md, "Stage 14 judged").
 train-stage14: train-stage13
 	$(call train_stage,stage14,runs/twtr_stage13)
+
+# Stage 15 (issue #23; about 87 minutes on 2 CPU cores after stage 14, resumable): stage 14 trained on
+# at half its learning rate (configs/twtr_stage15.toml); stage 14 is finished (or resumed) first.
+# Judged by docs/rules/stage15.txt (started, not yet judged).
+train-stage15: train-stage14
+	$(call train_stage,stage15,runs/twtr_stage14)
