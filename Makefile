@@ -113,8 +113,8 @@ train-stage13: $(STAMP)
 train-stage14: train-stage13
 	$(call train_stage,stage14,runs/twtr_stage13)
 
-# Stage 15 (issue #23; about 50 minutes on 2 CPU cores after stage 14, resumable): stage 14 trained on
+# Stage 15 (issue #23; about 45 minutes on 2 CPU cores after stage 14, resumable): stage 14 trained on
 # at half its learning rate (configs/twtr_stage15.toml); stage 14 is finished (or resumed) first.
-# Judged by docs/rules/stage15.txt (started, not yet judged).
+# Judged by docs/rules/stage15.txt and not shipped (docs/benchmarks.md, "Stage 15 judged").
 train-stage15: train-stage14
 	$(call train_stage,stage15,runs/twtr_stage14)
