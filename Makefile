@@ -107,7 +107,7 @@ train-stage12: train-stage11
 train-stage13: $(STAMP)
 	$(call train_stage,stage13,tweenkit/data/twtr_default)
 
-# Stage 14 (issue #23; about 75 minutes on 2 CPU cores after stage 13, resumable): stage 13 trained on
+# Stage 14 (issue #23; 75-90 minutes on 2 CPU cores after stage 13, resumable): stage 13 trained on
 # with its own sources (configs/twtr_stage14.toml); stage 13 is finished (or resumed) first.
 # Judged by docs/rules/stage14.txt and not shipped (docs/benchmarks.md, "Stage 14 judged").
 train-stage14: train-stage13
