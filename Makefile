@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint fuzz bench train train-varied train-stage10 train-stage11 train-stage12 train-stage13 train-stage14 train-stage15 clean web
+.PHONY: demo test lint fuzz bench train train-varied train-stage10 train-stage11 train-stage12 train-stage13 train-stage14 train-stage15 train-stage16 train-stage17 clean web
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -118,3 +118,16 @@ train-stage14: train-stage13
 # Judged by docs/rules/stage15.txt and not shipped (docs/benchmarks.md, "Stage 15 judged").
 train-stage15: train-stage14
 	$(call train_stage,stage15,runs/twtr_stage14)
+
+# Stage 16 (issue #23; no training, 2 minutes after stage 15): the mean of stages 13, 14 and 15's
+# weights (tweenkit average), calibrated as the others. Judged by docs/rules/stage16.txt and not
+# shipped (docs/benchmarks.md, "Stage 16 judged").
+train-stage16: train-stage15
+	$(BIN)/tweenkit average runs/twtr_stage13 runs/twtr_stage14 runs/twtr_stage15 -o runs/twtr_stage16 --force
+	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage16 --posture --varied $(VARIED)
+
+# Stage 17 (issue #23; about 50 minutes on 2 CPU cores after stage 15, resumable): stage 15 trained
+# on at two thirds of its learning rate (configs/twtr_stage17.toml); stage 15 is finished first.
+# Judged by docs/rules/stage17.txt.
+train-stage17: train-stage15
+	$(call train_stage,stage17,runs/twtr_stage15)

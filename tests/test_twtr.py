@@ -207,6 +207,30 @@ def test_checkpoint_round_trip_and_errors(tmp_path):
         checkpoint.load(tmp_path / "missing")
 
 
+def test_average_writes_the_mean_of_fine_tunes_weights_and_refuses_other_models(cli, tmp_path):
+    stats = {"mean": [0.0], "std": [1.0]}
+    states = []
+    for seed in (1, 2, 3):
+        torch.manual_seed(seed)
+        model = Twtr(TINY)
+        checkpoint.save(model, {"model": TINY.to_dict(), "position_stats": stats, "step": seed}, tmp_path / f"s{seed}")
+        states.append(model.state_dict())
+    res = cli("average", tmp_path / "s1", tmp_path / "s2", tmp_path / "s3", "-o", tmp_path / "mean")
+    assert res.exit_code == 0, res.output
+    mean, info = checkpoint.load(tmp_path / "mean")
+    for key, value in mean.state_dict().items():
+        torch.testing.assert_close(value, sum(s[key] for s in states) / 3)
+    assert [a["step"] for a in info["averaged"]] == [1, 2, 3] and "correction_weights" not in info
+    res = cli("average", tmp_path / "s1", tmp_path / "s2", "-o", tmp_path / "mean")
+    assert res.exit_code == 2 and "--force" in res.output
+    checkpoint.save(Twtr(TINY), {"model": TINY.to_dict(), "position_stats": {"mean": [1.0], "std": [1.0]}}, tmp_path / "other")
+    res = cli("average", tmp_path / "s1", tmp_path / "other", "-o", tmp_path / "bad")
+    assert res.exit_code == 1 and "other" in res.output and "position statistics differ" in res.output
+    assert not (tmp_path / "bad").exists()
+    res = cli("average", tmp_path / "s1", "-o", tmp_path / "bad")
+    assert res.exit_code == 2 and "at least two" in res.output
+
+
 def test_cli_reports_a_bad_checkpoint(cli, tmp_path, bandai_clips):
     res = cli(
         "complete",

@@ -76,6 +76,7 @@ for name, body in [
     ("retarget", files.retarget),
     ("benchmark", model.benchmark),
     ("train", model.train),
+    ("average", model.average),
     ("calibrate", model.calibrate),
     ("export-onnx", model.export_onnx),
     ("view", web.view),

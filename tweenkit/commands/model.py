@@ -1,4 +1,4 @@
-"""Commands on the model and the benchmark: benchmark, train, calibrate, export-onnx."""
+"""Commands on the model and the benchmark: benchmark, train, average, calibrate, export-onnx."""
 
 from __future__ import annotations
 
@@ -94,6 +94,28 @@ def train(
         last = do_train(data, split, output, cfg, lambda s, n, rec: update("training", s, n), workers=workers, init=init)
     shown = ", ".join(f"{k} {v:.4g}" for k, v in last.items() if isinstance(v, float))
     say(f"{output}: step {last.get('step')}: {shown}")
+
+
+def average(
+    checkpoints: Annotated[
+        list[Path],
+        typer.Argument(metavar="CHECKPOINT...", help="Two or more checkpoint folders, fine-tunes of one model.", show_default=False),
+    ],
+    output: Annotated[Path, typer.Option("--output", "-o", metavar="FOLDER", help="The new checkpoint folder.")],
+    force: p.Force = False,
+) -> None:
+    """Average checkpoints' weights into a new checkpoint (a model soup of fine-tunes of one model), uncalibrated.
+
+    Example: tweenkit average runs/a runs/b -o runs/ab   then   tweenkit calibrate --data bandai-namco-motion-2.zip -c runs/ab
+    """
+    require_extra("torch", "train", "tweenkit average")
+    from tweenkit.model.checkpoint import WEIGHTS
+    from tweenkit.model.checkpoint import average as do_average
+
+    if (output / WEIGHTS).exists() and not force:
+        raise UsageError("output holds a checkpoint (use --force to overwrite)", output)
+    do_average(checkpoints, output)
+    say(f"{output}: the mean of {len(checkpoints)} checkpoints' weights (uncalibrated: tweenkit calibrate it next)")
 
 
 def calibrate(

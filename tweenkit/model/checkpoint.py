@@ -11,6 +11,7 @@ training, calibrating and exporting need the torch weights (``pip install 'tween
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 
 from tweenkit.atomic import atomic_path, write_json
@@ -110,3 +111,29 @@ def load(path: str | Path | None = None):
         raise CheckpointError(f"weights do not match the config ({first})", weights) from None
     model.eval()
     return model, info
+
+
+def average(paths: Sequence[str | Path], folder: str | Path) -> dict:
+    """Write the element-wise mean of checkpoints' weights into ``folder`` as a new checkpoint, and
+    return its config. The checkpoints must be fine-tunes of one model (the same settings and
+    position statistics); the mean is uncalibrated (``tweenkit calibrate`` it next, which exports
+    its ``model.onnx``)."""
+    if len(paths) < 2:
+        raise UsageError("averaging needs at least two checkpoints")
+    models, infos = zip(*(load(path) for path in paths))
+    for path, info in zip(paths[1:], infos[1:]):
+        for key, what in (("model", "model settings"), ("position_stats", "position statistics")):
+            if info.get(key) != infos[0].get(key):
+                raise CheckpointError(f"its {what} differ from {paths[0]}'s: not fine-tunes of one model", path)
+    states = [m.state_dict() for m in models]
+    mean = {k: sum(s[k] for s in states) / len(states) if states[0][k].is_floating_point() else states[0][k] for k in states[0]}
+    models[0].load_state_dict(mean)
+    keep = ("format", "model", "position_stats", "data", "split", "config")
+    info = {k: infos[-1][k] for k in keep if k in infos[-1]}
+    info["averaged"] = [{"checkpoint": str(path), "step": i.get("step")} for path, i in zip(paths, infos)]
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    for stale in (ONNX, OPTIMIZER):  # an earlier checkpoint's, which calibrate would otherwise keep
+        (folder / stale).unlink(missing_ok=True)
+    save(models[0], info, folder)
+    return info
