@@ -99,7 +99,9 @@ def train(
 def average(
     checkpoints: Annotated[
         list[Path],
-        typer.Argument(metavar="CHECKPOINT...", help="Two or more checkpoint folders, fine-tunes of one model.", show_default=False),
+        typer.Argument(
+            metavar="CHECKPOINT...", help="Two or more checkpoint folders, fine-tunes of one model.", show_default=False
+        ),
     ],
     output: Annotated[Path, typer.Option("--output", "-o", metavar="FOLDER", help="The new checkpoint folder.")],
     force: p.Force = False,
