@@ -126,8 +126,8 @@ train-stage16: train-stage15
 	$(BIN)/tweenkit average runs/twtr_stage13 runs/twtr_stage14 runs/twtr_stage15 -o runs/twtr_stage16 --force
 	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage16 --posture --varied $(VARIED)
 
-# Stage 17 (issue #23; about 50 minutes on 2 CPU cores after stage 15, resumable): stage 15 trained
+# Stage 17 (issue #23; about 55 minutes on 2 CPU cores after stage 15, resumable): stage 15 trained
 # on at two thirds of its learning rate (configs/twtr_stage17.toml); stage 15 is finished first.
-# Judged by docs/rules/stage17.txt.
+# Judged by docs/rules/stage17.txt and not shipped (docs/benchmarks.md, "Stage 17 judged").
 train-stage17: train-stage15
 	$(call train_stage,stage17,runs/twtr_stage15)
