@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint fuzz bench train train-varied train-stage10 train-stage11 train-stage12 train-stage13 train-stage14 train-stage15 train-stage16 train-stage17 clean web
+.PHONY: demo test lint fuzz bench train train-varied train-stage10 train-stage11 train-stage12 train-stage13 train-stage14 train-stage15 train-stage16 train-stage17 train-stage18 clean web
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -131,3 +131,8 @@ train-stage16: train-stage15
 # Judged by docs/rules/stage17.txt and not shipped (docs/benchmarks.md, "Stage 17 judged").
 train-stage17: train-stage15
 	$(call train_stage,stage17,runs/twtr_stage15)
+
+# Stage 18 (issue #23; about 40 minutes on 2 CPU cores after stage 17, resumable): stage 17 trained
+# on with no DeepMimic window drawn (configs/twtr_stage18.toml). Judged by docs/rules/stage18.txt.
+train-stage18: train-stage17
+	$(call train_stage,stage18,runs/twtr_stage17)
