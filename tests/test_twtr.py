@@ -223,6 +223,10 @@ def test_average_writes_the_mean_of_fine_tunes_weights_and_refuses_other_models(
     assert [a["step"] for a in info["averaged"]] == [1, 2, 3] and "correction_weights" not in info
     res = cli("average", tmp_path / "s1", tmp_path / "s2", "-o", tmp_path / "mean")
     assert res.exit_code == 2 and "--force" in res.output
+    (tmp_path / "mean" / "model.onnx").write_bytes(b"an earlier mean's network")  # calibrate would keep a stale one
+    assert cli("average", tmp_path / "s1", tmp_path / "s2", "-o", tmp_path / "mean", "--force").exit_code == 0
+    assert not (tmp_path / "mean" / "model.onnx").exists()
+    assert [a["step"] for a in checkpoint.load(tmp_path / "mean")[1]["averaged"]] == [1, 2]
     checkpoint.save(Twtr(TINY), {"model": TINY.to_dict(), "position_stats": {"mean": [1.0], "std": [1.0]}}, tmp_path / "other")
     res = cli("average", tmp_path / "s1", tmp_path / "other", "-o", tmp_path / "bad")
     assert res.exit_code == 1 and "other" in res.output and "position statistics differ" in res.output
