@@ -74,7 +74,7 @@ train: $(STAMP)
 clean:
 	rm -rf $(VENV) build *.egg-info node_modules tweenkit/web/dist
 
-# Stage 6, the packaged model (issue #23; about 65 minutes on 2 CPU cores): stage 4 fine-tuned with the
+# Stage 6, packaged until stage 18 (issue #23; about 65 minutes on 2 CPU cores): stage 4 fine-tuned with the
 # varied-motion pack mixed in (configs/twtr_varied.toml), 3,000 steps and then resumed to 6,000 (the
 # cosine restarting, as the shipped run did), then calibrated on both datasets' validation windows.
 train-varied: $(STAMP)
@@ -83,17 +83,17 @@ train-varied: $(STAMP)
 	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_varied --posture --varied $(VARIED)
 
 # Stage 10 (issue #23; 65-110 minutes on 2 CPU cores, resumable: run it again to go on from the
-# last checkpoint): the packaged model fine-tuned with each varied category but the idles given about
+# last checkpoint): stage 6 (make train-varied) fine-tuned with each varied category but the idles given about
 # 880 steps' worth of its own windows (configs/twtr_stage10.toml), then calibrated as stage 6 was.
 # Judged by docs/rules/stage10.txt and not shipped (docs/benchmarks.md, "Stage 10 judged").
-train-stage10: $(STAMP)
-	$(call train_stage,stage10,tweenkit/data/twtr_default)
+train-stage10: train-varied
+	$(call train_stage,stage10,runs/twtr_varied)
 
 # Stage 11 (issue #23; about 85 minutes on 2 CPU cores, resumable): as stage 10, with the sources drawn
 # per layout, the varied categories filling most of the sparse batches (configs/twtr_stage11.toml).
 # Judged by docs/rules/stage11.txt and not shipped (docs/benchmarks.md, "Stage 11 judged").
-train-stage11: $(STAMP)
-	$(call train_stage,stage11,tweenkit/data/twtr_default)
+train-stage11: train-varied
+	$(call train_stage,stage11,runs/twtr_varied)
 
 # Stage 12 (issue #23; about 80 minutes on 2 CPU cores, resumable): stage 11 trained on with DeepMimic
 # cut to 0.05 of the sparse batches (configs/twtr_stage12.toml); stage 11 is finished (or resumed) first.
@@ -104,8 +104,8 @@ train-stage12: train-stage11
 # Stage 13 (issue #23; about 75 minutes on 2 CPU cores, resumable): stage 6 trained with stage 12's
 # sources from the start, DeepMimic 0.05 of the sparse batches (configs/twtr_stage13.toml).
 # Judged by docs/rules/stage13.txt and not shipped (docs/benchmarks.md, "Stage 13 judged").
-train-stage13: $(STAMP)
-	$(call train_stage,stage13,tweenkit/data/twtr_default)
+train-stage13: train-varied
+	$(call train_stage,stage13,runs/twtr_varied)
 
 # Stage 14 (issue #23; 75-90 minutes on 2 CPU cores after stage 13, resumable): stage 13 trained on
 # with its own sources (configs/twtr_stage14.toml); stage 13 is finished (or resumed) first.
@@ -132,7 +132,9 @@ train-stage16: train-stage15
 train-stage17: train-stage15
 	$(call train_stage,stage17,runs/twtr_stage15)
 
-# Stage 18 (issue #23; about 40 minutes on 2 CPU cores after stage 17, resumable): stage 17 trained
-# on with no DeepMimic window drawn (configs/twtr_stage18.toml). Judged by docs/rules/stage18.txt.
+# Stage 18, the packaged model (issue #23; about 40 minutes on 2 CPU cores after stage 17, resumable):
+# stage 17 trained on with no DeepMimic window drawn (configs/twtr_stage18.toml). Judged by
+# docs/rules/stage18.txt and shipped (docs/benchmarks.md, "Stage 18 judged"). From nothing: make
+# train, then this (train-varied, stages 13, 14, 15 and 17 on the way; many hours on 2 CPU cores).
 train-stage18: train-stage17
 	$(call train_stage,stage18,runs/twtr_stage17)
