@@ -56,9 +56,12 @@ VARIED = ../shared/data/varied-motion.zip
 
 # Stages 10 and on: train configs/twtr_$(1).toml into runs/twtr_$(1) from the weights in $(2) (a run
 # again resumes it), then calibrate it as stage 6 was.
+define calibrate_stage
+	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_$(1) --posture --varied $(VARIED)
+endef
 define train_stage
 	$(BIN)/tweenkit train $(DATA) -o runs/twtr_$(1) --config configs/twtr_$(1).toml --init $(2)
-	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_$(1) --posture --varied $(VARIED)
+	$(call calibrate_stage,$(1))
 endef
 
 # Stages 1-4 of the packaged model: stage 1 on SLERP-filled windows, stage 2 fine-tuned on cubic-filled
@@ -124,7 +127,7 @@ train-stage15: train-stage14
 # shipped (docs/benchmarks.md, "Stage 16 judged").
 train-stage16: train-stage15
 	$(BIN)/tweenkit average runs/twtr_stage13 runs/twtr_stage14 runs/twtr_stage15 -o runs/twtr_stage16 --force
-	$(BIN)/tweenkit calibrate $(DATA) -c runs/twtr_stage16 --posture --varied $(VARIED)
+	$(call calibrate_stage,stage16)
 
 # Stage 17 (issue #23; about 55 minutes on 2 CPU cores after stage 15, resumable): stage 15 trained
 # on at two thirds of its learning rate (configs/twtr_stage17.toml); stage 15 is finished first.
