@@ -11,6 +11,19 @@ import pytest
 from helpers import ASSETS, ZIP, need_shared, split_names
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _own_cache(tmp_path_factory):
+    """The LaFAN1 conversions the tests make (and the commands they run make) go to a folder of
+    their own, not into the user's ``~/.cache/tweenkit``."""
+    before = os.environ.get("TWEENKIT_CACHE")
+    os.environ["TWEENKIT_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+    yield
+    if before is None:
+        del os.environ["TWEENKIT_CACHE"]
+    else:
+        os.environ["TWEENKIT_CACHE"] = before
+
+
 @pytest.fixture(scope="session")
 def bandai_dir(tmp_path_factory) -> Path:
     """A few real Bandai-Namco clips (test split, varied content) extracted as files."""

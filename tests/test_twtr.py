@@ -51,7 +51,6 @@ def real_windows(lafan_small):
     from tweenkit.tasks.datasets import open_dataset
     from tweenkit.tasks.lafan1_cache import load_split
 
-    os.environ.setdefault("TWEENKIT_CACHE", str(lafan_small.parent / "cache"))
     return load_split(open_dataset(lafan_small), "train", workers=1)
 
 

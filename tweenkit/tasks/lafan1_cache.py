@@ -2,15 +2,21 @@
 
 Every clip is retargeted onto LaFAN1 (an identity map for LaFAN1 itself), its local
 quaternions made sign-continuous over time. Converted splits are cached as ``.npz`` under
-``$TWEENKIT_CACHE`` (default ``~/.cache/tweenkit``), keyed by the files, the retarget maps
-in use (the user's too) and the retargeting code itself, so a second benchmark or training
-run starts at once and a change to either converts again.
+``$TWEENKIT_CACHE`` (default ``~/.cache/tweenkit``), keyed by what the clips and the retarget
+maps in use (the user's too) hold, not where they are or when they were written (a zip by its
+members' CRCs, a folder by its files' sizes and times), and by the retargeting code itself. So a
+second benchmark or training run starts at once, a fresh checkout or a dataset written again in
+the same place converts nothing, and a change to any of them converts again. Of one dataset's
+split the ``KEEP`` most recently used conversions stay (two versions side by side do not convert
+each other's away); older ones are removed when a new one is written.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
+import zipfile
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -25,7 +31,8 @@ from tweenkit.retarget import map_files, retargeter_for
 from tweenkit.tasks.datasets import Dataset
 from tweenkit.version import __version__
 
-CACHE_VERSION = "4"
+CACHE_VERSION = "5"
+KEEP = 3  # conversions kept per dataset and split
 
 
 def _convert(args: tuple[Dataset, str]) -> tuple[str, np.ndarray, np.ndarray]:
@@ -35,26 +42,38 @@ def _convert(args: tuple[Dataset, str]) -> tuple[str, np.ndarray, np.ndarray]:
     return name, lafan.rotations.astype(np.float32), lafan.positions[:, 0].astype(np.float32)
 
 
+def _cache_root() -> Path:
+    return Path(os.environ.get("TWEENKIT_CACHE", Path.home() / ".cache" / "tweenkit"))
+
+
+def _content(dataset: Dataset) -> list[str]:
+    """What identifies the clips' contents: a zip's members by CRC and size (from its directory,
+    nothing decompressed), a folder's clip files by size and modification time."""
+    if dataset.root.is_file():
+        with zipfile.ZipFile(dataset.root) as z:
+            return [f"{i.filename}:{i.CRC}:{i.file_size}" for i in z.infolist()]
+    return [f"{n}:{(st := Path(w).stat()).st_size}:{st.st_mtime_ns}" for n, w in sorted(dataset.entries.items())]
+
+
+def _cache_stem(dataset: Dataset, split: str) -> str:
+    """``lafan1-{split}-{dataset}``: the name every conversion of this dataset's split starts with."""
+    return f"lafan1-{split}-{hashlib.sha1(str(dataset.root.resolve()).encode()).hexdigest()[:8]}"
+
+
 def _cache_path(dataset: Dataset, split: str) -> Path:
-    root = Path(os.environ.get("TWEENKIT_CACHE", Path.home() / ".cache" / "tweenkit"))
-    st = dataset.root.stat()
-    maps = [f"{m.resolve()}:{m.stat().st_mtime_ns}" for m in map_files()]
+    maps = hashlib.sha1(b"".join(m.name.encode() + m.read_bytes() for m in map_files())).hexdigest()
     code = hashlib.sha1(b"".join(p.read_bytes() for p in sorted(Path(retarget.__file__).parent.glob("*.py")))).hexdigest()
     key = "|".join(
-        [
-            str(dataset.root.resolve()),
-            str(st.st_size),
-            str(st.st_mtime_ns),
-            dataset.split_source,
-            split,
-            CACHE_VERSION,
-            __version__,
-            code,
-        ]
-        + maps
-        + dataset.names(split)
+        [dataset.split_source, split, CACHE_VERSION, __version__, code, maps] + _content(dataset) + dataset.names(split)
     )
-    return root / f"lafan1-{split}-{hashlib.sha1(key.encode()).hexdigest()[:16]}.npz"
+    return _cache_root() / f"{_cache_stem(dataset, split)}-{hashlib.sha1(key.encode()).hexdigest()[:16]}.npz"
+
+
+def _prune(dataset: Dataset, split: str) -> None:
+    """All but the ``KEEP`` most recently used conversions of this dataset's split removed."""
+    found = sorted(_cache_root().glob(f"{_cache_stem(dataset, split)}-*.npz"), key=lambda p: p.stat().st_mtime_ns, reverse=True)
+    for old in found[KEEP:]:
+        old.unlink(missing_ok=True)
 
 
 def load_split(dataset: Dataset, split: str, workers: int = 2, progress: Callable[[int, int], None] | None = None) -> LafanSet:
@@ -63,6 +82,8 @@ def load_split(dataset: Dataset, split: str, workers: int = 2, progress: Callabl
     cache = _cache_path(dataset, split)
     sk = Skeleton.lafan1()
     if cache.exists():
+        with contextlib.suppress(OSError):  # its time marks it used (:func:`_prune`); a read-only cache still reads
+            cache.touch()
         data = np.load(cache)
         cuts = np.cumsum(data["lengths"])[:-1]
         rots = np.split(data["rotations"], cuts)
@@ -86,6 +107,7 @@ def load_split(dataset: Dataset, split: str, workers: int = 2, progress: Callabl
             rotations=np.concatenate(rots),
             roots=np.concatenate(roots),
         )
+    _prune(dataset, split)
     return lafan_set(names, rots, roots, sk)
 
 
