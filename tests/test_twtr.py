@@ -384,6 +384,38 @@ def test_training_resumes_from_its_checkpoint(lafan_small, tmp_path, monkeypatch
     assert (out / "model.safetensors").read_bytes() != weights
 
 
+def test_batches_drawn_in_worker_processes_are_the_in_process_samplers_in_turn(real_windows):
+    """``samplers = 2``: worker n draws what the in-process sampler seeded ``seed + n`` would, and
+    the stream takes the workers' batches in turn, the same every run."""
+    from itertools import islice
+
+    from tweenkit.tasks.train import TrainConfig, batches
+
+    cfg = TrainConfig(batch=3, samplers=2)
+    got = [list(islice(batches(real_windows, cfg, 5), 4)) for _ in range(2)]
+    cfg.samplers = 0
+    here = {seed: list(islice(batches(real_windows, cfg, seed), 2)) for seed in (5, 6)}
+    want = [here[5][0], here[6][0], here[5][1], here[6][1]]
+    for run in got:
+        for a, b in zip(run, want, strict=True):
+            assert a.known.shape == b.known.shape and np.array_equal(a.known, b.known)
+            assert np.array_equal(a.gt_rot, b.gt_rot) and np.array_equal(a.window.rot, b.window.rot)
+    assert not np.array_equal(want[0].gt_rot[:, :3], want[1].gt_rot[:, :3])  # the workers draw different windows
+
+
+def test_training_with_worker_samplers_runs_and_checkpoints(lafan_small, tmp_path):
+    from tweenkit.tasks.train import TrainConfig, train
+
+    cfg_path = tmp_path / "tiny.toml"
+    cfg_path.write_text(TINY_TOML.replace("[train]", "[train]\nsamplers = 1"))
+    cfg = TrainConfig.from_file(cfg_path)
+    assert cfg.samplers == 1
+    cfg.steps = 2
+    last = train(lafan_small, None, tmp_path / "run", cfg, workers=1)
+    info = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert last["step"] == 2 and info["config"]["train"]["samplers"] == 1 and np.isfinite(last["loss"])
+
+
 def test_a_new_run_starts_from_the_weights_init_names(lafan_small, tmp_path, monkeypatch):
     from safetensors.torch import load_file
 

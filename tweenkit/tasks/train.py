@@ -5,11 +5,13 @@ Adam, lr 1e-4, dropout 0.2, batch 64 unless a config file says otherwise (TOML w
 here) it measures the validation L2P (LaFAN1 protocol, transitions of 15 and 30 frames)
 next to SLERP's and writes a resumable checkpoint (weights, optimizer state, config,
 history). Runs on CUDA when present, else CPU; under ``torchrun`` it trains with DDP
-(gloo on CPU, nccl on GPU), each process sampling its own windows.
+(gloo on CPU, nccl on GPU), each process sampling its own windows. With ``samplers = N`` the
+batches are drawn in N worker processes while the network trains (:func:`batches`).
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -44,6 +46,7 @@ class TrainConfig:
     eval_every: int = 500
     val_windows: int = 256
     threads: int = 0
+    samplers: int = 0  # worker processes drawing the batches; 0: drawn between steps, in this process
     relative_loss: bool = False  # each window's loss over its input filling's (tweenkit.model.losses)
     onnx: bool = True  # export model.onnx at the end (what completing runs; tweenkit.model.export)
     model: TwtrConfig = field(default_factory=TwtrConfig)
@@ -196,6 +199,19 @@ def _sampler(train_set, cfg: TrainConfig, seed: int):
     )
 
 
+def batches(train_set, cfg: TrainConfig, seed: int):
+    """The training batches: drawn here between steps, or ahead of the network in ``cfg.samplers``
+    worker processes (:mod:`tweenkit.model.prefetch`)."""
+    if cfg.samplers:
+        from tweenkit.model.prefetch import prefetched
+
+        yield from prefetched(functools.partial(_sampler, train_set, cfg), cfg.batch, seed, cfg.samplers)
+    else:
+        sampler = _sampler(train_set, cfg, seed)
+        while True:
+            yield sampler.sample(cfg.batch)
+
+
 def _validation(method_class, model, val, slerp_val: dict, mean, std, parents) -> dict:
     """The validation L2P of the model (and SLERP's, measured once) at each validation length."""
     model.eval()
@@ -300,7 +316,7 @@ def train(
     net = model
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
-    sampler = _sampler(train_set, cfg, cfg.seed * 1000 + rank + step)
+    stream = batches(train_set, cfg, cfg.seed * 1000 + rank + step)
     slerp_val = {n: evaluate(Slerp(), *val, n, mean, std, parents)["l2p"] for n in VALIDATION_LENGTHS} if val else {}
     started = time.time()
     last: dict = {}
@@ -308,7 +324,7 @@ def train(
     while step < cfg.steps:
         for g in opt.param_groups:
             g["lr"] = learning_rate(cfg, step)
-        loss, parts = train_step(net, model, opt, sampler.sample(cfg.batch), offsets, parents, cfg.relative_loss)
+        loss, parts = train_step(net, model, opt, next(stream), offsets, parents, cfg.relative_loss)
         step += 1
         last = {"step": step, "loss": loss, **parts, "lr": opt.param_groups[0]["lr"]}
         if progress and rank == 0:
