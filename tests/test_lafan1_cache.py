@@ -35,9 +35,9 @@ def test_the_cache_is_keyed_by_content_and_keeps_the_newest_few(tmp_path, monkey
     monkeypatch.setattr(lafan1_cache, "_convert", lambda job: converted.append(job[1]) or convert(job))
     zip_path, names = tmp_path / "clips.zip", list(clips)
 
-    def load(split: list[str]) -> list[str]:
+    def load(split: list[str], split_file: str | None = None) -> list[str]:
         converted.clear()
-        data = lafan1_cache.load_split(open_dataset(zip_path, zip_path.with_suffix(".json")), "test", workers=1)
+        data = lafan1_cache.load_split(open_dataset(zip_path, split_file or zip_path.with_suffix(".json")), "test", workers=1)
         assert data.names == split
         return list(converted)
 
@@ -49,6 +49,8 @@ def test_the_cache_is_keyed_by_content_and_keeps_the_newest_few(tmp_path, monkey
     os.utime(zip_path, (1, 1))
     os.utime(first, (2, 2))
     assert load(names[:2]) == [] and cached() == [first] and first.stat().st_mtime > 2  # used: marked so
+    monkeypatch.chdir(tmp_path)
+    assert load(names[:2], "clips.json") == [] and cached() == [first]  # the split file named another way
     changed = {**clips, names[0]: clips[names[0]].replace(b"\n", b"\r\n")}  # the same clip names, other bytes
     _write(zip_path, changed, names[:2])
     assert load(names[:2]) == names[:2] and len(cached()) == 2

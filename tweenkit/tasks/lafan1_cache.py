@@ -63,9 +63,7 @@ def _cache_stem(dataset: Dataset, split: str) -> str:
 def _cache_path(dataset: Dataset, split: str) -> Path:
     maps = hashlib.sha1(b"".join(m.name.encode() + m.read_bytes() for m in map_files())).hexdigest()
     code = hashlib.sha1(b"".join(p.read_bytes() for p in sorted(Path(retarget.__file__).parent.glob("*.py")))).hexdigest()
-    key = "|".join(
-        [dataset.split_source, split, CACHE_VERSION, __version__, code, maps] + _content(dataset) + dataset.names(split)
-    )
+    key = "|".join([split, CACHE_VERSION, __version__, code, maps] + _content(dataset) + dataset.names(split))
     return _cache_root() / f"{_cache_stem(dataset, split)}-{hashlib.sha1(key.encode()).hexdigest()[:16]}.npz"
 
 
