@@ -385,17 +385,18 @@ def test_training_resumes_from_its_checkpoint(lafan_small, tmp_path, monkeypatch
 
 
 def test_batches_drawn_in_worker_processes_are_the_in_process_samplers_in_turn(real_windows):
-    """``samplers = 2``: worker n draws what the in-process sampler seeded ``seed + n`` would, and
-    the stream takes the workers' batches in turn, the same every run."""
+    """``samplers = 2``: worker n draws what the in-process sampler seeded ``seed + n * WORKER_SEEDS``
+    would, and the stream takes the workers' batches in turn, the same every run."""
     from itertools import islice
 
+    from tweenkit.model.prefetch import WORKER_SEEDS
     from tweenkit.tasks.train import TrainConfig, batches
 
     cfg = TrainConfig(batch=3, samplers=2)
     got = [list(islice(batches(real_windows, cfg, 5), 4)) for _ in range(2)]
     cfg.samplers = 0
-    here = {seed: list(islice(batches(real_windows, cfg, seed), 2)) for seed in (5, 6)}
-    want = [here[5][0], here[6][0], here[5][1], here[6][1]]
+    here = [list(islice(batches(real_windows, cfg, 5 + n * WORKER_SEEDS), 2)) for n in (0, 1)]
+    want = [here[0][0], here[1][0], here[0][1], here[1][1]]
     for run in got:
         for a, b in zip(run, want, strict=True):
             assert a.known.shape == b.known.shape and np.array_equal(a.known, b.known)
