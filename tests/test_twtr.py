@@ -251,16 +251,18 @@ def test_cli_reports_a_bad_checkpoint(cli, tmp_path, bandai_clips):
 
 
 @pytest.mark.slow
-def test_torchrun_two_processes_train_one_step(lafan_small, tmp_path):
+@pytest.mark.parametrize("samplers", [0, 1])
+def test_torchrun_two_processes_train_one_step(lafan_small, tmp_path, samplers):
+    """DDP on CPU (gloo), each process drawing its batches itself or in a worker process of its own."""
     cfg = tmp_path / "tiny.toml"
-    cfg.write_text(TINY_TOML)
+    cfg.write_text(TINY_TOML.replace("[train]", f"[train]\nsamplers = {samplers}"))
     torchrun = Path(sys.executable).with_name("torchrun")
     env = {**os.environ, "TWEENKIT_CACHE": str(lafan_small.parent / "cache"), "OMP_NUM_THREADS": "1"}
     run = subprocess.run(
         [
             torchrun,
             "--nproc_per_node=2",
-            "--master_port=29531",
+            f"--master_port={29531 + samplers}",  # one port each: the first run's may still be closing
             "-m",
             "tweenkit.cli",
             "-q",
@@ -282,6 +284,7 @@ def test_torchrun_two_processes_train_one_step(lafan_small, tmp_path):
     assert run.returncode == 0, run.stderr[-2000:]
     info = json.loads((tmp_path / "ddp" / "config.json").read_text())
     assert info["step"] == 1 and (tmp_path / "ddp" / "model.safetensors").exists()
+    assert info["config"]["train"]["samplers"] == samplers
     loaded, _ = checkpoint.load(tmp_path / "ddp")
     assert isinstance(loaded, Twtr)
 
@@ -402,19 +405,6 @@ def test_batches_drawn_in_worker_processes_are_the_in_process_samplers_in_turn(r
             assert a.known.shape == b.known.shape and np.array_equal(a.known, b.known)
             assert np.array_equal(a.gt_rot, b.gt_rot) and np.array_equal(a.window.rot, b.window.rot)
     assert not np.array_equal(want[0].gt_rot[:, :3], want[1].gt_rot[:, :3])  # the workers draw different windows
-
-
-def test_training_with_worker_samplers_runs_and_checkpoints(lafan_small, tmp_path):
-    from tweenkit.tasks.train import TrainConfig, train
-
-    cfg_path = tmp_path / "tiny.toml"
-    cfg_path.write_text(TINY_TOML.replace("[train]", "[train]\nsamplers = 1"))
-    cfg = TrainConfig.from_file(cfg_path)
-    assert cfg.samplers == 1
-    cfg.steps = 2
-    last = train(lafan_small, None, tmp_path / "run", cfg, workers=1)
-    info = json.loads((tmp_path / "run" / "config.json").read_text())
-    assert last["step"] == 2 and info["config"]["train"]["samplers"] == 1 and np.isfinite(last["loss"])
 
 
 def test_a_new_run_starts_from_the_weights_init_names(lafan_small, tmp_path, monkeypatch):
