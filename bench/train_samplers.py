@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import tempfile
 import time
 from itertools import islice
 from pathlib import Path
@@ -32,7 +33,8 @@ WARM_UP = 5
 
 
 def seconds_per_step(train_set, cfg: TrainConfig, steps: int) -> float:
-    model, opt, _, _ = _model_and_optimizer(cfg, Path("/nonexistent"), DEFAULT_CHECKPOINT, torch.device("cpu"))
+    with tempfile.TemporaryDirectory() as fresh:  # an empty run folder: the packaged weights, nothing resumed
+        model, opt, _, _ = _model_and_optimizer(cfg, Path(fresh), DEFAULT_CHECKPOINT, torch.device("cpu"))
     offsets = torch.as_tensor(train_set.skeleton.offsets, dtype=torch.float32)
     stream = batches(train_set, cfg, 11)
     for b in islice(stream, WARM_UP):

@@ -250,6 +250,16 @@ def test_cli_reports_a_bad_checkpoint(cli, tmp_path, bandai_clips):
     assert res.exit_code == 1 and "no such checkpoint" in res.output and not (tmp_path / "o.bvh").exists()
 
 
+def test_a_negative_samplers_setting_is_refused_with_the_config(tmp_path):
+    from tweenkit.errors import UsageError
+    from tweenkit.tasks.train import TrainConfig
+
+    cfg_path = tmp_path / "bad.toml"
+    cfg_path.write_text(TINY_TOML.replace("[train]", "[train]\nsamplers = -1"))
+    with pytest.raises(UsageError, match="samplers = -1"):
+        TrainConfig.from_file(cfg_path)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("samplers", [0, 1])
 def test_torchrun_two_processes_train_one_step(lafan_small, tmp_path, samplers):

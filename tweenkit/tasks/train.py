@@ -55,6 +55,10 @@ class TrainConfig:
     varied: str | None = None  # the varied-motion pack, mixed into the training clips (tweenkit.tasks.varied)
     sources: dict | None = None  # [sources]: share of the windows per group ("main", the pack's categories), or per layout
 
+    def __post_init__(self) -> None:
+        if self.samplers < 0:  # refused with the config, not when the first batch is asked for
+            raise ValueError(f"samplers = {self.samplers}: worker processes, 0 or more")
+
     @classmethod
     def from_file(cls, path: str | Path | None) -> TrainConfig:
         if not path:
