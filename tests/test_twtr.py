@@ -247,7 +247,11 @@ def test_cli_reports_a_bad_checkpoint(cli, tmp_path, bandai_clips):
         "--checkpoint",
         tmp_path / "nothing",
     )
-    assert res.exit_code == 1 and "no such checkpoint" in res.output and not (tmp_path / "o.bvh").exists()
+    assert res.exit_code == 2 and "no such checkpoint" in res.output and not (tmp_path / "o.bvh").exists()  # a usage error
+    folder = tmp_path / "empty"
+    folder.mkdir()
+    res = cli("complete", bandai_clips[0], "-o", tmp_path / "o.bvh", "--every", "10", "--method", "twtr", "--checkpoint", folder)
+    assert res.exit_code == 1 and "no model.onnx" in res.output and not (tmp_path / "o.bvh").exists()  # a bad file
 
 
 def test_a_negative_samplers_setting_is_refused_with_the_config(tmp_path):
@@ -496,8 +500,9 @@ def test_between_network_frames_the_correction_rides_on_the_curves(lafan_walk, f
     keys, t = np.arange(0, len(rot), every), np.arange(len(rot)) / fps
     k = Keyframes(None, t[keys], rot[keys], pos[keys])
     monkeypatch.setattr(correction, "weights_for", lambda table, known: np.zeros(known.shape))
+    monkeypatch.setattr(correction, "stillness", lambda turn, shift: (np.ones(turn.shape), np.ones(shift.shape)))
     r, p = TwtrMethod.load(None).fill(k, t)
-    c, cp = Cubic().fill(k, t)
+    c, cp = Cubic(bounded=False).fill(k, t)  # the network's input curves (every joint's keys taken as moving)
     assert np.degrees(quat.angle(r, c)).max() < 1e-3 and np.abs(p[:, 0] - cp[:, 0]).max() < 1e-3
 
 

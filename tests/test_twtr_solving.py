@@ -44,7 +44,12 @@ def test_a_character_facing_exactly_minus_x_is_solved_as_facing_any_other_way(la
 
 
 @pytest.mark.parametrize("weight", [0.0, 1.0])
-def test_correction_weights_go_from_the_input_filling_to_the_whole_network(lafan_walk, weight):
+def test_correction_weights_go_from_the_input_filling_to_the_whole_network(lafan_walk, weight, monkeypatch):
+    """With every joint's keys taken as moving (the stillness share is tested on its own), the
+    calibration weight goes from the network's input curves (0) to its whole answer (1)."""
+    from tweenkit.model import correction
+
+    monkeypatch.setattr(correction, "stillness", lambda turn, shift: (np.ones(turn.shape), np.ones(shift.shape)))
     rot, root, keys = lafan_walk
     model = TwtrMethod.load().model
     table = {name: {"gap": [1, 100], "weight": [weight, weight]} for name in ("context", "sparse")}
@@ -54,7 +59,7 @@ def test_correction_weights_go_from_the_input_filling_to_the_whole_network(lafan
     times = np.arange(len(rot)) / 30.0
     got_q, got_p = calibrated.fill(k, times)
     want_q, want_p = (
-        calibrated.unmapped.fill(k, times) if weight == 0.0 else TwtrMethod(model, bare).fill(k, times)
+        calibrated.curves.fill(k, times) if weight == 0.0 else TwtrMethod(model, bare).fill(k, times)
     )  # 0: the curves its input is filled with
     assert np.degrees(quat.angle(got_q, want_q)).max() < 1e-3 and np.abs(got_p - want_p)[:, 0].max() < 1e-3
     if weight == 0.0:
@@ -240,7 +245,9 @@ def _cm(clip) -> float:
     return 1.0 / skeleton_retargeter(clip.skeleton).scale
 
 
-def test_each_joints_share_of_the_correction_follows_how_far_its_keys_move():
+def test_each_joints_share_of_the_correction_follows_how_far_the_keys_of_its_gap_move():
+    """Per frame, the share comes from the two keys of its own gap: a joint that moves only in the
+    window's second gap keeps the correction there and gets none in the first (keys 0 and 15 equal)."""
     from tweenkit.model import correction
 
     T, J = 31, 3
@@ -250,12 +257,15 @@ def test_each_joints_share_of_the_correction_follows_how_far_its_keys_move():
     known[:, [0, 15, 30]] = True
     axis = np.array([0.0, 0.0, 1.0])
     rot[0, 30, 1] = quat.from_axis_angle(axis, np.radians(0.2))  # joint 1 barely moves: still
-    rot[0, 30, 2] = quat.from_axis_angle(axis, np.radians(10.0))  # joint 2 moves: all of it
-    rot[1, 15, 0] = quat.from_axis_angle(axis, np.radians(1.75))  # halfway between STILL and MOVING
+    rot[0, 30, 2] = quat.from_axis_angle(axis, np.radians(10.0))  # joint 2 moves in the second gap: all of it there
+    rot[1, 15, 0] = quat.from_axis_angle(axis, np.radians(1.75))  # halfway between STILL and MOVING, both gaps
     root[1, 30] = [1.75, 0.0, 0.0]
     root[1, 20] = [50.0, 0.0, 0.0]  # not a key: the keys' motion is what counts
-    moving, travelling = correction.stillness(rot, root, known)
-    assert np.allclose(moving, [[0.0, 0.0, 1.0], [0.5, 0.0, 0.0]]) and np.allclose(travelling, [0.0, 0.5])
+    moving, travelling = correction.stillness(*correction.gap_motion(rot, root, known))
+    first, second = 7, 22  # a frame in each gap
+    assert np.allclose(moving[0, first], [0.0, 0.0, 0.0]) and np.allclose(moving[0, second], [0.0, 0.0, 1.0])
+    assert np.allclose(moving[1, first], [0.5, 0.0, 0.0]) and np.allclose(moving[1, second], [0.5, 0.0, 0.0])
+    assert np.allclose(travelling[:, first], [0.0, 0.0]) and np.allclose(travelling[:, second], [0.0, 0.5])
 
 
 def test_a_context_whose_joint_turns_keeps_the_correction_though_the_next_key_is_back():
@@ -277,5 +287,7 @@ def test_a_context_whose_joint_turns_keeps_the_correction_though_the_next_key_is
     known[2, [0, 8, 9, 40]] = True  # a run of two keys: too short to tell a velocity
     assert np.allclose(correction.implied_turn(rot, known)[0], [np.radians(0.3 * 31), 0.0], atol=1e-9)
     assert not correction.implied_turn(rot, known)[1:].any()
-    moving, _ = correction.stillness(rot, root, known)
-    assert np.allclose(moving, [[1.0, 0.0], [1.0, 0.0], [0.16, 0.0]])  # the last: its keys' 0.9 degrees
+    moving, _ = correction.stillness(*correction.gap_motion(rot, root, known))
+    assert np.allclose(moving[0, 25], [1.0, 0.0])  # the context's velocity across the gap after it
+    assert np.allclose(moving[1, 15], [1.0, 0.0]) and np.allclose(moving[1, 35], [0.0, 0.0])  # 40 degrees at key 20 only
+    assert np.allclose(moving[2, 25], [0.16, 0.0])  # its keys' 0.9 degrees across the gap 9-40

@@ -80,11 +80,13 @@ class Slerp(_Blending):
 @dataclass
 class Cubic:
     """Rotations and translations on cubic Hermite curves through the keys (Bessel tangents,
-    :mod:`tweenkit.core.hermite`): SLERP's path bent to carry each key's velocity through it."""
+    bounded beside held poses: :mod:`tweenkit.core.hermite`): SLERP's path bent to carry each key's
+    velocity through it. ``bounded=False``: Bessel's tangents as they are (TWTR's input curves)."""
 
     name: str = "cubic"
     needs_lafan1: bool = False
     floor: bool = False
+    bounded: bool = True
 
     @on_own_keys
     def fill(self, keys: Keyframes, times: np.ndarray, dtype=np.float64) -> tuple[np.ndarray, np.ndarray]:
@@ -100,6 +102,6 @@ class Cubic:
             idx = (np.maximum(g - 1, 0), g, g + 1, np.minimum(g + 2, K - 1))
             ts = tuple(keys.times[k] for k in idx)
             has, gap = (g > 0, g + 2 < K), i[b] - lo
-            rot[b] = hermite.cubic_quat(tuple(keys.rotations[k] for k in idx), ts, a[b], *has, gap)
-            pos[b] = hermite.cubic(tuple(keys.positions[k] for k in idx), ts, a[b], *has, gap)
+            rot[b] = hermite.cubic_quat(tuple(keys.rotations[k] for k in idx), ts, a[b], *has, gap, bounded=self.bounded)
+            pos[b] = hermite.cubic(tuple(keys.positions[k] for k in idx), ts, a[b], *has, gap, bounded=self.bounded)
         return rot, pos

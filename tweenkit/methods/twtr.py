@@ -17,21 +17,23 @@ to keep per gap, fitted on validation windows (:mod:`tweenkit.model.correction`)
 
 from __future__ import annotations
 
+import functools
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from tweenkit import cancel
+from tweenkit import cancel, stages
 from tweenkit.core import heap, quat
+from tweenkit.core.clip import Skeleton
 from tweenkit.core.timeline import blocks, key_output_frames, segments
 from tweenkit.methods.base import Keyframes, Method
 from tweenkit.methods.baselines import Cubic, Slerp
-from tweenkit.model import correction
+from tweenkit.model import augment, correction
 from tweenkit.model.checkpoint import load_network
 from tweenkit.model.config import Network
-from tweenkit.model.features import make_window, uncanonicalize
+from tweenkit.model.features import Window, interpolate, make_window, uncanonicalize
 
 CONTEXT = 10
 MAX_WINDOW = 100
@@ -62,8 +64,13 @@ class TwtrMethod:
 
     @property
     def unmapped(self) -> Method:
-        """The baseline TWTR's input is filled with: a retargeted completion fills the joints LaFAN1 lacks with it."""
+        """The baseline a retargeted completion fills the joints LaFAN1 lacks with: the one TWTR's input is filled with."""
         return Cubic() if self.model.config.interpolation == "cubic" else Slerp()
+
+    @property
+    def curves(self) -> Method:
+        """The curves the network's input is filled with, as it was trained on (cubic: Bessel's tangents unbounded)."""
+        return Cubic(bounded=False) if self.model.config.interpolation == "cubic" else Slerp()
 
     def predict(
         self, rot: np.ndarray, root: np.ndarray, known: np.ndarray, valid: np.ndarray, wanted: np.ndarray | None = None
@@ -83,21 +90,22 @@ class TwtrMethod:
         batches = [slice(s, s + self.batch_size) for s in range(0, len(rot), self.batch_size)]
 
         def solve(sl: slice) -> tuple[np.ndarray, np.ndarray]:
-            w = make_window(rot[sl], root[sl], known[sl], valid[sl], self.model.config.interpolation)
             keys = known[sl] & valid[sl]
             want = ~keys & valid[sl] if wanted is None else wanted[sl] & ~keys & valid[sl]
-            q, p, _ = self.model.run(w.rot, w.root, w.vel, w.tta, w.kind, want)
-            q, p = q.astype(np.float64), p.astype(np.float64)
+            (in_q, in_p, w), answers = self._answers(rot[sl], root[sl], known[sl], valid[sl], want)
+            q, p, share, share_root = correction.agreement(in_q, in_p, answers, want)
+            q = quat.slerp(in_q, q, np.broadcast_to(share[:, None], in_q.shape[:-1]))
+            p = in_p + share_root[:, None, None] * (p - in_p)
             at = np.nonzero(want)  # the frames whose answer is kept (predict puts the keys back)
             weight = correction.weights_for(self.info["correction_weights"], keys) if self.calibrated else np.ones(keys.shape)
-            moving, travelling = correction.stillness(w.rot, w.root, keys)
-            if self.calibrated or moving.min() < 1.0 or travelling.min() < 1.0:
-                w_rot, w_root = weight[at][:, None] * moving[at[0]], weight[at] * travelling[at[0]]
-                q[at], p[at] = correction.blend(w.rot[at], w.root[at], q[at], p[at], w_rot, w_root)
-            if wanted is not None:  # elsewhere the input's filling, whichever runtime answered
-                rest = np.nonzero(~want & ~keys)
-                q[rest], p[rest] = w.rot[rest], w.root[rest]
-            return uncanonicalize(q, p, w.yaw, w.origin, w.sign)
+            turn, shift = correction.gap_motion(w.rot, w.root, keys)
+            moving, travelling = correction.stillness(turn, shift)
+            w_rot, w_root = weight[at][:, None] * moving[at], weight[at] * travelling[at]
+            q[at], p[at] = correction.blend(in_q[at], in_p[at], q[at], p[at], w_rot, w_root)
+            q[at], p[at] = correction.bounded(in_q[at], in_p[at], q[at], p[at], turn[at], shift[at])
+            rest = np.nonzero(~want & ~keys)  # elsewhere the input's filling, whichever runtime answered
+            q[rest], p[rest] = in_q[rest], in_p[rest]
+            return self._on_curves(q, p, in_q, in_p, w, keys, moving, travelling)
 
         workers = min(self.model.concurrency, len(batches))
         if workers > 1:
@@ -106,6 +114,60 @@ class TwtrMethod:
         else:
             parts = [solve(sl) for sl in batches]
         return np.concatenate([q for q, _ in parts]), np.concatenate([p for _, p in parts])
+
+    def _answers(
+        self, rot: np.ndarray, root: np.ndarray, known: np.ndarray, valid: np.ndarray, want: np.ndarray
+    ) -> tuple[tuple[np.ndarray, np.ndarray, Window], list[tuple[np.ndarray, np.ndarray]]]:
+        """The windows' input filling (rotations, root, and the canonical :class:`Window`) and the
+        network's answers for them, all in the windows' own frame: as given and mirrored, and where
+        the window's layout reads the same both ways (:func:`correction.reversible`: keys every N, not
+        a context of keys before the gap) played backwards too, each brought back. In-betweening is
+        the same task under these symmetries, so where the answers part the network is guessing."""
+        sk, tpose = _lafan1()
+        back = (slice(None), slice(None, None, -1))
+
+        def run(r: np.ndarray, o: np.ndarray, k: np.ndarray, v: np.ndarray, wt: np.ndarray):
+            w = make_window(r, o, k, v, self.model.config.interpolation)
+            q, p, _ = self.model.run(w.rot, w.root, w.vel, w.tta, w.kind, wt)
+            return w, uncanonicalize(q.astype(np.float64), p.astype(np.float64), w.yaw, w.origin, w.sign)
+
+        w, given = run(rot, root, known, valid, want)
+        m_rot, m_root = augment.mirror(rot, root, sk, tpose)
+        _, (mq, mp) = run(m_rot, m_root, known, valid, want)
+        answers = [given, augment.mirror(mq, mp, sk, tpose)]
+        both_ways = correction.reversible(known & valid, want)
+        if both_ways.any():  # the others count their two answers twice: the same mean and spread
+            _, (rq, rp) = run(rot[back], root[back], known[back], valid[back], want[back])
+            _, (mrq, mrp) = run(m_rot[back], m_root[back], known[back], valid[back], want[back])
+            played_back = ((rq[back], rp[back]), augment.mirror(mrq[back], mrp[back], sk, tpose))
+            for (q, p), (fq, fp) in zip(played_back, answers[:2]):
+                answers.append((np.where(both_ways[:, None, None, None], q, fq), np.where(both_ways[:, None, None], p, fp)))
+        in_q, in_p = uncanonicalize(w.rot.copy(), w.root.copy(), w.yaw, w.origin, w.sign)
+        return (in_q, in_p, w), answers
+
+    def _on_curves(
+        self,
+        q: np.ndarray,
+        p: np.ndarray,
+        in_q: np.ndarray,
+        in_p: np.ndarray,
+        w: Window,
+        keys: np.ndarray,
+        moving: np.ndarray,
+        travelling: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """What the network changed on its input curves (``in_q``, ``in_p``: cubic curves with Bessel's
+        tangents, as it was trained on) put on curves that hold still where the keys do: the cubic
+        baseline's bounded curves (:mod:`tweenkit.core.hermite`) where a joint's keys hold, its input
+        curves where they move (the ``moving`` and ``travelling`` shares of :func:`correction.stillness`),
+        a blend between; the correction does not carry over from one curve to a much different one."""
+        if self.model.config.interpolation != "cubic":
+            return q, p
+        held_q, held_p = interpolate(w.canon_rot, w.canon_root, keys, "cubic")
+        held_q, held_p = uncanonicalize(held_q, held_p, w.yaw, w.origin, w.sign)
+        base_q = quat.slerp(held_q, in_q, moving)
+        base_p = held_p + travelling[..., None] * (in_p - held_p)
+        return quat.mul(quat.mul(q, quat.conj(in_q)), base_q), p - in_p + base_p
 
     def fill_batch(
         self, rot: np.ndarray, pos: np.ndarray, known_idx: np.ndarray, trans_idx: np.ndarray
@@ -140,7 +202,7 @@ class TwtrMethod:
         interpolated between network frames and put on the curves at ``times``. So at a network frame
         the output is the network's, and between keys a network frame apart (every 4 frames at 120 fps,
         every 2 at 60) it is the curves themselves, not a straight line between keys."""
-        curves, plain = self.unmapped, replace(keys, mask=None, position_mask=None)  # the keys the network was given
+        curves, plain = self.curves, replace(keys, mask=None, position_mask=None)  # the keys the network was given
         frames = np.arange(len(grid)) / NETWORK_FPS  # the network's own clock: a gap's frames are equal steps
         given = replace(plain, times=key_output_frames(keys.times, grid) / NETWORK_FPS)  # so its curves are these
         for b in blocks(len(grid)):  # the correction on the network's frames, in place
@@ -168,6 +230,7 @@ class TwtrMethod:
         all_spans = gap_windows(kf)
         for c in range(0, len(all_spans), CHUNK):  # a chunk of windows at a time: a long clip's stay small
             cancel.check()
+            stages.reached("twtr windows", c, len(all_spans))
             spans = all_spans[c : c + CHUNK]
             lead = aligned_gaps(spans)
             L = max(sh + e - s + 1 for sh, (s, _, _, e) in zip(lead, spans))
@@ -187,7 +250,14 @@ class TwtrMethod:
             for i, (sh, (s, a, b, _)) in enumerate(zip(lead, spans)):
                 rot[a + 1 : b] = q[i, sh + a + 1 - s : sh + b - s]
                 pos[a + 1 : b, 0] = p[i, sh + a + 1 - s : sh + b - s]
+        stages.reached("twtr windows", len(all_spans), len(all_spans))
         return rot, pos
+
+
+@functools.cache
+def _lafan1() -> tuple[Skeleton, np.ndarray]:
+    """The LaFAN1 skeleton and its canonical T-pose global rotations (what mirroring needs)."""
+    return Skeleton.lafan1(), augment.lafan1_tpose()
 
 
 def network_times(key_times: np.ndarray, fps: float = NETWORK_FPS) -> np.ndarray:

@@ -24,13 +24,17 @@ All functions take and return batches ``rot (B, T, J, 4)`` local quaternions and
 
 from __future__ import annotations
 
+import functools
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from tweenkit.core import quat
 from tweenkit.core.clip import Skeleton, forward_kinematics, inverse_kinematics
 
+TPOSE_JSON = Path(__file__).parent.parent / "data" / "lafan1_tpose.json"
 _REFLECT = np.array([1.0, 1.0, -1.0, -1.0])  # M R M for the reflection x -> -x, as a quaternion (w, x, -y, -z)
 
 
@@ -62,6 +66,13 @@ def mirror_pairs(names: list[str]) -> np.ndarray:
             if n.startswith(a) and b + n[len(a) :] in index:
                 out[i] = index[b + n[len(a) :]]
     return out
+
+
+@functools.cache
+def lafan1_tpose() -> np.ndarray:
+    """(J, 4) the canonical T-pose global rotations of the LaFAN1 skeleton, as ``tweenkit.retarget``
+    solves them (kept in the package's data so that inference can mirror without retargeting)."""
+    return np.array(json.loads(TPOSE_JSON.read_text())["rotations"])
 
 
 def mirror(rot: np.ndarray, root: np.ndarray, skeleton: Skeleton, tpose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -9,8 +9,8 @@ validation windows (:mod:`tweenkit.tasks.calibrate`), never on the clips a model
 between the fitted lengths they are interpolated, beyond them held.
 
 Where the keys hold still, so do the in-betweens (:func:`stillness`): each joint's share of the
-correction also shrinks with the motion its keys imply (its rotation; the root's path for the
-root position), from all of it at ``MOVING`` down to none at ``STILL``. A run of consecutive keys
+correction also shrinks with the motion the two keys of its gap imply (its rotation; the root's
+path for the root position), from all of it at ``MOVING`` down to none at ``STILL``. A run of consecutive keys
 (a context) implies the motion its velocity would cover across the gap, so a joint turning at
 the end of the context keeps its correction even when the key after the gap is back where it
 started. A held pose comes back as the input filling holds it, exactly; moving joints are untouched.
@@ -27,6 +27,8 @@ LAYOUTS = ("context", "sparse")
 STILL = {"degrees": 0.5, "cm": 0.5}  # keys that move less than this imply no motion: no correction
 MOVING = {"degrees": 3.0, "cm": 3.0}  # keys that move this much or more: the whole correction
 SPEED_SPAN = 3  # a joint's speed inside a run of keys: its turn over this many frames, per frame
+AGREEMENT = 2.0  # how much the network's four answers parting counts against its correction (:func:`agreement`)
+TRAVEL = 0.5  # degrees of correction a joint may add beyond its keys' turn per cm the root travels (:func:`bounded`)
 
 
 def gap_layout(known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -51,23 +53,74 @@ def weights_for(table: dict, known: np.ndarray) -> np.ndarray:
     return out
 
 
-def stillness(rot: np.ndarray, root: np.ndarray, known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """How much each joint's keys in a window move, as a share of the correction to keep: (B, J) for
-    the rotations and (B,) for the root position, 0 for keys that hold still, 1 for keys that move.
-    A joint's motion is the larger of the largest angle between its rotation at any key and at the
-    window's first key, and :func:`implied_turn`; the root's, the largest distance between its
-    positions there (cm)."""
-    first = np.argmax(known, axis=1)
-    b = np.arange(len(rot))
-    keys = np.flatnonzero(known.any(axis=0))  # the frames that are a key in some window: the only ones measured
-    at = known[:, keys]
-    turn = np.where(at[..., None], quat.angle(rot[:, keys], rot[b, first][:, None]), 0.0).max(axis=1)  # (B, J)
-    shift = np.where(at, np.linalg.norm(root[:, keys] - root[b, first][:, None], axis=-1), 0.0).max(axis=1)  # (B,)
+def gap_motion(rot: np.ndarray, root: np.ndarray, known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The motion the keys of each frame's own gap imply: (B, T, J) degrees, (B, T) cm. A frame's keys
+    are the two around it: motion in the window's other gaps does not count (a hold that starts after
+    a gesture stays held). A joint's motion is the larger of the angle between its rotations at those
+    two keys and :func:`implied_turn`; the root's, the distance between its positions there."""
+    T = known.shape[1]
+    b = np.arange(len(rot))[:, None]
+    prev, nxt = np.clip(previous_known(known), 0, T - 1), np.clip(next_known(known), 0, T - 1)
+    turn = np.maximum(quat.angle(rot[b, prev], rot[b, nxt]), implied_turn(rot, known)[:, None])
+    return np.degrees(turn), np.linalg.norm(root[b, nxt] - root[b, prev], axis=-1)
+
+
+def stillness(turn: np.ndarray, shift: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each joint's share of the correction from its :func:`gap_motion`: 0 where the keys hold still
+    (under ``STILL``), 1 where they move (``MOVING`` or more), linear between."""
 
     def share(motion: np.ndarray, unit: str) -> np.ndarray:
         return np.clip((motion - STILL[unit]) / (MOVING[unit] - STILL[unit]), 0.0, 1.0)
 
-    return share(np.degrees(np.maximum(turn, implied_turn(rot, known))), "degrees"), share(shift, "cm")
+    return share(turn, "degrees"), share(shift, "cm")
+
+
+def agreement(
+    in_rot: np.ndarray, in_root: np.ndarray, answers: list[tuple[np.ndarray, np.ndarray]], want: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The mean of the network's ``answers`` (rotations (B, T, J, 4), roots (B, T, 3)) for windows
+    whose input filling is ``in_rot``, ``in_root``, and how much of it to keep where they part:
+    per window and joint ``C / (C + AGREEMENT * D)`` over the ``want`` (B, T) frames, C the squared
+    angle from the input to the mean, D the answers' mean squared angle from it (the root in cm).
+    Returns the mean rotations and roots and the shares (B, J) and (B,)."""
+    ref = answers[0][0]
+    rots = [np.where(quat.dot(q, ref, keepdims=True) < 0.0, -q, q) for q, _ in answers]
+    mean_rot, mean_root = quat.normalize(sum(rots)), sum(p for _, p in answers) / len(answers)
+    spread = sum(quat.angle(q, mean_rot) ** 2 for q in rots) / len(rots)
+    spread_root = sum(np.sum((p - mean_root) ** 2, axis=-1) for _, p in answers) / len(answers)
+    on = want[..., None]
+    c, d = (quat.angle(in_rot, mean_rot) ** 2 * on).sum(axis=1), (spread * on).sum(axis=1)
+    c_root, d_root = (np.sum((in_root - mean_root) ** 2, axis=-1) * want).sum(axis=1), (spread_root * want).sum(axis=1)
+    return mean_rot, mean_root, c / np.maximum(c + AGREEMENT * d, 1e-30), c_root / np.maximum(c_root + AGREEMENT * d_root, 1e-30)
+
+
+def reversible(known: np.ndarray, want: np.ndarray) -> np.ndarray:
+    """(B,) whether each window's gap (its ``want`` frames) has a layout that reads the same played
+    backwards: no key right before its first key nor right after its last (keys every N frames). A
+    context of keys before a gap played backwards is a layout the network was not taught."""
+    T = known.shape[1]
+    has = want.any(axis=1)
+    first = np.where(has, want.argmax(axis=1), 1)
+    last = np.where(has, T - 1 - want[:, ::-1].argmax(axis=1), T - 2)
+    b = np.arange(len(known))
+    before = (first >= 2) & known[b, np.maximum(first - 2, 0)]
+    after = (last <= T - 3) & known[b, np.minimum(last + 2, T - 1)]
+    return has & ~before & ~after
+
+
+def bounded(
+    in_rot: np.ndarray, in_root: np.ndarray, rot: np.ndarray, root: np.ndarray, turn: np.ndarray, shift: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rotations ``(N, J, 4)`` and roots ``(N, 3)`` turned back towards the input's where they leave it
+    by more than the keys imply: a joint by its keys' ``turn (N, J)`` (degrees) plus ``TRAVEL`` degrees
+    per cm of the root's ``shift (N,)``, the root by its keys' shift. The network may shape motion
+    the keys show, not invent it where they show none."""
+    allow = turn + TRAVEL * shift[:, None]
+    off = np.degrees(quat.angle(in_rot, rot))
+    rot = quat.slerp(in_rot, rot, np.minimum(1.0, allow / np.maximum(off, 1e-9)))
+    moved = np.linalg.norm(root - in_root, axis=-1)
+    keep = np.minimum(1.0, shift / np.maximum(moved, 1e-9))
+    return rot, in_root + keep[:, None] * (root - in_root)
 
 
 def implied_turn(rot: np.ndarray, known: np.ndarray) -> np.ndarray:

@@ -72,8 +72,12 @@ def next_known(known: np.ndarray) -> np.ndarray:
     return np.minimum.accumulate(rev, axis=1)[:, ::-1]
 
 
-def interpolate(rot: np.ndarray, root: np.ndarray, known: np.ndarray, mode: str = "slerp") -> tuple[np.ndarray, np.ndarray]:
-    """Fill unknown frames from the surrounding keys (B, T, ...); only those frames are worked out."""
+def interpolate(
+    rot: np.ndarray, root: np.ndarray, known: np.ndarray, mode: str = "slerp", *, bounded: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """Fill unknown frames from the surrounding keys (B, T, ...); only those frames are worked out.
+    ``bounded``: cubic curves with bounded tangents (:mod:`tweenkit.core.hermite`), as the ``cubic``
+    baseline draws them; the network's input is the unbounded ones it was trained on."""
     prev, nxt = _neighbours(known)
     fill = np.nonzero(~known)  # (window, frame) of every frame to fill
     b_idx, t = fill
@@ -90,8 +94,8 @@ def interpolate(rot: np.ndarray, root: np.ndarray, known: np.ndarray, mode: str 
         has = (pp >= 0) & (prev_g < nxt_g), (nn < rot.shape[1]) & (prev_g < nxt_g)
         pp, nn = np.where(has[0], pp, prev_g), np.where(has[1], nn, nxt_g)
         ts = (pp, prev_g, np.maximum(nxt_g, prev_g + 1), nn)  # a held frame (prev == nxt) has u = 0 on any span
-        q = hermite.cubic_quat(tuple(rot[b_g, k] for k in (pp, prev_g, nxt_g, nn)), ts, a, *has, gap)
-        r = hermite.cubic(tuple(root[b_g, k] for k in (pp, prev_g, nxt_g, nn)), ts, a, *has, gap)
+        q = hermite.cubic_quat(tuple(rot[b_g, k] for k in (pp, prev_g, nxt_g, nn)), ts, a, *has, gap, bounded=bounded)
+        r = hermite.cubic(tuple(root[b_g, k] for k in (pp, prev_g, nxt_g, nn)), ts, a, *has, gap, bounded=bounded)
     else:
         q0, q1 = rot[b_idx, prev], rot[b_idx, nxt]
         if mode == "lerp":
@@ -145,7 +149,7 @@ def make_window(rot: np.ndarray, root: np.ndarray, known: np.ndarray, valid: np.
     rot, root, yaw, origin = canonicalize(quat.make_continuous(rot, axis=1), root, ref)
     sign = np.where(rot[:, :1, :, :1] < 0.0, -1.0, 1.0)  # one sign per joint track: w >= 0 at the first frame
     rot = rot * sign
-    q, r = interpolate(rot, root, known, mode)
+    q, r = interpolate(rot, root, known, mode, bounded=False)
     vel = np.diff(r, axis=1, prepend=r[:, :1])
     idx = np.arange(rot.shape[1])[None]
     last_key = np.where(known, idx, -1).max(axis=1)
