@@ -65,6 +65,36 @@ def test_sparse_keyframes_file_resampled_to_30_fps(cli, tmp_path):
     assert step <= key_step / 30 * 2 + 1e-6
 
 
+@pytest.mark.parametrize("method", ["slerp", "twtr"])
+def test_fps_at_the_files_own_rate_changes_nothing(method, cli, tmp_path):
+    """``--fps 30`` on a BVH whose Frame Time is 0.0333333 (most 30 fps files): the same keys, report
+    and frames as without it (TWTR reported 4 keys of 14 and moved joints up to 6 units). A rate
+    further off (30.1) does resample."""
+    src = tmp_path / "clip.bvh"
+    text = (ASSETS / "bvh" / "pfnn_hierarchy_fairmotion.bvh").read_text()
+    assert "Frame Time: 0.0333333" in text
+    rows = raw_block(text)
+    moved = np.tile(rows, (3, 1))  # 180 frames with motion between the keys
+    moved[:, 3:] += 20.0 * np.sin(np.arange(len(moved)) / 7.0)[:, None]
+    head = text[: text.index("Frames:")]
+    src.write_text(
+        head + f"Frames: {len(moved)}\nFrame Time: 0.0333333\n" + "\n".join(" ".join(f"{v:.6f}" for v in r) for r in moved) + "\n"
+    )
+    runs = {}
+    for name, extra in (("plain", []), ("fps", ["--fps", "30"]), ("near", ["--fps", "30.002"]), ("off", ["--fps", "30.1"])):
+        out, rep = tmp_path / f"{name}.bvh", tmp_path / f"{name}.json"
+        res = cli("complete", src, "-o", out, "--method", method, "--every", "10", "--report", rep, *extra)
+        assert res.exit_code == 0, res.output
+        runs[name] = (out.read_text(), clip_report(json.loads(rep.read_text())))
+    plain, fps = runs["plain"][1], runs["fps"][1]
+    assert plain["keys"] == 19 and fps["keys"] == 19 and fps["frames"] == plain["frames"] == 180
+    for field in ("seconds", "output"):  # the run's own: its time and the output's name
+        fps.pop(field), plain.pop(field)
+    assert fps == plain
+    assert runs["fps"][0] == runs["plain"][0] == runs["near"][0]
+    assert runs["off"][0] != runs["plain"][0] and runs["off"][1]["fps"] == pytest.approx(30.1)
+
+
 @pytest.mark.parametrize("method", ["zerovel", "lerp", "slerp", "cubic"])
 def test_every_method_keeps_keys_exact(method, cli, bandai_clips, tmp_path):
     src = bandai_clips[0]

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from tweenkit import cancel, formats
+from tweenkit import cancel, formats, stages
 from tweenkit.atomic import together, write_json, write_text
 from tweenkit.core import metrics, quat
 from tweenkit.core.clip import Clip, forward_kinematics
@@ -38,6 +38,9 @@ KEY_SNAP_S = 1e-4  # seconds: closer than this to a key, a new frame would be a 
 CHECK_KEYS = 16  # held-out runs of keys the self-check of a method on LaFAN1 fills at most
 ESTIMATE_MARGIN = 1.05  # a check on held-out keys (an estimate) calls a loss only this far above SLERP: a tie is none
 MAX_OUTPUT_FRAMES = 2_000_000  # about 18 hours at 30 fps: more is a broken time, not an animation
+SAME_RATE = (
+    1e-4  # relative: an --fps this close to an evenly spaced clip's own rate is that rate (Frame Time 0.0333333 is 30 fps)
+)
 
 
 @dataclass
@@ -299,7 +302,9 @@ def complete_clip(
     checked = m.needs_lafan1 and not auto  # checked against SLERP (auto's own check chose it)
     cancel.check()
     if m.needs_lafan1:
+        stages.reached("retargeting", 0)
         rt = rt or retargeter_for(clip, map_choice, frames=key_idx)
+        stages.reached("retargeting")
         rot, pos, out_keys = retargeted_fill(clip, key_idx, m, times, rt)
         cancel.check()
         if checked and not dense:
@@ -322,6 +327,8 @@ def complete_clip(
         notes.append("--foot-lock needs the legs a retarget map names, and none fits this skeleton: feet left as generated")
     out = locked[0] if locked else out
     generated = np.setdiff1d(np.arange(out.num_frames), out_keys)
+    if not len(generated) and key_frames is None and options.keys.is_empty():
+        notes.append("nothing generated: every frame is a key (pick keys with --every or --keys, or resample with --fps)")
     result = Completion(
         out, out_keys, generated, clip if dense else None, m.name, time.perf_counter() - start, notes=notes, rig=rig
     )
@@ -343,13 +350,16 @@ def complete_clip(
 
 def _key_frames(clip: Clip, options: CompletionOptions, key_frames: np.ndarray | None) -> tuple[np.ndarray, float | None]:
     """The key frame indices and the output rate: a key-only file completed without ``--fps`` keeps
-    its own rate (:func:`_own_rate`)."""
+    its own rate (:func:`_own_rate`), and an ``--fps`` that is the clip's own rate (within
+    ``SAME_RATE``) is as none."""
     fps, keys = options.fps, options.keys
+    keyed = clip.meta.keyed
+    if key_frames is None and keys.is_empty() and fps is None and not keyed:
+        raise UsageError("say which frames are keys: --keys, --every or --context/--gap (or --fps to resample a key-only file)")
+    if fps is not None and 0 < fps < float("inf") and clip.evenly_spaced() and abs(fps * clip.frame_step() - 1.0) <= SAME_RATE:
+        fps = None
     if key_frames is not None:
         return np.asarray(key_frames, dtype=np.int64), fps
-    keyed = clip.meta.keyed
-    if keys.is_empty() and fps is None and not keyed:
-        raise UsageError("say which frames are keys: --keys, --every or --context/--gap (or --fps to resample a key-only file)")
     key_idx = keys.resolve(clip.num_frames)
     if keys.is_empty() and keyed and fps is None:
         fps = _own_rate(clip)
@@ -464,13 +474,16 @@ def complete(
     _check_paths(input, output, force)
     preload(options.method, options.checkpoint, options.runtime)
     stats = load_stats(options.stats) if options.stats else None
+    stages.reached("reading", 0)
     doc = formats.load(input, read_options)
+    stages.reached("reading")
     exact = not formats.evenly_spaced(output)  # other formats keep keys between grid frames as frames of their own
     spec = options.keys
     with about(input):
         done = [complete_clip(c, options, stats=stats, exact_key_times=exact) for c in doc.clips]
     report = CompletionReport(str(input), str(output), spec.describe(), doc.info, [d.report for d in done])
     cancel.check()
+    stages.reached("writing", 0)
     with together():  # the output, its sidecar and the report appear together or not at all
         formats.save(doc.with_clips([d.clip for d in done]), output, write_options)
         if report_path:
@@ -489,6 +502,7 @@ def complete(
                 for c, d in zip(doc.clips, done)
             ]
             write_text(report_page(f"tweenkit: {input.name}", sheets), report_html_path)
+    stages.reached("writing")
     return FileResult(input, output, done, report)
 
 
@@ -520,12 +534,14 @@ def retarget_file(
     """Write ``input``'s (first) clip retargeted onto the LaFAN1 skeleton, in ``output``'s format."""
     input, output = Path(input), Path(output)
     _check_paths(input, output, force)
-    clip = formats.read(input, read_options)
+    doc = formats.load(input, read_options)
+    clip = doc.clips[0]
     with about(input):
         rt = retargeter_for(clip, map_choice, input)
         lafan = rt.to_lafan1(clip)
     formats.write(lafan, output)
-    report = {"input": str(input), "output": str(output), "map": rt.map.name, "found": rt.map.found, "frames": clip.num_frames}
+    report = {"input": str(input), "output": str(output), "source": doc.info, "map": rt.map.name, "found": rt.map.found}
+    report["frames"] = clip.num_frames
     return FileResult(input, output, [], report)
 
 
