@@ -62,7 +62,7 @@ REST = """        uniform matrix4d[] restTransforms = [
         (
             'uniform token[] joints = ["Shoulder/Elbow"]',
             'uniform token[] joints = ["Shoulder/Elbow", "Shoulder/Elbow/Hand"]',
-            ("1 rotations for 2 joints",),
+            ("translations has 1 entries for 2 joints",),
         ),
     ],
 )

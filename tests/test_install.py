@@ -135,3 +135,13 @@ def test_wheel_installed_elsewhere_completes_a_mixamo_clip_with_twtr(tmp_path):
     assert dask.returncode == 2 and dask.stderr.strip().splitlines() == [
         "error: --scheduler needs distributed, which is not installed: pip install 'tweenkit[dask]'"
     ], dask.stderr
+
+
+def test_the_makefile_installs_torch_from_the_cpu_index():
+    """``make demo`` on an ordinary Linux machine: a plain ``pip install torch==2.13.0`` takes the
+    multi-gigabyte CUDA build; the Makefile names PyTorch's CPU index beside PyPI."""
+    lines = [ln for ln in (ROOT / "Makefile").read_text().splitlines() if "pip install" in ln and "torch==" in ln]
+    assert lines
+    index = next(ln.split("?=")[1].strip() for ln in (ROOT / "Makefile").read_text().splitlines() if ln.startswith("TORCH_INDEX"))
+    assert index.endswith("/whl/cpu")
+    assert all("--extra-index-url $(TORCH_INDEX)" in ln or "--index-url $(TORCH_INDEX)" in ln for ln in lines), lines

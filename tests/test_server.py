@@ -217,3 +217,55 @@ def test_work_whose_client_went_away_is_stopped(tmp_path):
             url + "/api/complete", files={"file": ("walk.bvh", MIXAMO.read_bytes())}, data={"every": "10"}, timeout=120
         )
         assert res.status_code == 200
+
+
+def _session_id(client) -> str:
+    res = client.post("/api/sessions", data={"example": "true"})
+    assert res.status_code == 200, res.text
+    return res.json()["id"]
+
+
+BAD_REQUESTS = [
+    # (what, method, path template, fill the path's ids, request keywords, status, words in the error)
+    ("every not a number", "post", "/api/complete", False, {"data": {"every": "abc"}}, 400, "every:"),
+    ("every out of range", "post", "/api/complete", False, {"data": {"every": "0"}}, 400, "every must be at least 1"),
+    ("malformed JSON", "post", "/api/sessions/{session_id}/generate", True, {"content": b"{not json"}, 400, "not valid JSON"),
+    ("keys missing", "post", "/api/sessions/{session_id}/generate", True, {"json": {"method": "slerp"}}, 400, "keys:"),
+    ("no such result", "get", "/api/sessions/{session_id}/results/{index}", True, {}, 404, "no result 99"),
+    ("no such session", "get", "/api/sessions/{session_id}/results/{index}", False, {}, 404, "no such session"),
+    ("result not a number", "get", "/api/sessions/{session_id}/results/{index}", True, {"index": "x"}, 400, "index:"),
+]
+
+
+@pytest.mark.parametrize(
+    "what, method, template, real, request_kw, status, words", BAD_REQUESTS, ids=[b[0] for b in BAD_REQUESTS]
+)
+def test_every_error_has_the_one_documented_shape_and_status(what, method, template, real, request_kw, status, words, client):
+    """One error shape for every endpoint (``{"error": ...}``), field names as the API spells them
+    (``every``, not ``--every``), and only the status codes the schema gives for that operation
+    (a bad field was FastAPI's 422 ``{"detail": [...]}``, a missing result 400)."""
+    kw = dict(request_kw)
+    ids = {"session_id": _session_id(client) if real else "nope", "index": kw.pop("index", "99")}
+    if "data" in kw:
+        kw["files"] = {"file": ("walk.bvh", MIXAMO.read_bytes())}
+    if "content" in kw:
+        kw["headers"] = {"Content-Type": "application/json"}
+    res = getattr(client, method)(template.format(**ids), **kw)
+    assert res.status_code == status, (what, res.text)
+    body = res.json()
+    assert set(body) == {"error"} and isinstance(body["error"], str) and words in body["error"], body
+    assert "--" not in body["error"], body  # no CLI flags on an HTTP form
+    schema = client.get("/openapi.json").json()
+    answer = schema["paths"][template][method]["responses"][str(status)]
+    ref = answer["content"]["application/json"]["schema"]["$ref"].rsplit("/", 1)[1]
+    assert set(schema["components"]["schemas"][ref]["required"]) == set(body)
+
+
+def test_the_schema_documents_no_other_error_shape(client):
+    schema = client.get("/openapi.json").json()
+    assert "HTTPValidationError" not in schema["components"]["schemas"]
+    for ops in schema["paths"].values():
+        for op in ops.values():
+            for code, answer in op["responses"].items():
+                if code != "200":
+                    assert answer["content"]["application/json"]["schema"]["$ref"].endswith("/ErrorAnswer"), (code, answer)

@@ -35,7 +35,7 @@ from typing import Any
 from tweenkit import cancel, cluster, formats
 from tweenkit.atomic import write_json, write_text
 from tweenkit.errors import TweenkitError, UsageError
-from tweenkit.report.records import figure
+from tweenkit.report.records import FIGURES, figure
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,8 @@ class Task:
 
         if not self.writes:
             report = checks.check_file(job.input, options.get("read_options"))
-            return report, "; ".join(report["problems"]) or None
+            failing = report["problems"] + (report["warnings"] if options.get("strict") else [])
+            return report, "; ".join(failing) or None
         run = {"complete": pipeline.complete, "convert": pipeline.convert, "retarget": pipeline.retarget_file}[self.name]
         return run(job.input, job.output, **options).to_json(), None
 
@@ -82,8 +83,13 @@ def is_pattern(path: str | Path) -> bool:
 def find_inputs(patterns: list[str | Path]) -> list[tuple[Path, Path]]:
     """(file, path relative to where it was found) for every readable file the patterns name:
     files as given, folders searched recursively, glob patterns expanded (``**`` included).
-    Sorted, each file once."""
-    found: dict[Path, Path] = {}
+    Sorted, each file once (two names of one file, through a link, count once); a file keeps the
+    name it was given by (a link is not resolved: messages name what the user typed)."""
+    found: dict[Path, tuple[Path, Path]] = {}  # the real file -> (the name given, the relative path)
+
+    def add(p: Path, rel: Path) -> None:
+        found.setdefault(p.resolve() if p.exists() else p, (p, rel))
+
     for pattern in map(str, patterns):
         if is_pattern(pattern):
             parts = Path(pattern).parts
@@ -92,7 +98,7 @@ def find_inputs(patterns: list[str | Path]) -> list[tuple[Path, Path]]:
             if not matches:
                 raise UsageError(f"no file matches {pattern!r}")
             for m in matches:
-                found.setdefault(m.resolve(), m.relative_to(base) if m.is_relative_to(base) else Path(m.name))
+                add(m, m.relative_to(base) if m.is_relative_to(base) else Path(m.name))
         elif Path(pattern).is_dir():
             root = Path(pattern)
             files = sorted(
@@ -103,11 +109,10 @@ def find_inputs(patterns: list[str | Path]) -> list[tuple[Path, Path]]:
                 and not any(part.startswith(".") for part in p.relative_to(root).parts)
             )
             for p in files:
-                found.setdefault(p.resolve(), p.relative_to(root))
+                add(p, p.relative_to(root))
         else:
-            p = Path(pattern)
-            found.setdefault(p.resolve() if p.exists() else p, Path(p.name))
-    return sorted(found.items(), key=lambda kv: str(kv[1]))
+            add(Path(pattern), Path(Path(pattern).name))
+    return sorted(found.values(), key=lambda kv: str(kv[1]))
 
 
 def shard(inputs: list[tuple[Path, Path]], spec: str | None) -> list[tuple[Path, Path]]:
@@ -176,6 +181,8 @@ class Gate:
         m = _GATE.match(text)
         if not m:
             raise UsageError(f"--fail-on {text!r}: expected FIGURE OP NUMBER, e.g. 'foot_sliding>2.0' (OP: {' '.join(_OPS)})")
+        if m[1] not in FIGURES:
+            raise UsageError(f"--fail-on {text!r}: no report figure is called {m[1]!r} (figures: {', '.join(FIGURES)})")
         return cls(m[1], m[2], float(m[3]))
 
     def broken(self, report: dict) -> str | None:
@@ -544,7 +551,7 @@ def run_files(
     ``typer.Exit(1)`` when any file failed."""
     import typer
 
-    from tweenkit.console import error, on_terminal, progress, say
+    from tweenkit.console import error, on_terminal, progress, say, warning
 
     if not TASKS[task].writes and (settings.to or settings.skip_existing):
         raise UsageError("check writes nothing: --to and --skip-existing do not apply")
@@ -556,6 +563,9 @@ def run_files(
     with progress() as update:
 
         def shown(record: Record, done: int, total: int) -> None:
+            if record.status != "failed":  # a failed file's error line says what failed it
+                for w in record.report.get("warnings", []) + record.report.get("source", {}).get("warnings", []):
+                    warning(f"{record.input}: {w}")
             if record.status == "failed":
                 error(record.error)
             elif not tty:

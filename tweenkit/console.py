@@ -36,6 +36,11 @@ def error(message: str) -> None:
     err_console().print(f"error: {message}", markup=False, soft_wrap=True)
 
 
+def warning(message: str) -> None:
+    """A warning line on stderr (under --quiet too): the input was read, leniently."""
+    err_console().print(f"warning: {message}", markup=False, soft_wrap=True)
+
+
 def on_terminal() -> bool:
     """Whether stderr is a terminal that shows progress bars (and not under --quiet)."""
     return sys.stderr.isatty() and not State.quiet

@@ -49,6 +49,11 @@ class MissingExtraError(UsageError):
     """A command needs an optional dependency that is not installed (exit 2)."""
 
 
+class InputWarning(UserWarning):
+    """Input read leniently: what the reader assumed (``warnings.warn`` it; :func:`tweenkit.formats.load`
+    gathers these into the document's ``info["warnings"]``, and the CLI prints them)."""
+
+
 def require_extra(module: str, extra: str, what: str) -> None:
     """Raise :class:`MissingExtraError` naming the extra to install unless ``module`` can be imported."""
     import importlib.util

@@ -15,6 +15,7 @@ from typing import Any, NamedTuple
 from tweenkit.core.keys import KeySpec, parse_keys
 from tweenkit.errors import UsageError
 from tweenkit.methods import AUTO, DEFAULT_METHOD, METHOD_NAMES, check_method
+from tweenkit.retarget import named_map
 
 RUNTIMES = ("onnx", "torch")
 
@@ -94,6 +95,10 @@ class CompletionOptions:
             raise UsageError("--smooth must be 0 (off) or a window of frames")
         if self.runtime not in RUNTIMES:
             raise UsageError(f"unknown runtime {self.runtime!r} (choose from {', '.join(RUNTIMES)})")
+        if self.map_choice not in (None, "auto"):
+            named_map(self.map_choice)  # said before any file is read: a misspelt map is not ignored
+        if self.checkpoint is not None and not Path(self.checkpoint).exists():
+            raise UsageError("--checkpoint: no such checkpoint", self.checkpoint)
 
     @classmethod
     def from_fields(

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
 
+from tweenkit import stages
 from tweenkit.commands import params as p
 from tweenkit.commands.report_table import print_report
-from tweenkit.console import State, progress, say
+from tweenkit.console import State, on_terminal, progress, say, warning
 from tweenkit.errors import UsageError
 from tweenkit.formats.options import ReadOptions, WriteOptions
 
@@ -31,19 +33,39 @@ def _size(path: Path) -> str:
     return f"{n / 1e6:.2f} MB" if n >= 1e5 else f"{n / 1e3:.1f} kB"
 
 
-def _done_line(input: Path, output: Path) -> None:
-    say(f"{input} ({_size(input)}) -> {output} ({_size(output)})")
+def _warned(input: Path, report: dict) -> None:
+    """The reader's warnings (input read leniently: ``report["source"]["warnings"]``), one line each, under --quiet too."""
+    for w in report.get("source", {}).get("warnings", []):
+        warning(f"{input}: {w}")
 
 
-def _said(result, json_out: bool) -> None:
-    """What a one-file completion prints: the report, the notes, the map (with -v) and the done line."""
+def _missing_folder(output: Path) -> Path | None:
+    """The output's folder when it does not exist yet: writing creates it, and the done line says so."""
+    return None if output.parent.exists() else output.parent
+
+
+def _done_line(input: Path, output: Path, created: Path | None = None) -> None:
+    """``in (size) -> out (size)``, with the files written beside the output (a .gltf's .bin), and a
+    note of the folder the output's writing created."""
+    if created is not None:
+        say(f"note: created the folder {created}")
+    from tweenkit import formats
+
+    beside = "".join(f" + {b} ({_size(b)})" for b in formats.companions(output) if b.exists())
+    say(f"{input} ({_size(input)}) -> {output} ({_size(output)}){beside}")
+
+
+def _said(result, json_out: bool, created: Path | None) -> None:
+    """What a one-file completion prints: the report, the reader's warnings, the notes, the map (with -v)
+    and the done line."""
     print_report(result.to_json(), json_out)
+    _warned(result.input, result.to_json())
     for note in (n for c in result.completions for n in c.notes):
         say(f"note: {result.input}: {note}")
     if State.verbose:
         for rt in (c.report.retarget for c in result.completions if c.report.retarget):
             say(f"retarget map: {rt['map']} ({rt['found']})")
-    _done_line(result.input, result.output)
+    _done_line(result.input, result.output, created)
 
 
 def complete(
@@ -123,7 +145,10 @@ def complete(
         if report_html:
             raise UsageError("--report-html takes one input file (a batch writes --summary and --junit)")
         return batch.run_files("complete", inputs, output, settings, {"options": completion, **files}, fail_on or [])
-    _said(pipeline.complete(inputs[0], output, completion, report_path=report, report_html_path=report_html, **files), json_out)
+    created = _missing_folder(output)
+    with progress() as update, stages.shown(update) if on_terminal() else contextlib.nullcontext():
+        done = pipeline.complete(inputs[0], output, completion, report_path=report, report_html_path=report_html, **files)
+    _said(done, json_out, created)
 
 
 def convert(
@@ -159,15 +184,18 @@ def convert(
     settings = _batch(to, jobs, scheduler, summary, junit, shard, skip_existing)
     if not batch.is_single(inputs, output, settings):
         return batch.run_files("convert", inputs, output, settings, files)
+    created = _missing_folder(output)
     result = pipeline.convert(inputs[0], output, **files)
     if json_out:
         print(json.dumps(result.report, indent=2))
-    _done_line(inputs[0], output)
+    _warned(inputs[0], result.report)
+    _done_line(inputs[0], output, created)
 
 
 def check(
     inputs: p.Inputs,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout.")] = False,
+    strict: Annotated[bool, typer.Option("--strict", help="Fail a file on warnings too, not only on errors.")] = False,
     skeleton: p.Skeleton = None,
     world: p.World = False,
     animation: p.Animation = None,
@@ -179,14 +207,20 @@ def check(
     junit: p.Junit = None,
     shard: p.Shard = None,
 ) -> None:
-    """Report what is wrong with files (unreadable, non-finite values, jumps, uneven sampling), writing nothing.
+    """Report what is wrong with files, writing nothing. Errors fail a file; warnings are reported and fail it only with --strict.
+
+    Errors: the file cannot be read; non-finite values; sample times that do not increase; the root jumping
+    more than 0.5 of the character's size in one frame. Warnings: a joint turning more than 90 degrees in one
+    frame; samples whose spacing varies by more than 1%; what the reader read leniently (a BVH with more rows
+    than its Frames:). Frame-to-frame checks apply to dense clips (a median step of at most 0.1 s).
+    Zero-length bones are a note.
 
     Example: tweenkit check assets/ --junit preflight.xml
     """
     from tweenkit import batch
 
     settings = _batch(None, jobs, scheduler, summary, junit, shard, False)
-    options = {"read_options": ReadOptions(skeleton, world, animation, first, skin)}
+    options = {"read_options": ReadOptions(skeleton, world, animation, first, skin), "strict": strict}
     batch.run_files("check", inputs, None, settings, options, json_out=json_out)
 
 
@@ -197,7 +231,10 @@ def retarget(
     output: Annotated[
         Optional[Path],
         typer.Option(
-            "--output", "-o", metavar="PATH", help="Output clip (its extension picks the format), or a folder (several inputs)."
+            "--output",
+            "-o",
+            metavar="PATH",
+            help="Output clip (its extension picks the format), or a folder (several inputs). Required.",
         ),
     ] = None,
     map_choice: p.MapChoice = None,
@@ -245,7 +282,11 @@ def retarget(
         return batch.run_files(
             "retarget", inputs, output, settings, dict(map_choice=map_choice, force=force, read_options=read_options)
         )
+    created = _missing_folder(output)
     rep = pipeline.retarget_file(inputs[0], output, map_choice=map_choice, force=force, read_options=read_options).report
+    _warned(inputs[0], rep)
+    if created is not None:
+        say(f"note: created the folder {created}")
     say(f"{inputs[0]} ({rep['map']} map, {rep['found']}) -> {output} (LaFAN1, {rep['frames']} frames)")
 
 

@@ -39,7 +39,7 @@ Checkpoint = Annotated[
     ),
 ]
 Runtime = Annotated[
-    str, typer.Option("--runtime", metavar="NAME", help="What runs TWTR: onnx (ONNX Runtime) or torch (needs tweenkit[train]).")
+    str, typer.Option("--runtime", metavar="NAME", help="What runs TWTR: onnx (ONNX Runtime) or torch (needs tweenkit\\[train]).")
 ]
 Data = Annotated[
     Path, typer.Option("--data", metavar="PATH", help="Folder or zip of BVH clips (LaFAN1 layout, or any with --split).")
@@ -145,7 +145,7 @@ Scheduler = Annotated[
         "--scheduler",
         metavar="ADDRESS",
         rich_help_panel=BATCH,
-        help="Run on a Dask cluster: a scheduler's address (tcp://host:8786) or local:N (N worker processes for this command); needs tweenkit[dask].",
+        help="Run on a Dask cluster: a scheduler's address (tcp://host:8786) or local:N (N worker processes for this command); needs tweenkit\\[dask].",
     ),
 ]
 Summary = Annotated[

@@ -10,6 +10,7 @@ half-written output. ``read``/``write`` are the one-clip shorthands.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -18,7 +19,7 @@ import numpy as np
 
 from tweenkit.atomic import atomic_path, together
 from tweenkit.core.clip import Clip
-from tweenkit.errors import FormatError, TweenkitError, UsageError, about
+from tweenkit.errors import FormatError, InputWarning, TweenkitError, UsageError, about
 from tweenkit.formats import bvh, gltf, usd
 from tweenkit.formats.document import Document
 from tweenkit.formats.options import ReadOptions, WriteOptions
@@ -76,7 +77,8 @@ def load(path: str | Path, options: ReadOptions | None = None, **choices: Any) -
     if path.is_dir():
         raise FormatError("is a folder, not a file", path)
     given = _check_options(READ_OPTIONS, ext, options, path)
-    with about(path):
+    with about(path), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", InputWarning)
         try:
             doc = READERS[ext](path, **given)
         except TweenkitError:
@@ -85,6 +87,11 @@ def load(path: str | Path, options: ReadOptions | None = None, **choices: Any) -
             raise FormatError(f"cannot be read as .{ext} ({_describe(e)})") from e
         for clip in doc.clips:
             _check_finite(clip)
+    for w in caught:
+        if issubclass(w.category, InputWarning):
+            doc.info.setdefault("warnings", []).append(str(w.message))
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     return doc
 
 

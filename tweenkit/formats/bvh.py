@@ -25,7 +25,7 @@ from tweenkit.core import quat
 from tweenkit.core.clip import Clip, Skeleton
 from tweenkit.core.meta import BvhLayout, ClipMeta
 from tweenkit.core.timeline import blocks
-from tweenkit.errors import FormatError
+from tweenkit.errors import FormatError, InputWarning
 from tweenkit.formats.document import Document
 
 POSITION_CHANNELS = {"xposition": 0, "yposition": 1, "zposition": 2}
@@ -166,7 +166,12 @@ def _parse_motion(lines: list[str], start: int, body: io.BytesIO, num_channels: 
         )
     if num_channels == 0:
         return np.zeros((frames, 0)), header["time"]
-    return parse_block(body, frames, num_channels, path), header["time"]
+    data = parse_block(body, frames, num_channels, path)
+    if len(data) > frames:  # some exporters write one row more than they count: keep every row
+        warnings.warn(
+            InputWarning(f"Frames: says {frames}, the MOTION block holds {len(data)} rows: all {len(data)} read"), stacklevel=2
+        )
+    return data, header["time"]
 
 
 def parse_block(body: str | bytes | io.BytesIO, frames: int, num_channels: int, path: str | Path = "<bvh>") -> np.ndarray:

@@ -50,6 +50,9 @@ CM = 100.0  # glTF lengths are metres; clips are centimetres
 GLB_MAGIC, JSON_CHUNK, BIN_CHUNK = b"glTF", 0x4E4F534A, 0x004E4942
 COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 NORMALISED_MAX = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
+# What an animation sampler's accessors may hold (glTF 2.0, 5.13 "animation sampler"): times and
+# translations float, rotations float or normalised signed and unsigned bytes and shorts.
+SAMPLER_COMPONENTS = {"input": (5126,), "translation": (5126,), "scale": (5126,), "rotation": (5126, 5120, 5121, 5122, 5123)}
 WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 TRS = ("translation", "rotation", "scale")
 BVH_EXTRAS_KEY = "tweenkit:bvh"  # animation extras: the BVH layout (and an accessor of its angles)
@@ -129,9 +132,10 @@ class GltfSource:
     animations: list[int] = field(default_factory=list)  # animation index of each clip
     scales: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # per clip: its frame times, (T, J, 3) joint scales
 
-    def accessor(self, index: int, types: tuple[str, ...] | None = None) -> np.ndarray:
+    def accessor(self, index: int, types: tuple[str, ...] | None = None, use: str | None = None) -> np.ndarray:
         """Accessor ``index`` as float64 (count, width); sparse and normalised values applied.
-        ``types`` are the accessor types its use allows (for an animation channel: VEC4 rotations)."""
+        ``types`` are the accessor types its use allows (for an animation channel: VEC4 rotations);
+        ``use``, a key of ``SAMPLER_COMPONENTS``: the component types it allows, integers normalised."""
         what = f"accessor {index}"
         try:
             acc = self.doc["accessors"][index]
@@ -141,6 +145,13 @@ class GltfSource:
             raise FormatError(f"{what} is missing or malformed", self.path) from None
         if types is not None and acc["type"] not in types:
             raise FormatError(f"{what} is {acc['type']} where {' or '.join(types)} is needed", self.path)
+        if use is not None and (ctype not in SAMPLER_COMPONENTS[use] or (ctype != 5126 and not acc.get("normalized"))):
+            allowed = ", ".join(map(str, SAMPLER_COMPONENTS[use]))
+            raise FormatError(
+                f"{what} ({use}) has componentType {ctype}{'' if acc.get('normalized') or ctype == 5126 else ' (not normalized)'}, "
+                f"which glTF does not allow there (allowed: {allowed}; integers normalized)",
+                self.path,
+            )
         count = _count(acc, "count", None, what, self.path)
         if "bufferView" in acc:
             out = self._view_array(
@@ -384,9 +395,15 @@ def _clip_for_animation(
     anim = doc["animations"][a_index]
     node_to_joint = {n: j for j, n in enumerate(src.joints)}
     channels = []
-    for c in anim.get("channels", []):
+    nodes = len(doc.get("nodes", []))
+    for k, c in enumerate(anim.get("channels", [])):
         target = c.get("target", {})
-        if target.get("node") in node_to_joint and target.get("path") in TRS:
+        node = target.get("node")
+        if node is not None and not (isinstance(node, int) and 0 <= node < nodes):
+            raise FormatError(
+                f"animation {a_index}: channel {k} targets node {node!r}, which the file does not have ({nodes} nodes)", path
+            )
+        if node in node_to_joint and target.get("path") in TRS:
             try:
                 sampler = anim["samplers"][c["sampler"]]
             except (IndexError, KeyError):
@@ -397,7 +414,7 @@ def _clip_for_animation(
     inputs = {}
     for _, _, sampler in channels:
         if sampler["input"] not in inputs:
-            t = src.accessor(sampler["input"], ("SCALAR",))[:, 0]
+            t = src.accessor(sampler["input"], ("SCALAR",), "input")[:, 0]
             if len(t) == 0 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
                 raise FormatError(f"animation {a_index}: key times of accessor {sampler['input']} are not increasing", path)
             inputs[sampler["input"]] = t
@@ -417,7 +434,7 @@ def _clip_for_animation(
         interp = sampler.get("interpolation", "LINEAR")
         if interp not in ("LINEAR", "STEP", "CUBICSPLINE"):
             raise FormatError(f"animation {a_index}: unknown interpolation {interp!r}", path)
-        values = src.accessor(sampler["output"], ("VEC4",) if target == "rotation" else ("VEC3",))
+        values = src.accessor(sampler["output"], ("VEC4",) if target == "rotation" else ("VEC3",), target)
         t_in = inputs[sampler["input"]]
         expected = len(t_in) * (3 if interp == "CUBICSPLINE" else 1)
         if len(values) != expected:

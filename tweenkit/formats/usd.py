@@ -110,9 +110,13 @@ def _world_placement(prim, codes: list[float]) -> Placement:
     from pxr import Usd, UsdGeom
 
     xf = UsdGeom.Xformable(prim)
-    places = [
-        Placement.from_matrix(np.array(xf.ComputeLocalToWorldTransform(Usd.TimeCode(c)), dtype=np.float64).T) for c in codes
-    ]
+    matrices = [np.array(xf.ComputeLocalToWorldTransform(Usd.TimeCode(c)), dtype=np.float64).T for c in codes]
+    for c, m in zip(codes, matrices):
+        if not np.all(np.isfinite(m)):
+            raise FormatError(
+                f"Skeleton {prim.GetPath()}: its local-to-world transform at time {c} is not finite (a prim above it, or its own xformOps, hold NaN or inf)"
+            )
+    places = [Placement.from_matrix(m) for m in matrices]
     return Placement(
         np.stack([p.rotation for p in places])[:, None],
         np.array([p.scale for p in places])[:, None, None],
@@ -229,10 +233,12 @@ def _sampled_pose(anim_q, codes: list, n_anim: int, skel_to_anim: np.ndarray, re
     mapped = skel_to_anim >= 0
     for i, code in enumerate(codes if n_anim else []):
         t, r, s = anim_q.ComputeJointLocalTransformComponents(Usd.TimeCode(code))
-        if len(t) != n_anim or len(r) != n_anim:
-            raise FormatError(
-                f"SkelAnimation {anim_q.GetPrim().GetPath()}: at time {code}, {len(r)} rotations for {n_anim} joints", path
-            )
+        for name, values in (("translations", t), ("rotations", r)):
+            if len(values) != n_anim:
+                raise FormatError(
+                    f"SkelAnimation {anim_q.GetPrim().GetPath()}: at time {code}, {name} has {len(values)} entries for {n_anim} joints",
+                    path,
+                )
         trans[i, mapped] = np.array(t, dtype=np.float64)[skel_to_anim[mapped]]
         rots[i, mapped] = _quats(r)[skel_to_anim[mapped]]
         if len(s) == n_anim:
@@ -254,6 +260,13 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) ->
     parents = np.array(query.GetTopology().GetParentIndices(), dtype=np.int64)
     if np.any(parents >= np.arange(len(parents))):
         raise FormatError(f"Skeleton {prim.GetPath()}: a joint is listed before its parent", path)
+    listed = set(joints)
+    for j in np.flatnonzero(parents < 0):
+        above = joints[j].rpartition("/")[0]
+        if above and above not in listed:
+            raise FormatError(
+                f"Skeleton {prim.GetPath()}: joint {joints[j]!r} names the parent {above!r}, which is not one of its joints", path
+            )
     J = len(joints)
     rest_xf = _rest_transforms(query, skel, parents, path)
     rest = UsdSkel.DecomposeTransforms(rest_xf)

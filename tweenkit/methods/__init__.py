@@ -72,7 +72,8 @@ def preload(name: str | None, checkpoint: str | Path | None = None, runtime: str
         except Exception:  # said again, properly, by the call that needs it
             pass
 
-    threading.Thread(target=load, name="tweenkit-preload", daemon=True).start()
+    threading.Thread(target=load, name="tweenkit-preload").start()  # not a daemon: exit waits for it (a
+    # daemon thread inside ONNX Runtime session creation at exit aborted the process, exit 134, after a clean error)
 
 
 __all__ = ["Keyframes", "Method", "check_method", "get_method", "preload", "METHOD_NAMES", "AUTO", "DEFAULT_METHOD", "BASELINES"]

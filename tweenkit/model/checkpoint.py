@@ -65,7 +65,7 @@ def load_network(path: str | Path | None = None, runtime: str = "onnx"):
         return load(path)
     given = Path(path) if path else DEFAULT_CHECKPOINT
     if not given.exists():
-        raise CheckpointError("no such checkpoint", given)
+        raise (UsageError if path else CheckpointError)("no such checkpoint", given)
     onnx = onnx_path(given)
     if not onnx.exists():
         raise CheckpointError(

@@ -10,6 +10,18 @@ from typing import Any
 
 SCHEMA = "tweenkit.completion/1"
 
+# Every number a clip's report can carry, by the name a ``--fail-on`` gate gives it (:func:`figure`):
+# a gate naming anything else is refused before any file runs, so a misspelt gate cannot pass.
+CHECKS = ("keyframe_error_deg", "bone_length_drift", "foot_sliding", "jerk", "foot_sliding_ground_truth")
+FIGURES = (
+    ("frames", "keys", "frames_generated", "fps", "seconds")
+    + ("l2q", "l2p", "npss", "position_error", "baseline_position_error")  # accuracy, where there is ground truth
+    + CHECKS
+    + tuple(f"checks.{c}" for c in CHECKS)
+    + ("foot_lock.legs", "foot_lock.frames_changed", "floor.legs", "floor.frames_changed")
+    + ("heldout_check.ratio", "heldout_check.held_out_keys", "heldout_check.in_between_frames")
+)
+
 
 @dataclass
 class ClipReport:

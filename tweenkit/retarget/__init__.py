@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from tweenkit.core.clip import Clip, Skeleton
-from tweenkit.retarget.maps import RetargetMap, auto_map, find_map, load_maps, map_files
+from tweenkit.retarget.maps import RetargetMap, auto_map, find_map, load_maps, map_files, named_map
 from tweenkit.retarget.solve import Retargeter
 
 _CACHE: dict[tuple, Retargeter] = {}
@@ -58,6 +58,7 @@ __all__ = [
     "Retargeter",
     "auto_map",
     "find_map",
+    "named_map",
     "load_maps",
     "map_files",
     "to_lafan1",

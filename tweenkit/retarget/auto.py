@@ -36,6 +36,7 @@ LIMB_BONE = 0.6  # a leg starts at the first of its first three bones this long 
 ARM_REACH = 0.25  # a hand is at least this far from where its arm branches off (of the height)
 END_MARKER = re.compile(r"(end|top|nub|tip|site|null)$", re.IGNORECASE)
 MIN_CONFIDENCE = 0.6
+SIDE_APART = 0.02  # two joints closer than this (of the height) cannot say which side is which
 
 
 def _side_from_name(name: str) -> str | None:
@@ -196,6 +197,30 @@ def _left_first(
     return (legs if sides[0] == "L" else legs[::-1]), "names"
 
 
+def _arms_left_first(
+    skeleton: Skeleton, views: list[np.ndarray], legs_lr: list[dict[str, int]], arms: list[dict[str, int]], height: float
+) -> list[dict[str, int]]:
+    """The two arms, left first: the arm on the left leg's side, judged on the line between the two
+    arms' joints against the line between the hips, from the shoulders out (a rig whose two
+    shoulders sit at one point decides at the elbows or wrists), in the first of ``views`` whose
+    frames agree; else the joints' names. Refused when nothing decides it: crossed arms would
+    turn every completion inside out."""
+    for poses in views:
+        hips = poses[:, legs_lr[0]["UpLeg"]] - poses[:, legs_lr[1]["UpLeg"]]
+        for joint in ("Arm", "ForeArm", "Hand"):
+            line = poses[:, arms[0][joint]] - poses[:, arms[1][joint]]
+            apart = np.linalg.norm(line, axis=-1) > SIDE_APART * height
+            votes = np.sign(np.einsum("fk,fk->f", hips, line))[apart]
+            if len(votes) and abs(votes.sum()) >= 0.75 * len(votes):
+                return arms if votes.sum() > 0 else arms[::-1]
+    sides = [_side_from_name(skeleton.names[m["Arm"]]) for m in arms]
+    if sorted(map(str, sides)) != ["L", "R"]:
+        raise RetargetError(
+            "cannot tell the left arm from the right: the arms' joints do not sit apart, and their names do not say"
+        )
+    return arms if sides[0] == "L" else arms[::-1]
+
+
 def _chest_in(tree: _Tree, branch: int) -> tuple[int, list[int]] | None:
     """Up ``branch`` from the pelvis, the first joint where two arms and a neck branch off, and the
     spine joints on the way; None if the branch ends first."""
@@ -278,12 +303,7 @@ def detect(
     how: dict[str, str] = {}
     views = ([rest[None]] if rest is not None and _upright(rest, chest, leg_chains, up_vec, height) else []) + [poses]
     legs_lr, how["sides"] = _left_first(skeleton, views, up_vec, leg_maps)
-    hips = [
-        (v[:, legs_lr[0]["UpLeg"]] - v[:, legs_lr[1]["UpLeg"]], v[:, arm_maps[0]["Arm"]] - v[:, arm_maps[1]["Arm"]])
-        for v in views
-    ]
-    votes = sum(np.sign(np.einsum("fk,fk->f", a, b)).sum() for a, b in hips[:1])  # the shoulder line against the hip line
-    arms_lr = arm_maps if votes >= 0 else arm_maps[::-1]
+    arms_lr = _arms_left_first(skeleton, views, legs_lr, arm_maps, height)
 
     joints = {"Hips": pelvis}
     for side, leg, arm in zip(("Left", "Right"), legs_lr, arms_lr):

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from tweenkit.core.clip import Clip, Skeleton
-from tweenkit.errors import RetargetError
+from tweenkit.errors import RetargetError, UsageError
 
 LAFAN1_JOINTS = Skeleton.lafan1().names
 
@@ -144,6 +144,20 @@ def auto_map(skeleton: Skeleton, clip: Clip | None = None, path: str | Path | No
     return RetargetMap("auto", description, list(names.values()), names, up, "auto", found="by shape")
 
 
+def named_map(choice: str | Path) -> RetargetMap:
+    """The map ``--map`` names: a TOML file, or a map's name. A name or file that is not there is a
+    usage error (exit 2); a file that is there but is no map, a RetargetError (exit 1)."""
+    p = Path(choice)
+    if p.suffix == ".toml" or p.exists():
+        if not p.is_file():
+            raise UsageError("--map: no such retarget map file", p)
+        return RetargetMap.load(p)
+    for m in load_maps():
+        if m.name == str(choice) or (m.path and m.path.stem == str(choice)):
+            return m
+    raise UsageError(f"--map: no retarget map called {str(choice)!r} (have: {', '.join(m.name for m in load_maps())}, or auto)")
+
+
 def find_map(
     skeleton: Skeleton, choice: str | Path | None = None, path: str | Path | None = None, clip: Clip | None = None
 ) -> RetargetMap:
@@ -152,13 +166,7 @@ def find_map(
     if choice == "auto":
         return auto_map(skeleton, clip, path)
     if choice:
-        p = Path(choice)
-        if p.suffix == ".toml" or p.exists():
-            return RetargetMap.load(p)
-        for m in load_maps():
-            if m.name == str(choice) or (m.path and m.path.stem == str(choice)):
-                return m
-        raise RetargetError(f"no retarget map called {choice!r} (have: {', '.join(m.name for m in load_maps())})", path)
+        return named_map(choice)
     maps = load_maps()
     fitting = [m for m in maps if not m.missing(skeleton)]
     if fitting:

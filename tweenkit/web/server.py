@@ -45,15 +45,17 @@ from typing import Annotated, Any, Optional
 
 import anyio
 from fastapi import FastAPI, File, Form, HTTPException, Request, UploadFile
+from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, create_model
 from pydantic import Field as PydanticField
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from tweenkit import cancel, formats
 from tweenkit.errors import TweenkitError, UsageError
-from tweenkit.methods import METHOD_NAMES
+from tweenkit.methods import DEFAULT_METHOD, METHOD_NAMES
 from tweenkit.options import FIELDS, CompletionOptions
 from tweenkit.pipeline import complete as complete_file
 from tweenkit.version import __version__
@@ -155,8 +157,15 @@ def create_app(
     queue = WorkQueue(workers or os.cpu_count() or 1, queue_depth)
 
     @app.exception_handler(HTTPException)
-    async def http_error(_: Request, e: HTTPException) -> JSONResponse:
+    @app.exception_handler(StarletteHTTPException)  # the router's own: an unknown path, a wrong method
+    async def http_error(_: Request, e: StarletteHTTPException) -> JSONResponse:
         return JSONResponse({"error": str(e.detail)}, status_code=e.status_code, headers=getattr(e, "headers", None))
+
+    @app.exception_handler(RequestValidationError)
+    async def invalid_request(_: Request, e: RequestValidationError) -> JSONResponse:
+        return JSONResponse({"error": _invalid(e)}, status_code=400)
+
+    app.openapi = lambda: _openapi(app)
 
     sessions = Sessions()
     _page_routes(app, root)
@@ -237,6 +246,8 @@ def _session_routes(
     def download(session_id: str, index: int) -> Response:
         """Result ``index`` of the session, in the input's format."""
         session = _session(sessions, session_id)
+        if not 0 <= index < len(session.results):
+            raise HTTPException(404, f"{session.name}: no result {index} (this session has {len(session.results)})")
         work = Path(tempfile.mkdtemp(prefix="tweenkit-serve-"))
         try:
             out, report = session.download(index, work)
@@ -339,11 +350,67 @@ def _session(sessions: Sessions, session_id: str) -> Session:
         raise HTTPException(404, "no such session (the server keeps the newest few): open the clip again") from None
 
 
+class ErrorAnswer(BaseModel):
+    """Every error's body, whatever the endpoint and status."""
+
+    error: str = PydanticField(description="What was wrong, naming the file (the client's name for it) or the field.")
+
+
+ERRORS = {
+    400: "Bad options: a field missing, of the wrong type or out of range, or malformed JSON.",
+    404: "No such session, result or path under the server's root.",
+    413: "The upload is larger than the server's limit.",
+    422: "The file cannot be read.",
+    503: "Busy: the queue is full; try again after Retry-After seconds.",
+}
+
+
+def _openapi(app: FastAPI) -> dict[str, Any]:
+    """The schema, its error answers as they are: one ``ErrorAnswer`` shape for every 4xx and 503,
+    not FastAPI's own 422 validation body (this server answers a bad field with 400)."""
+    if app.openapi_schema:
+        return app.openapi_schema
+    from fastapi.openapi.utils import get_openapi
+
+    schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
+    schema.setdefault("components", {}).setdefault("schemas", {})["ErrorAnswer"] = ErrorAnswer.model_json_schema()
+    error = {"content": {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorAnswer"}}}}
+    for path, ops in schema["paths"].items():
+        for op in ops.values():
+            answers = op.setdefault("responses", {})
+            answers.pop("422", None)
+            codes = [400, 404, 413, 422, 503] if "requestBody" in op else [400, 404] if "{" in path else []
+            for code in codes:
+                answers[str(code)] = {"description": ERRORS[code], **error}
+    for name in ("HTTPValidationError", "ValidationError"):
+        schema["components"]["schemas"].pop(name, None)
+    app.openapi_schema = schema
+    return schema
+
+
+def _invalid(e: RequestValidationError) -> str:
+    """A request that does not fit the endpoint's fields, in one line naming each field as the API spells it."""
+    parts = []
+    for err in e.errors():
+        where = [str(x) for x in err.get("loc", ()) if x not in ("body", "query", "path", "form")]
+        if err.get("type") == "json_invalid":
+            parts.append(f"the body is not valid JSON ({err.get('ctx', {}).get('error', 'malformed')})")
+        else:
+            got = f" (got {err['input']!r})" if "input" in err and not isinstance(err["input"], (dict, list)) else ""
+            parts.append(f"{'.'.join(where) or 'the request'}: {err.get('msg', 'invalid')}{got}")
+    return "; ".join(parts) or "the request does not fit this endpoint"
+
+
+def _api_words(message: str) -> str:
+    """A library message as the HTTP API's client reads it: the CLI's ``--foot-lock`` is the field ``foot_lock``."""
+    return re.sub(r"--([a-z][a-z-]*)", lambda m: m[1].replace("-", "_") if m[1].replace("-", "_") in FIELDS else m[0], message)
+
+
 def _http_error(e: TweenkitError, name: str) -> HTTPException:
     """A library error as a 4xx, named by the client's file name, not the server's temporary path
     (499, nginx's "client closed request", for work called off because its client went away)."""
     status = 499 if isinstance(e, cancel.Cancelled) else 400 if isinstance(e, UsageError) else 422
-    return HTTPException(status, f"{name}: {e.message}")
+    return HTTPException(status, f"{name}: {_api_words(e.message)}")
 
 
 def _file_answer(data: bytes, filename: str, report: dict[str, Any]) -> Response:
@@ -398,7 +465,14 @@ def _input(work: Path, file: UploadFile | None, path: str | None, root: Path | N
     return dest, name
 
 
-GENERATOR_PANEL = (resources.files("tweenkit") / "web" / "generator.html").read_text(encoding="utf-8")
+def _generator_panel() -> str:
+    """The generator's controls, its method menu every method there is, the default chosen."""
+    html = (resources.files("tweenkit") / "web" / "generator.html").read_text(encoding="utf-8")
+    menu = "".join(f"<option{' selected' if n == DEFAULT_METHOD else ''}>{n}</option>" for n in METHOD_NAMES)
+    return html.replace('<select class="method"></select>', f'<select class="method">{menu}</select>')
+
+
+GENERATOR_PANEL = _generator_panel()
 
 
 @contextmanager
