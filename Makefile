@@ -47,9 +47,10 @@ lint: $(STAMP)
 test: $(STAMP) $(WEB) $(CHROMIUM) lint
 	$(BIN)/python -m pytest -q --durations=15
 
-# The fuzz test with a longer budget than make test's 200 mutated files.
+# The fuzz tests with a longer budget than make test's 300 mutated files in process and 24 through
+# the console script (slerp, twtr and auto drawn for each).
 fuzz: $(STAMP)
-	TWEENKIT_FUZZ_EXAMPLES=3000 $(BIN)/python -m pytest -q tests/test_fuzz.py
+	TWEENKIT_FUZZ_EXAMPLES=3000 TWEENKIT_FUZZ_PROCESSES=300 $(BIN)/python -m pytest -q tests/test_fuzz.py
 
 bench: $(STAMP)
 	$(BIN)/python bench/bvh_io.py

@@ -2,13 +2,15 @@
 or exit 1/2 with one ``error:`` line and no file left (issue #15).
 
 Hypothesis draws the mutations (truncation, byte flips, a number replaced by nan/inf/1e309/-1/0/a
-huge count/a string/a list, on BVH text, glTF JSON, GLB and USDA) with a fixed budget, the same in
-every run; ``make fuzz`` runs a longer one (``TWEENKIT_FUZZ_EXAMPLES``).
+huge count/a string/a list, on BVH text, glTF JSON, GLB and USDA) and the method (slerp, twtr, auto:
+TWTR's paths read and retarget more) with a fixed budget, the same in every run, each example within
+60 s; ``make fuzz`` runs a longer one (``TWEENKIT_FUZZ_EXAMPLES``).
 """
 
 import os
 import re
 import tempfile
+from datetime import timedelta
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +34,8 @@ FILES = [
 ORIGINALS = {p: p.read_bytes() for p in FILES}
 NUMBER = re.compile(rb"-?\d+\.?\d*(?:[eE][-+]?\d+)?")
 REPLACEMENTS = [b"nan", b"inf", b"-inf", b"1e309", b"-1", b"0", b"99999999", b'"x"', b"[]", b"2.5"]
-EXAMPLES = int(os.environ.get("TWEENKIT_FUZZ_EXAMPLES", "200"))
+EXAMPLES = int(os.environ.get("TWEENKIT_FUZZ_EXAMPLES", "300"))
+METHODS = ("slerp", "twtr", "auto")
 
 
 @st.composite
@@ -51,25 +54,25 @@ def mutants(draw) -> tuple:
         numbers = list(NUMBER.finditer(data))
         m = numbers[draw(st.integers(0, len(numbers) - 1))]
         data = data[: m.start()] + draw(st.sampled_from(REPLACEMENTS)) + data[m.end() :]
-    return path, how, data
+    return path, how, data, draw(st.sampled_from(METHODS))
 
 
 @settings(
     max_examples=EXAMPLES,
-    deadline=None,
+    deadline=timedelta(seconds=60),
     derandomize=True,
     database=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
 @given(mutant=mutants())
 def test_mutated_files_keep_the_contract(mutant, cli, tmp_path):
-    path, how, data = mutant
+    path, how, data, method = mutant
     work = Path(tempfile.mkdtemp(dir=tmp_path))  # one folder per example (tmp_path is shared by them)
     src, out = work / f"in{path.suffix}", work / f"out{path.suffix}"
     src.write_bytes(data)
     args = ["--every", "7"] if path.suffix == ".bvh" else []
-    res = cli("complete", src, "-o", out, "--method", "slerp", *args)
-    assert res.exception is None or isinstance(res.exception, SystemExit), (path.name, how, res.exception)
+    res = cli("complete", src, "-o", out, "--method", method, *args)
+    assert res.exception is None or isinstance(res.exception, SystemExit), (path.name, how, method, res.exception)
     assert src.read_bytes() == data  # the input is never touched
     if res.exit_code == 0:
         for clip in formats.load(out).clips:  # reads back, finite
@@ -79,3 +82,31 @@ def test_mutated_files_keep_the_contract(mutant, cli, tmp_path):
         lines = res.output.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: "), res.output
         assert sorted(p.name for p in work.iterdir()) == [src.name]  # nothing left behind
+
+
+PROCESS_EXAMPLES = int(os.environ.get("TWEENKIT_FUZZ_PROCESSES", "24"))
+
+
+@settings(
+    max_examples=PROCESS_EXAMPLES,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+@given(mutant=mutants())
+def test_mutated_files_through_the_console_script_exit_0_1_or_2(mutant, tmp_path):
+    """What a CI step sees: the process's own exit code. A thread alive at exit once turned clean
+    errors into an abort (exit 134) after the error line; a run may not hang past 60 s either."""
+    import subprocess
+    import sys
+
+    path, how, data, method = mutant
+    work = Path(tempfile.mkdtemp(dir=tmp_path))
+    src, out = work / f"in{path.suffix}", work / f"out{path.suffix}"
+    src.write_bytes(data)
+    args = ["--every", "7"] if path.suffix == ".bvh" else []
+    cmd = [sys.executable, "-m", "tweenkit.cli", "complete", str(src), "-o", str(out), "--method", method, *args]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert res.returncode in (0, 1, 2), (path.name, how, method, res.returncode, res.stderr[-400:])
+    assert "Traceback" not in res.stderr and "terminate called" not in res.stderr, res.stderr[-400:]

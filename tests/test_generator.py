@@ -104,9 +104,9 @@ def test_copy_a_pose_compare_with_the_previous_result_and_undo(browser, server, 
     page.locator("button.copy").click()
     generate(page, 2)
     assert page.locator(".clip-label").all_inner_texts()[1:] == [
-        "result 2 (slerp)",
-        "result 1 (slerp)",
-    ]  # beside the previous one
+        "result 2 (cubic)",
+        "result 1 (cubic)",
+    ]  # beside the previous one (the menu starts on the default method)
     screenshot(page, "generator_two_results")
     done = formats.read(download(page, tmp_path, "copied.bvh"))
     src = formats.read(MIXAMO)
@@ -116,7 +116,7 @@ def test_copy_a_pose_compare_with_the_previous_result_and_undo(browser, server, 
             page.evaluate("fetch(document.querySelector('a.download').href).then(r => r.headers.get('X-Tweenkit-Report'))")
         )
     )
-    assert report["method"] == "slerp" and report["output"] == "ganimator_Joe_Walk-In-Circle_tweened.bvh"
+    assert report["method"] == "cubic" and report["output"] == "ganimator_Joe_Walk-In-Circle_tweened.bvh"
     page.locator("button.undo").click()  # the second generate
     page.locator("button.undo").click()  # the copied pose
     assert page.evaluate("[window.tweenkit.state.results.length, window.tweenkit.state.edits.size]") == [1, 0]
@@ -152,7 +152,7 @@ def test_a_clip_under_the_servers_root_opens_by_path_and_the_report_downloads(br
     with page.expect_download() as info:
         page.locator("a.download-report").click()
     report = json.loads(Path(info.value.path()).read_text())
-    assert report["method"] == "slerp" and report["checks"]["keyframe_error_deg"] == 0.0
+    assert report["method"] == "cubic" and report["checks"]["keyframe_error_deg"] == 0.0
     assert report["foot_lock"]["legs"] == 2 and report["foot_lock"]["frames_changed"] > 0  # the box asked for it
 
 

@@ -465,22 +465,25 @@ def test_a_120_fps_clip_gives_the_same_twtr_result_as_its_30_fps_version():
     assert step < np.degrees(quat.angle(slow.rotations[1:], slow.rotations[:-1])).max() / 2
 
 
-def test_keys_one_network_frame_apart_come_back_as_the_cubic_curves():
+def test_keys_one_network_frame_apart_come_back_as_the_curves_the_network_rides_on(lafan_walk):
     """Keys every 4 frames at 120 fps are one network frame apart: nothing for the network to fill,
-    so the in-betweens are the curves it starts from (the cubic baseline's), not SLERP between keys."""
-    from tweenkit import formats
-    from tweenkit.core.keys import KeySpec
-    from tweenkit.pipeline import complete_clip
+    so the in-betweens are the curves its answers ride on (its input curves where a joint's keys
+    move, the bounded cubic ones where they hold), not SLERP between keys."""
+    from tweenkit.core import quat
+    from tweenkit.methods.base import Keyframes
+    from tweenkit.methods.baselines import Slerp
+    from tweenkit.methods.twtr import TwtrMethod
 
-    need_shared()
-    clip = formats.read(ASSETS / "bvh" / "cmu_60_10_salsa_sl.bvh").frames(slice(0, 361))
-    assert abs(clip.fps - 120) < 0.01
-    pos = {
-        m: complete_clip(clip, CompletionOptions(KeySpec(every=4), m)).clip.global_transforms()[1]
-        for m in ("twtr", "cubic", "slerp")
-    }
-    off = {m: np.linalg.norm(pos[m] - pos["cubic"], axis=-1).mean() for m in ("twtr", "slerp")}
-    assert off["twtr"] < 0.02 * off["slerp"], off  # the retargeting there and back, where SLERP's path is another
+    rot, root, _ = lafan_walk
+    pos = np.repeat(root[:, None], rot.shape[1], axis=1)
+    keys, t = np.arange(0, len(rot), 4), np.arange(len(rot)) / 120.0
+    k = Keyframes(None, t[keys], rot[keys], pos[keys])
+    method = TwtrMethod.load(None)
+    got, _ = method.fill(k, t)
+    base, _ = method._base(k, t, np.float64)
+    line, _ = Slerp().fill(k, t)
+    assert np.degrees(quat.angle(got, base)).max() < 1e-3
+    assert np.degrees(quat.angle(line, base)).max() > 0.1  # where SLERP's path is another
 
 
 @pytest.mark.parametrize("fps", [60, 120])
@@ -525,7 +528,7 @@ def test_the_report_says_when_a_method_on_lafan1_does_worse_than_slerp(bandai_cl
     clip = read(bandai_clips[2])
     done = complete_clip(clip, CompletionOptions(KeySpec(every=10)), method=HoldOnLafan1())
     check = done.report.heldout_check
-    slerp = complete_clip(clip, CompletionOptions(KeySpec(every=10))).report.accuracy["position_error"]
+    slerp = complete_clip(clip, CompletionOptions(KeySpec(every=10), "slerp")).report.accuracy["position_error"]
     assert check["in_between_frames"] == len(done.generated) and check["ratio"] > 1.0
     assert np.allclose(check["position_error"]["hold"], done.report.accuracy["position_error"], rtol=1e-5)
     assert np.allclose(check["position_error"]["slerp"], slerp, rtol=1e-5)
@@ -563,7 +566,7 @@ def test_auto_is_the_method_that_fills_the_held_out_keys_best(cli, bandai_clips,
     res = cli("complete", crab, "-o", tmp_path / "crab2.bvh", "--every", "10", "--method", "twtr")
     assert res.exit_code == 1 and "no retarget map fits" in res.output and not (tmp_path / "crab2.bvh").exists()
     res = cli("complete", crab, "-o", tmp_path / "crab3.bvh", "--every", "10", "--json")
-    assert res.exit_code == 0 and clip_report(json.loads(res.stdout))["method"] == "slerp"  # the default
+    assert res.exit_code == 0 and clip_report(json.loads(res.stdout))["method"] == "cubic"  # the default
 
 
 @pytest.mark.parametrize(

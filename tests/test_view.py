@@ -205,8 +205,9 @@ def _drawn_height(page) -> float:
 
 
 def test_the_first_frame_frames_the_characters_and_keeps_them_framed_on_resize(browser, tmp_path):
-    """`view walk.bvh --every 15`: four characters side by side fill at least half the canvas's height
-    (they once filled a seventh, far down a long grid), and still do after the window changes shape."""
+    """`view walk.bvh --every 15`: five characters side by side (ground truth, keys, slerp, cubic, twtr)
+    fill at least 0.45 of the canvas's height (four filled half; they once filled a seventh, far down a
+    long grid), and still do after the window changes shape."""
     from typer.testing import CliRunner
 
     from tweenkit.cli import app
@@ -216,12 +217,110 @@ def test_the_first_frame_frames_the_characters_and_keeps_them_framed_on_resize(b
     assert res.exit_code == 0, res.output
     page = open_page(browser, out.as_uri())
     page.wait_for_timeout(300)
-    assert page.evaluate("window.tweenkit.player.views.length") == 4
-    assert _drawn_height(page) >= 0.5, _drawn_height(page)
+    assert page.evaluate("window.tweenkit.player.views.length") == 5  # ground truth, keys, slerp, cubic, twtr
+    assert _drawn_height(page) >= 0.45, _drawn_height(page)
     for width, height in ((900, 900), (1600, 700)):
         page.set_viewport_size({"width": width, "height": height})
         page.wait_for_timeout(300)
         share = _drawn_height(page)
-        assert 0.3 <= share <= 1.0, (width, height, share)  # all of them in view, none lost off the edge
+        assert 0.25 <= share <= 1.0, (width, height, share)  # all five in view, none lost off the edge
     screenshot(page, "view_framed")
     assert not page.errors
+
+
+# Where each clip of the page is on the canvas now, as shares of its width and height: three.js's own
+# bounds of the posed, skinned mesh where there is one, else the joints; and the rig's height (metres,
+# the joints' largest extent at the first frame) beside the joint spheres' radius.
+IN_VIEW = """(() => { const t = window.tweenkit, p = t.player, THREE = t.THREE, f = Math.floor(p.frame);
+  return p.views.map((v) => { const box = new THREE.Box3(), q = new THREE.Vector3(), rig = new THREE.Box3();
+    if (v.mesh) { v.mesh.updateMatrixWorld(true); box.setFromObject(v.mesh, true); }
+    else for (let j = 0; j < v.clip.joints; j++) box.expandByPoint(v.joint(f, j, q));
+    for (let j = 0; j < v.clip.joints; j++) { const i = j * 3, c = v.clip.positions; rig.expandByPoint(q.set(c[i], c[i + 1], c[i + 2])); }
+    const size = rig.getSize(new THREE.Vector3()), xs = [], ys = [];
+    for (const x of [box.min.x, box.max.x]) for (const y of [box.min.y, box.max.y]) for (const z of [box.min.z, box.max.z]) {
+      const s = new THREE.Vector3(x, y, z).project(p.camera); xs.push((s.x + 1) / 2); ys.push((1 - s.y) / 2); }
+    return { left: Math.min(...xs), right: Math.max(...xs), top: Math.min(...ys), bottom: Math.max(...ys),
+             radius: v.jointRadius, height: Math.max(size.x, size.y, size.z), mesh: !!v.mesh }; }); })()"""
+
+
+@pytest.mark.parametrize("asset", ["bvh/xia_neutral_01_000.bvh", "gltf/Soldier.glb", "gltf/CesiumMan_embedded.gltf"])
+def test_joints_are_sized_to_the_rig_and_the_whole_character_is_in_view(asset, browser, cli, tmp_path):
+    """The 24-unit Xia and the 17.5-unit Soldier were clumps of 2.5 cm balls that hid the mesh;
+    CesiumMan's head was cut off at the top. Joints are 1.2% of the rig's height now, and the
+    whole character (the skinned mesh where there is one) is inside the canvas at the first frame."""
+    out = tmp_path / "page.html"
+    assert cli("view", ASSETS / asset, "-o", out).exit_code == 0
+    page = open_page(browser, out.as_uri())
+    page.wait_for_timeout(300)
+    for view in page.evaluate(IN_VIEW):
+        assert 0.008 <= view["radius"] / view["height"] <= 0.02, view
+        assert view["left"] >= 0 and view["right"] <= 1 and view["top"] >= 0 and view["bottom"] <= 1, view
+        assert view["mesh"] == asset.startswith("gltf/"), view
+    screenshot(page, "view_sized_" + asset.split("/")[1].split(".")[0])
+    assert not page.errors
+
+
+def test_a_draco_compressed_gltf_is_drawn_with_its_mesh(browser, cli, tmp_path):
+    """BrainStem.glb is Draco-compressed: the page was white, 0 / 0 frames, with three.js asking
+    for a DRACOLoader. three.js's Draco decoder (from npm) now comes inside the page."""
+    out = tmp_path / "brainstem.html"
+    assert cli("view", ASSETS / "gltf" / "BrainStem.glb", "-o", out).exit_code == 0
+    page = open_page(browser, out.as_uri())
+    page.wait_for_timeout(500)
+    assert page.locator(".frame-label").inner_text() != "0 / 0"
+    assert page.evaluate("window.tweenkit.player.views.map(v => !!v.mesh)") == [True]
+    assert page.evaluate("window.tweenkit.notes") == [] and not page.locator(".notes").is_visible()
+    drawn = np.array(page.evaluate(PIXELS)).reshape(-1, 3)
+    page.evaluate("const p = window.tweenkit.player; p.views[0].mesh.visible = false; p.dirty = true;")
+    page.wait_for_timeout(300)
+    assert changed(drawn, np.array(page.evaluate(PIXELS)).reshape(-1, 3)) > 200  # the mesh's own pixels
+    screenshot(page, "view_draco")
+    assert not page.errors
+
+
+def test_a_mesh_that_cannot_be_drawn_leaves_the_skeleton_and_says_why(browser, tmp_path):
+    """Never a blank page: a glTF three.js cannot parse leaves its clip drawn as a skeleton, with the reason on the page."""
+    from tweenkit.web import viewer
+
+    clip = formats.load(ASSETS / "gltf" / "CesiumMan_embedded.gltf").clips[0]
+    shown = viewer.ViewClip("cesium", clip, np.zeros(0, dtype=np.int64), mesh=viewer.Mesh(b"not a glTF", [0]))
+    out = tmp_path / "broken.html"
+    out.write_text(viewer.view_page([shown]))
+    page = open_page(browser, out.as_uri())
+    assert page.evaluate("window.tweenkit.player.views.map(v => !!v.mesh)") == [False]
+    assert "skinned mesh is not drawn" in page.locator(".notes").inner_text()
+    assert page.locator(".frame-label").inner_text() == f"0 / {clip.num_frames - 1}"
+
+
+def test_view_of_a_non_humanoid_shows_the_baselines_and_says_why_twtr_is_missing(browser, cli, tmp_path):
+    out = tmp_path / "fox.html"
+    res = cli("view", ASSETS / "gltf" / "Fox.glb", "--every", "5", "-o", out)
+    assert res.exit_code == 0, res.output
+    assert "twtr is not shown" in res.stderr and "no retarget map fits" in res.stderr
+    page = open_page(browser, out.as_uri())
+    assert page.locator(".clip-label").all_inner_texts() == ["ground truth", "keys", "slerp", "cubic"]
+    assert "twtr is not shown" in page.locator(".notes").inner_text()
+
+
+def test_report_stills_of_the_bundled_example_show_the_body_not_its_placement_root(cli, tmp_path):
+    """`complete --report-html` on the bundled walk: each still was one diagonal line, from
+    joint_Root at the origin to the body walking away, the body a speck at one end. Now every still
+    is the body, centred in its cell, at least half the cell tall, with no bone across the cell."""
+    import re
+
+    from tweenkit.report.html import CELL
+
+    page_path = tmp_path / "ex.html"
+    res = cli(
+        "complete", "examples/walk_turn_left_keys.bvh", "-o", tmp_path / "ex.bvh", "--fps", "30", "--report-html", page_path
+    )
+    assert res.exit_code == 0, res.output
+    stills = re.findall(r'<svg width="120" height="120">(.*?)</svg>', page_path.read_text())
+    assert stills
+    for still in stills:
+        lines = np.array(re.findall(r'x1="([-\d.]+)" y1="([-\d.]+)" x2="([-\d.]+)" y2="([-\d.]+)"', still), dtype=float)
+        xs, ys = lines[:, [0, 2]], lines[:, [1, 3]]
+        assert xs.min() >= 0 and xs.max() <= CELL and ys.min() >= 0 and ys.max() <= CELL
+        assert abs((xs.min() + xs.max()) / 2 - CELL / 2) < 2  # centred
+        assert np.ptp(ys) > 0.5 * CELL  # the body fills the cell's height
+        assert np.hypot(lines[:, 2] - lines[:, 0], lines[:, 3] - lines[:, 1]).max() < 0.5 * CELL  # no bone across it

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -37,6 +38,16 @@ def _warned(input: Path, report: dict) -> None:
     """The reader's warnings (input read leniently: ``report["source"]["warnings"]``), one line each, under --quiet too."""
     for w in report.get("source", {}).get("warnings", []):
         warning(f"{input}: {w}")
+
+
+@contextlib.contextmanager
+def _shown_stages() -> Iterator[None]:
+    """One file's stages as progress bars on a terminal (reading, retargeting, TWTR's windows, writing); nothing otherwise."""
+    if not on_terminal():
+        yield
+        return
+    with progress() as update, stages.shown(update):
+        yield
 
 
 def _missing_folder(output: Path) -> Path | None:
@@ -116,27 +127,15 @@ def complete(
 ) -> None:
     """Complete clips from their key frames and write them with a metrics report.
 
-    Example: tweenkit complete walk.bvh -o walk_done.bvh --method slerp --every 10 --report r.json
+    Example: tweenkit complete walk.bvh -o walk_done.bvh --every 10 --report r.json    (default method: cubic)
 
     Batch: tweenkit complete mocap/ -o done/ --every 10 --jobs 4 --summary s.json --junit j.xml --fail-on 'foot_sliding>2'
     """
     from tweenkit import batch, pipeline
     from tweenkit.options import CompletionOptions
 
-    completion = CompletionOptions.from_fields(
-        method,
-        keys,
-        every,
-        context,
-        gap,
-        map_choice,
-        fps=fps,
-        smooth=smooth,
-        foot_lock=foot_lock,
-        stats=stats,
-        checkpoint=checkpoint,
-        runtime=runtime,
-    )
+    fields = dict(fps=fps, smooth=smooth, foot_lock=foot_lock, stats=stats, checkpoint=checkpoint, runtime=runtime)
+    completion = CompletionOptions.from_fields(method, keys, every, context, gap, map_choice, **fields)
     files = _files(
         force, ReadOptions(skeleton, world, animation, first, skin), WriteOptions(new_animation, as_layer, keep_original)
     )
@@ -146,7 +145,7 @@ def complete(
             raise UsageError("--report-html takes one input file (a batch writes --summary and --junit)")
         return batch.run_files("complete", inputs, output, settings, {"options": completion, **files}, fail_on or [])
     created = _missing_folder(output)
-    with progress() as update, stages.shown(update) if on_terminal() else contextlib.nullcontext():
+    with _shown_stages():
         done = pipeline.complete(inputs[0], output, completion, report_path=report, report_html_path=report_html, **files)
     _said(done, json_out, created)
 

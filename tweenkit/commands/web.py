@@ -10,7 +10,7 @@ import typer
 
 from tweenkit.commands import params as p
 from tweenkit.console import say
-from tweenkit.errors import UsageError
+from tweenkit.errors import UsageError, about
 from tweenkit.version import __version__
 from tweenkit.web import MAX_UPLOAD_MB
 
@@ -34,7 +34,7 @@ def view(
         typer.Option(
             "--methods", metavar="LIST", help="With one clip and a key option: the methods to show beside ground truth and keys."
         ),
-    ] = "slerp,twtr",
+    ] = "slerp,cubic,twtr",
     smooth: Annotated[
         int, typer.Option("--smooth", metavar="FRAMES", help="Also show the last method smoothed with this window.")
     ] = 0,
@@ -49,13 +49,14 @@ def view(
 ) -> None:
     """Play clips side by side or overlaid in a browser page (three.js): timeline, key markers, error curves.
 
-    Example: tweenkit view walk.bvh --every 10 --methods slerp,twtr --smooth 5 -o walk.html
+    Example: tweenkit view walk.bvh --every 10 --methods slerp,cubic,twtr --smooth 5 -o walk.html
     """
     from tweenkit.atomic import write_text
     from tweenkit.core.keys import KeySpec, parse_keys
     from tweenkit.web import viewer
 
     spec = KeySpec(keys=parse_keys(keys) if keys else None, every=every)
+    notes: list[str] = []
     if spec.is_empty():
         shown = viewer.load_clips(clips, gt)
     elif len(clips) != 1 or gt is not None:
@@ -63,8 +64,12 @@ def view(
     else:
         from tweenkit import formats
 
-        shown = viewer.variants(formats.load(clips[0]), spec, [m for m in methods.split(",") if m], smooth, checkpoint, runtime)
-    html = viewer.view_page(shown, title=f"tweenkit view: {', '.join(c.name for c in clips)}")
+        chosen = [m for m in methods.split(",") if m]
+        with about(clips[0]):
+            shown = viewer.variants(formats.load(clips[0]), spec, chosen, smooth, checkpoint, runtime, notes)
+        for note in notes:
+            say(f"note: {clips[0]}: {note}")
+    html = viewer.view_page(shown, title=f"tweenkit view: {', '.join(c.name for c in clips)}", notes=notes)
     if output is not None:
         if output.exists() and not force:
             raise UsageError("output exists (use --force to overwrite)", output)

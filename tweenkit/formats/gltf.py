@@ -146,10 +146,11 @@ class GltfSource:
         if types is not None and acc["type"] not in types:
             raise FormatError(f"{what} is {acc['type']} where {' or '.join(types)} is needed", self.path)
         if use is not None and (ctype not in SAMPLER_COMPONENTS[use] or (ctype != 5126 and not acc.get("normalized"))):
+            unnormalised = " (not normalized)" if ctype in SAMPLER_COMPONENTS[use] else ""
             allowed = ", ".join(map(str, SAMPLER_COMPONENTS[use]))
             raise FormatError(
-                f"{what} ({use}) has componentType {ctype}{'' if acc.get('normalized') or ctype == 5126 else ' (not normalized)'}, "
-                f"which glTF does not allow there (allowed: {allowed}; integers normalized)",
+                f"{what} ({use}) has componentType {ctype}{unnormalised}, which glTF does not allow there "
+                f"(allowed: {allowed}; integers normalized)",
                 self.path,
             )
         count = _count(acc, "count", None, what, self.path)

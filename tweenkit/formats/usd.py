@@ -249,15 +249,9 @@ def _sampled_pose(anim_q, codes: list, n_anim: int, skel_to_anim: np.ndarray, re
     return trans, quat.normalize(rots), scales
 
 
-def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) -> tuple[Clip, UsdSource]:
-    from pxr import UsdSkel, Vt
-
-    query = _skel_query(prim)
-    if not query:
-        raise FormatError(f"Skeleton {prim.GetPath()} is not valid (check its joints and transforms)", path)
-    skel = UsdSkel.Skeleton(prim)
-    joints = [str(j) for j in query.GetJointOrder()]
-    parents = np.array(query.GetTopology().GetParentIndices(), dtype=np.int64)
+def _parents(prim, joints: list[str], parents: np.ndarray, path: Path) -> np.ndarray:
+    """The topology's parent indices, checked: parents before children, and a root only where the
+    joint's path names no parent (UsdSkel makes a joint whose parent path is not a joint a root)."""
     if np.any(parents >= np.arange(len(parents))):
         raise FormatError(f"Skeleton {prim.GetPath()}: a joint is listed before its parent", path)
     listed = set(joints)
@@ -267,6 +261,18 @@ def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) ->
             raise FormatError(
                 f"Skeleton {prim.GetPath()}: joint {joints[j]!r} names the parent {above!r}, which is not one of its joints", path
             )
+    return parents
+
+
+def _read_skeleton(stage, prim, path: Path, up: str, mpu: float, world: bool) -> tuple[Clip, UsdSource]:
+    from pxr import UsdSkel, Vt
+
+    query = _skel_query(prim)
+    if not query:
+        raise FormatError(f"Skeleton {prim.GetPath()} is not valid (check its joints and transforms)", path)
+    skel = UsdSkel.Skeleton(prim)
+    joints = [str(j) for j in query.GetJointOrder()]
+    parents = _parents(prim, joints, np.array(query.GetTopology().GetParentIndices(), dtype=np.int64), path)
     J = len(joints)
     rest_xf = _rest_transforms(query, skel, parents, path)
     rest = UsdSkel.DecomposeTransforms(rest_xf)

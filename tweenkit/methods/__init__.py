@@ -15,7 +15,7 @@ BASELINES = {"zerovel": ZeroVelocity, "lerp": Lerp, "slerp": Slerp, "cubic": Cub
 # SLERP fills the clip's own held-out keys best: the pipeline chooses it per clip (tweenkit.pipeline).
 METHOD_NAMES = ("zerovel", "lerp", "slerp", "cubic", "twtr", "auto")
 AUTO = "auto"
-DEFAULT_METHOD = "slerp"  # what `complete` uses unless told (twtr once it beats SLERP on other people's characters)
+DEFAULT_METHOD = "cubic"  # what `complete` uses unless told: twtr once it never does worse than cubic on other studios (issue #45, docs/rules/gate.txt)
 
 
 def check_method(name: str | None) -> None:

@@ -194,6 +194,20 @@ class TwtrMethod:
             return rot, pos
         return self._onto(keys, grid, rot, pos, times)
 
+    def _base(self, keys: Keyframes, times: np.ndarray, dtype) -> tuple[np.ndarray, np.ndarray]:
+        """The curves the network's answer rides on at ``times`` (:meth:`_on_curves`): the bounded cubic
+        curves where a joint's two keys hold, its input curves where they move, by the stillness share."""
+        held_q, held_p = self.unmapped.fill(keys, times, dtype)
+        if self.model.config.interpolation != "cubic":
+            return held_q, held_p
+        in_q, in_p = self.curves.fill(keys, times, dtype)
+        i, _ = segments(keys.times, times)
+        n = np.minimum(i + 1, len(keys.times) - 1)
+        turn = np.degrees(quat.angle(keys.rotations[i], keys.rotations[n]))
+        moving, travelling = correction.stillness(turn, np.linalg.norm(keys.positions[n, 0] - keys.positions[i, 0], axis=-1))
+        base_q = quat.slerp(held_q, in_q, moving)
+        return base_q.astype(dtype), (held_p + travelling[:, None, None] * (in_p - held_p)).astype(dtype)
+
     def _onto(
         self, keys: Keyframes, grid: np.ndarray, rot: np.ndarray, pos: np.ndarray, times: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -202,18 +216,18 @@ class TwtrMethod:
         interpolated between network frames and put on the curves at ``times``. So at a network frame
         the output is the network's, and between keys a network frame apart (every 4 frames at 120 fps,
         every 2 at 60) it is the curves themselves, not a straight line between keys."""
-        curves, plain = self.curves, replace(keys, mask=None, position_mask=None)  # the keys the network was given
+        plain = replace(keys, mask=None, position_mask=None)  # the keys the network was given
         frames = np.arange(len(grid)) / NETWORK_FPS  # the network's own clock: a gap's frames are equal steps
         given = replace(plain, times=key_output_frames(keys.times, grid) / NETWORK_FPS)  # so its curves are these
         for b in blocks(len(grid)):  # the correction on the network's frames, in place
-            c_rot, c_pos = curves.fill(given, frames[b], rot.dtype)
+            c_rot, c_pos = self._base(given, frames[b], rot.dtype)
             rot[b] = quat.mul(rot[b], quat.conj(c_rot))
             pos[b] -= c_pos
         i, a = segments(grid, times)  # holds the first and last key outside the key range
         j = np.minimum(i + 1, len(grid) - 1)
         out_rot, out_pos = np.empty((len(times), *rot.shape[1:]), rot.dtype), np.empty((len(times), *pos.shape[1:]), pos.dtype)
         for b in blocks(len(times)):  # from the network's rate to the file's, a block at a time
-            c_rot, c_pos = curves.fill(plain, times[b], rot.dtype)
+            c_rot, c_pos = self._base(plain, times[b], rot.dtype)
             w = np.broadcast_to(a[b, None], (len(a[b]), rot.shape[1]))
             out_rot[b] = quat.mul(quat.slerp(rot[i[b]], rot[j[b]], w), c_rot)
             out_pos[b] = c_pos + pos[i[b]] + a[b, None, None] * (pos[j[b]] - pos[i[b]])

@@ -54,13 +54,26 @@ def _frames(sheet: Sheet) -> np.ndarray:
     return np.unique(np.linspace(keys[a], keys[a + 1], STILLS).round().astype(int))
 
 
+def body_start(parents: np.ndarray) -> int:
+    """The first joint of the body itself: past a chain of single-child joints at the top (a placement
+    root such as ``joint_Root``, left at the origin while the character walks away)."""
+    children = np.bincount(parents[parents >= 0], minlength=len(parents))
+    j = 0
+    while j < len(parents) - 1 and children[j] == 1 and parents[j + 1] == j:
+        j += 1
+    return j
+
+
 def _still(pos: np.ndarray, parents: np.ndarray, axes: tuple[int, int], scale: float, color: str) -> str:
-    """One pose (J, 3) as SVG lines, seen along the third axis, centred on its root."""
+    """One pose (J, 3) as SVG lines, seen along the third axis: the body (:func:`body_start` on),
+    centred on its own extent."""
     h, v = axes
-    x = (pos[:, h] - pos[0, h]) * scale + CELL / 2
-    y = CELL - 8 - (pos[:, v] - pos[:, v].min()) * scale
+    body = pos[body_start(parents) :]
+    x = (pos[:, h] - (body[:, h].min() + body[:, h].max()) / 2) * scale + CELL / 2
+    y = CELL - 8 - (pos[:, v] - body[:, v].min()) * scale
+    start = body_start(parents)
     lines = "".join(
-        f'<line x1="{x[p]:.1f}" y1="{y[p]:.1f}" x2="{x[j]:.1f}" y2="{y[j]:.1f}"/>' for j, p in enumerate(parents) if p >= 0
+        f'<line x1="{x[p]:.1f}" y1="{y[p]:.1f}" x2="{x[j]:.1f}" y2="{y[j]:.1f}"/>' for j, p in enumerate(parents) if p >= start
     )
     return f'<svg width="{CELL}" height="{CELL}"><g stroke="{color}" stroke-width="2" stroke-linecap="round">{lines}</g></svg>'
 
@@ -96,10 +109,11 @@ def _section(sheet: Sheet) -> str:
     rows["keys"] = _held_keys(out_pos, np.unique(sheet.keys))
     rows["output"] = out_pos
     frames = _frames(sheet)
-    moving = np.ptp(out_pos[:, 0], axis=0)  # seen from the side: the horizontal axis the root moves along most
+    moving = np.ptp(out_pos.mean(axis=1), axis=0)  # seen from the side: the horizontal axis the body moves along most
     level = [a for a in range(3) if a != sheet.up]
     h_axis = max(level, key=lambda a: moving[a])
-    extent = max(float(np.ptp(p[frames][..., sheet.up])) for p in rows.values()) or 1.0
+    start = body_start(sheet.output.skeleton.parents)
+    extent = max(float(np.ptp(p[f][start:, a])) for p in rows.values() for f in frames for a in (h_axis, sheet.up)) or 1.0
     scale = (CELL - 16) / extent
     keyset = set(int(k) for k in sheet.keys)
     head = "".join(f"<th>{f}{' (key)' if f in keyset else ''}</th>" for f in frames)

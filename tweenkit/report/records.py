@@ -15,7 +15,7 @@ SCHEMA = "tweenkit.completion/1"
 CHECKS = ("keyframe_error_deg", "bone_length_drift", "foot_sliding", "jerk", "foot_sliding_ground_truth")
 FIGURES = (
     ("frames", "keys", "frames_generated", "fps", "seconds")
-    + ("l2q", "l2p", "npss", "position_error", "baseline_position_error")  # accuracy, where there is ground truth
+    + ("l2q", "l2p", "npss", "position_error")  # accuracy, where there is ground truth
     + CHECKS
     + tuple(f"checks.{c}" for c in CHECKS)
     + ("foot_lock.legs", "foot_lock.frames_changed", "floor.legs", "floor.frames_changed")

@@ -25,7 +25,7 @@ import numpy as np
 from tweenkit import formats
 from tweenkit.core.clip import Clip, forward_kinematics_blocks
 from tweenkit.core.keys import KeySpec
-from tweenkit.errors import UsageError
+from tweenkit.errors import RetargetError, UsageError
 from tweenkit.formats.document import Document
 from tweenkit.methods.baselines import ZeroVelocity
 from tweenkit.options import CompletionOptions
@@ -71,20 +71,30 @@ def variants(
     smooth: int = 0,
     checkpoint: str | Path | None = None,
     runtime: str = "onnx",
+    notes: list[str] | None = None,
 ) -> list[ViewClip]:
     """Ground truth, keys, each method and (with ``smooth``) the last method smoothed, as in the paper's
-    figure 2, of the document's first clip (each with the document's skinned mesh, if it has one)."""
+    figure 2, of the document's first clip (each with the document's skinned mesh, if it has one). A
+    method that needs a retarget map none fits (TWTR on a fox) is left out, and why goes in ``notes``."""
     clip, look = doc.clips[0], {"mesh": mesh_of(doc)}
     key_idx = keys.resolve(clip.num_frames)
     held = complete_clip(clip, CompletionOptions(), method=ZeroVelocity(), key_frames=key_idx)
     out = [ViewClip("ground truth", clip, held.key_frames, **look), ViewClip("keys", held.clip, held.key_frames, **look)]
+    shown = []
     for name in methods:
-        done = complete_clip(clip, CompletionOptions(method=name, checkpoint=checkpoint, runtime=runtime), key_frames=key_idx)
+        try:
+            done = complete_clip(clip, CompletionOptions(method=name, checkpoint=checkpoint, runtime=runtime), key_frames=key_idx)
+        except RetargetError as e:
+            if notes is None:
+                raise
+            notes.append(f"{name} is not shown: {e.message} (it works on humanoids a retarget map fits; --map names one)")
+            continue
+        shown.append(name)
         out.append(ViewClip(name, done.clip, done.key_frames, **look))
-    if smooth and methods:
-        options = CompletionOptions(method=methods[-1], smooth=smooth, checkpoint=checkpoint, runtime=runtime)
+    if smooth and shown:
+        options = CompletionOptions(method=shown[-1], smooth=smooth, checkpoint=checkpoint, runtime=runtime)
         done = complete_clip(clip, options, key_frames=key_idx)
-        out.append(ViewClip(f"{methods[-1]} smoothed ({smooth})", done.clip, done.key_frames, **look))
+        out.append(ViewClip(f"{shown[-1]} smoothed ({smooth})", done.clip, done.key_frames, **look))
     return with_errors(out, clip)
 
 
@@ -130,12 +140,7 @@ def clip_data(vc: ViewClip, color: str, meshes: list[bytes] | None = None) -> di
 
 def script(name: str) -> str:
     """A built front-end bundle shipped in the package."""
-    try:
-        return (resources.files("tweenkit") / "web" / "dist" / f"{name}.js").read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise UsageError(
-            f"the page's scripts are not built: run 'npm install && npm run build' in the source tree ({name}.js)"
-        ) from None
+    return dist_file(f"{name}.js").decode("utf-8")
 
 
 def page(title: str, bundle: str, data: dict[str, Any], panel: str = "") -> str:
@@ -150,11 +155,29 @@ def page(title: str, bundle: str, data: dict[str, Any], panel: str = "") -> str:
     )
 
 
-def view_page(clips: list[ViewClip], title: str = "tweenkit view") -> str:
-    """The page of ``tweenkit view`` for these clips (each glTF file inlined once)."""
+def view_page(clips: list[ViewClip], title: str = "tweenkit view", notes: Sequence[str] = ()) -> str:
+    """The page of ``tweenkit view`` for these clips (each glTF file inlined once, with three.js's Draco
+    decoder where one is Draco-compressed), ``notes`` shown above them."""
     meshes: list[bytes] = []
     data = [clip_data(vc, COLORS[i % len(COLORS)], meshes) for i, vc in enumerate(clips)]
-    return page(title, "view", {"clips": data, "meshes": [base64.b64encode(m).decode("ascii") for m in meshes]})
+    found = {"clips": data, "meshes": [base64.b64encode(m).decode("ascii") for m in meshes], "notes": list(notes)}
+    if any(DRACO in m for m in meshes):
+        found["draco"] = {k: base64.b64encode(dist_file(name)).decode("ascii") for k, name in DRACO_FILES.items()}
+    return page(title, "view", found)
+
+
+DRACO = b"KHR_draco_mesh_compression"  # the extension's name, in a glTF's JSON (a GLB's JSON chunk is plain text)
+DRACO_FILES = {"js": "draco_wasm_wrapper.js", "wasm": "draco_decoder.wasm"}  # three.js's decoder, copied by the build
+
+
+def dist_file(name: str) -> bytes:
+    """A file of the built front end shipped in the package."""
+    try:
+        return (resources.files("tweenkit") / "web" / "dist" / name).read_bytes()
+    except FileNotFoundError:
+        raise UsageError(
+            f"the page's scripts are not built: run 'npm install && npm run build' in the source tree ({name})"
+        ) from None
 
 
 def load_clips(paths: Sequence[Path], ground_truth: Path | None = None) -> list[ViewClip]:

@@ -6,8 +6,12 @@
 // metres, Y up), keys: [frame...], error: Float32Array(frames) | null}.
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
+import { DRACOLoader } from "three/addons/loaders/DRACOLoader.js";
 import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
 import * as SkeletonUtils from "three/addons/utils/SkeletonUtils.js";
+
+const JOINT_RADIUS = 0.012; // of the character's height: a sphere at every joint, a bone 0.6 of it thick
+const HEAD_ROOM = 0.08; // of the height: a skeleton's head joint sits below the top of the head
 
 export function decodeBytes(b64) {
   return Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
@@ -17,21 +21,43 @@ export function decodeFloats(b64) {
   return b64 ? new Float32Array(decodeBytes(b64).buffer) : null;
 }
 
+// three.js's Draco decoder (from npm, copied beside the bundle), given to the page as base64 when a
+// mesh needs it: {js, wasm}. Blob URLs stand in for the files, so the page needs nothing from outside.
+function dracoLoader(draco) {
+  const url = (bytes, type) => URL.createObjectURL(new Blob([bytes], { type }));
+  return new DRACOLoader().setDecoderPath({
+    js: url(decodeBytes(draco.js), "text/javascript"),
+    wasm: url(decodeBytes(draco.wasm), "application/wasm"),
+  });
+}
+
 // A glTF file (bytes) parsed once; each clip that drives it gets a clone of its scene, with the
 // three.js object of every glTF node, in the same order as the original's traversal.
-export function loadMesh(bytes) {
-  return new Promise((resolve, reject) => new GLTFLoader().parse(bytes.buffer, "", (gltf) => {
+export function loadMesh(bytes, draco = null) {
+  const loader = new GLTFLoader();
+  if (draco) loader.setDRACOLoader(dracoLoader(draco));
+  return new Promise((resolve, reject) => loader.parse(bytes.buffer, "", (gltf) => {
     const nodes = [];
     gltf.scene.traverse((o) => nodes.push(gltf.parser.associations.get(o)?.nodes));
     resolve({ scene: gltf.scene, nodes, animations: gltf.animations });
   }, reject));
 }
 
+// The character's height: the largest extent of its joints at the first frame (standing: its height).
+function heightOf(clip) {
+  const p = clip.positions, box = new THREE.Box3(), v = new THREE.Vector3();
+  for (let j = 0; j < clip.joints && p; j++) box.expandByPoint(v.set(p[j * 3], p[j * 3 + 1], p[j * 3 + 2]));
+  const size = box.isEmpty() ? new THREE.Vector3(1, 1, 1) : box.getSize(v);
+  return Math.max(size.x, size.y, size.z, 0.05);
+}
+
 const UP = new THREE.Vector3(0, 1, 0);
 
 class SkeletonView {
-  constructor(clip, scene, jointRadius) {
+  constructor(clip, scene) {
     this.clip = clip;
+    this.height = heightOf(clip);
+    const jointRadius = (this.jointRadius = JOINT_RADIUS * this.height);
     this.bones = clip.parents.map((p, j) => [p, j]).filter(([p]) => p >= 0);
     const color = new THREE.Color(clip.color);
     const material = new THREE.MeshLambertMaterial({ color }); // cheap to shade: software WebGL keeps up
@@ -59,6 +85,9 @@ class SkeletonView {
     objects.forEach((o, i) => mesh.nodes[i] !== undefined && byNode.set(mesh.nodes[i], o));
     copy.traverse((o) => {
       if (o.isMesh) o.castShadow = true;
+      // A skin whose clone lost a bone (BrainStem's shared joints): a bone at rest stands in, so that
+      // three.js can still bound and cull the mesh.
+      if (o.isSkinnedMesh) o.skeleton.bones = o.skeleton.bones.map((b) => b || new THREE.Bone());
     });
     scene.add(copy);
     copy.updateMatrixWorld(true);
@@ -100,6 +129,20 @@ class SkeletonView {
         bone.matrixWorld.compose(this.joint(f, j, a), q, this.restScale[j]);
       });
     }
+  }
+
+  // What the camera frames of this clip at a frame: its skinned mesh where it has one (posed, skinned),
+  // else its joints from the body on, with room for the head above the head joint.
+  extent(frame) {
+    const box = new THREE.Box3(), p = new THREE.Vector3();
+    this.show(frame);
+    if (this.mesh) { // each vertex where its bones put it now
+      this.mesh.updateMatrixWorld(true);
+      box.expandByObject(this.mesh, true);
+    }
+    for (let j = this.bodyStart(); j < this.clip.joints; j++) box.expandByPoint(this.joint(Math.min(frame, this.clip.frames - 1), j, p));
+    if (!this.mesh && !box.isEmpty()) box.max.y += HEAD_ROOM * this.height;
+    return box.expandByScalar(this.jointRadius);
   }
 
   bounds() {
@@ -195,7 +238,7 @@ export class Player {
 
   setClips(clips, frameCamera = true, meshes = []) {
     for (const v of this.views) v.dispose(this.scene);
-    this.views = clips.map((c) => new SkeletonView(c, this.scene, 0.025));
+    this.views = clips.map((c) => new SkeletonView(c, this.scene));
     this.views.forEach((v) => v.clip.mesh !== undefined && meshes[v.clip.mesh] && v.attachMesh(meshes[v.clip.mesh], this.scene));
     this.frames = Math.max(1, ...clips.map((c) => c.frames));
     this.fps = clips[0]?.fps || 30;
@@ -236,8 +279,8 @@ export class Player {
     cam.far = extent * 6;
     cam.updateProjectionMatrix();
     if (frameCamera) { // on the characters where they stand now, not on everywhere they go
-      const now = new THREE.Box3(), f = Math.floor(this.frame), p = new THREE.Vector3();
-      for (const v of this.views) for (let j = v.bodyStart(); j < v.clip.joints; j++) now.expandByPoint(v.joint(Math.min(f, v.clip.frames - 1), j, p));
+      const now = new THREE.Box3(), f = Math.floor(this.frame);
+      for (const v of this.views) now.union(v.extent(f));
       if (now.isEmpty()) now.copy(all);
       this.framed = now;
       this.fitCamera();
