@@ -1,4 +1,4 @@
-"""TWTR against SLERP on the held-out takes of the varied-motion pack, by category (issue #23).
+"""TWTR against SLERP and cubic on the held-out takes of the varied-motion pack, by category (issues #23, #45).
 
 Each validation take of ``tweenkit.tasks.varied.split`` (whole takes, never trained on) is read at
 its true rate, resampled to 30 fps, cut to its first ``--frames`` frames, and completed on its own
@@ -79,6 +79,7 @@ def main() -> None:
             for every in SPACINGS:
                 twtr = complete_clip(clip, CompletionOptions(KeySpec(every=every), "twtr", checkpoint=args.checkpoint))
                 slerp = complete_clip(clip, CompletionOptions(KeySpec(every=every), "slerp"))
+                cubic = complete_clip(clip, CompletionOptions(KeySpec(every=every), "cubic"))
                 joints, up = twtr.rig
                 feet = [joints[n] for n in ("LeftFoot", "RightFoot") if n in joints]
                 keys_low = lowest_foot(clip, twtr.key_frames, feet, up)
@@ -91,6 +92,7 @@ def main() -> None:
                         "every": every,
                         "twtr": twtr.report.accuracy["position_error"],
                         "slerp": slerp.report.accuracy["position_error"],
+                        "cubic": cubic.report.accuracy["position_error"],
                         "foot_below_keys_cm": keys_low - lowest_foot(twtr.clip, twtr.generated, feet, up),
                         "check_ratio": (twtr.report.heldout_check or {}).get("ratio"),
                         "estimate_ratio": (estimate or {}).get("ratio"),
@@ -103,6 +105,7 @@ def main() -> None:
         "category",
         "takes",
         *[f"every {e}" for e in SPACINGS],
+        *[f"/ cubic {e}" for e in SPACINGS],
         "runs lost",
         "foot below keys (runs > 0.5 cm)",
         "check warned: lost / won",
@@ -115,12 +118,16 @@ def main() -> None:
         if not mine:
             continue
         ratios = {e: float(np.exp(np.mean([np.log(r["twtr"] / r["slerp"]) for r in mine if r["every"] == e]))) for e in SPACINGS}
+        to_cubic = {
+            e: float(np.exp(np.mean([np.log(r["twtr"] / r["cubic"]) for r in mine if r["every"] == e]))) for e in SPACINGS
+        }
         lost = sum(r["twtr"] > r["slerp"] for r in mine)
         sunk = sum(r["foot_below_keys_cm"] > 0.5 for r in mine)
         caught, wolf = _warned(mine, "check_ratio", 1.0)
         est_caught, est_wolf = _warned(mine, "estimate_ratio", ESTIMATE_MARGIN)
         summary[category] = {
             "ratios": ratios,
+            "to_cubic": to_cubic,
             "lost": lost,
             "runs": len(mine),
             "foot_below_keys": sunk,
@@ -133,6 +140,7 @@ def main() -> None:
             category,
             str(len({r["take"] for r in mine})),
             *[f"{ratios[e]:.3f}" for e in SPACINGS],
+            *[f"{to_cubic[e]:.3f}" for e in SPACINGS],
             f"{lost} / {len(mine)}",
             f"{sunk} / {len(mine)}",
             f"{caught} of {lost} / {wolf} of {len(mine) - lost}",

@@ -145,3 +145,12 @@ def test_the_sampler_splices_and_warps_when_asked(lafan_walk):
         speed = np.linalg.norm(np.diff(b.gt_root[..., [0, 2]], axis=1), axis=-1)
         swing[w] = np.median(speed.max(1) / np.maximum(speed.min(1), 1e-6))
     assert swing[0.4] > 1.3 * swing[0.0]  # the walk's pace swings more along each window (2.35 against 1.67)
+
+
+def test_the_packaged_lafan1_tpose_is_the_one_retargeting_solves():
+    """Inference mirrors windows with the T-pose kept in the package's data (no retargeting there):
+    it must be the T-pose that training's mirror used, as tweenkit.retarget solves it."""
+    from tweenkit.retarget import skeleton_retargeter
+
+    solved = skeleton_retargeter(SKELETON, "lafan1").t_rot
+    assert np.degrees(quat.angle(augment.lafan1_tpose(), solved)).max() < 1e-9

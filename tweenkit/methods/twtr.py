@@ -119,10 +119,11 @@ class TwtrMethod:
         self, rot: np.ndarray, root: np.ndarray, known: np.ndarray, valid: np.ndarray, want: np.ndarray
     ) -> tuple[tuple[np.ndarray, np.ndarray, Window], list[tuple[np.ndarray, np.ndarray]]]:
         """The windows' input filling (rotations, root, and the canonical :class:`Window`) and the
-        network's answers for them, all in the windows' own frame: as given and mirrored, and where
-        the window's layout reads the same both ways (:func:`correction.reversible`: keys every N, not
-        a context of keys before the gap) played backwards too, each brought back. In-betweening is
-        the same task under these symmetries, so where the answers part the network is guessing."""
+        network's answers for them, all in the windows' own frame. Where a window's layout reads the
+        same played backwards and mirrored (:func:`correction.reversible`: keys every N), four: as
+        given, mirrored, played backwards, and both, each brought back; in-betweening is the same
+        task under these symmetries, so where the answers part the network is guessing. After a
+        context of keys (the paper's layout, which it was trained and judged on) it runs once."""
         sk, tpose = _lafan1()
         back = (slice(None), slice(None, None, -1))
 
@@ -132,16 +133,18 @@ class TwtrMethod:
             return w, uncanonicalize(q.astype(np.float64), p.astype(np.float64), w.yaw, w.origin, w.sign)
 
         w, given = run(rot, root, known, valid, want)
-        m_rot, m_root = augment.mirror(rot, root, sk, tpose)
-        _, (mq, mp) = run(m_rot, m_root, known, valid, want)
-        answers = [given, augment.mirror(mq, mp, sk, tpose)]
+        answers = [given]
         both_ways = correction.reversible(known & valid, want)
-        if both_ways.any():  # the others count their two answers twice: the same mean and spread
+        if both_ways.any():  # the other windows count their one answer four times: its own mean, no spread
+            m_rot, m_root = augment.mirror(rot, root, sk, tpose)
+            _, (mq, mp) = run(m_rot, m_root, known, valid, want)
             _, (rq, rp) = run(rot[back], root[back], known[back], valid[back], want[back])
             _, (mrq, mrp) = run(m_rot[back], m_root[back], known[back], valid[back], want[back])
-            played_back = ((rq[back], rp[back]), augment.mirror(mrq[back], mrp[back], sk, tpose))
-            for (q, p), (fq, fp) in zip(played_back, answers[:2]):
-                answers.append((np.where(both_ways[:, None, None, None], q, fq), np.where(both_ways[:, None, None], p, fp)))
+            others = (augment.mirror(mq, mp, sk, tpose), (rq[back], rp[back]), augment.mirror(mrq[back], mrp[back], sk, tpose))
+            for q, p in others:
+                answers.append(
+                    (np.where(both_ways[:, None, None, None], q, given[0]), np.where(both_ways[:, None, None], p, given[1]))
+                )
         in_q, in_p = uncanonicalize(w.rot.copy(), w.root.copy(), w.yaw, w.origin, w.sign)
         return (in_q, in_p, w), answers
 

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from tweenkit.core import quat
-from tweenkit.core.clip import Skeleton, forward_kinematics, inverse_kinematics
+from tweenkit.core.clip import Skeleton, forward_kinematics
 
 TPOSE_JSON = Path(__file__).parent.parent / "data" / "lafan1_tpose.json"
 _REFLECT = np.array([1.0, 1.0, -1.0, -1.0])  # M R M for the reflection x -> -x, as a quaternion (w, x, -y, -z)
@@ -76,12 +76,18 @@ def lafan1_tpose() -> np.ndarray:
 
 
 def mirror(rot: np.ndarray, root: np.ndarray, skeleton: Skeleton, tpose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The mirror image of each window: ``tpose (J, 4)`` are the canonical T-pose global rotations."""
+    """The mirror image of each window: ``tpose (J, 4)`` are the canonical T-pose global rotations.
+    With D = G T^-1 (the turn from the T-pose) and D' = R(D of the joint's pair), R the reflection
+    across X, each local rotation is L'_j = [T_parent^-1 R(T_pair's parent)] R(L_pair) [R(T_pair^-1) T_j]:
+    two products a joint, no kinematics (the pairs' parents are each other's, as LaFAN1's are)."""
     pairs = mirror_pairs(skeleton.names)
-    g, _ = forward_kinematics(rot, np.zeros(rot.shape[:-1] + (3,)), skeleton.parents)
-    d = quat.mul(g, quat.conj(tpose))
-    d = d[..., pairs, :] * _REFLECT
-    local, _ = inverse_kinematics(quat.mul(d, tpose), np.zeros(rot.shape[:-1] + (3,)), skeleton.parents)
+    parents = skeleton.parents
+    ident = np.broadcast_to(quat.IDENTITY, tpose.shape)
+    t_par = np.where((parents >= 0)[:, None], tpose[np.maximum(parents, 0)], ident)
+    t_pair_par = np.where((parents[pairs] >= 0)[:, None], tpose[np.maximum(parents[pairs], 0)], ident)
+    before = quat.mul(quat.conj(t_par), t_pair_par * _REFLECT)
+    after = quat.mul(quat.conj(tpose[pairs]) * _REFLECT, tpose)
+    local = quat.mul(before, quat.mul(rot[..., pairs, :] * _REFLECT, after))
     return quat.make_continuous(local, axis=1), root * np.array([-1.0, 1.0, 1.0])
 
 
