@@ -140,3 +140,12 @@ def interrupt_a_batch(library: Path, tmp_path: Path, *how: str) -> None:
     assert 0 < len(done) < COPIES
     for p in done:
         assert raw_block(p.read_text()).shape == raw_block((src / p.name).read_text()).shape  # whole files only
+
+
+def gltf_variant(tmp_path: Path, change, name: str = "broken.gltf") -> Path:
+    """The shared CesiumMan glTF with ``change(doc)`` applied to its JSON, written to ``tmp_path / name``."""
+    doc = json.loads((ASSETS / "gltf" / "CesiumMan_embedded.gltf").read_text())
+    change(doc)
+    out = tmp_path / name
+    out.write_text(json.dumps(doc))
+    return out

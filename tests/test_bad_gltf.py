@@ -1,24 +1,14 @@
 """Bad glTF files: broken hierarchies and accessors, sidecars: a clean one-line error and no file left, or a correct output."""
 
 import base64
-import json
 import struct
-from pathlib import Path
 
 import pytest
-from helpers import ASSETS, one_error_line
+from helpers import ASSETS, gltf_variant, one_error_line
 
 from tweenkit import formats
 
 GLTF = ASSETS / "gltf" / "CesiumMan_embedded.gltf"
-
-
-def broken_gltf(tmp_path: Path, change) -> Path:
-    doc = json.loads(GLTF.read_text())
-    change(doc)
-    out = tmp_path / "broken.gltf"
-    out.write_text(json.dumps(doc))
-    return out
 
 
 def make_cycle(doc: dict) -> None:
@@ -43,7 +33,7 @@ def make_cycle(doc: dict) -> None:
     ],
 )
 def test_broken_gltf_hierarchies(change, words, cli, tmp_path):
-    src = broken_gltf(tmp_path, change)
+    src = gltf_variant(tmp_path, change)
     out = tmp_path / "out.glb"
     one_error_line(cli("complete", src, "-o", out, "--method", "slerp"), 1, *words)
     assert not out.exists()
@@ -120,7 +110,7 @@ def joint_node(doc: dict) -> dict:
     ],
 )
 def test_malformed_gltf_accessors_and_nodes(change, words, cli, tmp_path):
-    src = broken_gltf(tmp_path, change)
+    src = gltf_variant(tmp_path, change)
     out = tmp_path / "out.glb"
     one_error_line(cli("complete", src, "-o", out, "--method", "slerp"), 1, str(src), *words)
     assert not out.exists()

@@ -9,11 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import ASSETS, SHARED, one_error_line
+from helpers import ASSETS, SHARED, gltf_variant, one_error_line
 
 from tweenkit import formats
 
-GLTF = ASSETS / "gltf" / "CesiumMan_embedded.gltf"
 STUDIOS = SHARED / "data" / "studios-dev.zip"
 
 
@@ -82,14 +81,6 @@ def test_every_gate_figure_is_one_a_report_carries():
     assert found == set(FIGURES), set(FIGURES) - found
 
 
-def _gltf_variant(tmp_path: Path, change) -> Path:
-    doc = json.loads(GLTF.read_text())
-    change(doc)
-    out = tmp_path / "variant.gltf"
-    out.write_text(json.dumps(doc))
-    return out
-
-
 def _rotation_accessor(doc: dict) -> dict:
     anim = doc["animations"][0]
     channel = next(c for c in anim["channels"] if c["target"]["path"] == "rotation")
@@ -110,7 +101,7 @@ def _rotation_accessor(doc: dict) -> dict:
 def test_gltf_fields_the_spec_forbids_are_errors_naming_the_field(change, words, cli, tmp_path):
     """A rotation accessor of UNSIGNED_INT was read (one joint's rotations off by up to 0.27 in |dot|),
     a channel targeting node 12345 dropped silently: both passed `check`."""
-    src = _gltf_variant(tmp_path, change)
+    src = gltf_variant(tmp_path, change, "variant.gltf")
     _check_error(cli("check", src), "variant.gltf", *words)
     one_error_line(cli("complete", src, "-o", tmp_path / "o.glb", "--every", "5"), 1, *words)
 
@@ -260,3 +251,13 @@ def test_a_rig_whose_arms_nothing_tells_apart_is_refused():
 
     with pytest.raises(RetargetError, match="cannot tell the left arm from the right"):
         _arms_left_first(Rig(), [poses], legs, arms, 100.0)
+
+
+def test_the_generators_method_menu_offers_every_method_with_the_default_chosen():
+    """The motion generator's menu lacked cubic: it is made from the methods there are now."""
+    from tweenkit.methods import DEFAULT_METHOD, METHOD_NAMES
+    from tweenkit.web.server import GENERATOR_PANEL
+
+    menu = re.search(r'<select class="method">(.*?)</select>', GENERATOR_PANEL).group(1)
+    assert re.findall(r"<option[^>]*>([a-z]+)</option>", menu) == list(METHOD_NAMES)
+    assert f"<option selected>{DEFAULT_METHOD}</option>" in menu
