@@ -40,3 +40,19 @@ def test_retarget_help_says_the_output_is_required(cli):
     text = " ".join(cli("retarget", "--help").output.replace("│", " ").split())
     entry = text[text.index("--output") :].split(" --")[0]  # the option's row, up to the next option
     assert "required" in entry.lower(), entry
+
+
+def test_the_version_is_printed_and_carried_by_the_report_and_the_health_check(cli, tmp_path):
+    import json
+
+    from fastapi.testclient import TestClient
+    from helpers import ASSETS
+
+    from tweenkit.version import __version__
+    from tweenkit.web.server import create_app
+
+    res = cli("--version")
+    assert res.exit_code == 0 and res.stdout.strip() == f"tweenkit {__version__}"
+    done = cli("complete", ASSETS / "bvh" / "cmu_01_01_assimp.bvh", "-o", tmp_path / "a.bvh", "--every", "10", "--json")
+    assert json.loads(done.stdout)["tweenkit"] == __version__
+    assert TestClient(create_app()).get("/api/health").json()["version"] == __version__

@@ -22,7 +22,7 @@ def test_one_clip_and_many_clips_share_the_documented_schema(cli, bandai_clips, 
     assert one.exit_code == 0 and many.exit_code == 0, one.output + many.output
     reports = [json.loads(one.stdout), json.loads(many.stdout)]
     assert [len(r["clips"]) for r in reports] == [1, 3]
-    assert set(reports[0]) == set(reports[1]) == {"schema", "input", "output", "key_spec", "source", "clips"}
+    assert set(reports[0]) == set(reports[1]) == {"schema", "tweenkit", "input", "output", "key_spec", "source", "clips"}
     assert reports[0]["schema"] == reports[1]["schema"] == SCHEMA == "tweenkit.completion/1"
     documented = documented_fields()
     for report in reports:

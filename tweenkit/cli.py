@@ -20,6 +20,7 @@ from tweenkit.commands import files, model, web
 from tweenkit.console import State, error
 from tweenkit.core import heap
 from tweenkit.errors import TweenkitError
+from tweenkit.version import __version__
 
 EXIT_HELP = "Exit codes: 0 success, 1 bad input file, 2 bad usage, 130 interrupted."
 
@@ -60,11 +61,20 @@ def run(action: Callable[..., None]) -> Callable[..., None]:
     return command
 
 
+def _version(shown: bool) -> None:
+    if shown:
+        print(f"tweenkit {__version__}")
+        raise typer.Exit(0)
+
+
 @app.callback()
 def main_options(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print only errors.")] = False,
     verbose: Annotated[bool, typer.Option("--verbose", "-v", help="More detail; tracebacks on errors.")] = False,
     no_color: Annotated[bool, typer.Option("--no-color", help="No colours (NO_COLOR is honoured too).")] = False,
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")
+    ] = False,
 ) -> None:
     State.quiet, State.verbose, State.color = quiet, verbose, not no_color
 

@@ -8,6 +8,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from tweenkit.version import __version__
+
 SCHEMA = "tweenkit.completion/1"
 
 # Every number a clip's report can carry, by the name a ``--fail-on`` gate gives it (:func:`figure`):
@@ -78,6 +80,7 @@ class CompletionReport:
     def to_json(self) -> dict[str, Any]:
         return {
             "schema": SCHEMA,
+            "tweenkit": __version__,
             "input": self.input,
             "output": self.output,
             "key_spec": self.key_spec,
