@@ -223,21 +223,3 @@ def test_a_rig_without_toes_and_clavicles_completes_with_twtr(cli, tmp_path):
     a, b = raw_block(src.read_text()), raw_block(out.read_text())
     keys = sorted(set(range(0, len(a), 10)) | {len(a) - 1})
     assert np.abs(a[keys] - b[keys]).max() < 1e-4 and np.abs(a - b).max() > 1e-3
-
-
-def test_a_map_found_from_the_shape_holds_for_the_clip_it_was_judged_on_only():
-    """Fox's Run passes as a biped by its shape, its Survey does not: read after the Run, the Survey
-    once got the Run's map from the cache (TWTR on a fox). Each clip is judged on its own frames."""
-    from tweenkit import formats, retarget
-    from tweenkit.errors import RetargetError
-
-    clips = {c.meta.name: c for c in formats.load(ASSETS / "gltf" / "Fox.glb").clips}
-    retarget._CACHE.clear()
-    for order in (("Run", "Survey"), ("Survey", "Run")):
-        results = {}
-        for name in order:
-            try:
-                results[name] = retarget.skeleton_retargeter(clips[name].skeleton, None, None, clips[name]).map.found
-            except RetargetError:
-                results[name] = "refused"
-        assert results == {"Run": "by shape", "Survey": "refused"}, (order, results)

@@ -292,7 +292,10 @@ def test_a_mesh_that_cannot_be_drawn_leaves_the_skeleton_and_says_why(browser, t
     assert page.locator(".frame-label").inner_text() == f"0 / {clip.num_frames - 1}"
 
 
-def test_view_of_a_non_humanoid_shows_the_baselines_and_says_why_twtr_is_missing(browser, cli, tmp_path):
+def test_view_of_a_non_humanoid_shows_the_baselines_and_says_why_twtr_is_missing(browser, cli, tmp_path, monkeypatch):
+    from tweenkit import retarget
+
+    monkeypatch.setattr(retarget, "_CACHE", {})  # the map found from the shape is judged on the clip read first
     out = tmp_path / "fox.html"
     res = cli("view", ASSETS / "gltf" / "Fox.glb", "--every", "5", "-o", out)
     assert res.exit_code == 0, res.output

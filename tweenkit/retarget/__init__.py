@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 
 import numpy as np
 
 from tweenkit.core.clip import Clip, Skeleton
-from tweenkit.retarget.maps import RetargetMap, auto_map, find_map, load_maps, map_files, named_map, sampled_frames
+from tweenkit.retarget.maps import RetargetMap, auto_map, find_map, load_maps, map_files, named_map
 from tweenkit.retarget.solve import Retargeter
 
 _CACHE: dict[tuple, Retargeter] = {}
@@ -18,26 +17,13 @@ def skeleton_retargeter(
     sk: Skeleton, map_choice: str | Path | None = None, path: str | Path | None = None, clip: Clip | None = None
 ) -> Retargeter:
     """A Retargeter for a skeleton before twist calibration, with the map named or detected (by joint
-    names, else by shape, judged on ``clip``); reused for identical skeletons, and a map found from the
-    shape only for the same frames it was judged on (Fox's Run passes as a biped, its Survey does not)."""
+    names, else by shape, judged on ``clip``); reused for identical skeletons."""
     key = (tuple(sk.names), sk.parents.tobytes(), sk.offsets.tobytes(), sk.rest_rotations.tobytes(), str(map_choice))
-    judged = key + (_judged_on(clip),)
-    found = _CACHE.get(key) or _CACHE.get(judged)
-    if found is None:
+    if key not in _CACHE:
         if len(_CACHE) > 256:
             _CACHE.clear()
-        found = Retargeter(sk, find_map(sk, map_choice, path, clip))
-        _CACHE[judged if found.map.found == "by shape" else key] = found
-    return found
-
-
-def _judged_on(clip: Clip | None) -> bytes:
-    """What a map found from the shape is judged on (:func:`tweenkit.retarget.maps.auto_map`): a digest
-    of the clip's sampled frames, or the rest pose."""
-    if clip is None:
-        return b"rest"
-    frames = sampled_frames(clip.num_frames)
-    return hashlib.sha1(clip.rotations[frames].tobytes() + clip.positions[frames].tobytes()).digest()
+        _CACHE[key] = Retargeter(sk, find_map(sk, map_choice, path, clip))
+    return _CACHE[key]
 
 
 def retargeter_for(

@@ -123,11 +123,6 @@ def load_maps() -> list[RetargetMap]:
     return list(seen.values())
 
 
-def sampled_frames(frames: int, most: int = 64) -> np.ndarray:
-    """The frames (at most ``most``, evenly spread) a map found from the shape is judged on."""
-    return np.unique(np.linspace(0, frames - 1, most).astype(np.int64))
-
-
 def auto_map(skeleton: Skeleton, clip: Clip | None = None, path: str | Path | None = None) -> RetargetMap:
     """A map found from the skeleton's shape (:mod:`tweenkit.retarget.auto`), judged on up to 64 frames
     of ``clip`` (default: the rest pose alone)."""
@@ -136,7 +131,7 @@ def auto_map(skeleton: Skeleton, clip: Clip | None = None, path: str | Path | No
     _, rest = skeleton.rest_pose().global_transforms()
     poses = rest
     if clip is not None:
-        poses = clip.frames(sampled_frames(clip.num_frames)).global_transforms()[1]
+        poses = clip.frames(np.unique(np.linspace(0, clip.num_frames - 1, 64).astype(np.int64))).global_transforms()[1]
     try:
         joints, up, confidence, how = detect(skeleton, poses, rest[0])
     except RetargetError as e:
