@@ -12,7 +12,13 @@ times (SLERP between network frames) and put on the curves there (:meth:`TwtrMet
 30 fps output with keys on its frames the two grids are the same.
 
 A calibrated checkpoint records ``correction_weights``: how much of the network's correction
-to keep per gap, fitted on validation windows (:mod:`tweenkit.model.correction`).
+to keep per gap, fitted on validation windows (:mod:`tweenkit.model.correction`). Then the doubt
+gate of issue #45 (``docs/rules/gate.txt``): with keys every N the network answers each window
+as given, mirrored and played backwards (:meth:`TwtrMethod._answers`) and keeps of their mean what
+their agreement warrants (:func:`correction.agreement`); each joint keeps the share its gap's two
+keys' motion allows (:func:`correction.stillness`), turned no further than its keys turn
+(:func:`correction.bounded`); and the answer rides on curves that hold where the keys hold
+(:meth:`TwtrMethod._on_curves`).
 """
 
 from __future__ import annotations
@@ -85,8 +91,9 @@ class TwtrMethod:
     def _solve(
         self, rot: np.ndarray, root: np.ndarray, known: np.ndarray, valid: np.ndarray, wanted: np.ndarray | None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The network's answer for the wanted frames of each window, in batches, as many at once as
-        the network runs concurrently (ONNX Runtime and numpy let go of the interpreter while they work)."""
+        """The network's answer for the wanted frames of each window, through the doubt gate (the
+        module's docstring), in batches, as many at once as the network runs concurrently (ONNX
+        Runtime and numpy let go of the interpreter while they work)."""
         batches = [slice(s, s + self.batch_size) for s in range(0, len(rot), self.batch_size)]
 
         def solve(sl: slice) -> tuple[np.ndarray, np.ndarray]:
