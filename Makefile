@@ -4,7 +4,8 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 # The CPU build of torch: PyTorch's CPU index beside PyPI (its 2.13.0+cpu wins over PyPI's CUDA 2.13.0);
-# a machine that cannot reach it takes whatever local wheel pip is configured with.
+# a machine that cannot reach it takes whatever local wheel pip is configured with (one retry: an
+# unreachable index cost about 8 s a package with pip's five).
 TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
 
 .PHONY: demo test lint fuzz bench train train-varied train-stage10 train-stage11 train-stage12 train-stage13 train-stage14 train-stage15 train-stage16 train-stage17 train-stage18 clean web
@@ -12,7 +13,7 @@ TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q torch==2.13.0 --extra-index-url $(TORCH_INDEX)
+	$(BIN)/pip install -q --retries 1 torch==2.13.0 --extra-index-url $(TORCH_INDEX)
 	$(BIN)/pip install -q -e '.[test,train,dask]'
 	touch $(STAMP)
 
