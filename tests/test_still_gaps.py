@@ -72,13 +72,13 @@ def test_a_synthetic_gesture_then_a_hold_stays_held_between_its_identical_keys()
 @pytest.mark.parametrize("hold", [91, 93, 95])
 def test_a_gesture_that_ends_just_after_a_key_does_not_swing_on_into_the_hold(hold):
     """The neighbours of the held case: the motion stops 1-5 frames after key 90, then holds to key
-    120. No joint leaves the range of its two keys by more than 5 degrees with TWTR (it swung the
-    arm 20-27 degrees past them), by more than 1 with cubic."""
+    120. No joint leaves the range of its two keys by more than 4 degrees with TWTR (before: 5.8 and
+    7.7 on Joe, holds at 91 and 93; now at most 3.6), by more than 1 with cubic (before: 2.0)."""
     need_shared()
     for asset in SALSAS:
         held = _held_from(formats.read(ASSETS / "bvh" / asset), hold)
         span = np.degrees(quat.angle(held.rotations[90], held.rotations[120]))
-        for method, most in (("cubic", 1.0), ("twtr", 5.0)):
+        for method, most in (("cubic", 1.0), ("twtr", 4.0)):
             done = complete_clip(held, CompletionOptions(KeySpec(every=30), method)).clip
             past = np.degrees(quat.angle(done.rotations[91:120], held.rotations[120][None])) - span
             assert past.max() < most, (asset, hold, method, past.max())

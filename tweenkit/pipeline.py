@@ -38,9 +38,7 @@ KEY_SNAP_S = 1e-4  # seconds: closer than this to a key, a new frame would be a 
 CHECK_KEYS = 16  # held-out runs of keys the self-check of a method on LaFAN1 fills at most
 ESTIMATE_MARGIN = 1.05  # a check on held-out keys (an estimate) calls a loss only this far above SLERP: a tie is none
 MAX_OUTPUT_FRAMES = 2_000_000  # about 18 hours at 30 fps: more is a broken time, not an animation
-SAME_RATE = (
-    1e-4  # relative: an --fps this close to an evenly spaced clip's own rate is that rate (Frame Time 0.0333333 is 30 fps)
-)
+SAME_RATE = 1e-4  # relative: an --fps this close to a clip's own rate is that rate (Frame Time 0.0333333 is 30 fps)
 
 
 @dataclass
@@ -540,8 +538,14 @@ def retarget_file(
         rt = retargeter_for(clip, map_choice, input)
         lafan = rt.to_lafan1(clip)
     formats.write(lafan, output)
-    report = {"input": str(input), "output": str(output), "source": doc.info, "map": rt.map.name, "found": rt.map.found}
-    report["frames"] = clip.num_frames
+    report = {
+        "input": str(input),
+        "output": str(output),
+        "source": doc.info,
+        "map": rt.map.name,
+        "found": rt.map.found,
+        "frames": clip.num_frames,
+    }
     return FileResult(input, output, [], report)
 
 

@@ -6,10 +6,11 @@ that key and its two neighbours (Bessel's, or non-uniform Catmull-Rom's, tangent
 with a close neighbour keeps the velocity that neighbour shows; where a key has no neighbour
 on the far side its tangent is the chord's. A tangent is then bounded by three times the smaller of
 the two slopes beside its key (:func:`_bounded`, Fritsch-Carlson's bound taken on the whole value,
-not per component): keys that hold a pose give that pose at every frame between them, keys that
-nearly hold it nearly so, and the curves elsewhere are as they were. TWTR's network takes the
-unbounded curves it was trained on as its input; its answer is put on the bounded ones. Only the four keys around a gap are used, so a gap's
-curve is the same whether it is filled in a whole clip or in a window around it.
+not per component): keys that hold a pose give that pose at every frame between them, and keys
+that nearly hold it nearly so; where a fast move meets a slow one the curve changes too (on the
+shared characters cubic went from 0.811 to 0.819 of SLERP's error). TWTR's network takes the
+unbounded curves it was trained on (``bounded=False``). Only the four keys around a gap are used,
+so a gap's curve is the same whether it is filled in a whole clip or in a window around it.
 Quaternions are interpolated componentwise on sign-aligned keys and renormalised.
 """
 

@@ -175,8 +175,7 @@ class TwtrMethod:
             return q, p
         held_q, held_p = interpolate(w.canon_rot, w.canon_root, keys, "cubic")
         held_q, held_p = uncanonicalize(held_q, held_p, w.yaw, w.origin, w.sign)
-        base_q = quat.slerp(held_q, in_q, moving)
-        base_p = held_p + travelling[..., None] * (in_p - held_p)
+        base_q, base_p = correction.riding_curves(held_q, held_p, in_q, in_p, moving, travelling[..., None])
         return quat.mul(quat.mul(q, quat.conj(in_q)), base_q), p - in_p + base_p
 
     def fill_batch(
@@ -205,8 +204,9 @@ class TwtrMethod:
         return self._onto(keys, grid, rot, pos, times)
 
     def _base(self, keys: Keyframes, times: np.ndarray, dtype) -> tuple[np.ndarray, np.ndarray]:
-        """The curves the network's answer rides on at ``times`` (:meth:`_on_curves`): the bounded cubic
-        curves where a joint's two keys hold, its input curves where they move, by the stillness share."""
+        """The curves the network's answer rides on at ``times`` (:meth:`_on_curves`), by the stillness
+        share of each joint's two keys around each time (their turn: not the velocity a run of context
+        keys implies, which only the network's own frames weigh)."""
         held_q, held_p = self.unmapped.fill(keys, times, dtype)
         if self.model.config.interpolation != "cubic":
             return held_q, held_p
@@ -215,8 +215,8 @@ class TwtrMethod:
         n = np.minimum(i + 1, len(keys.times) - 1)
         turn = np.degrees(quat.angle(keys.rotations[i], keys.rotations[n]))
         moving, travelling = correction.stillness(turn, np.linalg.norm(keys.positions[n, 0] - keys.positions[i, 0], axis=-1))
-        base_q = quat.slerp(held_q, in_q, moving)
-        return base_q.astype(dtype), (held_p + travelling[:, None, None] * (in_p - held_p)).astype(dtype)
+        base_q, base_p = correction.riding_curves(held_q, held_p, in_q, in_p, moving, travelling[:, None, None])
+        return base_q.astype(dtype), base_p.astype(dtype)
 
     def _onto(
         self, keys: Keyframes, grid: np.ndarray, rot: np.ndarray, pos: np.ndarray, times: np.ndarray

@@ -13,7 +13,12 @@ correction also shrinks with the motion the two keys of its gap imply (its rotat
 path for the root position), from all of it at ``MOVING`` down to none at ``STILL``. A run of consecutive keys
 (a context) implies the motion its velocity would cover across the gap, so a joint turning at
 the end of the context keeps its correction even when the key after the gap is back where it
-started. A held pose comes back as the input filling holds it, exactly; moving joints are untouched.
+started. A held pose comes back held: its correction is none, and the answer rides on the bounded
+cubic curves there (:func:`riding_curves`), which hold it exactly; moving joints are untouched.
+
+The doubt gate (issue #45): :func:`agreement` keeps of the mean of the network's answers under
+its symmetries what their agreement warrants, and :func:`bounded` turns no joint further from its
+input curve than its keys imply.
 """
 
 from __future__ import annotations
@@ -82,7 +87,9 @@ def agreement(
     whose input filling is ``in_rot``, ``in_root``, and how much of it to keep where they part:
     per window and joint ``C / (C + AGREEMENT * D)`` over the ``want`` (B, T) frames, C the squared
     angle from the input to the mean, D the answers' mean squared angle from it (the root in cm).
-    Returns the mean rotations and roots and the shares (B, J) and (B,)."""
+    Returns the mean rotations and roots and the shares (B, J) and (B,); one answer is kept whole."""
+    if len(answers) == 1:
+        return answers[0][0], answers[0][1], np.ones(in_rot.shape[:1] + in_rot.shape[2:3]), np.ones(len(in_rot))
     ref = answers[0][0]
     rots = [np.where(quat.dot(q, ref, keepdims=True) < 0.0, -q, q) for q, _ in answers]
     mean_rot, mean_root = quat.normalize(sum(rots)), sum(p for _, p in answers) / len(answers)
@@ -92,6 +99,15 @@ def agreement(
     c, d = (quat.angle(in_rot, mean_rot) ** 2 * on).sum(axis=1), (spread * on).sum(axis=1)
     c_root, d_root = (np.sum((in_root - mean_root) ** 2, axis=-1) * want).sum(axis=1), (spread_root * want).sum(axis=1)
     return mean_rot, mean_root, c / np.maximum(c + AGREEMENT * d, 1e-30), c_root / np.maximum(c_root + AGREEMENT * d_root, 1e-30)
+
+
+def riding_curves(
+    held_rot: np.ndarray, held_pos: np.ndarray, in_rot: np.ndarray, in_pos: np.ndarray, moving: np.ndarray, travelling: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The curves the network's answer rides on: the bounded cubic curves ``held_*`` where a joint's
+    keys hold (``moving`` 0), the network's input curves ``in_*`` where they move (1), a blend between;
+    ``travelling`` broadcasts against the positions (per frame for the root)."""
+    return quat.slerp(held_rot, in_rot, moving), held_pos + travelling * (in_pos - held_pos)
 
 
 def reversible(known: np.ndarray, want: np.ndarray) -> np.ndarray:
