@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q --retries 1 torch==2.13.0 --extra-index-url $(TORCH_INDEX)
-	$(BIN)/pip install -q -e '.[test,train,dask]'
+	$(BIN)/pip install -q -e '.[test,train,dask,fbx]'
 	touch $(STAMP)
 
 # The front end (three.js, bundled by esbuild into tweenkit/web/dist, which the package ships)
@@ -35,6 +35,12 @@ $(CHROMIUM):
 	if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
 	else echo "note: the browser tests need Debian's chromium (sudo apt-get install chromium); they skip without it"; fi
 
+# The FBX tests check that Blender imports what tweenkit writes (Debian's blender; they skip without it).
+BLENDER := /usr/bin/blender
+$(BLENDER):
+	if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends blender; \
+	else echo "note: the Blender import tests need Debian's blender (sudo apt-get install blender); they skip without it"; fi
+
 demo: $(STAMP) $(WEB)
 	bash examples/complete_keys.sh
 
@@ -45,7 +51,7 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check tweenkit tests bench examples
 	$(BIN)/ruff check tweenkit tests bench examples
 
-test: $(STAMP) $(WEB) $(CHROMIUM) lint
+test: $(STAMP) $(WEB) $(CHROMIUM) $(BLENDER) lint
 	$(BIN)/python -m pytest -q --durations=15
 
 # The fuzz tests with a longer budget than make test's 300 mutated files in process and 24 through

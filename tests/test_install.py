@@ -135,6 +135,20 @@ def test_wheel_installed_elsewhere_completes_a_mixamo_clip_with_twtr(tmp_path):
     assert dask.returncode == 2 and dask.stderr.strip().splitlines() == [
         "error: --scheduler needs distributed, which is not installed: pip install 'tweenkit[dask]'"
     ], dask.stderr
+    fbx = subprocess.run(
+        [env_dir / "bin" / "tweenkit", "convert", ASSETS / "fbx" / "assimp__huesitos.fbx", "-o", elsewhere / "h.bvh"],
+        capture_output=True,
+        text=True,
+        cwd=elsewhere,
+        env=clean_env,
+        timeout=300,
+    )
+    no_ufbx = subprocess.run(
+        [python, "-c", "import importlib.util as u; print(u.find_spec('ufbx'))"], capture_output=True, text=True, env=clean_env
+    ).stdout
+    assert no_ufbx.strip() == "None"  # the plain install has no FBX dependency
+    assert fbx.returncode == 2 and "pip install 'tweenkit[fbx]'" in fbx.stderr, fbx.stderr
+    assert fbx.stderr.strip().count("\n") == 0 and not (elsewhere / "h.bvh").exists()
 
 
 def test_the_makefile_installs_torch_from_the_cpu_index():

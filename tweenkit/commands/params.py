@@ -17,7 +17,7 @@ Inputs = Annotated[
     typer.Argument(
         metavar="INPUT...",
         show_default=False,
-        help="Input clips (.bvh, .usd/.usda/.usdc/.usdz, .gltf/.glb), folders (searched recursively) or quoted glob patterns.",
+        help="Input clips (.bvh, .usd/.usda/.usdc/.usdz, .gltf/.glb, .fbx), folders (searched recursively) or quoted glob patterns.",
     ),
 ]
 Output = Annotated[
@@ -132,7 +132,7 @@ To = Annotated[
         "--to",
         metavar="FORMAT",
         rich_help_panel=BATCH,
-        help="Output format (bvh, usda, usdc, usdz, gltf, glb; default: each input's own).",
+        help="Output format (bvh, usda, usdc, usdz, gltf, glb, fbx; default: each input's own).",
     ),
 ]
 Jobs = Annotated[

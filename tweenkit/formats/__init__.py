@@ -20,16 +20,20 @@ import numpy as np
 from tweenkit.atomic import atomic_path, together
 from tweenkit.core.clip import Clip
 from tweenkit.errors import FormatError, InputWarning, TweenkitError, UsageError, about
-from tweenkit.formats import bvh, gltf, usd
+from tweenkit.formats import bvh, fbx, gltf, usd
 from tweenkit.formats.document import Document
 from tweenkit.formats.options import ReadOptions, WriteOptions
 
 Reader = Callable[..., Document]
 Writer = Callable[..., None]
-READERS: dict[str, Reader] = {**bvh.readers, **usd.readers, **gltf.readers}
-WRITERS: dict[str, Writer] = {**bvh.writers, **usd.writers, **gltf.writers}
+READERS: dict[str, Reader] = {**bvh.readers, **usd.readers, **gltf.readers, **fbx.readers}
+WRITERS: dict[str, Writer] = {**bvh.writers, **usd.writers, **gltf.writers, **fbx.writers}
 # Options a format understands, for reading and for writing; any other given option is a usage error.
-READ_OPTIONS = {**{e: usd.READ_OPTIONS for e in usd.readers}, **{e: gltf.READ_OPTIONS for e in gltf.readers}}
+READ_OPTIONS = {
+    **{e: usd.READ_OPTIONS for e in usd.readers},
+    **{e: gltf.READ_OPTIONS for e in gltf.readers},
+    **{e: fbx.READ_OPTIONS for e in fbx.readers},
+}
 WRITE_OPTIONS = {**{e: usd.WRITE_OPTIONS for e in usd.writers}, **{e: gltf.WRITE_OPTIONS for e in gltf.writers}}
 
 

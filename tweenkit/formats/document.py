@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from tweenkit.core.clip import Clip
-from tweenkit.errors import FormatError
+from tweenkit.errors import FormatError, UsageError
 
 
 @dataclass
@@ -38,3 +38,18 @@ class Document:
                 path,
             )
         return self.clips[0]
+
+
+def pick_animations(names: list[str | None], animation: str | None, first: bool, path: Path) -> list[int]:
+    """The indices of the animations to read: all, the first (``first``), or the one named or
+    numbered by ``animation`` (``--animation NAME|INDEX``)."""
+    if not names:
+        raise FormatError("no animation in this file (nothing to complete)", path)
+    if animation is None:
+        return [0] if first else list(range(len(names)))
+    if animation in names:
+        return [names.index(animation)]
+    if animation.isdigit() and int(animation) < len(names):
+        return [int(animation)]
+    shown = ", ".join(n or str(i) for i, n in enumerate(names))
+    raise UsageError(f"no animation {animation!r} (animations: {shown})", path)

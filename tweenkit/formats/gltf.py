@@ -40,8 +40,8 @@ from tweenkit.core.clip import Clip
 from tweenkit.core.meta import BvhLayout, ClipMeta, KeyMask
 from tweenkit.core.timeline import segments
 from tweenkit.errors import FormatError, UsageError
-from tweenkit.formats.document import Document
-from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, trs_from_clip
+from tweenkit.formats.document import Document, pick_animations
+from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, place_roots, trs_from_clip
 
 READ_OPTIONS = {"animation", "first", "skin"}
 WRITE_OPTIONS = {"keep_original"}
@@ -472,38 +472,7 @@ def _clip_for_animation(
 
 def _placed(src: GltfSource, rot: np.ndarray, pos: np.ndarray, parents: np.ndarray, undo: bool = False):
     """Fold each root's placement into the clip (world space, cm), or with ``undo`` take it out."""
-    rot, pos = rot.copy(), pos.copy()
-    for j in np.nonzero(np.asarray(parents) < 0)[0]:
-        subtree = _subtree(parents, j)
-        root = subtree == j
-        place = src.placement[int(j)]
-        r, p = (place.unfold if undo else place.fold)(rot[..., subtree, :], pos[..., subtree, :], root, CM)
-        rot[..., subtree, :], pos[..., subtree, :] = r, p
-    return rot, pos
-
-
-def _subtree(parents: np.ndarray, root: int) -> np.ndarray:
-    inside = np.zeros(len(parents), dtype=bool)
-    inside[root] = True
-    for j in range(root + 1, len(parents)):
-        if parents[j] >= 0 and inside[parents[j]]:
-            inside[j] = True
-    return np.nonzero(inside)[0]
-
-
-def _pick_animations(doc: dict, animation: str | None, first: bool, path: Path) -> list[int]:
-    anims = doc.get("animations", [])
-    if not anims:
-        raise FormatError("no animation in this file (nothing to complete)", path)
-    if animation is None:
-        return [0] if first else list(range(len(anims)))
-    names = [a.get("name") for a in anims]
-    if animation in names:
-        return [names.index(animation)]
-    if animation.isdigit() and int(animation) < len(anims):
-        return [int(animation)]
-    shown = ", ".join(n or str(i) for i, n in enumerate(names))
-    raise UsageError(f"no animation {animation!r} (animations: {shown})", path)
+    return place_roots(src.placement, rot, pos, parents, CM, undo)
 
 
 def load_gltf(path: Path, animation: str | None = None, first: bool = False, skin: int | None = None) -> Document:
@@ -516,7 +485,7 @@ def load_gltf(path: Path, animation: str | None = None, first: bool = False, ski
     src.skin = skin or 0
     if not 0 <= src.skin < len(skins):
         raise UsageError(f"no skin {src.skin} (the file has {len(skins)})", path)
-    chosen = _pick_animations(doc, animation, first, path)
+    chosen = pick_animations([a.get("name") for a in doc.get("animations", [])], animation, first, path)
     _check_hierarchy(doc, skins[src.skin], path)
     order, parents = _skeleton_nodes(doc, skins[src.skin], path)
     src.joints = order

@@ -117,3 +117,27 @@ class Placement:
         rot[..., roots, :] = quat.mul(back, rot[..., roots, :])
         pos[..., roots, :] = quat.rotate(back, pos[..., roots, :] - self.translation * unit)
         return rot, pos / (self.scale * unit)
+
+
+def place_roots(
+    placement: dict[int, Placement], rot: np.ndarray, pos: np.ndarray, parents: np.ndarray, unit: float, undo: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Fold each root joint's placement (``placement[root]``) into its subtree, lengths times
+    ``unit`` (world space, cm); with ``undo`` take it out again."""
+    rot, pos = rot.copy(), pos.copy()
+    for j in np.nonzero(np.asarray(parents) < 0)[0]:
+        subtree = _subtree(parents, j)
+        root = subtree == j
+        place = placement[int(j)]
+        r, p = (place.unfold if undo else place.fold)(rot[..., subtree, :], pos[..., subtree, :], root, unit)
+        rot[..., subtree, :], pos[..., subtree, :] = r, p
+    return rot, pos
+
+
+def _subtree(parents: np.ndarray, root: int) -> np.ndarray:
+    inside = np.zeros(len(parents), dtype=bool)
+    inside[root] = True
+    for j in range(root + 1, len(parents)):
+        if parents[j] >= 0 and inside[parents[j]]:
+            inside[j] = True
+    return np.nonzero(inside)[0]

@@ -1,0 +1,285 @@
+"""FBX in and out (issue #47), on the shared FBX files from Blender, Maya, 3ds Max and MotionBuilder.
+
+Reading is checked against ufbx's own evaluation of every joint at every frame (a second path
+through the library: ``evaluate_transform`` per joint and time, not the bake tweenkit reads), in
+a child process, so a crash of ufbx's binding shows as a failure and not as a dead test run.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import ASSETS
+
+from tweenkit import formats
+from tweenkit.core import quat
+from tweenkit.formats import fbx_tree
+
+pytest.importorskip("ufbx")
+
+FBX = sorted((ASSETS / "fbx").glob("*.[fF][bB][xX]"))
+STATIC = {"ufbx__maya_human_ik_6100_ascii.fbx"}  # its one take keys nothing (the manifest: "bake: 0 nodes")
+ANIMATED = [p for p in FBX if p.name not in STATIC]
+BLENDER = shutil.which("blender")
+
+# Run in a child: tweenkit's reading of each file against ufbx's evaluate_transform at every frame.
+AGREEMENT = """
+import json, sys
+import numpy as np
+import ufbx
+from tweenkit import formats
+from tweenkit.core import quat
+
+out = {}
+for path in sys.argv[1:]:
+    doc = formats.load(path)
+    formats.load(path)  # twice: a second read must not crash either
+    sc = doc.source.scene
+    s = ufbx.load_file(path)
+    nl = s.nodes
+    nodes = [nl[i] for i in range(len(nl))]
+    del nl
+    by_name = {}
+    for n in nodes:
+        by_name.setdefault(n.name, n)
+    sl = s.anim_stacks
+    stacks = {st.name: st for st in [sl[i] for i in range(len(sl))]}  # each list item fetched once
+    del sl
+    rows = []
+    for clip, stack in zip(doc.clips, doc.source.stacks):
+        anim = stacks[stack.name].anim
+        ref = np.array([[[*(tr := ufbx.evaluate_transform(anim, by_name[n], float(t))).translation,
+                          tr.rotation.w, tr.rotation.x, tr.rotation.y, tr.rotation.z]
+                         for n in sc.names] for t in clip.frame_times])
+        g = clip.skeleton.rest_pose().global_transforms()[1][0] / sc.unit_cm
+        height = max(float(np.ptp(g, axis=0).max()), 1e-9)
+        rows.append({
+            "stack": stack.name, "frames": clip.num_frames,
+            "position": float(np.abs(ref[..., :3] - stack.translation).max() / height),
+            "degrees": float(np.degrees(quat.angle(ref[..., 3:], stack.rotation)).max()),
+        })
+        del anim
+    out[path] = {"joints": len(sc.names), "stacks": rows}
+print(json.dumps(out))
+"""
+
+
+def _child(script: str, *args) -> dict:
+    run = subprocess.run([sys.executable, "-c", script, *map(str, args)], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, (run.returncode, run.stderr[-3000:])  # 139 would be ufbx's binding crashing
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def _close_to_ufbx(result: dict) -> None:
+    for path, entry in result.items():
+        assert entry["stacks"], path
+        for row in entry["stacks"]:
+            assert row["position"] < 1e-4 and row["degrees"] < 0.01, (path, row)
+
+
+def test_every_shared_fbx_reads_as_ufbx_evaluates_it():
+    result = _child(AGREEMENT, *ANIMATED)
+    assert set(result) == {str(p) for p in ANIMATED}
+    _close_to_ufbx(result)
+    frames = {Path(p).name: [r["frames"] for r in e["stacks"]] for p, e in result.items()}
+    assert frames["ufbx__blender_293_barbarian_7400_binary.fbx"] == [63]  # 63 frames @24 (the manifest)
+    assert frames["ufbx__maya_game_sausage_7500_binary_combined.fbx"] == [20, 21, 21]  # three stacks
+    assert result[str(ASSETS / "fbx" / "ufbx__maya_human_ik_7400_binary.fbx")]["joints"] == 62  # 30 with PreRotation
+
+
+def test_a_file_whose_takes_key_nothing_says_so(cli, tmp_path):
+    res = cli("convert", ASSETS / "fbx" / "ufbx__maya_human_ik_6100_ascii.fbx", "-o", tmp_path / "x.bvh")
+    assert res.exit_code == 1 and "no animation stack moves the skeleton" in res.output
+    assert res.output.strip().count("\n") == 0
+
+
+def test_stacks_are_picked_by_name_or_index(cli, tmp_path):
+    path = ASSETS / "fbx" / "ufbx__blender_279_sausage_7400_binary.fbx"
+    assert [c.meta.name for c in formats.load(path, animation="Skeleton|Spin").clips] == ["Skeleton|Spin"]
+    assert [c.meta.name for c in formats.load(path, animation="2").clips] == ["Skeleton|Wiggle"]
+    assert len(formats.load(path, first=True).clips) == 1
+    res = cli("convert", path, "-o", tmp_path / "x.bvh", "--animation", "Dance")
+    assert res.exit_code == 2 and "Skeleton|Base" in res.output
+
+
+def test_the_axes_and_unit_become_y_up_centimetres():
+    """heaps' 3ds Max biped is Z-up; Blender's barbarian Y-up in metres: both stand up along Y, in cm."""
+    for name, head, foot, tall in (
+        ("heaps__Model.FBX", "Bip001 Head", "Bip001 L Toe0", (5, 50)),
+        ("ufbx__blender_293_barbarian_7400_binary.fbx", "tête", "pied gauche_end", (150, 600)),
+    ):
+        clip = formats.read(ASSETS / "fbx" / name)
+        g = clip.global_transforms()[1][0]
+        up = g[clip.skeleton.index(head)] - g[clip.skeleton.index(foot)]
+        assert np.argmax(np.abs(up)) == 1 and tall[0] < up[1] < tall[1], (name, up)
+
+
+def _tree_without_skeleton_curves(path: Path) -> list:
+    """The file's records with the AnimationCurveNodes and AnimationCurves (and their connections) taken out."""
+    records = fbx_tree.parse(path.read_bytes())
+    objects = next(r for r in records if r.name == "Objects")
+    links = next(r for r in records if r.name == "Connections")
+    drop = {o.value() for o in objects.children if o.name in ("AnimationCurveNode", "AnimationCurve")}
+    kept_objects = [o for o in objects.children if o.value() not in drop]
+    kept_links = [c for c in links.children if c.value(1) not in drop and c.value(2) not in drop]
+    rest = [r for r in records if r.name not in ("Objects", "Connections")]
+    return [(r.name, repr(r.values), repr(r.children)) for r in rest] + [repr(kept_objects), repr(kept_links)]
+
+
+BINARY_7 = [p.name for p in ANIMATED if fbx_tree.is_binary(p.read_bytes()) and fbx_tree.version(p.read_bytes()) >= 7100]
+
+
+@pytest.mark.parametrize("name", BINARY_7)
+def test_fbx_to_fbx_keeps_the_animation_and_the_rest_of_the_file(cli, tmp_path, name):
+    src = ASSETS / "fbx" / name
+    out = tmp_path / "out.fbx"
+    res = cli("convert", src, "-o", out)
+    assert res.exit_code == 0, res.output
+    _close_to_ufbx(_child(AGREEMENT, out))
+    a, b = formats.load(src), formats.load(out)
+    for ca, cb in zip(a.clips, b.clips, strict=True):
+        assert np.array_equal(ca.frame_times.round(6), cb.frame_times.round(6))
+        _same_motion(ca, cb)
+    assert _tree_without_skeleton_curves(src) == _tree_without_skeleton_curves(out)  # meshes, skins, materials, the rest
+
+
+@pytest.mark.parametrize("name", BINARY_7)
+def test_complete_every_frame_a_key_keeps_every_key_of_the_file(cli, tmp_path, name):
+    """``--every 1``: each joint's own curve keys are the keys it keeps (as glTF's channels do); where
+    the file keys a joint at every frame, nothing moves."""
+    src = ASSETS / "fbx" / name
+    out = tmp_path / "out.fbx"
+    res = cli("complete", src, "-o", out, "--method", "slerp", "--every", "1")
+    assert res.exit_code == 0, res.output
+    a, b = formats.load(src), formats.load(out)
+    for ca, cb in zip(a.clips, b.clips, strict=True):
+        mask = ca.meta.key_mask.rotation
+        own = np.degrees(quat.angle(ca.rotations, cb.rotations))[mask]
+        assert own.max(initial=0) < 0.01, (name, ca.meta.name)
+        if mask.all():
+            _same_motion(ca, cb)
+
+
+def _same_motion(a, b) -> None:
+    ra, pa = a.global_transforms()
+    rb, pb = b.global_transforms()
+    order = [b.skeleton.names.index(n) for n in a.skeleton.names]
+    height = np.ptp(pa[0], axis=0).max()
+    assert np.abs(pa - pb[:, order]).max() < 1e-4 * height
+    assert np.degrees(quat.angle(ra, rb[:, order])).max() < 0.01
+
+
+@pytest.mark.parametrize("via", ["bvh", "glb", "usda"])
+def test_fbx_to_another_format_and_back(tmp_path, via):
+    src = ASSETS / "fbx" / "ufbx__maya_kenney_character_7700_binary.fbx"
+    a = formats.read(src)
+    formats.save(formats.load(src), tmp_path / f"x.{via}")
+    formats.save(formats.load(tmp_path / f"x.{via}"), tmp_path / "back.fbx")
+    _same_motion(a, formats.read(tmp_path / "back.fbx"))
+
+
+@pytest.mark.parametrize(
+    "source",
+    [
+        ASSETS / "bvh" / "cmu_60_01_salsa_sl.bvh",
+        ASSETS / "gltf" / "Fox.glb",
+        ASSETS / "usd" / "RiggedSimple_usdwg.usdz",
+        ASSETS / "fbx" / "heaps__Model.FBX",
+    ],
+    ids=lambda p: p.name,
+)
+def test_other_formats_and_ascii_fbx_become_a_new_binary_fbx(tmp_path, source):
+    out = tmp_path / "new.fbx"
+    formats.save(formats.load(source), out)
+    raw = out.read_bytes()
+    assert fbx_tree.is_binary(raw) and fbx_tree.version(raw) == 7400
+    a, b = formats.load(source), formats.load(out)
+    assert len(b.clips) == len(a.clips)  # one stack per clip (Fox: three)
+    for ca, cb in zip(a.clips, b.clips, strict=True):
+        assert cb.meta.name == (ca.meta.name or source.stem)
+        at = np.searchsorted(cb.frame_times.round(6), ca.frame_times.round(6))  # the file adds frames of its grid
+        assert np.allclose(cb.frame_times[at], ca.frame_times, atol=1e-6)
+        _same_motion(ca, cb.frames(at))
+    _close_to_ufbx(_child(AGREEMENT, out))
+
+
+def _blender_import(path: Path) -> dict:
+    script = Path(__file__).parent / "blender" / "import_fbx.py"
+    run = subprocess.run(
+        [BLENDER, "-b", "--factory-startup", "--python", script, "--", path], capture_output=True, text=True, timeout=300
+    )
+    line = next((ln for ln in run.stdout.splitlines() if ln.startswith("TWEENKIT ")), None)
+    assert run.returncode == 0 and line, run.stdout[-2000:] + run.stderr[-2000:]
+    return json.loads(line[len("TWEENKIT ") :])
+
+
+@pytest.mark.skipif(BLENDER is None, reason="Blender is not installed (Debian: apt-get install blender)")
+def test_blender_imports_every_fbx_tweenkit_writes(tmp_path):
+    cases = {
+        "from_bvh.fbx": ASSETS / "bvh" / "cmu_08_01_trimmed_ganimator.bvh",
+        "rewritten_kenney.fbx": ASSETS / "fbx" / "ufbx__maya_kenney_character_7700_binary.fbx",
+        "rewritten_huesitos.fbx": ASSETS / "fbx" / "assimp__huesitos.fbx",
+        "from_ascii_heaps.fbx": ASSETS / "fbx" / "heaps__Model.FBX",
+    }
+    for out_name, source in cases.items():
+        out = tmp_path / out_name
+        doc = formats.load(source)
+        formats.save(doc, out)
+        clip = formats.read(out)
+        seen = _blender_import(out)
+        assert clip.skeleton.num_joints in seen["bones"], (out_name, seen)
+        frames = [round(end - start) + 1 for start, end in seen["actions"].values()]
+        assert clip.num_frames in frames, (out_name, clip.num_frames, seen)
+
+
+def test_complete_twtr_on_a_mixamo_rigged_fbx(cli, tmp_path):
+    """A Mixamo character (three.js's Soldier, Mixamo's rig and names) as FBX: TWTR maps it by name."""
+    rig = tmp_path / "soldier.fbx"
+    assert cli("convert", ASSETS / "gltf" / "Soldier.glb", "-o", rig).exit_code == 0
+    out, report = tmp_path / "done.fbx", tmp_path / "report.json"
+    res = cli("complete", rig, "-o", out, "--method", "twtr", "--every", "10", "--animation", "Walk", "--report", report)
+    assert res.exit_code == 0, res.output
+    clip = json.loads(report.read_text())["clips"][0]
+    assert clip["method"] == "twtr" and clip["retarget"]["map"] == "mixamo"
+    assert clip["checks"]["keyframe_error_deg"] < 1e-3 and np.isfinite(clip["l2p"])
+    a = formats.read(rig, animation="Walk")
+    b = formats.read(out, animation="Walk")  # the file's other stacks are kept as they were
+    keys = np.arange(0, a.num_frames, 10)
+    ra, pa = a.frames(keys).global_transforms()
+    rb, pb = b.frames(keys).global_transforms()
+    assert np.abs(pa - pb).max() < 1e-3 and np.degrees(quat.angle(ra, rb)).max() < 0.01  # keys exact
+    assert np.degrees(quat.angle(a.rotations, b.rotations)).max() > 0.1  # and the in-betweens are new
+
+
+def test_reading_fbx_without_the_extra_names_it(monkeypatch, cli, tmp_path):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "ufbx" else real(name, *a))
+    res = cli("convert", ASSETS / "fbx" / "assimp__huesitos.fbx", "-o", tmp_path / "h.bvh")
+    assert res.exit_code == 2 and "pip install 'tweenkit[fbx]'" in res.output
+    assert res.output.strip().count("\n") == 0 and not (tmp_path / "h.bvh").exists()
+
+
+@pytest.mark.parametrize("cut", [0.05, 0.5, 0.97])
+def test_a_cut_short_fbx_is_one_line_and_no_output(cli, tmp_path, cut):
+    raw = (ASSETS / "fbx" / "ufbx__maya_slime_7500_binary.fbx").read_bytes()
+    bad = tmp_path / "cut.fbx"
+    bad.write_bytes(raw[: int(len(raw) * cut)])
+    res = cli("complete", bad, "-o", tmp_path / "out.fbx", "--every", "5")
+    assert res.exit_code == 1 and str(bad) in res.output, res.output
+    assert res.output.strip().count("\n") == 0 and "Traceback" not in res.output
+    assert not (tmp_path / "out.fbx").exists()
+
+
+def test_not_fbx_at_all(cli, tmp_path):
+    bad = tmp_path / "text.fbx"
+    bad.write_text("hello, this is not an FBX file\n")
+    res = cli("check", bad)
+    assert res.exit_code == 1 and "FBX" in res.output and res.output.strip().count("\n") <= 2

@@ -1,0 +1,422 @@
+"""FBX (.fbx): read with ufbx (the ``fbx`` extra), written as binary FBX by :mod:`fbx_tree`.
+
+Reading takes the bone nodes (and any node between two bones) as the skeleton, each
+animation stack as a clip, and the curves' own key times as the frames (every frame where the
+file is baked). The joints' local transforms are ufbx's, with pre/post-rotations, pivots and
+offsets folded in as FBX defines them; the file's axes and unit become tweenkit's Y-up
+centimetres, and whatever a root bone hangs under (an armature's node) its placement.
+
+Writing a document read from a binary FBX 7.x file rewrites that file: the completed stacks'
+translation and rotation curves of the skeleton are replaced, everything else (meshes, skins,
+materials, other stacks, the joints' scale curves) is kept record for record. Any other
+document (BVH, USD, glTF, an ASCII or FBX 5/6 file) becomes a new binary FBX 7.4 file with
+the skeleton as LimbNodes and one stack per clip.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tweenkit.core import quat
+from tweenkit.core.clip import Clip
+from tweenkit.core.meta import ClipMeta, KeyMask
+from tweenkit.errors import FormatError
+from tweenkit.formats import fbx_tree
+from tweenkit.formats.document import Document, pick_animations
+from tweenkit.formats.fbx_scene import SceneData, StackData, read_scene
+from tweenkit.formats.fbx_tree import Record
+from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, place_roots, trs_from_clip
+
+READ_OPTIONS = {"animation", "first"}
+KTIME = 46186158000  # FBX time units per second
+WRITE_VERSION = 7400
+_AXES = {0: (0, 1), 1: (0, -1), 2: (1, 1), 3: (1, -1), 4: (2, 1), 5: (2, -1)}  # ufbx CoordinateAxis -> (axis, sign)
+
+
+@dataclass
+class FbxSource:
+    """What writing an FBX back needs: the scene as read, the file's record tree (binary 7.x
+    only), the stacks read and each clip's joint scales."""
+
+    path: Path
+    scene: SceneData
+    tree: list[Record] | None
+    placement: dict[int, Placement] = field(default_factory=dict)
+    stacks: list[StackData] = field(default_factory=list)
+
+
+def _axes_matrix(axes: tuple[int, int, int], path: Path) -> np.ndarray:
+    """The 4x4 rotation taking the file's axes (right, up, front) to tweenkit's X right, Y up, Z front."""
+    if any(a not in _AXES for a in axes):  # files that do not say (FBX 5): Y up
+        return np.eye(4)
+    m = np.zeros((4, 4))
+    m[3, 3] = 1.0
+    for row, a in enumerate(axes):
+        axis, sign = _AXES[a]
+        m[row, axis] = sign
+    if abs(np.linalg.det(m[:3, :3]) - 1.0) > 1e-6:
+        raise FormatError("its axes are left-handed or repeated, which tweenkit cannot read")
+    return m
+
+
+def load_fbx(path: Path, animation: str | None = None, first: bool = False) -> Document:
+    """Read the skeleton of an FBX file and its animation stacks, one clip per stack."""
+    raw = path.read_bytes()
+    binary = fbx_tree.is_binary(raw)
+    scene = read_scene(path, lambda names: pick_animations(names, animation, first, path))
+    tree = fbx_tree.parse(raw) if binary and scene.version >= 7100 else None
+    if not scene.stacks:
+        raise FormatError("no animation stack moves the skeleton (nothing to complete)")
+    src = FbxSource(path, scene, tree)
+    axes = _axes_matrix(scene.axes, path)
+    for j in np.nonzero(scene.parents < 0)[0]:
+        src.placement[int(j)] = Placement.from_matrix(axes @ scene.above[int(j)])
+    clips = [_clip(src, stack) for stack in scene.stacks]
+    src.stacks = list(scene.stacks)
+    info = {"animations": [c.meta.name for c in clips], "fbx_version": scene.version, "ascii": scene.ascii}
+    return Document(path, "fbx", clips, src, info)
+
+
+def _place(src: FbxSource, parents: np.ndarray, undo: bool = False):
+    return lambda r, p: place_roots(src.placement, r, p, parents, src.scene.unit_cm, undo)
+
+
+def _clip(src: FbxSource, stack: StackData) -> Clip:
+    sc = src.scene
+    skeleton, rot, pos, translated = clip_from_trs(
+        _unique(sc.names), sc.parents, stack.rotation, stack.translation, stack.scale, sc.rest, _place(src, sc.parents)
+    )
+    mask = KeyMask(rotation=stack.own["rotation"], translation=stack.own["translation"])
+    meta = ClipMeta(name=stack.name, keyed=True, default_fps=sc.fps, key_mask=mask, up="Y")
+    return Clip(skeleton, rot, pos, fps=sc.fps, translated=translated, meta=meta, times=stack.times)
+
+
+def _unique(names: list[str]) -> list[str]:
+    seen: dict[str, int] = {}
+    out = []
+    for n in names:
+        seen[n] = seen.get(n, 0) + 1
+        out.append(n if seen[n] == 1 else f"{n}.{seen[n] - 1}")
+    return out
+
+
+# --- the joints' FBX curves ---------------------------------------------------------------
+
+
+def _euler_quat(angles: np.ndarray, order: str) -> np.ndarray:
+    """FBX Euler angles (..., 3) in degrees, (x, y, z) as stored, for an FBX rotation order
+    ("XYZ": X applied first, so R = Rz Ry Rx)."""
+    intrinsic = order[::-1]
+    return quat.from_euler(np.asarray(angles)[..., ["XYZ".index(a) for a in intrinsic]], intrinsic)
+
+
+def _quat_euler(q: np.ndarray, order: str) -> np.ndarray:
+    """(T, 4) rotations to FBX Euler angles (T, 3), each frame the solution nearest the last."""
+    intrinsic = order[::-1]
+    listed = quat.to_euler(q, intrinsic)
+    for t in range(1, len(listed)):
+        listed[t] = quat.to_euler(q[t], intrinsic, reference=listed[t - 1])
+    out = np.empty_like(listed)
+    out[:, ["XYZ".index(a) for a in intrinsic]] = listed
+    return out
+
+
+def _file_values(src: FbxSource, clip: Clip, scales: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(T, J, 3) Lcl Translation and (T, J, 3) Lcl Rotation of every joint in the source file's terms:
+    FBX's local transform is T Roff Rp Rpre R Rpost^-1 Rp^-1 Soff Sp S Sp^-1."""
+    sc = src.scene
+    rot, pos = trs_from_clip(clip, scales, _place(src, clip.skeleton.parents, undo=True))
+    pre = _euler_quat(sc.pre, "XYZ")
+    post = _euler_quat(sc.post, "XYZ")
+    T, J = rot.shape[:2]
+    lcl_r = np.empty((T, J, 3))
+    for j in range(J):
+        r = quat.mul(quat.mul(quat.conj(pre[j]), rot[:, j]), post[j])
+        lcl_r[:, j] = _quat_euler(quat.make_continuous(r), sc.order[j])
+    p = sc.pivots
+    inner = p["ScalingOffset"] + p["ScalingPivot"] - p["RotationPivot"] - scales * p["ScalingPivot"]
+    lcl_t = pos - p["RotationOffset"] - p["RotationPivot"] - quat.rotate(rot, inner)
+    return lcl_t, lcl_r
+
+
+# --- records ------------------------------------------------------------------------------
+
+
+def _p(name: str, kind: str, label: str, flags: str, *values) -> Record:
+    typed = [("D", float(v)) if isinstance(v, float) else ("I", v) if isinstance(v, int) else ("S", v) for v in values]
+    return Record("P", [("S", name), ("S", kind), ("S", label), ("S", flags)] + typed)
+
+
+def _vec(name: str, v, animatable: bool = True) -> Record:
+    x, y, z = (float(a) for a in v)
+    return _p(
+        name,
+        name if name.startswith("Lcl") else "Vector3D",
+        "" if name.startswith("Lcl") else "Vector",
+        "A" if animatable else "",
+        x,
+        y,
+        z,
+    )
+
+
+def _object(kind: str, oid: int, name: str, cls: str, sub: str, children: list[Record]) -> Record:
+    return Record(kind, [("L", oid), ("S", f"{name}\x00\x01{cls}"), ("S", sub)], children)
+
+
+def _curve(oid: int, times: np.ndarray, values: np.ndarray) -> Record:
+    n = len(times)
+    return _object(
+        "AnimationCurve",
+        oid,
+        "",
+        "AnimCurve",
+        "",
+        [
+            Record("Default", [("D", float(values[0]))]),
+            Record("KeyVer", [("I", 4008)]),
+            Record("KeyTime", [("l", _ktime(times))]),
+            Record("KeyValueFloat", [("f", values.astype(np.float32))]),
+            Record("KeyAttrFlags", [("i", np.array([0x4], dtype=np.int32))]),  # linear between keys
+            Record("KeyAttrDataFloat", [("f", np.zeros(4, dtype=np.float32))]),
+            Record("KeyAttrRefCount", [("i", np.array([n], dtype=np.int32))]),
+        ],
+    )
+
+
+def _ktime(times: np.ndarray) -> np.ndarray:
+    return np.round(np.asarray(times, dtype=np.float64) * KTIME).astype(np.int64)
+
+
+def _connect(kind: str, child: int, parent: int, prop: str | None = None) -> Record:
+    values = [("S", kind), ("L", child), ("L", parent)]
+    return Record("C", values + ([("S", prop)] if prop else []))
+
+
+class _Ids:
+    def __init__(self, start: int):
+        self._next = itertools.count(start)
+
+    def __call__(self) -> int:
+        return next(self._next)
+
+
+def _curve_node(ids: _Ids, layer: int, model: int, prop: str, short: str, times: np.ndarray, values: np.ndarray):
+    """An AnimationCurveNode of three curves driving ``model``'s ``prop``: (objects, connections)."""
+    node = ids()
+    props = Record("Properties70", [], [_p(f"d|{a}", "Number", "", "A", float(values[0, k])) for k, a in enumerate("XYZ")])
+    objects = [_object("AnimationCurveNode", node, short, "AnimCurveNode", "", [props])]
+    links = [_connect("OO", node, layer), _connect("OP", node, model, prop)]
+    for k, a in enumerate("XYZ"):
+        c = ids()
+        objects.append(_curve(c, times, values[:, k]))
+        links.append(_connect("OP", c, node, f"d|{a}"))
+    return objects, links
+
+
+# --- writing back into the source file -----------------------------------------------------
+
+
+def _rewrite(doc: Document, tmp: Path) -> None:
+    src: FbxSource = doc.source
+    records = [fbx_tree.Record(r.name, list(r.values), list(r.children)) for r in src.tree]
+    objects = next(r for r in records if r.name == "Objects")
+    links = next(r for r in records if r.name == "Connections")
+    objects.children = list(objects.children)
+    links.children = list(links.children)
+    ids = _Ids(max((int(o.value()) for o in objects.children if o.values and o.values[0][0] == "L"), default=1) + 1000)
+    for clip, stack in zip(doc.clips, src.stacks):
+        scales = interp_samples(stack.times, stack.scale, clip.frame_times)
+        lcl_t, lcl_r = _file_values(src, clip, scales)
+        layers = [
+            int(c.value(1))
+            for c in links.children
+            if _text(c.value(0)) == "OO" and int(c.value(2)) == stack.id and _kind(objects, int(c.value(1))) == "AnimationLayer"
+        ]
+        if not layers:
+            raise FormatError(f"stack {stack.name!r} has no animation layer to write into", doc.path)
+        moved = _moved(clip, src, stack)
+        drop = _skeleton_curve_nodes(objects, links, set(layers), src.scene.ids, moved)
+        _remove(objects, links, drop)
+        times = clip.frame_times
+        for j, model in enumerate(src.scene.ids):
+            for channel, prop, short, values in (
+                ("translation", "Lcl Translation", "T", lcl_t),
+                ("rotation", "Lcl Rotation", "R", lcl_r),
+            ):
+                if (j, channel) in moved:
+                    o, c = _curve_node(ids, layers[0], model, prop, short, times, values[:, j])
+                    objects.children += o
+                    links.children += c
+    tmp.write_bytes(fbx_tree.encode(records, src.scene.version))
+
+
+def _kind(objects: Record, oid: int) -> str | None:
+    for o in objects.children:
+        if o.values and o.values[0][1] == oid:
+            return o.name
+    return None
+
+
+def _moved(clip: Clip, src: FbxSource, stack: StackData) -> set[tuple[int, str]]:
+    """(joint, channel) pairs to write: those the stack keyed, and any the result moves off its rest."""
+    pairs = set()
+    for j in range(clip.skeleton.num_joints):
+        if (
+            not stack.own["rotation"][:, j].all()
+            or np.degrees(quat.angle(clip.rotations[:, j], clip.skeleton.rest_rotations[j])).max() > 1e-4
+        ):
+            pairs.add((j, "rotation"))
+        if not stack.own["translation"][:, j].all() or np.abs(clip.positions[:, j] - clip.skeleton.offsets[j]).max() > 1e-4:
+            pairs.add((j, "translation"))
+    return pairs
+
+
+def _skeleton_curve_nodes(objects: Record, links: Record, layers: set[int], models: list[int], moved) -> set[int]:
+    """Ids of the curve nodes (and their curves) in ``layers`` that drive a written channel of a joint."""
+    props = {"Lcl Translation": "translation", "Lcl Rotation": "rotation"}
+    where = {m: j for j, m in enumerate(models)}
+    in_layer = {int(c.value(1)) for c in links.children if _text(c.value(0)) == "OO" and int(c.value(2)) in layers}
+    nodes = set()
+    for c in links.children:
+        if _text(c.value(0)) == "OP" and int(c.value(1)) in in_layer and int(c.value(2)) in where:
+            channel = props.get(_text(c.value(3)))
+            if channel and (where[int(c.value(2))], channel) in moved:
+                nodes.add(int(c.value(1)))
+    curves = {int(c.value(1)) for c in links.children if _text(c.value(0)) == "OP" and int(c.value(2)) in nodes}
+    return nodes | curves
+
+
+def _text(v) -> str:
+    return v.decode("utf-8", "replace") if isinstance(v, bytes) else str(v)
+
+
+def _remove(objects: Record, links: Record, drop: set[int]) -> None:
+    objects.children = [o for o in objects.children if not (o.values and o.values[0][1] in drop)]
+    links.children = [c for c in links.children if int(c.value(1)) not in drop and int(c.value(2)) not in drop]
+
+
+# --- a new file from any clip ---------------------------------------------------------------
+
+
+def _create(doc: Document, tmp: Path) -> None:
+    ids = _Ids(1_000_000)
+    clips = doc.clips
+    sk = clips[0].skeleton
+    J = sk.num_joints
+    models = [ids() for _ in range(J)]
+    objects: list[Record] = []
+    links: list[Record] = []
+    rest_euler = _quat_euler(sk.rest_rotations, "XYZ")
+    for j in range(J):
+        attr = ids()
+        objects.append(
+            _object("NodeAttribute", attr, sk.names[j], "NodeAttribute", "LimbNode", [Record("TypeFlags", [("S", "Skeleton")])])
+        )
+        props = Record(
+            "Properties70",
+            [],
+            [_vec("Lcl Translation", sk.offsets[j]), _vec("Lcl Rotation", rest_euler[j]), _vec("Lcl Scaling", (1.0, 1.0, 1.0))],
+        )
+        objects.append(_object("Model", models[j], sk.names[j], "Model", "LimbNode", [Record("Version", [("I", 232)]), props]))
+        links.append(_connect("OO", attr, models[j]))
+        links.append(_connect("OO", models[j], models[sk.parents[j]] if sk.parents[j] >= 0 else 0))
+    for clip in clips:
+        if clip.skeleton.names != sk.names:
+            raise FormatError("the clips of one FBX file must share a skeleton", doc.path)
+        times = clip.frame_times
+        start, stop = int(_ktime(times[:1])[0]), int(_ktime(times[-1:])[0])
+        stack, layer = ids(), ids()
+        span = [
+            _p("LocalStart", "KTime", "Time", "", start),
+            _p("LocalStop", "KTime", "Time", "", stop),
+            _p("ReferenceStart", "KTime", "Time", "", start),
+            _p("ReferenceStop", "KTime", "Time", "", stop),
+        ]
+        for p in span:
+            p.values[4:] = [("L", p.values[4][1])]
+        name = clip.meta.name or (Path(doc.path).stem if doc.path else "Take 001")
+        objects.append(_object("AnimationStack", stack, name, "AnimStack", "", [Record("Properties70", [], span)]))
+        objects.append(_object("AnimationLayer", layer, "BaseLayer", "AnimLayer", "", []))
+        links.append(_connect("OO", layer, stack))
+        euler = np.stack([_quat_euler(quat.make_continuous(clip.rotations[:, j]), "XYZ") for j in range(J)], axis=1)
+        for j in range(J):
+            o, c = _curve_node(ids, layer, models[j], "Lcl Rotation", "R", times, euler[:, j])
+            objects += o
+            links += c
+            if clip.translated[j]:
+                o, c = _curve_node(ids, layer, models[j], "Lcl Translation", "T", times, clip.positions[:, j])
+                objects += o
+                links += c
+    fps = clips[0].fps
+    tmp.write_bytes(fbx_tree.encode(_document(objects, links, fps), WRITE_VERSION))
+
+
+def _document(objects: list[Record], links: list[Record], fps: float) -> list[Record]:
+    header = Record(
+        "FBXHeaderExtension",
+        [],
+        [
+            Record("FBXHeaderVersion", [("I", 1003)]),
+            Record("FBXVersion", [("I", WRITE_VERSION)]),
+            Record("Creator", [("S", "tweenkit")]),
+        ],
+    )
+    settings = Record(
+        "GlobalSettings",
+        [],
+        [
+            Record("Version", [("I", 1000)]),
+            Record(
+                "Properties70",
+                [],
+                [
+                    _p("UpAxis", "int", "Integer", "", 1),
+                    _p("UpAxisSign", "int", "Integer", "", 1),
+                    _p("FrontAxis", "int", "Integer", "", 2),
+                    _p("FrontAxisSign", "int", "Integer", "", 1),
+                    _p("CoordAxis", "int", "Integer", "", 0),
+                    _p("CoordAxisSign", "int", "Integer", "", 1),
+                    _p("UnitScaleFactor", "double", "Number", "", 1.0),
+                    _p("OriginalUnitScaleFactor", "double", "Number", "", 1.0),
+                    _p("TimeMode", "enum", "", "", 14),  # custom frame rate
+                    _p("CustomFrameRate", "double", "Number", "", float(fps)),
+                ],
+            ),
+        ],
+    )
+    counts: dict[str, int] = {}
+    for o in objects:
+        counts[o.name] = counts.get(o.name, 0) + 1
+    definitions = Record(
+        "Definitions",
+        [],
+        [Record("Version", [("I", 100)]), Record("Count", [("I", sum(counts.values()))])]
+        + [Record("ObjectType", [("S", k)], [Record("Count", [("I", v)])]) for k, v in counts.items()],
+    )
+    return [
+        header,
+        Record("FileId", [("R", b"\x28\xb3\x2a\xeb\xb6\x24\xcc\xc2\xbf\xc8\xb0\x2a\xa9\x2b\xfc\xf1")]),
+        Record("CreationTime", [("S", "1970-01-01 10:00:00:000")]),
+        Record("Creator", [("S", "tweenkit")]),
+        settings,
+        definitions,
+        Record("Objects", [], objects),
+        Record("Connections", [], links),
+    ]
+
+
+def save_fbx(doc: Document, path: Path, final: Path) -> None:
+    """Registry writer: back into the source file when it is a binary FBX 7.x, else a new file."""
+    if doc.format == "fbx" and doc.source.tree is not None:
+        _rewrite(doc, path)
+    else:
+        _create(doc, path)
+
+
+readers = {"fbx": load_fbx}
+writers = {"fbx": save_fbx}
