@@ -115,13 +115,12 @@ def _euler_quat(angles: np.ndarray, order: str) -> np.ndarray:
 
 
 def _quat_euler(q: np.ndarray, order: str) -> np.ndarray:
-    """(T, 4) rotations to FBX Euler angles (T, 3), each frame the solution nearest the last."""
+    """(T, ..., 4) rotations to FBX Euler angles (T, ..., 3) in degrees, unwrapped along time so that
+    linear keys between frames take the short way."""
     intrinsic = order[::-1]
-    listed = quat.to_euler(q, intrinsic)
-    for t in range(1, len(listed)):
-        listed[t] = quat.to_euler(q[t], intrinsic, reference=listed[t - 1])
+    listed = np.unwrap(quat.to_euler(q, intrinsic), period=360.0, axis=0)
     out = np.empty_like(listed)
-    out[:, ["XYZ".index(a) for a in intrinsic]] = listed
+    out[..., ["XYZ".index(a) for a in intrinsic]] = listed
     return out
 
 
@@ -136,7 +135,7 @@ def _file_values(src: FbxSource, clip: Clip, scales: np.ndarray) -> tuple[np.nda
     lcl_r = np.empty((T, J, 3))
     for j in range(J):
         r = quat.mul(quat.mul(quat.conj(pre[j]), rot[:, j]), post[j])
-        lcl_r[:, j] = _quat_euler(quat.make_continuous(r), sc.order[j])
+        lcl_r[:, j] = _quat_euler(r, sc.order[j])
     p = sc.pivots
     inner = p["ScalingOffset"] + p["ScalingPivot"] - p["RotationPivot"] - scales * p["ScalingPivot"]
     lcl_t = pos - p["RotationOffset"] - p["RotationPivot"] - quat.rotate(rot, inner)
@@ -343,7 +342,7 @@ def _create(doc: Document, tmp: Path) -> None:
         objects.append(_object("AnimationStack", stack, name, "AnimStack", "", [Record("Properties70", [], span)]))
         objects.append(_object("AnimationLayer", layer, "BaseLayer", "AnimLayer", "", []))
         links.append(_connect("OO", layer, stack))
-        euler = np.stack([_quat_euler(quat.make_continuous(clip.rotations[:, j]), "XYZ") for j in range(J)], axis=1)
+        euler = _quat_euler(clip.rotations, "XYZ")
         for j in range(J):
             o, c = _curve_node(ids, layer, models[j], "Lcl Rotation", "R", times, euler[:, j])
             objects += o
