@@ -68,7 +68,13 @@ RETRY_AFTER_S = 2
 WATCH_S = 0.2  # how often a request's connection is looked at while it waits or works
 MAX_LISTED = 1000  # files /api/files lists under --root
 REPORT_HEADER = "X-Tweenkit-Report"
-MEDIA_TYPES = {"glb": "model/gltf-binary", "gltf": "model/gltf+json", "bvh": "text/plain", "usdz": "model/vnd.usdz+zip", "fbx": "application/octet-stream"}
+MEDIA_TYPES = {
+    "glb": "model/gltf-binary",
+    "gltf": "model/gltf+json",
+    "bvh": "text/plain",
+    "usdz": "model/vnd.usdz+zip",
+    "fbx": "application/octet-stream",
+}
 
 
 class WorkQueue:
