@@ -20,6 +20,7 @@ TRAIN_ONLY = {
     "onnx_ir",
 }  # tweenkit[train]: torch and what exports
 DASK_ONLY = {"dask", "distributed"}  # tweenkit[dask]
+FBX_ONLY = {"ufbx"}  # tweenkit[fbx]
 
 
 @pytest.mark.slow
@@ -35,7 +36,7 @@ def test_wheel_installed_elsewhere_completes_a_mixamo_clip_with_twtr(tmp_path):
     assert build.returncode == 0, build.stderr[-2000:]
     wheel = next(dist.glob("tweenkit-*.whl"))
     # A fresh environment that sees this one's dependencies (usd-core, onnxruntime, ...) but neither
-    # its editable tweenkit nor the training extra (torch, safetensors, onnx, onnxscript) and the dask extra (dask, distributed): a .pth
+    # its editable tweenkit nor the training extra (torch, safetensors, onnx, onnxscript), the dask extra (dask, distributed) and the fbx extra (ufbx): a .pth
     # names a folder of links to everything else in this site-packages.
     env_dir = tmp_path / "env"
     venv.create(env_dir, with_pip=True)
@@ -52,7 +53,7 @@ def test_wheel_installed_elsewhere_completes_a_mixamo_clip_with_twtr(tmp_path):
     deps.mkdir()
     for entry in Path(sysconfig.get_paths()["purelib"]).iterdir():
         package = entry.name.lower().split("-")[0].removesuffix(".py")
-        if package not in TRAIN_ONLY | DASK_ONLY and not entry.name.endswith(".pth") and "tweenkit" not in package:
+        if package not in TRAIN_ONLY | DASK_ONLY | FBX_ONLY and not entry.name.endswith(".pth") and "tweenkit" not in package:
             (deps / entry.name).symlink_to(entry)
     (site / "deps.pth").write_text(f"{deps}\n")
     install = subprocess.run(

@@ -11,6 +11,7 @@ from fastapi.testclient import TestClient
 from helpers import ASSETS, clip_report
 
 from tweenkit import formats
+from tweenkit.core import quat
 from tweenkit.web.server import REPORT_HEADER, create_app, started
 
 MIXAMO = ASSETS / "bvh" / "ganimator_Joe_Walk-In-Circle.bvh"
@@ -90,7 +91,8 @@ def test_twtr_by_path_under_the_root(client, tmp_path):
     "upload, form, status, words",
     [
         (("broken.bvh", b"HIERARCHY\nROOT Hips\n{\n"), {"every": "5"}, 422, "broken.bvh"),
-        (("clip.fbx", b"Kaydara FBX Binary"), {}, 422, "unsupported format"),
+        (("clip.obj", b"v 0 0 0\n"), {}, 422, "unsupported format"),
+        (("clip.fbx", b"Kaydara FBX Binary  \x00\x1a\x00"), {}, 422, "clip.fbx"),
         (("walk.bvh", None), {"every": "5", "method": "nope"}, 400, "unknown method"),
         (("big.bvh", b"0" * (5 * 2**20)), {"every": "5"}, 413, "limit"),
     ],
@@ -101,6 +103,18 @@ def test_bad_requests_get_a_json_error_and_the_next_one_succeeds(upload, form, s
     assert res.status_code == status and words in res.json()["error"], res.text
     assert "/tmp/" not in res.json()["error"]  # the client's name, not the server's temporary path
     read_answer(post(client, MIXAMO, every=10), "after.bvh", tmp_path)
+
+
+def test_an_fbx_upload_comes_back_as_fbx_with_its_keys_exact(client, tmp_path):
+    source = ASSETS / "fbx" / "assimp__huesitos.fbx"
+    res = post(client, source, every=10)
+    done, report = read_answer(res, "huesitos_done.fbx", tmp_path)
+    assert res.headers["content-disposition"].endswith('_tweened.fbx"')
+    clip, original = done.clips[0], formats.read(source)
+    keys = np.arange(0, original.num_frames, 10)
+    own = original.meta.key_mask.rotation[keys]  # each joint's own curve keys among every 10th frame
+    assert np.degrees(quat.angle(clip.rotations[keys], original.rotations[keys]))[own].max() < 0.01
+    assert report["clips"][0]["method"] == "cubic"
 
 
 def test_an_odd_upload_name_is_safe_in_the_answer(client, tmp_path):

@@ -28,6 +28,7 @@ from tweenkit.errors import FormatError
 from tweenkit.formats import fbx_tree
 from tweenkit.formats.document import Document, pick_animations
 from tweenkit.formats.fbx_scene import SceneData, StackData, read_scene
+from tweenkit.formats.fbx_transform import lcl_values, quat_euler
 from tweenkit.formats.fbx_tree import Record
 from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, place_roots, trs_from_clip
 
@@ -67,8 +68,8 @@ def load_fbx(path: Path, animation: str | None = None, first: bool = False) -> D
     """Read the skeleton of an FBX file and its animation stacks, one clip per stack."""
     raw = path.read_bytes()
     binary = fbx_tree.is_binary(raw)
-    scene = read_scene(path, lambda names: pick_animations(names, animation, first, path))
-    tree = fbx_tree.parse(raw) if binary and scene.version >= 7100 else None
+    tree = fbx_tree.parse(raw) if binary and fbx_tree.version(raw) >= 7100 else None
+    scene = read_scene(path, lambda names: pick_animations(names, animation, first, path), tree)
     if not scene.stacks:
         raise FormatError("no animation stack moves the skeleton (nothing to complete)")
     src = FbxSource(path, scene, tree)
@@ -107,38 +108,14 @@ def _unique(names: list[str]) -> list[str]:
 # --- the joints' FBX curves ---------------------------------------------------------------
 
 
-def _euler_quat(angles: np.ndarray, order: str) -> np.ndarray:
-    """FBX Euler angles (..., 3) in degrees, (x, y, z) as stored, for an FBX rotation order
-    ("XYZ": X applied first, so R = Rz Ry Rx)."""
-    intrinsic = order[::-1]
-    return quat.from_euler(np.asarray(angles)[..., ["XYZ".index(a) for a in intrinsic]], intrinsic)
-
-
-def _quat_euler(q: np.ndarray, order: str) -> np.ndarray:
-    """(T, ..., 4) rotations to FBX Euler angles (T, ..., 3) in degrees, unwrapped along time so that
-    linear keys between frames take the short way."""
-    intrinsic = order[::-1]
-    listed = np.unwrap(quat.to_euler(q, intrinsic), period=360.0, axis=0)
-    out = np.empty_like(listed)
-    out[..., ["XYZ".index(a) for a in intrinsic]] = listed
-    return out
-
-
 def _file_values(src: FbxSource, clip: Clip, scales: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(T, J, 3) Lcl Translation and (T, J, 3) Lcl Rotation of every joint in the source file's terms:
-    FBX's local transform is T Roff Rp Rpre R Rpost^-1 Rp^-1 Soff Sp S Sp^-1."""
+    """(T, J, 3) Lcl Translation and (T, J, 3) Lcl Rotation of every joint in the source file's terms."""
     sc = src.scene
     rot, pos = trs_from_clip(clip, scales, _place(src, clip.skeleton.parents, undo=True))
-    pre = _euler_quat(sc.pre, "XYZ")
-    post = _euler_quat(sc.post, "XYZ")
-    T, J = rot.shape[:2]
-    lcl_r = np.empty((T, J, 3))
-    for j in range(J):
-        r = quat.mul(quat.mul(quat.conj(pre[j]), rot[:, j]), post[j])
-        lcl_r[:, j] = _quat_euler(r, sc.order[j])
-    p = sc.pivots
-    inner = p["ScalingOffset"] + p["ScalingPivot"] - p["RotationPivot"] - scales * p["ScalingPivot"]
-    lcl_t = pos - p["RotationOffset"] - p["RotationPivot"] - quat.rotate(rot, inner)
+    lcl_t, lcl_r = np.empty_like(pos), np.empty_like(pos)
+    for j in range(rot.shape[1]):
+        pivots = {k: v[j] for k, v in sc.pivots.items()}
+        lcl_t[:, j], lcl_r[:, j] = lcl_values(pos[:, j], rot[:, j], scales[:, j], sc.order[j], sc.pre[j], sc.post[j], pivots)
     return lcl_t, lcl_r
 
 
@@ -310,7 +287,7 @@ def _create(doc: Document, tmp: Path) -> None:
     models = [ids() for _ in range(J)]
     objects: list[Record] = []
     links: list[Record] = []
-    rest_euler = _quat_euler(sk.rest_rotations, "XYZ")
+    rest_euler = quat_euler(sk.rest_rotations, "XYZ")
     for j in range(J):
         attr = ids()
         objects.append(
@@ -342,7 +319,7 @@ def _create(doc: Document, tmp: Path) -> None:
         objects.append(_object("AnimationStack", stack, name, "AnimStack", "", [Record("Properties70", [], span)]))
         objects.append(_object("AnimationLayer", layer, "BaseLayer", "AnimLayer", "", []))
         links.append(_connect("OO", layer, stack))
-        euler = _quat_euler(clip.rotations, "XYZ")
+        euler = quat_euler(clip.rotations, "XYZ")
         for j in range(J):
             o, c = _curve_node(ids, layer, models[j], "Lcl Rotation", "R", times, euler[:, j])
             objects += o

@@ -19,9 +19,11 @@ import numpy as np
 from tweenkit.core import quat
 from tweenkit.core.timeline import segments
 from tweenkit.errors import FormatError, require_extra
+from tweenkit.formats.fbx_curves import skeleton_channels
+from tweenkit.formats.fbx_transform import PIVOTS, local_transform
 
 CHANNELS = ("translation", "rotation", "scale")
-PIVOTS = ("RotationOffset", "RotationPivot", "ScalingOffset", "ScalingPivot")
+LCL = {"translation": "Lcl Translation", "rotation": "Lcl Rotation", "scale": "Lcl Scaling"}
 SAME_TIME = 1e-3  # key times closer than this many frames are one frame (KTime rounding, float seconds)
 ORDERS = ("XYZ", "XZY", "YZX", "YXZ", "ZXY", "ZYX")  # ufbx.RotationOrder 0-5
 
@@ -58,12 +60,14 @@ class SceneData:
     pre: np.ndarray  # (J, 3) PreRotation degrees (XYZ)
     post: np.ndarray  # (J, 3) PostRotation degrees
     pivots: dict[str, np.ndarray]  # PIVOTS name -> (J, 3)
+    lcl: dict[str, np.ndarray]  # channel -> (J, 3) the static Lcl Translation / Rotation (degrees) / Scaling
     order: list[str]  # each joint's rotation order, FBX naming ("XYZ": X first)
     stacks: list[StackData] = field(default_factory=list)
 
 
-def read_scene(path: Path, stack_filter=None) -> SceneData:
-    """Read ``path`` with ufbx; ``stack_filter(names) -> indices`` picks the stacks to bake."""
+def read_scene(path: Path, stack_filter=None, records: list | None = None) -> SceneData:
+    """Read ``path`` with ufbx; ``stack_filter(names) -> indices`` picks the stacks to bake;
+    ``records``: the file's record tree (binary FBX 7.x), whose curves are read as arrays."""
     require_extra("ufbx", "fbx", "reading FBX")
     import ufbx
 
@@ -104,6 +108,7 @@ def read_scene(path: Path, stack_filter=None) -> SceneData:
         pre=np.array([_vec3(nodes[n], "PreRotation") for n in joints]) * active,
         post=np.array([_vec3(nodes[n], "PostRotation") for n in joints]) * active,
         pivots={k: np.array([_vec3(nodes[n], k) for n in joints]) for k in PIVOTS},
+        lcl={c: np.array([_vec3(nodes[n], p) for n in joints]) for c, p in LCL.items()},
         order=[ORDERS[int(nodes[n].rotation_order)] if int(nodes[n].rotation_order) < 6 else "XYZ" for n in joints],
     )
     sl = scene.anim_stacks
@@ -112,7 +117,8 @@ def read_scene(path: Path, stack_filter=None) -> SceneData:
     chosen = stack_filter([s.name for s in stacks]) if stack_filter else range(len(stacks))
     for k in chosen:
         stack = stacks[k]
-        baked = _bake(ufbx, scene, stack, nodes, joints, data)
+        channels = skeleton_channels(records, _object_id(stack), data.ids) if records is not None else None
+        baked = _bake(ufbx, scene, stack, nodes, joints, data, channels)
         if baked is not None:
             data.stacks.append(baked)
     del stacks, nodes, scene
@@ -232,20 +238,60 @@ def _near(times: np.ndarray, keys: np.ndarray, tolerance: float) -> np.ndarray:
     return np.minimum(np.abs(keys[i] - times), np.abs(keys[i - 1] - times)) <= tolerance
 
 
-def _bake(ufbx, scene, stack, nodes, joints: list[int], data: SceneData) -> StackData | None:
+def _tree_keys(channels: dict) -> dict[int, dict[str, tuple[np.ndarray, None]]]:
+    """joint -> channel -> (own key times, None) from the record tree's curves (as :func:`_baked` gives)."""
+    out: dict[int, dict[str, tuple[np.ndarray, None]]] = {}
+    for (j, c), nodes in channels.items():
+        times = [comp[0] for ch in nodes for comp in ch.components if not isinstance(comp, float)]
+        out.setdefault(j, {})[c] = (np.unique(np.concatenate(times)) if times else np.zeros(0), None)  # none: held
+    return out
+
+
+def _from_tree(channels: dict, j: int, times: np.ndarray, tolerance: float, data: SceneData):
+    """Joint ``j``'s local (translation, rotation, scale) at ``times`` straight from its curves, where
+    every curve has a key at every one of ``times`` (a baked export) in one layer; else None."""
+    lcl = {}
+    for c in CHANNELS:
+        nodes = channels.get((j, c))
+        if nodes is None:
+            lcl[c] = np.broadcast_to(data.lcl[c][j], (len(times), 3))
+            continue
+        if len(nodes) != 1:
+            return None
+        values = np.empty((len(times), 3))
+        for k, comp in enumerate(nodes[0].components):
+            if isinstance(comp, float):
+                values[:, k] = comp
+                continue
+            t, v = comp
+            at = np.clip(np.searchsorted(t, times - tolerance), 0, len(t) - 1)
+            if len(t) == 0 or np.abs(t[at] - times).max() > tolerance:
+                return None
+            values[:, k] = v[at]
+        lcl[c] = values
+    pivots = {k: v[j] for k, v in data.pivots.items()}
+    t, q = local_transform(lcl["translation"], lcl["rotation"], lcl["scale"], data.order[j], data.pre[j], data.post[j], pivots)
+    return t, q, lcl["scale"]
+
+
+def _bake(ufbx, scene, stack, nodes, joints: list[int], data: SceneData, channels: dict | None) -> StackData | None:
     """The stack's joints at every frame and at their own key times (the union), and which of those
-    are each joint's own keys."""
+    are each joint's own keys. ``channels``: the stack's curves from the record tree (binary 7.x),
+    which give the key times, and the values of joints keyed at every frame, without a bake."""
     anim = stack.anim
     begin, end = float(stack.time_begin), float(stack.time_end)
     where = {nodes[n].typed_id: j for j, n in enumerate(joints)}
-    own_keys = _baked(ufbx, scene, anim, where, True, resample_rate=data.fps, max_keyframe_segments=1)
+    if channels is not None:
+        own_keys = _tree_keys(channels)
+    else:
+        own_keys = _baked(ufbx, scene, anim, where, True, resample_rate=data.fps, max_keyframe_segments=1)
     if not own_keys:
         return None
-    sampled = _baked(ufbx, scene, anim, where, False, resample_rate=data.fps)
     span = 1e-9 + 1e-6 * max(1.0, abs(end))
+    tolerance = SAME_TIME / data.fps
     grid = begin + np.arange(int(round((end - begin) * data.fps)) + 1) / data.fps
     all_keys = np.concatenate([grid] + [t for ch in own_keys.values() for t, _ in ch.values()])
-    times = _distinct(np.sort(all_keys[(all_keys >= begin - span) & (all_keys <= end + span)]), SAME_TIME / data.fps)
+    times = _distinct(np.sort(all_keys[(all_keys >= begin - span) & (all_keys <= end + span)]), tolerance)
     T, J = len(times), len(joints)
     rest_t, rest_r, rest_s = data.rest
     out = {
@@ -254,11 +300,18 @@ def _bake(ufbx, scene, stack, nodes, joints: list[int], data: SceneData) -> Stac
         "scale": np.broadcast_to(rest_s, (T, J, 3)).copy(),
     }
     own = {c: np.zeros((T, J), dtype=bool) for c in CHANNELS}
-    tolerance = SAME_TIME / data.fps
-    for j, channels in sampled.items():
-        for c, (t, v) in channels.items():
+    left = set(own_keys)
+    if channels is not None:
+        for j in sorted(own_keys):
+            direct = _from_tree(channels, j, times, tolerance, data)
+            if direct is not None:
+                out["translation"][:, j], out["rotation"][:, j], out["scale"][:, j] = direct
+                left.discard(j)
+    sampled = _baked(ufbx, scene, anim, where, False, resample_rate=data.fps) if left else {}
+    for j in left & set(sampled):
+        for c, (t, v) in sampled[j].items():
             out[c][:, j] = _at(times, t, v, c == "rotation")
-        t, _ = channels["rotation"]
+        t, _ = sampled[j]["rotation"]
         between = ~_near(times, t, tolerance) if len(t) > 1 else np.zeros(T, dtype=bool)
         if between.any():  # rotation curves blend Euler angles between keys, not quaternions: ask ufbx there
             node = nodes[joints[j]]
@@ -266,20 +319,12 @@ def _bake(ufbx, scene, stack, nodes, joints: list[int], data: SceneData) -> Stac
             for c, values in zip(CHANNELS, exact):
                 out[c][between, j] = values
             del node
-            key_times = own_keys[j][c][0]
+    for j, keyed in own_keys.items():
+        for c, (key_times, _) in keyed.items():
             own[c][:, j] = _near(times, key_times, tolerance) if len(key_times) > 1 else False
     for c in CHANNELS:
         never = ~own[c].any(axis=0)
         own[c][:, never] = True
     del anim
-    return StackData(
-        stack.name,
-        _object_id(stack) if data.version >= 7000 else -1,
-        begin,
-        end,
-        times,
-        out["translation"],
-        out["rotation"],
-        out["scale"],
-        own,
-    )
+    stack_id = _object_id(stack) if data.version >= 7000 else -1
+    return StackData(stack.name, stack_id, begin, end, times, out["translation"], out["rotation"], out["scale"], own)
