@@ -2,7 +2,7 @@
 or exit 1/2 with one ``error:`` line and no file left (issue #15).
 
 Hypothesis draws the mutations (truncation, byte flips, a number replaced by nan/inf/1e309/-1/0/a
-huge count/a string/a list, on BVH text, glTF JSON, GLB and USDA) and the method (slerp, twtr, auto:
+huge count/a string/a list, on BVH text, glTF JSON, GLB, USDA, binary FBX 7.4 / 7.5 and ASCII FBX) and the method (slerp, twtr, auto:
 TWTR's paths read and retarget more) with a fixed budget, the same in every run, each example within
 60 s; ``make fuzz`` runs a longer one (``TWEENKIT_FUZZ_EXAMPLES``).
 """
@@ -29,6 +29,9 @@ FILES = [
         "gltf/Fox.glb",
         "usd/pixar_testUsdImagingGLSkeleton_skeleton.usda",
         "usd/blender423_simple-skin-animation-test_assimp.usda",
+        "fbx/assimp__huesitos.fbx",
+        "fbx/ufbx__maya_slime_7500_binary.fbx",
+        "fbx/heaps__Model.FBX",
     )
 ]
 ORIGINALS = {p: p.read_bytes() for p in FILES}

@@ -243,7 +243,9 @@ IN_VIEW = """(() => { const t = window.tweenkit, p = t.player, THREE = t.THREE, 
              radius: v.jointRadius, height: Math.max(size.x, size.y, size.z), mesh: !!v.mesh }; }); })()"""
 
 
-@pytest.mark.parametrize("asset", ["bvh/xia_neutral_01_000.bvh", "gltf/Soldier.glb", "gltf/CesiumMan_embedded.gltf"])
+@pytest.mark.parametrize(
+    "asset", ["bvh/xia_neutral_01_000.bvh", "gltf/Soldier.glb", "gltf/CesiumMan_embedded.gltf", "fbx/ufbx__maya_kenney_character_7700_binary.fbx"]
+)
 def test_joints_are_sized_to_the_rig_and_the_whole_character_is_in_view(asset, browser, cli, tmp_path):
     """The 24-unit Xia and the 17.5-unit Soldier were clumps of 2.5 cm balls that hid the mesh;
     CesiumMan's head was cut off at the top. Joints are 1.2% of the rig's height now, and the
