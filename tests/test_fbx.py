@@ -150,20 +150,32 @@ def test_fbx_to_fbx_keeps_the_animation_and_the_rest_of_the_file(cli, tmp_path, 
 
 
 @pytest.mark.parametrize("name", BINARY_7)
-def test_complete_every_frame_a_key_keeps_every_key_of_the_file(cli, tmp_path, name):
-    """``--every 1``: each joint's own curve keys are the keys it keeps (as glTF's channels do); where
-    the file keys a joint at every frame, nothing moves."""
+def test_complete_with_every_frame_a_key_gives_the_same_animation(cli, tmp_path, name):
+    """``--method slerp --every 1``: every frame is a key of every joint (keys the user names are every
+    joint's, whatever the file's own curve keys), so nothing moves and the file evaluates the same."""
     src = ASSETS / "fbx" / name
     out = tmp_path / "out.fbx"
     res = cli("complete", src, "-o", out, "--method", "slerp", "--every", "1")
     assert res.exit_code == 0, res.output
-    a, b = formats.load(src), formats.load(out)
-    for ca, cb in zip(a.clips, b.clips, strict=True):
-        mask = ca.meta.key_mask.rotation
-        own = np.degrees(quat.angle(ca.rotations, cb.rotations))[mask]
-        assert own.max(initial=0) < 0.01, (name, ca.meta.name)
-        if mask.all():
-            _same_motion(ca, cb)
+    _close_to_ufbx(_child(AGREEMENT, out))
+    for ca, cb in zip(formats.load(src).clips, formats.load(out).clips, strict=True):
+        assert np.array_equal(ca.frame_times.round(6), cb.frame_times.round(6))
+        _same_motion(ca, cb)
+    assert _tree_without_skeleton_curves(src) == _tree_without_skeleton_curves(out)
+
+
+def test_a_file_completed_without_key_options_keeps_each_joints_own_curve_keys(cli, tmp_path):
+    """Kenney's Maya character keys most joints at 17 of its 21 frames: those are the keys, the rest filled."""
+    src = ASSETS / "fbx" / "ufbx__maya_kenney_character_7700_binary.fbx"
+    a = formats.read(src)
+    mask = a.meta.key_mask.rotation
+    assert not mask.all()  # some joints skip some frames
+    out, report = tmp_path / "out.fbx", tmp_path / "r.json"
+    assert cli("complete", src, "-o", out, "--method", "slerp", "--report", report).exit_code == 0
+    b = formats.read(out)
+    turn = np.degrees(quat.angle(a.rotations, b.rotations))
+    assert turn[mask].max() < 0.01  # its keys exact
+    assert json.loads(report.read_text())["clips"][0]["keys"] == a.num_frames  # every frame a key of some joint
 
 
 def _same_motion(a, b) -> None:

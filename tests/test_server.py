@@ -112,8 +112,7 @@ def test_an_fbx_upload_comes_back_as_fbx_with_its_keys_exact(client, tmp_path):
     assert res.headers["content-disposition"].endswith('_tweened.fbx"')
     clip, original = done.clips[0], formats.read(source)
     keys = np.arange(0, original.num_frames, 10)
-    own = original.meta.key_mask.rotation[keys]  # each joint's own curve keys among every 10th frame
-    assert np.degrees(quat.angle(clip.rotations[keys], original.rotations[keys]))[own].max() < 0.01
+    assert np.degrees(quat.angle(clip.rotations[keys], original.rotations[keys])).max() < 0.01
     assert report["clips"][0]["method"] == "cubic"
 
 

@@ -244,7 +244,13 @@ IN_VIEW = """(() => { const t = window.tweenkit, p = t.player, THREE = t.THREE, 
 
 
 @pytest.mark.parametrize(
-    "asset", ["bvh/xia_neutral_01_000.bvh", "gltf/Soldier.glb", "gltf/CesiumMan_embedded.gltf", "fbx/ufbx__maya_kenney_character_7700_binary.fbx"]
+    "asset",
+    [
+        "bvh/xia_neutral_01_000.bvh",
+        "gltf/Soldier.glb",
+        "gltf/CesiumMan_embedded.gltf",
+        "fbx/ufbx__maya_kenney_character_7700_binary.fbx",
+    ],
 )
 def test_joints_are_sized_to_the_rig_and_the_whole_character_is_in_view(asset, browser, cli, tmp_path):
     """The 24-unit Xia and the 17.5-unit Soldier were clumps of 2.5 cm balls that hid the mesh;

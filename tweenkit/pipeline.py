@@ -277,7 +277,9 @@ def complete_clip(
     """Complete ``clip`` as ``options`` say (:class:`tweenkit.options.CompletionOptions`).
 
     A clip whose every frame is a key (``clip.meta.keyed``: USD samples, glTF keys) needs no
-    key option; its output is sampled at ``options.fps``, by default the file's own rate.
+    key option; its output is sampled at ``options.fps``, by default the file's own rate. Such a file
+    keeps each joint's own keys (a glTF channel's, an FBX curve's); keys the options or ``key_frames``
+    name are keys of every joint.
     Method "auto" is whichever of TWTR (where a retarget map fits), cubic and SLERP fills the
     clip's held-out keys best (:func:`_auto`, said in ``notes``). A method on LaFAN1 is checked
     against SLERP: on the clip's own in-between frames where the input has them (:func:`truth_check`, from the report),
@@ -286,6 +288,8 @@ def complete_clip(
     ``stats`` are position statistics for L2P (read from ``options.stats`` when not given)."""
     start = time.perf_counter()
     key_idx, fps = _key_frames(clip, options, key_frames)
+    if key_frames is not None or not options.keys.is_empty():  # named keys are every joint's keys
+        clip = clip.replace(meta=clip.meta.replace(key_mask=None))
     stats = stats or (load_stats(options.stats) if options.stats else None)
     notes: list[str] = []
     check = rt = None
