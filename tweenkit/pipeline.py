@@ -277,9 +277,7 @@ def complete_clip(
     """Complete ``clip`` as ``options`` say (:class:`tweenkit.options.CompletionOptions`).
 
     A clip whose every frame is a key (``clip.meta.keyed``: USD samples, glTF keys) needs no
-    key option; its output is sampled at ``options.fps``, by default the file's own rate. Such a file
-    keeps each joint's own keys (a glTF channel's, an FBX curve's); keys the options or ``key_frames``
-    name are keys of every joint.
+    key option; its output is sampled at ``options.fps``, by default the file's own rate.
     Method "auto" is whichever of TWTR (where a retarget map fits), cubic and SLERP fills the
     clip's held-out keys best (:func:`_auto`, said in ``notes``). A method on LaFAN1 is checked
     against SLERP: on the clip's own in-between frames where the input has them (:func:`truth_check`, from the report),
@@ -288,8 +286,7 @@ def complete_clip(
     ``stats`` are position statistics for L2P (read from ``options.stats`` when not given)."""
     start = time.perf_counter()
     key_idx, fps = _key_frames(clip, options, key_frames)
-    if key_frames is not None or not options.keys.is_empty():  # named keys are every joint's keys
-        clip = clip.replace(meta=clip.meta.replace(key_mask=None))
+    clip = _named_keys_for_all(clip, options, key_frames)
     stats = stats or (load_stats(options.stats) if options.stats else None)
     notes: list[str] = []
     check = rt = None
@@ -348,6 +345,14 @@ def complete_clip(
     if rt is not None:
         rep.retarget = {"map": rt.map.name, "found": rt.map.found, "twist_deg": rt.twist_deg, "missing": rt.missing}
     return result
+
+
+def _named_keys_for_all(clip: Clip, options: CompletionOptions, key_frames: np.ndarray | None) -> Clip:
+    """A keyed file completed without key options keeps each joint's own keys (a glTF channel's, an
+    FBX curve's); keys the options or ``key_frames`` name are keys of every joint."""
+    if key_frames is None and options.keys.is_empty():
+        return clip
+    return clip.replace(meta=clip.meta.replace(key_mask=None))
 
 
 def _key_frames(clip: Clip, options: CompletionOptions, key_frames: np.ndarray | None) -> tuple[np.ndarray, float | None]:
