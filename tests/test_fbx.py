@@ -295,3 +295,20 @@ def test_not_fbx_at_all(cli, tmp_path):
     bad.write_text("hello, this is not an FBX file\n")
     res = cli("check", bad)
     assert res.exit_code == 1 and "FBX" in res.output and res.output.strip().count("\n") <= 2
+
+
+def test_check_retarget_and_a_batch_of_fbx_files(cli, tmp_path):
+    rig = tmp_path / "soldier.fbx"
+    assert cli("convert", ASSETS / "gltf" / "Soldier.glb", "-o", rig).exit_code == 0
+    assert cli("check", rig).exit_code == 0
+    res = cli("retarget", rig, "-o", tmp_path / "lafan.bvh", "--animation", "Run")
+    assert res.exit_code == 0 and formats.read(tmp_path / "lafan.bvh").skeleton.num_joints == 22, res.output
+    folder = tmp_path / "in"
+    folder.mkdir()
+    for name in ("assimp__huesitos.fbx", "ufbx__maya_slime_7500_binary.fbx"):
+        (folder / name).write_bytes((ASSETS / "fbx" / name).read_bytes())
+    res = cli("convert", folder, "-o", tmp_path / "glb", "--to", "glb")
+    assert res.exit_code == 0, res.output
+    assert sorted(p.name for p in (tmp_path / "glb").glob("*.glb")) == ["assimp__huesitos.glb", "ufbx__maya_slime_7500_binary.glb"]
+    res = cli("complete", folder, "-o", tmp_path / "done", "--every", "5")
+    assert res.exit_code == 0 and len(list((tmp_path / "done").glob("*.fbx"))) == 2, res.output
