@@ -8,13 +8,13 @@ STAMP := $(VENV)/.installed
 # unreachable index cost about 8 s a package with pip's five).
 TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
 
-.PHONY: demo test lint fuzz bench train train-varied train-stage10 train-stage11 train-stage12 train-stage13 train-stage14 train-stage15 train-stage16 train-stage17 train-stage18 clean web
+.PHONY: demo test lint fuzz docs plots bench train train-varied train-stage10 train-stage11 train-stage12 train-stage13 train-stage14 train-stage15 train-stage16 train-stage17 train-stage18 clean web
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q --retries 1 torch==2.13.0 --extra-index-url $(TORCH_INDEX)
-	$(BIN)/pip install -q -e '.[test,train,dask,fbx]'
+	$(BIN)/pip install -q -e '.[test,train,dask,fbx,docs]'
 	touch $(STAMP)
 
 # The front end (three.js, bundled by esbuild into tweenkit/web/dist, which the package ships)
@@ -48,8 +48,8 @@ demo: $(STAMP) $(WEB)
 # make test runs it before every test, slowest listed.
 lint: $(STAMP)
 	$(BIN)/lint-imports
-	$(BIN)/ruff format --check tweenkit tests bench examples
-	$(BIN)/ruff check tweenkit tests bench examples
+	$(BIN)/ruff format --check tweenkit tests bench examples docs
+	$(BIN)/ruff check tweenkit tests bench examples docs
 
 test: $(STAMP) $(WEB) $(CHROMIUM) $(BLENDER) lint
 	$(BIN)/python -m pytest -q --durations=15
@@ -58,6 +58,15 @@ test: $(STAMP) $(WEB) $(CHROMIUM) $(BLENDER) lint
 # the console script (slerp, twtr and auto drawn for each).
 fuzz: $(STAMP)
 	TWEENKIT_FUZZ_EXAMPLES=3000 TWEENKIT_FUZZ_PROCESSES=300 $(BIN)/python -m pytest -q tests/test_fuzz.py
+
+# The documentation site from docs/ (MkDocs, Material theme) into site/, strict: a broken link, a
+# missing page or a warning fails it (tests/test_docs.py runs the same build in make test).
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+
+# The results page's figures and tables, from the benchmark JSON in docs/results/.
+plots: $(STAMP)
+	$(BIN)/python bench/plots.py
 
 bench: $(STAMP)
 	$(BIN)/python bench/bvh_io.py

@@ -309,6 +309,9 @@ def test_check_retarget_and_a_batch_of_fbx_files(cli, tmp_path):
         (folder / name).write_bytes((ASSETS / "fbx" / name).read_bytes())
     res = cli("convert", folder, "-o", tmp_path / "glb", "--to", "glb")
     assert res.exit_code == 0, res.output
-    assert sorted(p.name for p in (tmp_path / "glb").glob("*.glb")) == ["assimp__huesitos.glb", "ufbx__maya_slime_7500_binary.glb"]
+    assert sorted(p.name for p in (tmp_path / "glb").glob("*.glb")) == [
+        "assimp__huesitos.glb",
+        "ufbx__maya_slime_7500_binary.glb",
+    ]
     res = cli("complete", folder, "-o", tmp_path / "done", "--every", "5")
     assert res.exit_code == 0 and len(list((tmp_path / "done").glob("*.fbx"))) == 2, res.output

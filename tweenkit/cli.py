@@ -116,6 +116,14 @@ def _modernise(argv: list[str]) -> list[str]:
     return out
 
 
+def __getattr__(name: str):
+    """``click_command``: the click command behind the Typer app, for the docs' generated CLI
+    reference (mkdocs-click); built on demand, so the CLI's own start does not pay for it."""
+    if name == "click_command":
+        return typer.main.get_command(app)
+    raise AttributeError(name)
+
+
 def main() -> None:
     """Console-script entry point: usage errors are one line too (``error: No such option: --x``), exit 2."""
     heap.map_large_arrays()

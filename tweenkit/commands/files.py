@@ -171,7 +171,7 @@ def convert(
     shard: p.Shard = None,
     skip_existing: p.SkipExisting = False,
 ) -> None:
-    """Convert between BVH, USD and glTF, frame for frame (no in-betweening).
+    """Convert between BVH, USD, glTF and FBX, frame for frame (no in-betweening).
 
     Example: tweenkit convert walk.bvh -o walk.usdz    (batch: tweenkit convert mocap/ -o glb/ --to glb)
     """

@@ -91,10 +91,12 @@ Animation = Annotated[
         "--animation",
         metavar="NAME",
         rich_help_panel=FORMATS,
-        help="glTF: the animation to read, by name or index (default: all).",
+        help="glTF, FBX: the animation (FBX: stack) to read, by name or index (default: all).",
     ),
 ]
-First = Annotated[bool, typer.Option("--first", rich_help_panel=FORMATS, help="glTF: read only the first animation.")]
+First = Annotated[
+    bool, typer.Option("--first", rich_help_panel=FORMATS, help="glTF, FBX: read only the first animation (stack).")
+]
 Skin = Annotated[
     Optional[int],
     typer.Option(

@@ -17,8 +17,8 @@ class _Options:
 @dataclass(frozen=True)
 class ReadOptions(_Options):
     """skeleton: USD Skeleton prim path; world: USD, read the Skeleton in world space (its prims'
-    placement baked in); animation: glTF animation name or index; first: only the first glTF
-    animation; skin: glTF skin index."""
+    placement baked in); animation: glTF animation or FBX stack, name or index; first: only the
+    first glTF animation or FBX stack; skin: glTF skin index."""
 
     skeleton: str | None = None
     world: bool = False
