@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,8 @@ class Document:
     format : the reading module's name ("bvh", "usd", "gltf"); "clip" for a document made in memory.
     source : that module's handle on the file (a stage path, a parsed glTF), for rewriting it.
     info : choices made while reading (which skeleton, which animations), for the report.
+    character : where the file has a skinned mesh, a function giving it as a format-neutral
+        :class:`tweenkit.formats.character.Character` (read when another format's writer asks).
     """
 
     path: Path | None
@@ -25,6 +28,7 @@ class Document:
     clips: list[Clip]
     source: Any = None
     info: dict[str, Any] = field(default_factory=dict)
+    character: Callable[[], Any] | None = None
 
     def with_clips(self, clips: list[Clip]) -> Document:
         return dataclasses.replace(self, clips=list(clips))

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import base64
 import copy
+import functools
 import json
 import os
 import struct
@@ -41,6 +42,7 @@ from tweenkit.core.meta import BvhLayout, ClipMeta, KeyMask
 from tweenkit.core.timeline import segments
 from tweenkit.errors import FormatError, UsageError
 from tweenkit.formats.document import Document, pick_animations
+from tweenkit.formats.gltf_character import read_character
 from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, place_roots, trs_from_clip
 
 READ_OPTIONS = {"animation", "first", "skin"}
@@ -508,7 +510,8 @@ def load_gltf(path: Path, animation: str | None = None, first: bool = False, ski
     if not clips:
         raise FormatError(f"no animation moves the joints of skin {src.skin}", path)
     info = {"skin": src.skin, "skins": len(skins), "animations": [c.meta.name for c in clips]}
-    return Document(path, "gltf", clips, src, info)
+    character = functools.partial(read_character, src, clips[0].skeleton, _world_matrix)
+    return Document(path, "gltf", clips, src, info, character)
 
 
 # --- writing back into the source document ------------------------------------------------

@@ -34,8 +34,10 @@ from tweenkit.core import quat
 from tweenkit.core.clip import Clip
 from tweenkit.core.meta import BvhLayout, ClipMeta
 from tweenkit.errors import FormatError, UsageError
+from tweenkit.formats.character import Character
 from tweenkit.formats.document import Document
 from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, trs_from_clip
+from tweenkit.formats.usd_character import author_character
 
 READ_OPTIONS = {"skeleton", "world"}
 WRITE_OPTIONS = {"new_animation", "as_layer"}
@@ -512,9 +514,11 @@ def _matrix(rotation: np.ndarray, translation: np.ndarray):
     return m
 
 
-def _create(clip: Clip, tmp: Path, final: Path) -> None:
-    """A new stage: SkelRoot /Character, its Skeleton and SkelAnimation (Y-up, cm)."""
-    from pxr import Tf, Usd, UsdGeom, UsdSkel, Vt
+def _create(clip: Clip, tmp: Path, final: Path, character: Character | None = None) -> None:
+    """A new stage: SkelRoot /Character, its Skeleton and SkelAnimation (Y-up, cm), and the
+    ``character``'s skinned meshes and materials bound to the Skeleton where there is one (its
+    textures packaged into a .usdz, else in a ``NAME_textures`` folder beside the layer)."""
+    from pxr import Gf, Tf, Usd, UsdGeom, UsdSkel, Vt
 
     package = final.suffix.lower() == ".usdz"
     sk = clip.skeleton
@@ -541,7 +545,10 @@ def _create(clip: Clip, tmp: Path, final: Path) -> None:
         rest = sk.rest_pose()
         g_rot, g_pos = rest.global_transforms()
         skel.CreateRestTransformsAttr(Vt.Matrix4dArray([_matrix(r, t) for r, t in zip(rest.rotations[0], rest.positions[0])]))
-        skel.CreateBindTransformsAttr(Vt.Matrix4dArray([_matrix(r, t) for r, t in zip(g_rot[0], g_pos[0])]))
+        if character is not None:  # the bind pose the meshes were bound in (row vectors, as Gf keeps them)
+            skel.CreateBindTransformsAttr(Vt.Matrix4dArray([Gf.Matrix4d(m.T.tolist()) for m in character.bind]))
+        else:
+            skel.CreateBindTransformsAttr(Vt.Matrix4dArray([_matrix(r, t) for r, t in zip(g_rot[0], g_pos[0])]))
         if clip.meta.bvh:
             _author_bvh_layout(skel.GetPrim(), clip, codes)
         anim = UsdSkel.Animation.Define(stage, "/Character/Skeleton/Animation")
@@ -559,6 +566,11 @@ def _create(clip: Clip, tmp: Path, final: Path) -> None:
             ones,
             {"translations": True, "rotations": True, "scales": True},
         )
+        if character is not None:
+            folder = f"{final.stem}_textures"
+            author_character(
+                stage, character, "/Character", skel.GetPath(), (Path(work) if package else final.parent) / folder, f"./{folder}"
+            )
         stage.GetRootLayer().Save()
         if package:
             _package(layer_path, tmp)
@@ -617,7 +629,7 @@ def save_usd(doc: Document, path: Path, final: Path, new_animation: str | None =
         if doc.format == "usd":
             _rewrite(doc.source, clip, path, final, new_animation, as_layer)
         else:
-            _create(clip, path, final)
+            _create(clip, path, final, doc.character() if doc.character else None)
         _open_stage(path)  # what is published must read back: usd-core writes some values (a NaN) it cannot parse
 
 

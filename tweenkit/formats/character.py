@@ -1,0 +1,76 @@
+"""A character's skinned meshes and materials, format-neutral: what one format's reader hands
+another format's writer so a conversion keeps the whole character, not only its skeleton.
+
+Everything is in the clip's space (tweenkit's Y-up centimetres, the root placement folded in),
+bound to the clip's joints: a vertex at ``points`` moves with the joints as linear blend skinning
+puts it, ``sum_k weights[v, k] * world(joints[v, k]) * bind[joints[v, k]]^-1 * point``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Texture:
+    """An image file's bytes, with its MIME type and a file name to store it under."""
+
+    name: str
+    data: bytes
+    mime: str
+
+    @property
+    def extension(self) -> str:
+        return {"image/png": ".png", "image/jpeg": ".jpg", "image/webp": ".webp"}.get(self.mime, ".png")
+
+
+@dataclass
+class Material:
+    """A metallic-roughness material (glTF's PBR; USD's UsdPreviewSurface holds the same)."""
+
+    name: str
+    base_color: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    metallic: float = 1.0
+    roughness: float = 1.0
+    emissive: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    alpha_mode: str = "OPAQUE"  # OPAQUE, MASK or BLEND
+    alpha_cutoff: float = 0.5
+    # slot -> texture: base_color (RGBA), metallic_roughness (G roughness, B metallic), normal, emissive
+    textures: dict[str, Texture] = field(default_factory=dict)
+
+
+@dataclass
+class SkinnedMesh:
+    """Triangles bound to a skeleton. ``uvs`` follow glTF's convention (v down from the image's top)."""
+
+    name: str
+    points: np.ndarray  # (V, 3)
+    faces: np.ndarray  # (F, 3) int
+    joints: np.ndarray  # (V, K) int, clip joint indices
+    weights: np.ndarray  # (V, K) float, each row summing to 1
+    normals: np.ndarray | None = None  # (V, 3)
+    uvs: np.ndarray | None = None  # (V, 2)
+    material: int | None = None  # index into Character.materials
+
+
+@dataclass
+class Character:
+    """The meshes bound to a clip's skeleton, the bind pose they were bound in (a world matrix per
+    joint, (J, 4, 4)), the materials, and what could not be carried (said as warnings)."""
+
+    meshes: list[SkinnedMesh]
+    bind: np.ndarray
+    materials: list[Material] = field(default_factory=list)
+    dropped: list[str] = field(default_factory=list)
+
+    def skinned(self, world: np.ndarray) -> list[np.ndarray]:
+        """Each mesh's points posed by the joints' world matrices ``world`` (J, 4, 4): linear blend skinning."""
+        skin = world @ np.linalg.inv(self.bind)
+        out = []
+        for mesh in self.meshes:
+            homo = np.concatenate([mesh.points, np.ones((len(mesh.points), 1))], axis=1)
+            moved = np.einsum("vkij,vj->vki", skin[mesh.joints], homo)[..., :3]
+            out.append(np.einsum("vk,vki->vi", mesh.weights, moved))
+        return out
