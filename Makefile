@@ -35,10 +35,11 @@ $(CHROMIUM):
 	if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
 	else echo "note: the browser tests need Debian's chromium (sudo apt-get install chromium); they skip without it"; fi
 
-# The FBX tests check that Blender imports what tweenkit writes (Debian's blender; they skip without it).
+# The FBX and character tests check that Blender imports what tweenkit writes (Debian's blender, and
+# python3-numpy for its glTF importer; they skip without it).
 BLENDER := /usr/bin/blender
 $(BLENDER):
-	if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends blender; \
+	if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends blender python3-numpy; \
 	else echo "note: the Blender import tests need Debian's blender (sudo apt-get install blender); they skip without it"; fi
 
 demo: $(STAMP) $(WEB)

@@ -91,11 +91,7 @@ def load(path: str | Path, options: ReadOptions | None = None, **choices: Any) -
             raise FormatError(f"cannot be read as .{ext} ({_describe(e)})") from e
         for clip in doc.clips:
             _check_finite(clip)
-    for w in caught:
-        if issubclass(w.category, InputWarning):
-            doc.info.setdefault("warnings", []).append(str(w.message))
-        else:
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    _gather(doc, caught)
     return doc
 
 
@@ -148,13 +144,24 @@ def save(doc: Document, path: str | Path, options: WriteOptions | None = None, *
     if path.exists() and not force:
         raise UsageError("output exists (use --force to overwrite)", path)
     given = _check_options(WRITE_OPTIONS, ext, options, path)
-    with about(path), together(), atomic_path(path, suffix=f".{ext}") as tmp:  # a sidecar .bin with it
+    with about(path), together(), atomic_path(path, suffix=f".{ext}") as tmp, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", InputWarning)
         try:
             WRITERS[ext](doc, tmp, final=path, **given)
         except TweenkitError:
             raise
         except Exception as e:  # nothing is published: the temporary file goes
             raise FormatError(f"cannot be written as .{ext} ({_describe(e)})") from e
+    _gather(doc, caught)
+
+
+def _gather(doc: Document, caught: list) -> None:
+    """The reader's or writer's InputWarnings into ``doc.info["warnings"]`` (others passed on)."""
+    for w in caught:
+        if issubclass(w.category, InputWarning):
+            doc.info.setdefault("warnings", []).append(str(w.message))
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
 def write(clip: Clip, path: str | Path, *, force: bool = True) -> None:

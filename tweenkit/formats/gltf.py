@@ -29,6 +29,7 @@ import json
 import os
 import struct
 import urllib.parse
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,9 +41,10 @@ from tweenkit.core import quat
 from tweenkit.core.clip import Clip
 from tweenkit.core.meta import BvhLayout, ClipMeta, KeyMask
 from tweenkit.core.timeline import segments
-from tweenkit.errors import FormatError, UsageError
+from tweenkit.errors import FormatError, InputWarning, UsageError
+from tweenkit.formats.character import Character
 from tweenkit.formats.document import Document, pick_animations
-from tweenkit.formats.gltf_character import read_character
+from tweenkit.formats.gltf_character import read_character, write_character
 from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, place_roots, trs_from_clip
 
 READ_OPTIONS = {"animation", "first", "skin"}
@@ -543,6 +545,14 @@ class _Blob:
         accessors.append(acc)
         return len(accessors) - 1
 
+    def view(self, data: bytes) -> int:
+        """Store raw bytes (an image file) as a buffer view of their own; returns its index."""
+        self.data.extend(b"\0" * (-len(self.data) % 4))
+        views = self.doc.setdefault("bufferViews", [])
+        views.append({"buffer": 0, "byteOffset": len(self.data), "byteLength": len(data)})
+        self.data.extend(data)
+        return len(views) - 1
+
     def padded(self) -> bytes:
         return bytes(self.data + b"\0" * (-len(self.data) % 4))
 
@@ -686,7 +696,38 @@ def _bone_mesh(clip: Clip) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     return np.asarray(mesh.vertices), np.asarray(mesh.vertex_normals), np.concatenate(owners), np.asarray(mesh.faces)
 
 
-def _create(clip: Clip, tmp: Path, final: Path, name: str) -> None:
+def _rest_inverse_binds(g_rot: np.ndarray, g_pos: np.ndarray) -> np.ndarray:
+    """(J, 16) column-major inverse bind matrices (metres) of the rest pose's joint world transforms."""
+    world = np.zeros((len(g_rot), 4, 4))
+    world[:, :3, :3] = quat.to_matrix(g_rot)
+    world[:, :3, 3] = g_pos / CM
+    world[:, 3, 3] = 1.0
+    return np.linalg.inv(world).transpose(0, 2, 1).reshape(len(g_rot), 16).astype(np.float32)
+
+
+def _bone_primitive(clip: Clip, blob: _Blob):
+    """The bone boxes (:func:`_bone_mesh`) as a one-primitive mesh skinned rigidly to their joints."""
+    import pygltflib as gl
+
+    add = blob.accessor
+    positions, normals, owners, faces = _bone_mesh(clip)
+    joints4 = np.zeros((len(owners), 4), dtype=np.uint16)
+    joints4[:, 0] = owners
+    weights4 = np.zeros((len(owners), 4), dtype=np.float32)
+    weights4[:, 0] = 1.0
+    attrs = gl.Attributes(
+        POSITION=add(positions.astype(np.float32), gl.VEC3, target=gl.ARRAY_BUFFER, bounds=True),
+        NORMAL=add(normals.astype(np.float32), gl.VEC3, target=gl.ARRAY_BUFFER),
+        JOINTS_0=add(joints4, gl.VEC4, gl.UNSIGNED_SHORT, target=gl.ARRAY_BUFFER),
+        WEIGHTS_0=add(weights4, gl.VEC4, target=gl.ARRAY_BUFFER),
+    )
+    indices = add(faces.astype(np.uint32).reshape(-1, 1), gl.SCALAR, gl.UNSIGNED_INT, target=gl.ELEMENT_ARRAY_BUFFER)
+    return gl.Mesh(name="bones", primitives=[gl.Primitive(attributes=attrs, indices=indices)])
+
+
+def _create(clip: Clip, tmp: Path, final: Path, name: str, character: Character | None = None) -> None:
+    """A new document: a node per joint, a skin, the animation, and the ``character``'s skinned
+    meshes and materials where there is one (else simple bone geometry so any viewer shows it)."""
     import pygltflib as gl
 
     sk = clip.skeleton
@@ -708,29 +749,20 @@ def _create(clip: Clip, tmp: Path, final: Path, name: str) -> None:
                 children=sk.children(j) or None,
             )
         )
-    world = np.zeros((J, 4, 4))
-    world[:, :3, :3] = quat.to_matrix(g_rot[0])
-    world[:, :3, 3] = g_pos[0] / CM
-    world[:, 3, 3] = 1.0
-    inverse_bind = np.linalg.inv(world).transpose(0, 2, 1).reshape(J, 16).astype(np.float32)  # column-major
-    positions, normals, owners, faces = _bone_mesh(clip)
-    joints4 = np.zeros((len(owners), 4), dtype=np.uint16)
-    joints4[:, 0] = owners
-    weights4 = np.zeros((len(owners), 4), dtype=np.float32)
-    weights4[:, 0] = 1.0
-    attrs = gl.Attributes(
-        POSITION=add(positions.astype(np.float32), gl.VEC3, target=gl.ARRAY_BUFFER, bounds=True),
-        NORMAL=add(normals.astype(np.float32), gl.VEC3, target=gl.ARRAY_BUFFER),
-        JOINTS_0=add(joints4, gl.VEC4, gl.UNSIGNED_SHORT, target=gl.ARRAY_BUFFER),
-        WEIGHTS_0=add(weights4, gl.VEC4, target=gl.ARRAY_BUFFER),
-    )
-    indices = add(faces.astype(np.uint32).reshape(-1, 1), gl.SCALAR, gl.UNSIGNED_INT, target=gl.ELEMENT_ARRAY_BUFFER)
-    doc.meshes = [gl.Mesh(name="bones", primitives=[gl.Primitive(attributes=attrs, indices=indices)])]
-    doc.skins = [gl.Skin(name=sk.names[0], joints=list(range(J)), inverseBindMatrices=add(inverse_bind, gl.MAT4), skeleton=0)]
-    nodes.append(gl.Node(name="bones", mesh=0, skin=0))
+    notes: list[str] = []
+    parts = write_character(blob, character, notes) if character is not None and character.meshes else None
+    if parts is None:
+        doc.meshes = [_bone_primitive(clip, blob)]
+        inverse_bind = add(_rest_inverse_binds(g_rot[0], g_pos[0]), gl.MAT4)
+    else:
+        inverse_bind = parts.pop("inverseBindMatrices")
+    doc.skins = [gl.Skin(name=sk.names[0], joints=list(range(J)), inverseBindMatrices=inverse_bind, skeleton=0)]
+    mesh_count = len(parts["meshes"]) if parts else 1
+    for i in range(mesh_count):
+        nodes.append(gl.Node(name=parts["meshes"][i]["name"] if parts else "bones", mesh=i, skin=0))
     doc.nodes = nodes
     roots = [j for j in range(J) if sk.parents[j] < 0]
-    doc.scenes = [gl.Scene(nodes=roots + [J])]
+    doc.scenes = [gl.Scene(nodes=roots + list(range(J, J + mesh_count)))]
     doc.scene = 0
     times = clip.frame_times - clip.frame_times[0]
     t_acc = add(times.astype(np.float32).reshape(-1, 1), gl.SCALAR, bounds=True)
@@ -753,6 +785,10 @@ def _create(clip: Clip, tmp: Path, final: Path, name: str) -> None:
     data = blob.padded()
     doc.buffers = [gl.Buffer(byteLength=len(data))]
     plain = {**json.loads(doc.to_json()), "bufferViews": blob.doc["bufferViews"], "accessors": blob.doc["accessors"]}
+    if parts:
+        plain.update(parts)
+    for note in notes:
+        warnings.warn(f"{final.name}: {note}", InputWarning, stacklevel=2)
     _store(plain, data, None, tmp, final)
 
 
@@ -764,7 +800,10 @@ def save_gltf(doc: Document, path: Path, final: Path, keep_original: bool = Fals
         raise UsageError("--keep-original needs a glTF input to keep", final)
     else:
         clip = doc.single(final)  # the animation is named after the clip, else the file it came from (a BVH's stem)
-        _create(clip, path, final, clip.meta.name or (Path(doc.path).stem if doc.path else final.stem))
+        character = doc.character() if doc.character else None
+        for what in character.dropped if character else []:
+            warnings.warn(f"not carried into {final.name}: {what}", InputWarning, stacklevel=2)
+        _create(clip, path, final, clip.meta.name or (Path(doc.path).stem if doc.path else final.stem), character)
 
 
 def companions(path: Path) -> list[Path]:

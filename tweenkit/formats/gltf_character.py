@@ -19,12 +19,13 @@ from tweenkit.core.clip import Skeleton
 from tweenkit.formats.character import Character, Material, SkinnedMesh, Texture
 
 CM = 100.0
+NORMALISED = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}  # normalized integer components' largest
 MIMES = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp"}
 
 
 def read_character(src, skeleton: Skeleton, world_matrix) -> Character | None:
     """``src``: a :class:`tweenkit.formats.gltf.GltfSource` read for one skin; ``world_matrix(doc,
-    node)``: a node's world matrix at rest. None when no mesh is bound to the skin."""
+    node)``: a node's world matrix at rest. None when the file has no mesh at all."""
     doc = src.doc
     skin = doc["skins"][src.skin]
     clip_joint = {node: j for j, node in enumerate(src.joints)}
@@ -53,13 +54,27 @@ def read_character(src, skeleton: Skeleton, world_matrix) -> Character | None:
             if prim.get("targets"):
                 dropped.append(f"morph targets of {name}")
             meshes.append(_primitive(src, prim, name, skin_to_clip, used))
-    if not meshes:
+    if not meshes and not dropped:
         return None
+    dropped = _summarised(dropped)
     materials = [_material(src, i, m) for i, m in enumerate(doc.get("materials", []))]
     for m in meshes:  # material indices into the list of those used
         m.material = used.get(m.material) if m.material is not None else None
     kept = [materials[i] for i in sorted(used, key=used.get)]
     return Character(meshes, bind, kept, dropped)
+
+
+def _summarised(dropped: list[str]) -> list[str]:
+    """ "mesh NAME (why)" notes grouped by why: one line per reason, with the first few names."""
+    by: dict[str, list[str]] = {}
+    for note in dropped:
+        what, _, why = note.partition(" (")
+        by.setdefault(why.rstrip(")") or what, []).append(what.removeprefix("mesh "))
+    out = []
+    for why, names in by.items():
+        shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        out.append(f"{len(names)} mesh{'es' if len(names) > 1 else ''} {shown} ({why})" if why != names[0] else names[0])
+    return out
 
 
 def _bind(src, skeleton: Skeleton, skin: dict, ibm: np.ndarray, clip_joint: dict, world_matrix) -> np.ndarray:
@@ -83,31 +98,52 @@ def _bind(src, skeleton: Skeleton, skin: dict, ibm: np.ndarray, clip_joint: dict
 def _unsupported(prim: dict) -> str | None:
     if prim.get("mode", 4) != 4:
         return "not triangles"
-    if "KHR_draco_mesh_compression" in prim.get("extensions", {}):
-        return "Draco-compressed, which tweenkit does not decode"
     attrs = prim.get("attributes", {})
     if "POSITION" not in attrs or "JOINTS_0" not in attrs or "WEIGHTS_0" not in attrs:
         return "no positions or no skin weights"
     return None
 
 
-def _primitive(src, prim: dict, name: str, skin_to_clip: np.ndarray, used: dict) -> SkinnedMesh:
+def _attributes(src, prim: dict) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+    """A primitive's attribute arrays and its indices: from its accessors, or decoded from its
+    KHR_draco_mesh_compression buffer view (DracoPy) where it has one."""
     attrs = prim["attributes"]
-    points = src.accessor(attrs["POSITION"], ("VEC3",)) * CM
+    draco = prim.get("extensions", {}).get("KHR_draco_mesh_compression")
+    if draco is None:
+        values = {name: src.accessor(index) for name, index in attrs.items()}
+        return values, src.accessor(prim["indices"], ("SCALAR",))[:, 0].astype(np.int64) if "indices" in prim else None
+    import DracoPy
+
+    view = src.doc["bufferViews"][draco["bufferView"]]
+    start = view.get("byteOffset", 0)
+    mesh = DracoPy.decode(bytes(src.buffers[view["buffer"]][start : start + view["byteLength"]]))
+    values = {}
+    for name, unique_id in draco.get("attributes", {}).items():
+        data = np.asarray(mesh.get_attribute_by_unique_id(unique_id)["data"], dtype=np.float64)
+        acc = src.doc["accessors"][attrs[name]] if name in attrs else {}
+        if acc.get("normalized") and acc.get("componentType") in NORMALISED:
+            data = data / NORMALISED[acc["componentType"]]
+        values[name] = data.reshape(len(data), -1)
+    return values, np.asarray(mesh.faces, dtype=np.int64).reshape(-1)
+
+
+def _primitive(src, prim: dict, name: str, skin_to_clip: np.ndarray, used: dict) -> SkinnedMesh:
+    attrs, faces = _attributes(src, prim)
+    points = attrs["POSITION"] * CM
     n = len(points)
-    faces = src.accessor(prim["indices"], ("SCALAR",))[:, 0].astype(np.int64) if "indices" in prim else np.arange(n)
+    faces = np.arange(n) if faces is None else faces
     joints, weights = [], []
     for s in range(8):
         if f"JOINTS_{s}" not in attrs or f"WEIGHTS_{s}" not in attrs:
             break
-        joints.append(src.accessor(attrs[f"JOINTS_{s}"], ("VEC4",)).astype(np.int64))
-        weights.append(src.accessor(attrs[f"WEIGHTS_{s}"], ("VEC4",)))
+        joints.append(np.rint(attrs[f"JOINTS_{s}"]).astype(np.int64))
+        weights.append(attrs[f"WEIGHTS_{s}"])
     j, w = np.concatenate(joints, axis=1), np.concatenate(weights, axis=1)
     j = skin_to_clip[np.clip(j, 0, len(skin_to_clip) - 1)]
     total = w.sum(axis=1, keepdims=True)
     w = np.where(total > 0, w / np.where(total > 0, total, 1.0), np.eye(1, w.shape[1]))
-    normals = src.accessor(attrs["NORMAL"], ("VEC3",)) if "NORMAL" in attrs else None
-    uvs = src.accessor(attrs["TEXCOORD_0"], ("VEC2",)) if "TEXCOORD_0" in attrs else None
+    normals = attrs.get("NORMAL")
+    uvs = attrs.get("TEXCOORD_0")
     material = prim.get("material")
     if material is not None:
         used.setdefault(material, len(used))
@@ -164,3 +200,77 @@ def _texture(src, ref: dict) -> Texture | None:
     texture = Texture(name, bytes(data), mime)
     texture.name = "".join(c if c.isalnum() or c in "_-" else "_" for c in name.rsplit(".", 1)[0]) + texture.extension
     return texture
+
+
+# --- writing ---------------------------------------------------------------------------------
+
+MAX_INFLUENCES = 8  # JOINTS_0/1 and WEIGHTS_0/1
+
+
+def write_character(blob, character: Character, notes: list[str]) -> dict:
+    """The character's meshes, materials and images as glTF objects, their data appended to ``blob``
+    (a :class:`tweenkit.formats.gltf._Blob`). Returns {"meshes", "materials", "textures", "images",
+    "samplers", "inverseBindMatrices"} for the document; ``notes`` gets what was cut."""
+    out: dict = {"meshes": [], "materials": [], "textures": [], "images": [], "samplers": [{"wrapS": 10497, "wrapT": 10497}]}
+    for material in character.materials:
+        out["materials"].append(_material_json(blob, material, out))
+    for mesh in character.meshes:
+        out["meshes"].append({"name": mesh.name, "primitives": [_primitive_json(blob, mesh, notes)]})
+    from_cm, to_cm = np.diag([1 / CM, 1 / CM, 1 / CM, 1.0]), np.diag([CM, CM, CM, 1.0])
+    ibm = np.stack([from_cm @ np.linalg.inv(b) @ to_cm for b in character.bind])
+    out["inverseBindMatrices"] = blob.accessor(ibm.transpose(0, 2, 1).reshape(-1, 16).astype(np.float32), "MAT4")
+    if not out["textures"]:
+        del out["textures"], out["images"], out["samplers"]
+    return out
+
+
+def _primitive_json(blob, mesh: SkinnedMesh, notes: list[str]) -> dict:
+    joints, weights = mesh.joints, mesh.weights
+    if joints.shape[1] > MAX_INFLUENCES:  # keep the strongest, renormalised
+        notes.append(f"mesh {mesh.name}: {joints.shape[1]} joints per vertex cut to the strongest {MAX_INFLUENCES}")
+        keep = np.argsort(-weights, axis=1)[:, :MAX_INFLUENCES]
+        joints, weights = np.take_along_axis(joints, keep, 1), np.take_along_axis(weights, keep, 1)
+        weights = weights / np.maximum(weights.sum(axis=1, keepdims=True), 1e-12)
+    sets = -(-joints.shape[1] // 4)
+    joints = np.pad(joints, ((0, 0), (0, sets * 4 - joints.shape[1])))
+    weights = np.pad(weights, ((0, 0), (0, sets * 4 - weights.shape[1])))
+    attrs = {"POSITION": blob.accessor((mesh.points / CM).astype(np.float32), "VEC3", target=34962, bounds=True)}
+    if mesh.normals is not None:
+        attrs["NORMAL"] = blob.accessor(mesh.normals.astype(np.float32), "VEC3", target=34962)
+    if mesh.uvs is not None:
+        attrs["TEXCOORD_0"] = blob.accessor(mesh.uvs.astype(np.float32), "VEC2", target=34962)
+    for s in range(sets):
+        attrs[f"JOINTS_{s}"] = blob.accessor(joints[:, 4 * s : 4 * s + 4].astype(np.uint16), "VEC4", 5123, target=34962)
+        attrs[f"WEIGHTS_{s}"] = blob.accessor(weights[:, 4 * s : 4 * s + 4].astype(np.float32), "VEC4", target=34962)
+    prim = {
+        "attributes": attrs,
+        "indices": blob.accessor(mesh.faces.reshape(-1, 1).astype(np.uint32), "SCALAR", 5125, target=34963),
+    }
+    if mesh.material is not None:
+        prim["material"] = mesh.material
+    return prim
+
+
+def _material_json(blob, m: Material, out: dict) -> dict:
+    pbr: dict = {"baseColorFactor": list(m.base_color), "metallicFactor": m.metallic, "roughnessFactor": m.roughness}
+    mat: dict = {"name": m.name, "pbrMetallicRoughness": pbr}
+    if any(m.emissive):
+        mat["emissiveFactor"] = list(m.emissive)
+    if m.alpha_mode != "OPAQUE":
+        mat["alphaMode"] = m.alpha_mode
+        if m.alpha_mode == "MASK":
+            mat["alphaCutoff"] = m.alpha_cutoff
+    for slot, where, key in (
+        ("base_color", pbr, "baseColorTexture"),
+        ("metallic_roughness", pbr, "metallicRoughnessTexture"),
+        ("normal", mat, "normalTexture"),
+        ("emissive", mat, "emissiveTexture"),
+    ):
+        texture = m.textures.get(slot)
+        if texture is None:
+            continue
+        view = blob.view(texture.data)
+        out["images"].append({"name": texture.name.rsplit(".", 1)[0], "bufferView": view, "mimeType": texture.mime})
+        out["textures"].append({"sampler": 0, "source": len(out["images"]) - 1})
+        where[key] = {"index": len(out["textures"]) - 1}
+    return mat

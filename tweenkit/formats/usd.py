@@ -19,10 +19,12 @@ the original instead. A clip from another format becomes a new stage: SkelRoot, 
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import sys
 import tempfile
+import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -33,11 +35,11 @@ import numpy as np
 from tweenkit.core import quat
 from tweenkit.core.clip import Clip
 from tweenkit.core.meta import BvhLayout, ClipMeta
-from tweenkit.errors import FormatError, UsageError
+from tweenkit.errors import FormatError, InputWarning, UsageError
 from tweenkit.formats.character import Character
 from tweenkit.formats.document import Document
 from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, trs_from_clip
-from tweenkit.formats.usd_character import author_character
+from tweenkit.formats.usd_character import author_character, read_character
 
 READ_OPTIONS = {"skeleton", "world"}
 WRITE_OPTIONS = {"new_animation", "as_layer"}
@@ -199,7 +201,30 @@ def _load(path: Path, skeleton: str | None, world: bool) -> Document:
         "skeletons": paths,
         "space": "world" if world else "skeleton",
     }
-    return Document(path, "usd", [clip], source, info)
+    return Document(path, "usd", [clip], source, info, functools.partial(_character, source, clip))
+
+
+def _character(source: UsdSource, clip: Clip):
+    """The meshes the Skeleton skins, in the clip's space (:func:`usd_character.read_character`)."""
+    from pxr import UsdGeom
+
+    g_rot, g_pos = clip.frames(slice(0, 1)).global_transforms()
+    frame0 = np.tile(np.eye(4), (clip.skeleton.num_joints, 1, 1))
+    frame0[:, :3, :3], frame0[:, :3, 3] = quat.to_matrix(g_rot[0]), g_pos[0]
+    frame = _stage_frame(source.up_axis)
+    to_clip = np.eye(4)
+    to_clip[:3, :3] = quat.to_matrix(frame.rotation) * (source.meters_per_unit * 100.0)
+    stage = _open_stage(source.path)
+    prim = stage.GetPrimAtPath(source.skeleton)
+    if source.world:
+        to_clip = (
+            to_clip
+            @ np.array(
+                UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(source.sample_times[0] * source.tcps), dtype=np.float64
+            ).T
+        )
+    joints = [str(j) for j in _skel_query(prim).GetJointOrder()]
+    return read_character(source.path, source.skeleton, joints, frame0, to_clip, float(source.sample_times[0] * source.tcps))
 
 
 def _rest_transforms(query, skel, parents: np.ndarray, path: Path):
@@ -567,6 +592,8 @@ def _create(clip: Clip, tmp: Path, final: Path, character: Character | None = No
             {"translations": True, "rotations": True, "scales": True},
         )
         if character is not None:
+            for what in character.dropped:
+                warnings.warn(f"not carried into {final.name}: {what}", InputWarning, stacklevel=2)
             folder = f"{final.stem}_textures"
             author_character(
                 stage, character, "/Character", skel.GetPath(), (Path(work) if package else final.parent) / folder, f"./{folder}"

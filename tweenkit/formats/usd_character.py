@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tweenkit.formats.character import Character, Material, SkinnedMesh
+from tweenkit.formats.character import Character, Material, SkinnedMesh, Texture
 
 
 def author_character(stage, character: Character, root: str, skeleton_path, texture_dir: Path, texture_ref: str) -> None:
@@ -82,7 +82,7 @@ def _material(stage, path: str, m: Material, texture_dir: Path, texture_ref: str
         if reader is None:
             reader = UsdShade.Shader.Define(stage, f"{path}/uv")
             reader.CreateIdAttr("UsdPrimvarReader_float2")
-            reader.CreateInput("varname", Sdf.ValueTypeNames.Token).Set("st")
+            reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")
             reader.CreateOutput("result", Sdf.ValueTypeNames.Float2)
         texture_dir.mkdir(parents=True, exist_ok=True)
         (texture_dir / tex.name).write_bytes(tex.data)
@@ -129,3 +129,209 @@ def _material(stage, path: str, m: Material, texture_dir: Path, texture_ref: str
     else:
         surface.CreateInput("emissiveColor", Sdf.ValueTypeNames.Color3f).Set(tuple(m.emissive))
     return material
+
+
+# --- reading --------------------------------------------------------------------------------
+
+
+def read_character(path: Path, skeleton_path: str, joints: list[str], clip_frame0: np.ndarray, to_clip: np.ndarray, code: float):
+    """The meshes a Skeleton skins in the stage at ``path``, as a :class:`Character` in the clip's space.
+
+    ``joints``: the Skeleton's joint order (the clip's); ``clip_frame0``: (J, 4, 4) the clip's joint
+    world matrices at the first sample, time code ``code``; ``to_clip``: the 4x4 taking skeleton space
+    to the clip's (the stage's up axis and units). None when no mesh is bound to it."""
+    from pxr import Usd, UsdSkel
+
+    stage = Usd.Stage.Open(str(path))
+    skel = UsdSkel.Skeleton(stage.GetPrimAtPath(skeleton_path))
+    root = UsdSkel.Root.Find(skel.GetPrim())
+    if not root:
+        return None
+    cache = UsdSkel.Cache()
+    cache.Populate(root, Usd.PrimDefaultPredicate)
+    binding = next(
+        (b for b in cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate) if b.GetSkeleton().GetPrim() == skel.GetPrim()),
+        None,
+    )
+    if binding is None or not binding.GetSkinningTargets():
+        return None
+    query = cache.GetSkelQuery(skel)
+    world = np.array(query.ComputeJointSkelTransforms(Usd.TimeCode(code)), dtype=np.float64).transpose(0, 2, 1)
+    binds = np.array(skel.GetBindTransformsAttr().Get(), dtype=np.float64).transpose(0, 2, 1)
+    back = np.linalg.inv(to_clip)
+    bind = np.stack(
+        [
+            np.linalg.inv(np.linalg.inv(clip_frame0[j]) @ to_clip @ world[j] @ np.linalg.inv(binds[j]) @ back)
+            for j in range(len(joints))
+        ]
+    )
+    index = {name: j for j, name in enumerate(joints)}
+    meshes, materials, dropped, seen = [], [], [], {}
+    for target in binding.GetSkinningTargets():
+        mesh, why = _skinned_mesh(target, index, to_clip, code)
+        if mesh is None:
+            dropped.append(f"mesh {target.GetPrim().GetName()} ({why})")
+            continue
+        material = _bound_material(target.GetPrim(), path)
+        if material is not None:
+            key = material.name
+            if key not in seen:
+                seen[key] = len(materials)
+                materials.append(material)
+            mesh.material = seen[key]
+        meshes.append(mesh)
+    return Character(meshes, bind, materials, dropped) if meshes or dropped else None
+
+
+def _skinned_mesh(target, index: dict[str, int], to_clip: np.ndarray, code: float):
+    from pxr import Usd, UsdGeom
+
+    prim = target.GetPrim()
+    geom = UsdGeom.Mesh(prim)
+    if not geom:
+        return None, "not a mesh"
+    time = Usd.TimeCode(code)
+    points = np.array(geom.GetPointsAttr().Get(time) or [], dtype=np.float64).reshape(-1, 3)
+    counts = np.array(geom.GetFaceVertexCountsAttr().Get(time) or [], dtype=np.int64)
+    corners = np.array(geom.GetFaceVertexIndicesAttr().Get(time) or [], dtype=np.int64)
+    if not len(points) or not len(counts) or counts.sum() != len(corners):
+        return None, "no points or faces"
+    influences = target.ComputeJointInfluences(time)
+    if not influences:
+        return None, "no joint influences"
+    k = target.GetNumInfluencesPerComponent()
+    joint_ix = np.array(influences[0], dtype=np.int64).reshape(-1, k)
+    weights = np.array(influences[1], dtype=np.float64).reshape(-1, k)
+    if target.IsRigidlyDeformed():
+        joint_ix, weights = np.repeat(joint_ix, len(points), axis=0), np.repeat(weights, len(points), axis=0)
+    order = target.GetJointOrder()
+    if order:  # the mesh's own skel:joints: its indices into that list
+        mapping = np.array([index.get(str(j), 0) for j in order], dtype=np.int64)
+        joint_ix = mapping[np.clip(joint_ix, 0, len(mapping) - 1)]
+    geom_bind = np.array(target.GetGeomBindTransform(time), dtype=np.float64).T
+    homo = np.concatenate([points, np.ones((len(points), 1))], axis=1)
+    points = (homo @ (to_clip @ geom_bind).T)[:, :3]
+    turn = to_clip[:3, :3] / np.cbrt(np.linalg.det(to_clip[:3, :3]))
+    normals = _per_vertex(geom, "normals", len(points), len(corners), time)
+    if normals is not None:
+        normals = normals @ (turn @ geom_bind[:3, :3]).T
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    uvs = _per_vertex(geom, "st", len(points), len(corners), time)
+    if uvs is not None:
+        uvs = np.stack([uvs[:, 0], 1.0 - uvs[:, 1]], axis=1)  # to glTF's convention, v down
+    face_varying = (normals is not None and len(normals) == len(corners) != len(points)) or (
+        uvs is not None and len(uvs) == len(corners) != len(points)
+    )
+    if face_varying:  # one vertex per face corner
+        points, joint_ix, weights = points[corners], joint_ix[corners], weights[corners]
+        normals = normals if normals is None or len(normals) == len(corners) else normals[corners]
+        uvs = uvs if uvs is None or len(uvs) == len(corners) else uvs[corners]
+        corners = np.arange(len(corners))
+    faces = _triangles(counts, corners)
+    total = weights.sum(axis=1, keepdims=True)
+    weights = np.where(total > 0, weights / np.where(total > 0, total, 1.0), np.eye(1, weights.shape[1]))
+    return SkinnedMesh(prim.GetName(), points, faces, joint_ix, weights, normals, uvs), None
+
+
+def _per_vertex(geom, name: str, vertices: int, corners: int, time):
+    """A primvar (``normals``: the mesh's own attribute where no primvar) flattened, with one value
+    per vertex or per face corner; None where it has another interpolation."""
+    from pxr import UsdGeom
+
+    primvar = UsdGeom.PrimvarsAPI(geom).GetPrimvar(name)
+    if primvar and primvar.HasValue():
+        values = primvar.ComputeFlattened(time)
+    elif name == "normals" and geom.GetNormalsAttr().HasValue():
+        values = geom.GetNormalsAttr().Get(time)
+    else:
+        return None
+    out = np.array(values, dtype=np.float64)
+    return out if out.ndim == 2 and len(out) in (vertices, corners) else None
+
+
+def _triangles(counts: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Polygons as a fan of triangles each."""
+    tris, start = [], 0
+    for n in counts:
+        face = corners[start : start + n]
+        tris.extend((face[0], face[i], face[i + 1]) for i in range(1, n - 1))
+        start += n
+    return np.array(tris, dtype=np.int64).reshape(-1, 3)
+
+
+def _bound_material(prim, path: Path) -> Material | None:
+    """The UsdPreviewSurface a mesh is bound to, as a :class:`Material` (textures read from the package or beside it)."""
+    from pxr import Usd, UsdShade
+
+    material = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()[0]
+    if not material:
+        return None
+    out = Material(material.GetPrim().GetName(), metallic=0.0, roughness=0.5)
+    surface = next(
+        (
+            UsdShade.Shader(p)
+            for p in Usd.PrimRange(material.GetPrim())
+            if UsdShade.Shader(p) and UsdShade.Shader(p).GetIdAttr().Get() == "UsdPreviewSurface"
+        ),
+        None,
+    )
+    if surface is None:
+        return out
+    for name, slot in (
+        ("diffuseColor", "base_color"),
+        ("metallic", None),
+        ("roughness", None),
+        ("emissiveColor", "emissive"),
+        ("normal", "normal"),
+        ("opacity", None),
+    ):
+        value, texture = _input(surface.GetInput(name), path)
+        if texture is not None and slot:
+            out.textures[slot] = texture
+        elif value is not None:
+            if name == "diffuseColor":
+                out.base_color = (*map(float, value), out.base_color[3])
+            elif name == "emissiveColor":
+                out.emissive = tuple(map(float, value))
+            elif name == "opacity" and float(value) < 1.0:
+                out.base_color, out.alpha_mode = (*out.base_color[:3], float(value)), "BLEND"
+            elif name in ("metallic", "roughness"):
+                setattr(out, name, float(value))
+    return out
+
+
+def _input(shader_input, path: Path):
+    """(value, None) of an unconnected input, or (None, Texture) of one a UsdUVTexture feeds."""
+    if not shader_input:
+        return None, None
+    source = shader_input.GetConnectedSource()
+    if not source:
+        return shader_input.Get(), None
+    from pxr import UsdShade
+
+    texture_shader = UsdShade.Shader(source[0].GetPrim())
+    file_input = texture_shader.GetInput("file") if texture_shader else None
+    asset = file_input.Get() if file_input else None
+    if asset is None:
+        return None, None
+    data = _asset_bytes(asset.resolvedPath or "", path)
+    if data is None:
+        return None, None
+    name = Path(str(asset.path)).name
+    mime = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg"}.get(Path(name).suffix.lower(), "image/png")
+    return None, Texture(name, data, mime)
+
+
+def _asset_bytes(resolved: str, path: Path) -> bytes | None:
+    """An asset's bytes: a file, or a member of a .usdz package (``package.usdz[member]``)."""
+    import zipfile
+
+    if "[" in resolved and resolved.endswith("]"):
+        package, member = resolved[:-1].split("[", 1)
+        try:
+            with zipfile.ZipFile(package) as z:
+                return z.read(member)
+        except (OSError, KeyError, zipfile.BadZipFile):
+            return None
+    file = Path(resolved)
+    return file.read_bytes() if resolved and file.is_file() else None
