@@ -18,7 +18,14 @@ from tweenkit import formats
 from tweenkit.core import quat
 from tweenkit.formats import gltf, gltf_character
 
-GLTF = ["CesiumMan_embedded.gltf", "Fox.glb", "BrainStem.glb", "Soldier.glb", "Xbot.glb"]
+GLTF = [
+    "CesiumMan_embedded.gltf",
+    "Fox.glb",
+    "BrainStem.glb",
+    "Soldier.glb",
+    "Xbot.glb",
+    "RobotExpressive.glb",
+]  # the last: rigid parts under joints
 USD = ["CesiumMan_usdwg.usdz", "RiggedFigure_usdwg.usdz", "RiggedSimple_usdwg.usdz"]
 ROOT = Path(__file__).resolve().parents[1]
 BLENDER = shutil.which("blender")
@@ -31,8 +38,9 @@ def _rigid(rot: np.ndarray, pos: np.ndarray) -> np.ndarray:
 
 
 def gltf_skinned(doc, frame: int) -> list[np.ndarray]:
-    """The glTF's own skinning at ``frame`` (cm): sum_k w W_j(t) IBM_j v from its arrays, W_j(t) the
-    joints' world matrices (the clip's, with the rest pose's glTF scales)."""
+    """Where the glTF itself puts every mesh of the skin at ``frame`` (cm), from its own arrays:
+    skinned ones by sum_k w W_j(t) IBM_j v, W_j(t) the joints' world matrices (the clip's, with the
+    rest pose's glTF scales); unskinned ones under a joint by their node's world matrix."""
     src, clip = doc.source, doc.clips[0]
     g_rot, g_pos = clip.global_transforms()
     r_rot, r_pos = clip.skeleton.rest_pose().global_transforms()
@@ -41,20 +49,29 @@ def gltf_skinned(doc, frame: int) -> list[np.ndarray]:
     ibm = src.accessor(skin["inverseBindMatrices"], ("MAT4",)).reshape(-1, 4, 4).transpose(0, 2, 1)
     at = {n: j for j, n in enumerate(src.joints)}
     cm = np.diag([100.0, 100.0, 100.0, 1.0])
-    world = np.array(
-        [now[at[n]] @ np.linalg.inv(rest[at[n]]) @ cm @ gltf._world_matrix(src.doc, n, src.path) for n in skin["joints"]]
-    )
+
+    def moved(node: int) -> np.ndarray:  # a node's world matrix now: its joint's motion since the rest pose
+        joint = node
+        while joint not in at:
+            joint = parent_of[joint]
+        return now[at[joint]] @ np.linalg.inv(rest[at[joint]]) @ cm @ gltf._world_matrix(src.doc, node, src.path)
+
+    parent_of = {c: i for i, n in enumerate(src.doc["nodes"]) for c in n.get("children", [])}
+    world = np.array([moved(n) for n in skin["joints"]])
     out = []
-    for node in src.doc["nodes"]:
-        if node.get("skin") != src.skin or "mesh" not in node:
+    for index, node in enumerate(src.doc["nodes"]):
+        if "mesh" not in node or node.get("skin") not in (src.skin, None):
             continue
         for prim in src.doc["meshes"][node["mesh"]]["primitives"]:
             attrs, _ = gltf_character._attributes(src, prim)
-            v, j, w = attrs["POSITION"], np.rint(attrs["JOINTS_0"]).astype(int), attrs["WEIGHTS_0"]
+            v = np.c_[attrs["POSITION"], np.ones(len(attrs["POSITION"]))]
+            if node.get("skin") is None:
+                out.append((v @ moved(index).T)[:, :3])
+                continue
+            j, w = np.rint(attrs["JOINTS_0"]).astype(int), attrs["WEIGHTS_0"]
             w = w / w.sum(axis=1, keepdims=True)
-            skinning = world @ ibm
-            moved = np.einsum("vkij,vj->vki", skinning[j], np.c_[v, np.ones(len(v))])[..., :3]
-            out.append(np.einsum("vk,vki->vi", w, moved))
+            posed = np.einsum("vkij,vj->vki", (world @ ibm)[j], v)[..., :3]
+            out.append(np.einsum("vk,vki->vi", w, posed))
     return out
 
 

@@ -35,25 +35,31 @@ def read_character(src, skeleton: Skeleton, world_matrix) -> Character | None:
         ibm = src.accessor(skin["inverseBindMatrices"], ("MAT4",)).reshape(-1, 4, 4).transpose(0, 2, 1)
     bind = _bind(src, skeleton, skin, ibm, clip_joint, world_matrix)
     meshes, dropped, used = [], [], {}
-    for node in doc.get("nodes", []):
-        if node.get("skin") != src.skin or "mesh" not in node:
-            if "mesh" in node and node.get("skin") is None:
-                dropped.append(f"mesh {node.get('name') or node['mesh']} (not skinned)")
+    parent_of = {c: i for i, n in enumerate(doc.get("nodes", [])) for c in n.get("children", [])}
+    for index, node in enumerate(doc.get("nodes", [])):
+        if "mesh" not in node or node.get("skin") not in (src.skin, None):
+            continue
+        joint = None if node.get("skin") is not None else _joint_above(index, parent_of, clip_joint)
+        if node.get("skin") is None and joint is None:
+            dropped.append(f"mesh {node.get('name') or node['mesh']} (not skinned, not under the skeleton)")
             continue
         mesh = doc["meshes"][node["mesh"]]
         for k, prim in enumerate(mesh.get("primitives", [])):
-            name = (
-                f"{mesh.get('name') or node.get('name') or 'mesh'}_{k}"
-                if len(mesh["primitives"]) > 1
-                else mesh.get("name") or node.get("name") or "mesh"
-            )
-            why = _unsupported(prim)
+            base = mesh.get("name") or node.get("name") or "mesh"
+            name = f"{base}_{k}" if len(mesh["primitives"]) > 1 else base
+            why = _unsupported(prim, rigid=joint is not None)
             if why:
                 dropped.append(f"mesh {name} ({why})")
                 continue
             if prim.get("targets"):
                 dropped.append(f"morph targets of {name}")
-            meshes.append(_primitive(src, prim, name, skin_to_clip, used))
+            if joint is None:
+                meshes.append(_primitive(src, prim, name, skin_to_clip, used))
+            else:  # a rigid part under a joint (a robot's limb, a prop in a hand): bound to it with weight 1
+                rest = (
+                    np.linalg.inv(_rigid_rest(skeleton, joint)) @ np.diag([CM, CM, CM, 1.0]) @ world_matrix(doc, index, src.path)
+                )
+                meshes.append(_rigid_primitive(src, prim, name, joint, bind[joint] @ rest, used))
     if not meshes and not dropped:
         return None
     dropped = _summarised(dropped)
@@ -95,13 +101,48 @@ def _bind(src, skeleton: Skeleton, skin: dict, ibm: np.ndarray, clip_joint: dict
     return bind
 
 
-def _unsupported(prim: dict) -> str | None:
+def _unsupported(prim: dict, rigid: bool = False) -> str | None:
     if prim.get("mode", 4) != 4:
         return "not triangles"
     attrs = prim.get("attributes", {})
-    if "POSITION" not in attrs or "JOINTS_0" not in attrs or "WEIGHTS_0" not in attrs:
+    if "POSITION" not in attrs or not rigid and ("JOINTS_0" not in attrs or "WEIGHTS_0" not in attrs):
         return "no positions or no skin weights"
     return None
+
+
+def _joint_above(node: int, parent_of: dict[int, int], clip_joint: dict[int, int]) -> int | None:
+    """The clip joint nearest above ``node`` in the node tree, if any."""
+    while node in parent_of:
+        node = parent_of[node]
+        if node in clip_joint:
+            return clip_joint[node]
+    return None
+
+
+def _rigid_rest(skeleton: Skeleton, joint: int) -> np.ndarray:
+    g_rot, g_pos = skeleton.rest_pose().global_transforms()
+    m = np.eye(4)
+    m[:3, :3], m[:3, 3] = quat.to_matrix(g_rot[0, joint]), g_pos[0, joint]
+    return m
+
+
+def _rigid_primitive(src, prim: dict, name: str, joint: int, placed: np.ndarray, used: dict) -> SkinnedMesh:
+    """A primitive that follows one joint: its points placed (``placed``: node to the bind pose, cm) and
+    weighted 1 to the joint."""
+    attrs, faces = _attributes(src, prim)
+    points = attrs["POSITION"] @ placed[:3, :3].T + placed[:3, 3]
+    normals = attrs.get("NORMAL")
+    if normals is not None:
+        normals = normals @ np.linalg.inv(placed[:3, :3])
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    n = len(points)
+    joints, weights = np.zeros((n, 4), dtype=np.int64), np.zeros((n, 4))
+    joints[:, 0], weights[:, 0] = joint, 1.0
+    material = prim.get("material")
+    if material is not None:
+        used.setdefault(material, len(used))
+    faces = np.arange(n) if faces is None else faces
+    return SkinnedMesh(name, points, faces.reshape(-1, 3), joints, weights, normals, attrs.get("TEXCOORD_0"), material)
 
 
 def _attributes(src, prim: dict) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
