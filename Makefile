@@ -42,6 +42,12 @@ $(BLENDER):
 	if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends blender python3-numpy; \
 	else echo "note: the Blender import tests need Debian's blender (sudo apt-get install blender); they skip without it"; fi
 
+# Blender 4.2 LTS as a Python module (bpy, from PyPI; about 500 MB) for the character tests' USD
+# import check: Debian's Blender is built without USD. They skip without it.
+BPY := .venv-bpy/bin/python
+$(BPY):
+	$(PY) -m venv .venv-bpy && .venv-bpy/bin/pip install -q --retries 1 'bpy==4.2.*' || echo "note: no bpy: the Blender USD import tests skip"
+
 demo: $(STAMP) $(WEB)
 	bash examples/complete_keys.sh
 
@@ -52,7 +58,7 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check tweenkit tests bench examples docs
 	$(BIN)/ruff check tweenkit tests bench examples docs
 
-test: $(STAMP) $(WEB) $(CHROMIUM) $(BLENDER) lint
+test: $(STAMP) $(WEB) $(CHROMIUM) $(BLENDER) $(BPY) lint
 	$(BIN)/python -m pytest -q --durations=15
 
 # The fuzz tests with a longer budget than make test's 300 mutated files in process and 24 through

@@ -214,3 +214,29 @@ def test_blender_imports_the_glb_outputs_with_the_mesh_skinned_to_the_armature(t
     objects = json.loads(line[len("TWEENKIT ") :])
     meshes = [o for o in objects if o["type"] == "MESH"]
     assert meshes and all(o["armature"] and o["groups"] > 0 for o in meshes), objects
+
+
+BPY = ROOT / ".venv-bpy" / "bin" / "python"  # Blender 4.2 LTS as a Python module (make test builds it)
+
+
+@pytest.mark.skipif(not BPY.exists(), reason="no .venv-bpy (Blender's bpy from PyPI: make test installs it)")
+@pytest.mark.parametrize(
+    "source, out_name",
+    [("gltf/Soldier.glb", "soldier.usdz"), ("gltf/CesiumMan_embedded.gltf", "cm.usdz"), ("usd/CesiumMan_usdwg.usdz", "cm.glb")],
+)
+def test_blenders_usd_and_gltf_importers_see_the_mesh_skinned_to_the_armature(tmp_path, source, out_name):
+    """Debian's Blender 3.4 is built without USD; Blender 4.2's own USD importer (bpy) reads the USDZ."""
+    out = tmp_path / out_name
+    doc = formats.load(ASSETS / source, first=True) if source.startswith("gltf") else formats.load(ASSETS / source)
+    formats.save(doc, out)
+    run = subprocess.run(
+        [BPY, ROOT / "tests" / "blender" / "import_skinned_bpy.py", out], capture_output=True, text=True, timeout=300
+    )
+    line = next((ln for ln in run.stdout.splitlines() if ln.startswith("TWEENKIT ")), None)
+    assert line, run.stdout[-2000:] + run.stderr[-2000:]
+    objects = json.loads(line[len("TWEENKIT ") :])
+    armatures = [o for o in objects if o["type"] == "ARMATURE"]
+    meshes = [o for o in objects if o["type"] == "MESH"]
+    assert len(armatures) == 1 and armatures[0]["bones"] == doc.clips[0].skeleton.num_joints, objects
+    skinned = [m for m in meshes if m["armature"] == [armatures[0]["name"]] and m["groups"] > 0]
+    assert len(skinned) == len(doc.character().meshes), objects  # (glTF's importer adds an Icosphere for bone shapes)
