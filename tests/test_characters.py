@@ -240,3 +240,35 @@ def test_blenders_usd_and_gltf_importers_see_the_mesh_skinned_to_the_armature(tm
     assert len(armatures) == 1 and armatures[0]["bones"] == doc.clips[0].skeleton.num_joints, objects
     skinned = [m for m in meshes if m["armature"] == [armatures[0]["name"]] and m["groups"] > 0]
     assert len(skinned) == len(doc.character().meshes), objects  # (glTF's importer adds an Icosphere for bone shapes)
+
+
+def test_a_mesh_apart_from_the_skeleton_keeps_its_placement_both_ways(tmp_path):
+    """A glTF with a static copy of CesiumMan's mesh 1 m to the side (no skin, not under a joint):
+    into USD it stands there, unbound; back into glTF it is a node with no skin, at the same place."""
+    doc = json.loads((ASSETS / "gltf" / "CesiumMan_embedded.gltf").read_text())
+    prim = json.loads(json.dumps(doc["meshes"][0]["primitives"][0]))
+    for name in ("JOINTS_0", "WEIGHTS_0"):
+        prim["attributes"].pop(name)
+    doc["meshes"].append({"name": "Statue", "primitives": [prim]})
+    doc["nodes"].append({"name": "Statue", "mesh": len(doc["meshes"]) - 1, "translation": [1.0, 0.0, 0.0]})
+    doc["scenes"][doc.get("scene", 0)]["nodes"].append(len(doc["nodes"]) - 1)
+    source = tmp_path / "statue.gltf"
+    source.write_text(json.dumps(doc))
+    read = formats.load(source)
+    where = (read.source.accessor(prim["attributes"]["POSITION"]) + [1.0, 0.0, 0.0]) * 100.0  # cm
+    usda, back = tmp_path / "statue.usda", tmp_path / "statue.glb"
+    formats.save(read, usda)
+    from pxr import Usd, UsdGeom, UsdSkel
+
+    stage = Usd.Stage.Open(str(usda))
+    statue = stage.GetPrimAtPath("/Character/Statue")
+    assert not statue.HasAPI(UsdSkel.BindingAPI)
+    assert np.abs(np.array(UsdGeom.Mesh(statue).GetPointsAttr().Get()) - where).max() < 1e-3
+    formats.save(formats.load(usda), back)
+    out = formats.load(back).source
+    node = next(n for n in out.doc["nodes"] if n.get("name") == "Statue")
+    assert "skin" not in node
+    assert (
+        np.abs(out.accessor(out.doc["meshes"][node["mesh"]]["primitives"][0]["attributes"]["POSITION"]) * 100.0 - where).max()
+        < 1e-3
+    )

@@ -43,7 +43,8 @@ class Material:
 
 @dataclass
 class SkinnedMesh:
-    """Triangles bound to a skeleton. ``uvs`` follow glTF's convention (v down from the image's top)."""
+    """Triangles bound to a skeleton. ``uvs`` follow glTF's convention (v down from the image's top).
+    A mesh with no joints (K = 0) is static: placed in the clip's space and bound to nothing."""
 
     name: str
     points: np.ndarray  # (V, 3)
@@ -53,6 +54,10 @@ class SkinnedMesh:
     normals: np.ndarray | None = None  # (V, 3)
     uvs: np.ndarray | None = None  # (V, 2)
     material: int | None = None  # index into Character.materials
+
+    @property
+    def static(self) -> bool:
+        return self.joints.shape[1] == 0
 
 
 @dataclass
@@ -70,6 +75,9 @@ class Character:
         skin = world @ np.linalg.inv(self.bind)
         out = []
         for mesh in self.meshes:
+            if mesh.static:
+                out.append(mesh.points.copy())
+                continue
             homo = np.concatenate([mesh.points, np.ones((len(mesh.points), 1))], axis=1)
             moved = np.einsum("vkij,vj->vki", skin[mesh.joints], homo)[..., :3]
             out.append(np.einsum("vk,vki->vi", mesh.weights, moved))

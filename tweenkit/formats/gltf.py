@@ -758,8 +758,9 @@ def _create(clip: Clip, tmp: Path, final: Path, name: str, character: Character 
         inverse_bind = parts.pop("inverseBindMatrices")
     doc.skins = [gl.Skin(name=sk.names[0], joints=list(range(J)), inverseBindMatrices=inverse_bind, skeleton=0)]
     mesh_count = len(parts["meshes"]) if parts else 1
+    static = parts.pop("static") if parts else [False]
     for i in range(mesh_count):
-        nodes.append(gl.Node(name=parts["meshes"][i]["name"] if parts else "bones", mesh=i, skin=0))
+        nodes.append(gl.Node(name=parts["meshes"][i]["name"] if parts else "bones", mesh=i, skin=None if static[i] else 0))
     doc.nodes = nodes
     roots = [j for j in range(J) if sk.parents[j] < 0]
     doc.scenes = [gl.Scene(nodes=roots + list(range(J, J + mesh_count)))]

@@ -40,25 +40,23 @@ def read_character(src, skeleton: Skeleton, world_matrix) -> Character | None:
         if "mesh" not in node or node.get("skin") not in (src.skin, None):
             continue
         joint = None if node.get("skin") is not None else _joint_above(index, parent_of, clip_joint)
-        if node.get("skin") is None and joint is None:
-            dropped.append(f"mesh {node.get('name') or node['mesh']} (not skinned, not under the skeleton)")
-            continue
         mesh = doc["meshes"][node["mesh"]]
         for k, prim in enumerate(mesh.get("primitives", [])):
             base = mesh.get("name") or node.get("name") or "mesh"
             name = f"{base}_{k}" if len(mesh["primitives"]) > 1 else base
-            why = _unsupported(prim, rigid=joint is not None)
+            why = _unsupported(prim, rigid=node.get("skin") is None)
             if why:
                 dropped.append(f"mesh {name} ({why})")
                 continue
             if prim.get("targets"):
                 dropped.append(f"morph targets of {name}")
-            if joint is None:
+            placed = np.diag([CM, CM, CM, 1.0]) @ world_matrix(doc, index, src.path)
+            if node.get("skin") is not None:
                 meshes.append(_primitive(src, prim, name, skin_to_clip, used))
+            elif joint is None:  # a mesh of the scene, apart from the skeleton: where it stands
+                meshes.append(_rigid_primitive(src, prim, name, None, placed, used))
             else:  # a rigid part under a joint (a robot's limb, a prop in a hand): bound to it with weight 1
-                rest = (
-                    np.linalg.inv(_rigid_rest(skeleton, joint)) @ np.diag([CM, CM, CM, 1.0]) @ world_matrix(doc, index, src.path)
-                )
+                rest = np.linalg.inv(_rigid_rest(skeleton, joint)) @ placed
                 meshes.append(_rigid_primitive(src, prim, name, joint, bind[joint] @ rest, used))
     if not meshes and not dropped:
         return None
@@ -126,18 +124,19 @@ def _rigid_rest(skeleton: Skeleton, joint: int) -> np.ndarray:
     return m
 
 
-def _rigid_primitive(src, prim: dict, name: str, joint: int, placed: np.ndarray, used: dict) -> SkinnedMesh:
+def _rigid_primitive(src, prim: dict, name: str, joint: int | None, placed: np.ndarray, used: dict) -> SkinnedMesh:
     """A primitive that follows one joint: its points placed (``placed``: node to the bind pose, cm) and
-    weighted 1 to the joint."""
+    weighted 1 to the joint; with no joint, a static one placed where it stands."""
     attrs, faces = _attributes(src, prim)
     points = attrs["POSITION"] @ placed[:3, :3].T + placed[:3, 3]
     normals = attrs.get("NORMAL")
     if normals is not None:
         normals = normals @ np.linalg.inv(placed[:3, :3])
         normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-    n = len(points)
-    joints, weights = np.zeros((n, 4), dtype=np.int64), np.zeros((n, 4))
-    joints[:, 0], weights[:, 0] = joint, 1.0
+    n, k = len(points), 0 if joint is None else 4
+    joints, weights = np.zeros((n, k), dtype=np.int64), np.zeros((n, k))
+    if joint is not None:
+        joints[:, 0], weights[:, 0] = joint, 1.0
     material = prim.get("material")
     if material is not None:
         used.setdefault(material, len(used))
@@ -251,12 +250,14 @@ MAX_INFLUENCES = 8  # JOINTS_0/1 and WEIGHTS_0/1
 def write_character(blob, character: Character, notes: list[str]) -> dict:
     """The character's meshes, materials and images as glTF objects, their data appended to ``blob``
     (a :class:`tweenkit.formats.gltf._Blob`). Returns {"meshes", "materials", "textures", "images",
-    "samplers", "inverseBindMatrices"} for the document; ``notes`` gets what was cut."""
+    "samplers", "inverseBindMatrices", "static"} for the document ("static": per mesh, whether its
+    node takes no skin); ``notes`` gets what was cut."""
     out: dict = {"meshes": [], "materials": [], "textures": [], "images": [], "samplers": [{"wrapS": 10497, "wrapT": 10497}]}
     for material in character.materials:
         out["materials"].append(_material_json(blob, material, out))
     for mesh in character.meshes:
         out["meshes"].append({"name": mesh.name, "primitives": [_primitive_json(blob, mesh, notes)]})
+    out["static"] = [mesh.static for mesh in character.meshes]
     from_cm, to_cm = np.diag([1 / CM, 1 / CM, 1 / CM, 1.0]), np.diag([CM, CM, CM, 1.0])
     ibm = np.stack([from_cm @ np.linalg.inv(b) @ to_cm for b in character.bind])
     out["inverseBindMatrices"] = blob.accessor(ibm.transpose(0, 2, 1).reshape(-1, 16).astype(np.float32), "MAT4")

@@ -1,6 +1,6 @@
 """A :class:`Character`'s skinned meshes and materials authored in a USD stage, with pxr's APIs.
 
-Each mesh becomes a UsdGeomMesh under the SkelRoot bound to the Skeleton (UsdSkelBindingAPI:
+Each mesh becomes a UsdGeomMesh under the SkelRoot (a static one where it stands), bound to the Skeleton (UsdSkelBindingAPI:
 joint indices and weights as constant-size vertex primvars, an identity geomBindTransform, the
 Skeleton's bindTransforms the character's bind matrices), with normals and ``st`` UVs. Each
 material becomes a UsdPreviewSurface network: base colour, metallic, roughness, emissive and
@@ -56,6 +56,8 @@ def _mesh(stage, path: str, mesh: SkinnedMesh, skeleton_path):
         st = UsdGeom.PrimvarsAPI(geom).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
         flipped = np.stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]], axis=1).astype(np.float32)  # glTF's v runs down
         st.Set(Vt.Vec2fArray.FromNumpy(flipped))
+    if mesh.static:  # placed in the SkelRoot's space, bound to nothing
+        return geom.GetPrim()
     binding = UsdSkel.BindingAPI.Apply(geom.GetPrim())
     binding.CreateSkeletonRel().SetTargets([skeleton_path])
     k = mesh.joints.shape[1]
@@ -140,7 +142,7 @@ def read_character(path: Path, skeleton_path: str, joints: list[str], clip_frame
     ``joints``: the Skeleton's joint order (the clip's); ``clip_frame0``: (J, 4, 4) the clip's joint
     world matrices at the first sample, time code ``code``; ``to_clip``: the 4x4 taking skeleton space
     to the clip's (the stage's up axis and units). None when no mesh is bound to it."""
-    from pxr import Usd, UsdSkel
+    from pxr import Usd, UsdGeom, UsdSkel
 
     stage = Usd.Stage.Open(str(path))
     skel = UsdSkel.Skeleton(stage.GetPrimAtPath(skeleton_path))
@@ -172,15 +174,62 @@ def read_character(path: Path, skeleton_path: str, joints: list[str], clip_frame
         if mesh is None:
             dropped.append(f"mesh {target.GetPrim().GetName()} ({why})")
             continue
-        material = _bound_material(target.GetPrim(), path)
-        if material is not None:
-            key = material.name
-            if key not in seen:
-                seen[key] = len(materials)
-                materials.append(material)
-            mesh.material = seen[key]
+        _add_material(mesh, target.GetPrim(), path, materials, seen)
         meshes.append(mesh)
+    bound = {t.GetPrim().GetPath() for t in binding.GetSkinningTargets()}
+    skel_to_world = np.array(
+        UsdGeom.Xformable(skel.GetPrim()).ComputeLocalToWorldTransform(Usd.TimeCode(code)), dtype=np.float64
+    ).T
+    for prim in Usd.PrimRange(root.GetPrim()):
+        if prim.IsA(UsdGeom.Mesh) and prim.GetPath() not in bound:  # a static mesh beside the skeleton
+            placed = (
+                to_clip
+                @ np.linalg.inv(skel_to_world)
+                @ np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode(code)), dtype=np.float64).T
+            )
+            mesh, why = _static_mesh(prim, placed, code)
+            if mesh is None:
+                dropped.append(f"mesh {prim.GetName()} ({why})")
+                continue
+            _add_material(mesh, prim, path, materials, seen)
+            meshes.append(mesh)
     return Character(meshes, bind, materials, dropped) if meshes or dropped else None
+
+
+def _add_material(mesh: SkinnedMesh, prim, path: Path, materials: list, seen: dict) -> None:
+    material = _bound_material(prim, path)
+    if material is not None:
+        if material.name not in seen:
+            seen[material.name] = len(materials)
+            materials.append(material)
+        mesh.material = seen[material.name]
+
+
+def _static_mesh(prim, placed: np.ndarray, code: float):
+    """A mesh bound to no skeleton, its points placed by ``placed`` (its own placement, to the clip's space)."""
+    from pxr import Usd, UsdGeom
+
+    geom, time = UsdGeom.Mesh(prim), Usd.TimeCode(code)
+    points = np.array(geom.GetPointsAttr().Get(time) or [], dtype=np.float64).reshape(-1, 3)
+    counts = np.array(geom.GetFaceVertexCountsAttr().Get(time) or [], dtype=np.int64)
+    corners = np.array(geom.GetFaceVertexIndicesAttr().Get(time) or [], dtype=np.int64)
+    if not len(points) or not len(counts) or counts.sum() != len(corners):
+        return None, "no points or faces"
+    points = points @ placed[:3, :3].T + placed[:3, 3]
+    normals = _per_vertex(geom, "normals", len(points), len(corners), time)
+    if normals is not None:
+        normals = normals @ np.linalg.inv(placed[:3, :3])
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    uvs = _per_vertex(geom, "st", len(points), len(corners), time)
+    if uvs is not None:
+        uvs = np.stack([uvs[:, 0], 1.0 - uvs[:, 1]], axis=1)
+    none = np.zeros((len(points), 0))
+    if (normals is not None and len(normals) != len(points)) or (uvs is not None and len(uvs) != len(points)):
+        points, none = points[corners], np.zeros((len(corners), 0))
+        normals = normals if normals is None or len(normals) == len(corners) else normals[corners]
+        uvs = uvs if uvs is None or len(uvs) == len(corners) else uvs[corners]
+        corners = np.arange(len(corners))
+    return SkinnedMesh(prim.GetName(), points, _triangles(counts, corners), none.astype(np.int64), none, normals, uvs), None
 
 
 def _skinned_mesh(target, index: dict[str, int], to_clip: np.ndarray, code: float):
