@@ -2,6 +2,7 @@
 
 import json
 import struct
+import subprocess
 import sys
 from pathlib import Path
 
@@ -217,7 +218,7 @@ def test_bvh_to_gltf_valid_and_round_trips(bandai_clips, tmp_path):
         assert len(doc["skins"]) == 1 and len(doc["animations"]) == 1
 
 
-def test_draco_brainstem_needs_no_decoder(completed):
+def test_draco_brainstem_needs_no_decoder(completed, tmp_path):
     """The compressed meshes are carried as they were: same extension objects, same bytes, no decoder loaded."""
     a_doc, a_data = document(ASSETS / "gltf" / "BrainStem.glb")
     b_doc, b_data = document(completed["BrainStem.glb"])
@@ -226,7 +227,14 @@ def test_draco_brainstem_needs_no_decoder(completed):
     assert draco and draco == [p["extensions"]["KHR_draco_mesh_compression"] for m in b_doc["meshes"] for p in m["primitives"]]
     for d in draco:
         assert view_bytes(a_doc, a_data, d["bufferView"]) == view_bytes(b_doc, b_data, d["bufferView"])
-    assert not [m for m in sys.modules if "draco" in m.lower()]  # nothing decoded them
+    # nothing decoded them: written back into GLB, in a fresh process, no Draco decoder is loaded
+    script = (
+        "import sys; from tweenkit import formats; "
+        f"formats.save(formats.load({str(ASSETS / 'gltf' / 'BrainStem.glb')!r}), {str(tmp_path / 'b.glb')!r}); "
+        "print([m for m in sys.modules if 'draco' in m.lower()])"
+    )
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0 and run.stdout.strip() == "[]", (run.stdout, run.stderr[-1000:])
 
 
 def broken_files(tmp_path: Path) -> dict[str, Path]:
