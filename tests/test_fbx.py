@@ -315,3 +315,48 @@ def test_check_retarget_and_a_batch_of_fbx_files(cli, tmp_path):
     ]
     res = cli("complete", folder, "-o", tmp_path / "done", "--every", "5")
     assert res.exit_code == 0 and len(list((tmp_path / "done").glob("*.fbx"))) == 2, res.output
+
+
+def _skinned_by_ufbx(path: Path, seconds: float) -> list[np.ndarray]:
+    run = subprocess.run(
+        [sys.executable, Path(__file__).parent / "fbx_skinning.py", path, str(seconds)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    return [np.array(points) for points in json.loads(run.stdout)]
+
+
+@pytest.mark.parametrize("source", ["gltf/CesiumMan_embedded.gltf", "gltf/Soldier.glb", "usd/RiggedFigure_usdwg.usdz"])
+def test_a_character_converted_to_fbx_keeps_its_skinned_meshes(tmp_path, source):
+    """glTF or USD to a new FBX: Geometry, Skin and Clusters, skinned by ufbx as the input's own
+    skinning puts the points (the Character's, which tests/test_characters.py checks against each format's)."""
+    doc = formats.load(ASSETS / source, first=True) if source.startswith("gltf") else formats.load(ASSETS / source)
+    out = tmp_path / "character.fbx"
+    formats.save(doc, out)
+    character, clip = doc.character(), doc.clips[0]
+    g_rot, g_pos = clip.global_transforms()
+    for frame in sorted({0, clip.num_frames // 2, clip.num_frames - 1}):
+        world = np.tile(np.eye(4), (clip.skeleton.num_joints, 1, 1))
+        world[:, :3, :3], world[:, :3, 3] = quat.to_matrix(g_rot[frame]), g_pos[frame]
+        want = character.skinned(world)
+        got = _skinned_by_ufbx(out, float(clip.frame_times[frame] - clip.frame_times[0]))
+        height = np.ptp(np.concatenate(want), axis=0).max()
+        assert [a.shape for a in want] == [b.shape for b in got]
+        assert max(np.abs(a - b).max() for a, b in zip(want, got)) < 1e-3 * height, frame
+
+
+@pytest.mark.skipif(BLENDER is None, reason="Blender is not installed (Debian: apt-get install blender python3-numpy)")
+def test_blender_imports_a_converted_character_skinned_to_its_armature(tmp_path):
+    out = tmp_path / "soldier.fbx"
+    doc = formats.load(ASSETS / "gltf" / "Soldier.glb", first=True)
+    formats.save(doc, out)
+    script = Path(__file__).parent / "blender" / "import_skinned.py"
+    run = subprocess.run(
+        [BLENDER, "-b", "--factory-startup", "--python", script, "--", out], capture_output=True, text=True, timeout=300
+    )
+    line = next((ln for ln in run.stdout.splitlines() if ln.startswith("TWEENKIT ")), None)
+    assert line, run.stdout[-2000:] + run.stderr[-2000:]
+    meshes = [o for o in json.loads(line[len("TWEENKIT ") :]) if o["type"] == "MESH"]
+    assert len(meshes) == len(doc.character().meshes) and all(m["armature"] and m["groups"] > 0 for m in meshes), meshes

@@ -1,4 +1,4 @@
-"""Run by Blender (``blender -b --python import_skinned.py -- FILE.glb``): import a glTF and print, as
+"""Run by Blender (``blender -b --python import_skinned.py -- FILE``): import a glTF or FBX and print, as
 one JSON line, each object's type, the armature its Armature modifier deforms it with, and its
 vertex groups (a skinned mesh has both)."""
 
@@ -14,7 +14,10 @@ if not hasattr(numpy, "bool"):
 
 path = sys.argv[sys.argv.index("--") + 1]
 bpy.ops.wm.read_factory_settings(use_empty=True)
-bpy.ops.import_scene.gltf(filepath=path)
+if path.lower().endswith(".fbx"):
+    bpy.ops.import_scene.fbx(filepath=path)
+else:
+    bpy.ops.import_scene.gltf(filepath=path)
 out = []
 for o in bpy.data.objects:
     armature = [m.object.name for m in getattr(o, "modifiers", []) if m.type == "ARMATURE" and m.object]

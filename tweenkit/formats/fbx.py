@@ -16,6 +16,7 @@ the skeleton as LimbNodes and one stack per clip.
 from __future__ import annotations
 
 import itertools
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,9 +25,10 @@ import numpy as np
 from tweenkit.core import quat
 from tweenkit.core.clip import Clip
 from tweenkit.core.meta import ClipMeta, KeyMask
-from tweenkit.errors import FormatError
+from tweenkit.errors import FormatError, InputWarning
 from tweenkit.formats import fbx_tree
 from tweenkit.formats.document import Document, pick_animations
+from tweenkit.formats.fbx_character import character_records
 from tweenkit.formats.fbx_scene import SceneData, StackData, read_scene
 from tweenkit.formats.fbx_transform import lcl_values, quat_euler
 from tweenkit.formats.fbx_tree import Record
@@ -279,7 +281,9 @@ def _remove(objects: Record, links: Record, drop: set[int]) -> None:
 # --- a new file from any clip ---------------------------------------------------------------
 
 
-def _create(doc: Document, tmp: Path) -> None:
+def _create(doc: Document, tmp: Path, final: Path) -> None:
+    """A new binary FBX 7.4 file: the skeleton as LimbNodes, one stack per clip, and the document's
+    skinned meshes where it has them (:mod:`fbx_character`)."""
     ids = _Ids(1_000_000)
     clips = doc.clips
     sk = clips[0].skeleton
@@ -328,8 +332,14 @@ def _create(doc: Document, tmp: Path) -> None:
                 o, c = _curve_node(ids, layer, models[j], "Lcl Translation", "T", times, clip.positions[:, j])
                 objects += o
                 links += c
-    fps = clips[0].fps
-    tmp.write_bytes(fbx_tree.encode(_document(objects, links, fps), WRITE_VERSION))
+    character = doc.character() if doc.character else None
+    if character is not None and character.meshes:
+        o, c = character_records(character, models, ids, _p, _object, _connect)
+        objects += o
+        links += c
+    for what in character.dropped if character else []:
+        warnings.warn(f"not carried into {final.name}: {what}", InputWarning, stacklevel=2)
+    tmp.write_bytes(fbx_tree.encode(_document(objects, links, clips[0].fps), WRITE_VERSION))
 
 
 def _document(objects: list[Record], links: list[Record], fps: float) -> list[Record]:
@@ -391,7 +401,7 @@ def save_fbx(doc: Document, path: Path, final: Path) -> None:
     if doc.format == "fbx" and doc.source.tree is not None:
         _rewrite(doc, path)
     else:
-        _create(doc, path)
+        _create(doc, path, final)
 
 
 readers = {"fbx": load_fbx}
