@@ -230,7 +230,7 @@ def test_blenders_usd_and_gltf_importers_see_the_mesh_skinned_to_the_armature(tm
     doc = formats.load(ASSETS / source, first=True) if source.startswith("gltf") else formats.load(ASSETS / source)
     formats.save(doc, out)
     run = subprocess.run(
-        [BPY, ROOT / "tests" / "blender" / "import_skinned_bpy.py", out], capture_output=True, text=True, timeout=300
+        [BPY, ROOT / "tests" / "blender" / "import_skinned.py", out], capture_output=True, text=True, timeout=300
     )
     line = next((ln for ln in run.stdout.splitlines() if ln.startswith("TWEENKIT ")), None)
     assert line, run.stdout[-2000:] + run.stderr[-2000:]

@@ -1,6 +1,7 @@
-"""Run by Blender (``blender -b --python import_skinned.py -- FILE``): import a glTF or FBX and print, as
-one JSON line, each object's type, the armature its Armature modifier deforms it with, and its
-vertex groups (a skinned mesh has both)."""
+"""Import a glTF, FBX or USD file with Blender's own importer and print, as one JSON line, each
+object's type, the armature its Armature modifier deforms it with, its vertex groups and (armatures)
+its bones. Run by Blender (``blender -b --python import_skinned.py -- FILE``) or by a Python with
+Blender's ``bpy`` module (``python import_skinned.py FILE``)."""
 
 import json
 import sys
@@ -12,22 +13,17 @@ import numpy
 if not hasattr(numpy, "bool"):
     numpy.bool = bool
 
-path = sys.argv[sys.argv.index("--") + 1]
+path = sys.argv[sys.argv.index("--") + 1] if "--" in sys.argv else sys.argv[1]
 bpy.ops.wm.read_factory_settings(use_empty=True)
 if path.lower().endswith(".fbx"):
     bpy.ops.import_scene.fbx(filepath=path)
-else:
+elif path.lower().endswith((".glb", ".gltf")):
     bpy.ops.import_scene.gltf(filepath=path)
+else:
+    bpy.ops.wm.usd_import(filepath=path)
 out = []
 for o in bpy.data.objects:
     armature = [m.object.name for m in getattr(o, "modifiers", []) if m.type == "ARMATURE" and m.object]
-    parent = o.parent.type if o.parent else None
-    out.append(
-        {
-            "name": o.name,
-            "type": o.type,
-            "armature": armature or ([o.parent.name] if parent == "ARMATURE" and o.parent_type == "ARMATURE" else []),
-            "groups": len(o.vertex_groups),
-        }
-    )
+    bones = len(o.data.bones) if o.type == "ARMATURE" else 0
+    out.append({"name": o.name, "type": o.type, "armature": armature, "groups": len(o.vertex_groups), "bones": bones})
 print("TWEENKIT " + json.dumps(out))
