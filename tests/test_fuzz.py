@@ -113,3 +113,45 @@ def test_mutated_files_through_the_console_script_exit_0_1_or_2(mutant, tmp_path
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
     assert res.returncode in (0, 1, 2), (path.name, how, method, res.returncode, res.stderr[-400:])
     assert "Traceback" not in res.stderr and "terminate called" not in res.stderr, res.stderr[-400:]
+
+
+CHARACTERS = [ASSETS / "gltf" / "CesiumMan_embedded.gltf", ASSETS / "gltf" / "Soldier.glb"]
+CROSS = {".gltf": ".usdz", ".glb": ".fbx"}  # each character converted into another format: its meshes read too
+CROSS_EXAMPLES = int(os.environ.get("TWEENKIT_FUZZ_CROSS", "40"))
+
+
+@st.composite
+def character_mutants(draw) -> tuple:
+    path = draw(st.sampled_from(CHARACTERS))
+    data = path.read_bytes()
+    numbers = list(NUMBER.finditer(data))
+    m = numbers[draw(st.integers(0, len(numbers) - 1))]
+    return path, data[: m.start()] + draw(st.sampled_from(REPLACEMENTS)) + data[m.end() :]
+
+
+@settings(
+    max_examples=CROSS_EXAMPLES,
+    deadline=timedelta(seconds=60),
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+@given(mutant=character_mutants())
+def test_mutated_characters_converted_to_another_format_keep_the_contract(mutant, cli, tmp_path):
+    """A broken mesh, weight or material costs the mesh (a warning), never a traceback or a bad output."""
+    path, data = mutant
+    work = Path(tempfile.mkdtemp(dir=tmp_path))
+    src, out = work / f"in{path.suffix}", work / f"out{CROSS[path.suffix]}"
+    src.write_bytes(data)
+    res = cli("convert", src, "-o", out, "--first")
+    assert res.exception is None or isinstance(res.exception, SystemExit), (path.name, res.exception)
+    if res.exit_code == 0:
+        written = formats.load(out)
+        for clip in written.clips:
+            assert np.isfinite(clip.rotations).all() and np.isfinite(clip.positions).all()
+        for mesh in written.character().meshes if written.character and written.character() else []:
+            assert mesh.problem(written.clips[0].skeleton.num_joints) is None, mesh.name  # no broken mesh written
+    else:
+        assert res.exit_code in (1, 2), res.output
+        assert [ln for ln in res.output.strip().splitlines() if ln.startswith("error: ")] and "Traceback" not in res.output
+        assert sorted(p.name for p in work.iterdir()) == [src.name]

@@ -8,9 +8,14 @@ puts it, ``sum_k weights[v, k] * world(joints[v, k]) * bind[joints[v, k]]^-1 * p
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import numpy as np
+
+from tweenkit.errors import InputWarning
 
 
 @dataclass
@@ -59,6 +64,17 @@ class SkinnedMesh:
     def static(self) -> bool:
         return self.joints.shape[1] == 0
 
+    def problem(self, joints: int) -> str | None:
+        """Why the mesh cannot be carried (values that are not finite, indices out of range), or None."""
+        arrays = [self.points, self.weights] + [a for a in (self.normals, self.uvs) if a is not None]
+        if not all(np.all(np.isfinite(a)) for a in arrays):
+            return "values that are not finite"
+        if len(self.faces) and (self.faces.min() < 0 or self.faces.max() >= len(self.points)):
+            return "triangle indices past its vertices"
+        if self.joints.size and (self.joints.min() < 0 or self.joints.max() >= joints):
+            return "joint indices past the skeleton"
+        return None
+
 
 @dataclass
 class Character:
@@ -82,3 +98,21 @@ class Character:
             moved = np.einsum("vkij,vj->vki", skin[mesh.joints], homo)[..., :3]
             out.append(np.einsum("vk,vki->vi", mesh.weights, moved))
         return out
+
+
+def carried(doc: Any, final: Path) -> Character | None:
+    """The document's character for a writer of another format to carry into ``final``, with what
+    cannot be carried said as warnings; a mesh that cannot be read is said too, and the skeleton and
+    its animation are written without it."""
+    if doc.character is None:
+        return None
+    try:
+        character = doc.character()
+    except Exception as e:  # a malformed mesh or material: the animation still converts
+        warnings.warn(
+            f"not carried into {final.name}: the meshes ({type(e).__name__}: {str(e)[:160]})", InputWarning, stacklevel=2
+        )
+        return None
+    for what in character.dropped if character else []:
+        warnings.warn(f"not carried into {final.name}: {what}", InputWarning, stacklevel=2)
+    return character

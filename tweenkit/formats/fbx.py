@@ -16,7 +16,6 @@ the skeleton as LimbNodes and one stack per clip.
 from __future__ import annotations
 
 import itertools
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,8 +24,9 @@ import numpy as np
 from tweenkit.core import quat
 from tweenkit.core.clip import Clip
 from tweenkit.core.meta import ClipMeta, KeyMask
-from tweenkit.errors import FormatError, InputWarning
+from tweenkit.errors import FormatError
 from tweenkit.formats import fbx_tree
+from tweenkit.formats.character import carried
 from tweenkit.formats.document import Document, pick_animations
 from tweenkit.formats.fbx_character import character_records
 from tweenkit.formats.fbx_scene import SceneData, StackData, read_scene
@@ -332,13 +332,11 @@ def _create(doc: Document, tmp: Path, final: Path) -> None:
                 o, c = _curve_node(ids, layer, models[j], "Lcl Translation", "T", times, clip.positions[:, j])
                 objects += o
                 links += c
-    character = doc.character() if doc.character else None
+    character = carried(doc, final)
     if character is not None and character.meshes:
         o, c = character_records(character, models, ids, _p, _object, _connect)
         objects += o
         links += c
-    for what in character.dropped if character else []:
-        warnings.warn(f"not carried into {final.name}: {what}", InputWarning, stacklevel=2)
     tmp.write_bytes(fbx_tree.encode(_document(objects, links, clips[0].fps), WRITE_VERSION))
 
 

@@ -42,7 +42,7 @@ from tweenkit.core.clip import Clip
 from tweenkit.core.meta import BvhLayout, ClipMeta, KeyMask
 from tweenkit.core.timeline import segments
 from tweenkit.errors import FormatError, InputWarning, UsageError
-from tweenkit.formats.character import Character
+from tweenkit.formats.character import Character, carried
 from tweenkit.formats.document import Document, pick_animations
 from tweenkit.formats.gltf_character import read_character, write_character
 from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, place_roots, trs_from_clip
@@ -801,9 +801,7 @@ def save_gltf(doc: Document, path: Path, final: Path, keep_original: bool = Fals
         raise UsageError("--keep-original needs a glTF input to keep", final)
     else:
         clip = doc.single(final)  # the animation is named after the clip, else the file it came from (a BVH's stem)
-        character = doc.character() if doc.character else None
-        for what in character.dropped if character else []:
-            warnings.warn(f"not carried into {final.name}: {what}", InputWarning, stacklevel=2)
+        character = carried(doc, final)
         _create(clip, path, final, clip.meta.name or (Path(doc.path).stem if doc.path else final.stem), character)
 
 

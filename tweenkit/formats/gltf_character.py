@@ -58,6 +58,11 @@ def read_character(src, skeleton: Skeleton, world_matrix) -> Character | None:
             else:  # a rigid part under a joint (a robot's limb, a prop in a hand): bound to it with weight 1
                 rest = np.linalg.inv(_rigid_rest(skeleton, joint)) @ placed
                 meshes.append(_rigid_primitive(src, prim, name, joint, bind[joint] @ rest, used))
+    for mesh in list(meshes):
+        why = mesh.problem(skeleton.num_joints)
+        if why:
+            meshes.remove(mesh)
+            dropped.append(f"mesh {mesh.name} ({why})")
     if not meshes and not dropped:
         return None
     dropped = _summarised(dropped)

@@ -24,7 +24,6 @@ import json
 import os
 import sys
 import tempfile
-import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -35,8 +34,8 @@ import numpy as np
 from tweenkit.core import quat
 from tweenkit.core.clip import Clip
 from tweenkit.core.meta import BvhLayout, ClipMeta
-from tweenkit.errors import FormatError, InputWarning, UsageError
-from tweenkit.formats.character import Character
+from tweenkit.errors import FormatError, UsageError
+from tweenkit.formats.character import Character, carried
 from tweenkit.formats.document import Document
 from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, trs_from_clip
 from tweenkit.formats.usd_character import author_character, read_character
@@ -592,8 +591,6 @@ def _create(clip: Clip, tmp: Path, final: Path, character: Character | None = No
             {"translations": True, "rotations": True, "scales": True},
         )
         if character is not None:
-            for what in character.dropped:
-                warnings.warn(f"not carried into {final.name}: {what}", InputWarning, stacklevel=2)
             folder = f"{final.stem}_textures"
             author_character(
                 stage, character, "/Character", skel.GetPath(), (Path(work) if package else final.parent) / folder, f"./{folder}"
@@ -656,7 +653,7 @@ def save_usd(doc: Document, path: Path, final: Path, new_animation: str | None =
         if doc.format == "usd":
             _rewrite(doc.source, clip, path, final, new_animation, as_layer)
         else:
-            _create(clip, path, final, doc.character() if doc.character else None)
+            _create(clip, path, final, carried(doc, final))
         _open_stage(path)  # what is published must read back: usd-core writes some values (a NaN) it cannot parse
 
 

@@ -193,6 +193,11 @@ def read_character(path: Path, skeleton_path: str, joints: list[str], clip_frame
                 continue
             _add_material(mesh, prim, path, materials, seen)
             meshes.append(mesh)
+    for mesh in list(meshes):
+        why = mesh.problem(len(joints))
+        if why:
+            meshes.remove(mesh)
+            dropped.append(f"mesh {mesh.name} ({why})")
     return Character(meshes, bind, materials, dropped) if meshes or dropped else None
 
 
