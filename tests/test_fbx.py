@@ -345,6 +345,10 @@ def test_a_character_converted_to_fbx_keeps_its_skinned_meshes(tmp_path, source)
         height = np.ptp(np.concatenate(want), axis=0).max()
         assert [a.shape for a in want] == [b.shape for b in got]
         assert max(np.abs(a - b).max() for a, b in zip(want, got)) < 1e-3 * height, frame
+    objects = next(r for r in fbx_tree.parse(out.read_bytes()) if r.name == "Objects")
+    embedded = {bytes(v.child("Content").value()) for v in objects.children if v.name == "Video"}
+    wanted = {t.data for m in character.materials for slot, t in m.textures.items() if slot != "metallic_roughness"}
+    assert embedded == wanted  # every colour, normal and emissive image, embedded byte for byte
 
 
 @pytest.mark.skipif(BLENDER is None, reason="Blender is not installed (Debian: apt-get install blender python3-numpy)")
@@ -360,3 +364,8 @@ def test_blender_imports_a_converted_character_skinned_to_its_armature(tmp_path)
     assert line, run.stdout[-2000:] + run.stderr[-2000:]
     meshes = [o for o in json.loads(line[len("TWEENKIT ") :]) if o["type"] == "MESH"]
     assert len(meshes) == len(doc.character().meshes) and all(m["armature"] and m["groups"] > 0 for m in meshes), meshes
+    images = json.loads(
+        next(ln for ln in run.stdout.splitlines() if ln.startswith("TWEENKIT-IMAGES "))[len("TWEENKIT-IMAGES ") :]
+    )
+    names = {t.name for m in doc.character().materials for slot, t in m.textures.items() if slot == "base_color"}
+    assert names <= {i["name"] for i in images if i["packed"] and min(i["size"]) > 0}, images  # the textures came in

@@ -3,8 +3,9 @@
 Each mesh becomes a Model ("Mesh") with its Geometry (vertices, polygons, normals and UVs by
 polygon vertex), a Skin deformer with one Cluster per joint it uses (indices, weights, the joint's
 bind matrix as TransformLink and its inverse as Transform), and a BindPose; each material a
-Phong Material with its colours (the skeleton's Models are the file's own LimbNodes). The layout
-follows Blender's FBX exporter.
+Phong Material with its colours and its base colour, normal and emissive images embedded (Video
+Content, as Blender's exporter embeds them). The skeleton's Models are the file's own LimbNodes;
+the layout follows Blender's FBX exporter.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from tweenkit.formats.character import Character, Material, SkinnedMesh
+from tweenkit.formats.character import Character, Material, SkinnedMesh, Texture
 from tweenkit.formats.fbx_tree import Record
 
 
@@ -29,6 +30,15 @@ def character_records(
         mid = new_id()
         objects.append(obj("Material", mid, m.name, "Material", "", _material(m, p)))
         materials.append(mid)
+        for slot, texture in m.textures.items():
+            if slot not in TEXTURE_PROPS:
+                continue
+            video, tex = new_id(), new_id()
+            objects += [
+                obj("Video", video, texture.name, "Video", "Clip", _video(texture, p)),
+                obj("Texture", tex, texture.name, "Texture", "", _texture(texture, p)),
+            ]
+            links += [connect("OO", video, tex), connect("OP", tex, mid, TEXTURE_PROPS[slot])]
     pose_nodes: list[Record] = []
     for mesh in character.meshes:
         model, geometry = new_id(), new_id()
@@ -71,6 +81,35 @@ def character_records(
     pose = [Record("Type", [("S", "BindPose")]), Record("Version", [("I", 100)]), Record("NbPoseNodes", [("I", len(pose_nodes))])]
     objects.append(obj("Pose", new_id(), "BindPose", "Pose", "BindPose", pose + pose_nodes))
     return objects, links
+
+
+TEXTURE_PROPS = {"base_color": "DiffuseColor", "normal": "NormalMap", "emissive": "EmissiveColor"}  # FBX's Phong slots
+
+
+def _video(texture: Texture, p) -> list[Record]:
+    """The image, embedded (Content), as Blender's exporter embeds it."""
+    name = f"textures/{texture.name}"
+    return [
+        Record("Type", [("S", "Clip")]),
+        Record("Properties70", [], [p("Path", "KString", "XRefUrl", "", name)]),
+        Record("UseMipMap", [("I", 0)]),
+        Record("Filename", [("S", name)]),
+        Record("RelativeFilename", [("S", name)]),
+        Record("Content", [("R", texture.data)]),
+    ]
+
+
+def _texture(texture: Texture, p) -> list[Record]:
+    name = f"textures/{texture.name}"
+    return [
+        Record("Type", [("S", "TextureVideoClip")]),
+        Record("Version", [("I", 202)]),
+        Record("TextureName", [("S", f"{texture.name}\x00\x01Texture")]),
+        Record("Properties70", [], [p("UVSet", "KString", "", "", "UVMap"), p("UseMaterial", "bool", "", "", 1)]),
+        Record("Media", [("S", f"{texture.name}\x00\x01Video")]),
+        Record("FileName", [("S", name)]),
+        Record("RelativeFilename", [("S", name)]),
+    ]
 
 
 def _column_major(m: np.ndarray) -> np.ndarray:
