@@ -340,7 +340,7 @@ def test_a_character_converted_to_fbx_keeps_its_skinned_meshes(tmp_path, source)
     for frame in sorted({0, clip.num_frames // 2, clip.num_frames - 1}):
         world = np.tile(np.eye(4), (clip.skeleton.num_joints, 1, 1))
         world[:, :3, :3], world[:, :3, 3] = quat.to_matrix(g_rot[frame]), g_pos[frame]
-        want = character.skinned(world)
+        want = [points for points, mesh in zip(character.skinned(world), character.meshes) if not mesh.static]
         got = _skinned_by_ufbx(out, float(clip.frame_times[frame] - clip.frame_times[0]))
         height = np.ptp(np.concatenate(want), axis=0).max()
         assert [a.shape for a in want] == [b.shape for b in got]
@@ -369,3 +369,44 @@ def test_blender_imports_a_converted_character_skinned_to_its_armature(tmp_path)
     )
     names = {t.name for m in doc.character().materials for slot, t in m.textures.items() if slot == "base_color"}
     assert names <= {i["name"] for i in images if i["packed"] and min(i["size"]) > 0}, images  # the textures came in
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "ufbx__maya_kenney_character_7700_binary.fbx",
+        "assimp__huesitos.fbx",
+        "assimp__animation_with_skeleton.fbx",
+        "ufbx__blender_279_sausage_7400_binary.fbx",
+        "ufbx__maya_game_sausage_7500_binary_combined.fbx",
+    ],
+)
+def test_an_fbx_characters_meshes_are_read_as_ufbx_skins_them(name):
+    """The skinned meshes of a binary FBX (Geometry, Skin, Clusters), posed by the clip's joints, lie
+    where ufbx's own skinning of the file puts them (the file's vertices, in the clip's axes and cm)."""
+    from scipy.spatial import cKDTree
+
+    from tweenkit.formats.fbx import _axes_matrix
+
+    source = ASSETS / "fbx" / name
+    doc = formats.load(source, first=True)
+    character, clip, scene = doc.character(), doc.clips[0], doc.source.scene
+    g_rot, g_pos = clip.global_transforms()
+    for frame in sorted({0, clip.num_frames // 2, clip.num_frames - 1}):
+        world = np.tile(np.eye(4), (clip.skeleton.num_joints, 1, 1))
+        world[:, :3, :3], world[:, :3, 3] = quat.to_matrix(g_rot[frame]), g_pos[frame]
+        ours = np.concatenate([p for p, m in zip(character.skinned(world), character.meshes) if not m.static])
+        theirs = np.concatenate(_skinned_by_ufbx(source, float(clip.frame_times[frame])))
+        theirs = theirs @ _axes_matrix(scene.axes, source)[:3, :3].T * scene.unit_cm
+        distance, _ = cKDTree(theirs).query(ours)  # ours has a vertex per polygon corner: each lies on one of theirs
+        assert distance.max() < 1e-3 * np.ptp(ours, axis=0).max(), (name, frame)
+
+
+def test_an_fbx_character_converts_to_glb_and_usdz_with_its_meshes(tmp_path):
+    source = ASSETS / "fbx" / "assimp__huesitos.fbx"
+    doc = formats.load(source)
+    for ext in ("glb", "usdz"):
+        out = tmp_path / f"huesitos.{ext}"
+        formats.save(doc, out)
+        back = formats.load(out).character()
+        assert back is not None and [len(m.points) for m in back.meshes] == [len(m.points) for m in doc.character().meshes], ext

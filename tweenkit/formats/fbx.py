@@ -15,6 +15,7 @@ the skeleton as LimbNodes and one stack per clip.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,7 +29,7 @@ from tweenkit.errors import FormatError
 from tweenkit.formats import fbx_tree
 from tweenkit.formats.character import carried
 from tweenkit.formats.document import Document, pick_animations
-from tweenkit.formats.fbx_character import character_records
+from tweenkit.formats.fbx_character import character_records, read_character
 from tweenkit.formats.fbx_scene import SceneData, StackData, read_scene
 from tweenkit.formats.fbx_transform import lcl_values, quat_euler
 from tweenkit.formats.fbx_tree import Record
@@ -81,7 +82,9 @@ def load_fbx(path: Path, animation: str | None = None, first: bool = False) -> D
     clips = [_clip(src, stack) for stack in scene.stacks]
     src.stacks = list(scene.stacks)
     info = {"animations": [c.meta.name for c in clips], "fbx_version": scene.version, "ascii": scene.ascii}
-    return Document(path, "fbx", clips, src, info)
+    to_clip = np.diag([scene.unit_cm, scene.unit_cm, scene.unit_cm, 1.0]) @ axes
+    character = functools.partial(read_character, tree, path, scene, clips[0].skeleton, to_clip) if tree is not None else None
+    return Document(path, "fbx", clips, src, info, character)
 
 
 def _place(src: FbxSource, parents: np.ndarray, undo: bool = False):

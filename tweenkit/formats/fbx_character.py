@@ -14,6 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from tweenkit.core import quat
 from tweenkit.formats.character import Character, Material, SkinnedMesh, Texture
 from tweenkit.formats.fbx_tree import Record
 
@@ -184,3 +185,212 @@ def _material(m: Material, p) -> list[Record]:
         Record("MultiLayer", [("I", 0)]),
         Record("Properties70", [], props),
     ]
+
+
+# --- reading a binary FBX 7.x file's meshes -------------------------------------------------
+
+
+def read_character(records: list[Record], path, scene, skeleton, to_clip: np.ndarray) -> Character | None:
+    """The meshes of a binary FBX 7.x record tree as a :class:`Character` in the clip's space.
+
+    ``scene``: the :class:`tweenkit.formats.fbx_scene.SceneData` (joint ids and rest world matrices,
+    mesh placements); ``skeleton``: the clip's; ``to_clip``: the 4x4 from the file's space (axes,
+    unit) to the clip's. Skinned meshes keep their Clusters' weights and bind matrices; a mesh with no
+    skin stays where it stands. Polygons become triangles, one vertex per polygon corner."""
+    from tweenkit.formats.fbx_curves import objects_and_links, text
+
+    objects, links = objects_and_links(records)
+    by_id = {int(o.value()): o for o in objects.children if o.values and o.values[0][0] == "L"}
+    children: dict[int, list[tuple[int, str | None]]] = {}
+    for c in links.children:
+        children.setdefault(int(c.value(2)), []).append((int(c.value(1)), text(c.value(3)) if len(c.values) > 3 else None))
+    joint_of = {m: j for j, m in enumerate(scene.ids)}
+    rest = skeleton.rest_pose()
+    g_rot, g_pos = rest.global_transforms()
+    clip_rest = np.tile(np.eye(4), (skeleton.num_joints, 1, 1))
+    clip_rest[:, :3, :3], clip_rest[:, :3, 3] = quat.to_matrix(g_rot[0]), g_pos[0]
+    bind = clip_rest.copy()
+    back = np.linalg.inv(to_clip)
+    meshes, materials, dropped, textures = [], [], [], {}
+    for model_id, model in by_id.items():
+        if model.name != "Model" or text(model.value(2)) != "Mesh":
+            continue
+        geometry = next((by_id[c] for c, _ in children.get(model_id, []) if c in by_id and by_id[c].name == "Geometry"), None)
+        if geometry is None:
+            continue
+        clusters = _clusters(by_id, children, int(geometry.value()), joint_of)
+        for j, (_, _, link, _) in clusters.items():  # the bind pose the Clusters were bound in
+            bind[j] = np.linalg.inv(np.linalg.inv(clip_rest[j]) @ to_clip @ scene.world[j] @ np.linalg.inv(link) @ back)
+        first = next(iter(clusters.values()), None)
+        placed = to_clip @ (first[2] @ first[3] if first else scene.mesh_worlds.get(model_id, np.eye(4)))
+        name = text(model.value(1)).split("\x00")[0] or "mesh"
+        mats = [
+            _read_material(by_id, children, c, path, textures)
+            for c, _ in children.get(model_id, [])
+            if c in by_id and by_id[c].name == "Material"
+        ]
+        try:
+            parts = _mesh_parts(geometry, name, placed, clusters)
+        except (ValueError, IndexError, TypeError) as e:
+            dropped.append(f"mesh {name} ({type(e).__name__}: {str(e)[:80]})")
+            continue
+        for part, material in parts:
+            if material < len(mats):
+                part.material = len(materials) + material
+            meshes.append(part)
+        materials += mats
+    if not meshes:
+        return None
+    if any(np.ptp(stack.scale, axis=0).max() > 1e-3 for stack in scene.stacks):
+        dropped.append("the joints' scale animation (the meshes follow their turns and moves only)")
+    return Character(meshes, bind, materials, dropped)
+
+
+def _clusters(by_id, children, geometry: int, joint_of) -> dict[int, tuple]:
+    """joint -> (indices, weights, TransformLink, Transform) of the Skin deformers on a Geometry."""
+    out = {}
+    for skin, _ in children.get(geometry, []):
+        if skin not in by_id or by_id[skin].name != "Deformer":
+            continue
+        for cluster, _ in children.get(skin, []):
+            record = by_id.get(cluster)
+            if record is None or record.name != "Deformer":
+                continue
+            bone = next((c for c, _ in children.get(cluster, []) if c in joint_of), None)
+            if bone is None or record.child("TransformLink") is None:
+                continue
+            idx = record.child("Indexes")
+            w = record.child("Weights")
+            out[joint_of[bone]] = (
+                np.asarray(idx.value() if idx else [], dtype=np.int64),
+                np.asarray(w.value() if w else [], dtype=np.float64),
+                np.asarray(record.child("TransformLink").value(), dtype=np.float64).reshape(4, 4).T,
+                np.asarray(record.child("Transform").value(), dtype=np.float64).reshape(4, 4).T
+                if record.child("Transform")
+                else np.eye(4),
+            )
+    return out
+
+
+def _layer(
+    geometry: Record, kind: str, name: str, corners: np.ndarray, vertex_of: np.ndarray, polygon_of: np.ndarray, width: int
+):
+    """A LayerElement's values at each polygon corner (any mapping and reference), or None."""
+    element = geometry.child(kind)
+    if element is None or element.child(name) is None:
+        return None
+    from tweenkit.formats.fbx_curves import text
+
+    values = np.asarray(element.child(name).value(), dtype=np.float64).reshape(-1, width)
+    mapping = (
+        text(element.child("MappingInformationType").value()) if element.child("MappingInformationType") else "ByPolygonVertex"
+    )
+    reference = text(element.child("ReferenceInformationType").value()) if element.child("ReferenceInformationType") else "Direct"
+    at = {"ByPolygonVertex": corners, "ByVertice": vertex_of, "ByVertex": vertex_of, "ByPolygon": polygon_of}.get(mapping)
+    if at is None:
+        return None
+    if reference in ("IndexToDirect", "Index") and element.child(f"{name}Index") is not None:
+        index = np.asarray(element.child(f"{name}Index").value(), dtype=np.int64)
+        return values[index[at]]
+    return values[at]
+
+
+def _mesh_parts(geometry: Record, name: str, placed: np.ndarray, clusters: dict) -> list[tuple[SkinnedMesh, int]]:
+    """The Geometry as one SkinnedMesh per material it uses: (mesh, material slot)."""
+    points = np.asarray(geometry.child("Vertices").value(), dtype=np.float64).reshape(-1, 3)
+    raw = np.asarray(geometry.child("PolygonVertexIndex").value(), dtype=np.int64)
+    ends = raw < 0
+    vertex_of = np.where(ends, -raw - 1, raw)  # each corner's vertex
+    polygon_of = np.concatenate([[0], np.cumsum(ends)[:-1]])  # each corner's polygon
+    corners = np.arange(len(raw))
+    starts = np.concatenate([[0], np.nonzero(ends)[0][:-1] + 1])
+    triangles = [(s, s + k, s + k + 1) for s, e in zip(starts, np.nonzero(ends)[0]) for k in range(1, e - s)]
+    faces = np.array(triangles, dtype=np.int64).reshape(-1, 3)
+    normals = _layer(geometry, "LayerElementNormal", "Normals", corners, vertex_of, polygon_of, 3)
+    uvs = _layer(geometry, "LayerElementUV", "UV", corners, vertex_of, polygon_of, 2)
+    material = _layer(geometry, "LayerElementMaterial", "Materials", corners, vertex_of, polygon_of, 1)
+    material = (
+        np.zeros(len(raw), dtype=np.int64) if material is None or len(material) != len(raw) else material[:, 0].astype(np.int64)
+    )
+    influences: list[list[tuple[int, float]]] = [[] for _ in range(len(points))]
+    for joint, (idx, w, _, _) in clusters.items():
+        for v, weight in zip(idx, w):
+            if 0 <= v < len(points) and weight > 0:
+                influences[v].append((joint, weight))
+    k = max((len(i) for i in influences), default=0) if clusters else 0
+    joints, weights = np.zeros((len(points), k), dtype=np.int64), np.zeros((len(points), k))
+    for v, inf in enumerate(influences):
+        for slot, (j, weight) in enumerate(inf):
+            joints[v, slot], weights[v, slot] = j, weight
+    if k:
+        total = weights.sum(axis=1, keepdims=True)
+        weights = np.where(total > 0, weights / np.where(total > 0, total, 1.0), np.eye(1, k))
+    world = points @ placed[:3, :3].T + placed[:3, 3]
+    if normals is not None:
+        normals = normals @ np.linalg.inv(placed[:3, :3])
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    if uvs is not None:
+        uvs = np.stack([uvs[:, 0], 1.0 - uvs[:, 1]], axis=1)  # to glTF's convention, v down
+    parts = []
+    for slot in np.unique(material[faces[:, 0]]) if len(faces) else []:
+        keep = faces[material[faces[:, 0]] == slot]
+        used = np.unique(keep)
+        remap = np.full(len(raw), -1, dtype=np.int64)
+        remap[used] = np.arange(len(used))
+        v = vertex_of[used]
+        part = SkinnedMesh(
+            name if len(parts) == 0 else f"{name}_{slot}",
+            world[v],
+            remap[keep],
+            joints[v],
+            weights[v],
+            None if normals is None else normals[used],
+            None if uvs is None else uvs[used],
+        )
+        parts.append((part, int(slot)))
+    return parts
+
+
+def _read_material(by_id, children, material_id: int, path, textures: dict) -> Material:
+    from tweenkit.formats.fbx_curves import text
+
+    record = by_id[material_id]
+    out = Material(text(record.value(1)).split("\x00")[0] or "material", metallic=0.0, roughness=0.5)
+    props = record.child("Properties70")
+    for prop in props.children if props else []:
+        name = text(prop.value(0))
+        if name in ("DiffuseColor", "Diffuse") and len(prop.values) >= 7:
+            out.base_color = (float(prop.value(4)), float(prop.value(5)), float(prop.value(6)), out.base_color[3])
+        elif name in ("EmissiveColor", "Emissive") and len(prop.values) >= 7:
+            out.emissive = (float(prop.value(4)), float(prop.value(5)), float(prop.value(6)))
+    slots = {"DiffuseColor": "base_color", "NormalMap": "normal", "Bump": "normal", "EmissiveColor": "emissive"}
+    for texture_id, prop in children.get(material_id, []):
+        slot = slots.get(prop or "")
+        if slot is None or texture_id not in by_id or slot in out.textures:
+            continue
+        texture = textures.get(texture_id) or _read_texture(by_id, children, texture_id, path)
+        if texture is not None:
+            textures[texture_id] = out.textures[slot] = texture
+    return out
+
+
+def _read_texture(by_id, children, texture_id: int, path) -> Texture | None:
+    """A Texture's image: its Video's embedded Content, else the file it names beside the FBX."""
+    from tweenkit.formats.fbx_curves import text
+
+    for video_id, _ in children.get(texture_id, []):
+        video = by_id.get(video_id)
+        if video is None or video.name != "Video":
+            continue
+        name = text((video.child("RelativeFilename") or video.child("Filename") or Record("", [("S", "image.png")])).value())
+        base = name.replace("\\", "/").rsplit("/", 1)[-1] or "image.png"
+        content = video.child("Content")
+        data = bytes(content.value()) if content is not None and content.values and content.value() else None
+        if data is None:
+            file = path.parent / name.replace("\\", "/")
+            data = file.read_bytes() if file.is_file() else None
+        if data is None:
+            return None
+        mime = {"png": "image/png", "jpg": "image/jpeg", "jpeg": "image/jpeg"}.get(base.rsplit(".", 1)[-1].lower(), "image/png")
+        return Texture(base, data, mime)
+    return None

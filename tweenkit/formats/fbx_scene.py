@@ -57,6 +57,8 @@ class SceneData:
     ids: list[int]  # each joint's FBX object id
     rest: tuple[np.ndarray, np.ndarray, np.ndarray]  # (J, 3), (J, 4), (J, 3) local TRS
     above: list[np.ndarray]  # per joint, the 4x4 world matrix of what a root joint hangs under
+    world: np.ndarray  # (J, 4, 4) each joint's world matrix at rest (the file's space)
+    mesh_worlds: dict[int, np.ndarray]  # FBX id of each mesh Model -> its geometry's world matrix at rest
     pre: np.ndarray  # (J, 3) PreRotation degrees (XYZ)
     post: np.ndarray  # (J, 3) PostRotation degrees
     pivots: dict[str, np.ndarray]  # PIVOTS name -> (J, 3)
@@ -84,7 +86,8 @@ def read_scene(path: Path, stack_filter=None, records: list | None = None) -> Sc
         p = n.parent
         parent_of[i] = None if p is None else index[p.typed_id]
         del p
-    bones = {i for i, n in enumerate(nodes) if n.bone is not None}
+    kinds = [int(n.attrib_type) for n in nodes]  # an enum, not a wrapper: no reference counted
+    bones = {i for i, k in enumerate(kinds) if k == int(ufbx.ElementType.BONE)}
     if not bones:
         raise FormatError("no skeleton in this file (no bone nodes)")
     joints = _skeleton(bones, parent_of)
@@ -105,6 +108,8 @@ def read_scene(path: Path, stack_filter=None, records: list | None = None) -> Sc
         ids=[_object_id(nodes[n]) for n in joints],
         rest=_transforms([nodes[n].local_transform for n in joints]),
         above=[_matrix(nodes[parent_of[n]].node_to_world) if parent_of[n] is not None else np.eye(4) for n in joints],
+        world=np.array([_matrix(nodes[n].node_to_world) for n in joints]).reshape(-1, 4, 4),
+        mesh_worlds={_object_id(n): _matrix(n.geometry_to_world) for n, k in zip(nodes, kinds) if k == int(ufbx.ElementType.MESH)},
         pre=np.array([_vec3(nodes[n], "PreRotation") for n in joints]) * active,
         post=np.array([_vec3(nodes[n], "PostRotation") for n in joints]) * active,
         pivots={k: np.array([_vec3(nodes[n], k) for n in joints]) for k in PIVOTS},
