@@ -250,6 +250,7 @@ IN_VIEW = """(() => { const t = window.tweenkit, p = t.player, THREE = t.THREE, 
         "gltf/Soldier.glb",
         "gltf/CesiumMan_embedded.gltf",
         "fbx/ufbx__maya_kenney_character_7700_binary.fbx",
+        "usd/CesiumMan_usdwg.usdz",
     ],
 )
 def test_joints_are_sized_to_the_rig_and_the_whole_character_is_in_view(asset, browser, cli, tmp_path):
@@ -263,7 +264,7 @@ def test_joints_are_sized_to_the_rig_and_the_whole_character_is_in_view(asset, b
     for view in page.evaluate(IN_VIEW):
         assert 0.008 <= view["radius"] / view["height"] <= 0.02, view
         assert view["left"] >= 0 and view["right"] <= 1 and view["top"] >= 0 and view["bottom"] <= 1, view
-        assert view["mesh"] == asset.startswith("gltf/"), view
+        assert view["mesh"] == (not asset.startswith("bvh/")), view  # USD's and FBX's characters too
     screenshot(page, "view_sized_" + asset.split("/")[1].split(".")[0])
     assert not page.errors
 

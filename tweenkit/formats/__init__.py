@@ -10,6 +10,7 @@ half-written output. ``read``/``write`` are the one-clip shorthands.
 
 from __future__ import annotations
 
+import tempfile
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -21,6 +22,7 @@ from tweenkit.atomic import atomic_path, together
 from tweenkit.core.clip import Clip
 from tweenkit.errors import FormatError, InputWarning, TweenkitError, UsageError, about
 from tweenkit.formats import bvh, fbx, gltf, usd
+from tweenkit.formats.character import carried
 from tweenkit.formats.document import Document
 from tweenkit.formats.options import ReadOptions, WriteOptions
 
@@ -55,9 +57,23 @@ def evenly_spaced(path: str | Path) -> bool:
 
 
 def skinned_mesh(doc: Document) -> tuple[bytes, list[int]] | None:
-    """The bytes of the file a viewer can draw ``doc``'s skinned mesh from, and the node of each
-    clip joint; None where the format or the file has none to offer (glTF only, for now)."""
-    return gltf.skinned_mesh(doc) if doc.format == "gltf" else None
+    """The bytes of a GLB a viewer can draw ``doc``'s skinned mesh from, and the node of each clip
+    joint: a glTF's own file, or for USD and FBX their character written as a GLB; None where the
+    document has no mesh to offer."""
+    if doc.format == "gltf":
+        return gltf.skinned_mesh(doc)
+    if doc.character is None:
+        return None
+    with warnings.catch_warnings():  # what the mesh lacks is said when the file is converted, not here
+        warnings.simplefilter("ignore", InputWarning)
+        character = carried(doc, Path("view.glb"))
+    if character is None or not character.meshes:
+        return None
+    clip = doc.clips[0].frames(slice(0, 1))
+    with tempfile.TemporaryDirectory() as folder:
+        glb = Path(folder) / "character.glb"
+        gltf.write_character_glb(clip, character, glb)
+        return glb.read_bytes(), list(range(clip.skeleton.num_joints))
 
 
 def _check_options(table: dict[str, set[str]], ext: str, options: ReadOptions | WriteOptions, path: Path) -> dict[str, Any]:

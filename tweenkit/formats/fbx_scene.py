@@ -109,7 +109,9 @@ def read_scene(path: Path, stack_filter=None, records: list | None = None) -> Sc
         rest=_transforms([nodes[n].local_transform for n in joints]),
         above=[_matrix(nodes[parent_of[n]].node_to_world) if parent_of[n] is not None else np.eye(4) for n in joints],
         world=np.array([_matrix(nodes[n].node_to_world) for n in joints]).reshape(-1, 4, 4),
-        mesh_worlds={_object_id(n): _matrix(n.geometry_to_world) for n, k in zip(nodes, kinds) if k == int(ufbx.ElementType.MESH)},
+        mesh_worlds={
+            _object_id(n): _matrix(n.geometry_to_world) for n, k in zip(nodes, kinds) if k == int(ufbx.ElementType.MESH)
+        },
         pre=np.array([_vec3(nodes[n], "PreRotation") for n in joints]) * active,
         post=np.array([_vec3(nodes[n], "PostRotation") for n in joints]) * active,
         pivots={k: np.array([_vec3(nodes[n], k) for n in joints]) for k in PIVOTS},

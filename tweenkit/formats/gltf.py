@@ -805,6 +805,11 @@ def save_gltf(doc: Document, path: Path, final: Path, keep_original: bool = Fals
         _create(clip, path, final, clip.meta.name or (Path(doc.path).stem if doc.path else final.stem), character)
 
 
+def write_character_glb(clip: Clip, character: Character, path: Path) -> None:
+    """A GLB of ``clip``'s skeleton and animation with ``character``'s meshes (for a viewer)."""
+    _create(clip, path, path, clip.meta.name or "clip", character)
+
+
 def companions(path: Path) -> list[Path]:
     """The files writing ``path`` may put beside it: a .gltf's .bin buffer (written unless the source's buffers were inline)."""
     return [path.with_suffix(".bin")] if path.suffix.lower() == ".gltf" else []

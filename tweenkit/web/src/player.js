@@ -296,12 +296,20 @@ export class Player {
     const c = box.getCenter(new THREE.Vector3()), s = box.getSize(new THREE.Vector3());
     const half = Math.tan(THREE.MathUtils.degToRad(this.camera.fov) / 2), fill = 0.9;
     const tall = Math.max(s.y, 0.1) / 2 / (half * fill), wide = Math.max(s.x, 0.1) / 2 / (half * this.camera.aspect * fill);
-    const distance = Math.max(tall, wide) + s.z / 2;
+    let distance = Math.max(tall, wide) + s.z / 2;
     const dir = new THREE.Vector3(0, 0.12, 1).normalize(); // from slightly above: the feet on the ground are seen
-    this.camera.position.copy(c).addScaledVector(dir, distance);
-    this.camera.near = Math.max(0.01, distance / 100);
-    this.camera.far = Math.max(500, distance * 20);
-    this.camera.updateProjectionMatrix();
+    const corners = [];
+    for (const x of [box.min.x, box.max.x]) for (const y of [box.min.y, box.max.y]) for (const z of [box.min.z, box.max.z]) corners.push(new THREE.Vector3(x, y, z));
+    for (let tries = 0; tries < 20; tries++) { // a deep box seen from above reaches past the edges: step back until every corner is in
+      this.camera.position.copy(c).addScaledVector(dir, distance);
+      this.camera.lookAt(c);
+      this.camera.near = Math.max(0.01, distance / 100);
+      this.camera.far = Math.max(500, distance * 20);
+      this.camera.updateProjectionMatrix();
+      this.camera.updateMatrixWorld(true);
+      if (corners.every((k) => { const q = k.clone().project(this.camera); return Math.abs(q.x) <= 0.98 && Math.abs(q.y) <= 0.98; })) break;
+      distance *= 1.08;
+    }
     this.controls.target.copy(c);
     this.controls.update();
     this.dirty = true;
