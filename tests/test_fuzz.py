@@ -41,6 +41,17 @@ EXAMPLES = int(os.environ.get("TWEENKIT_FUZZ_EXAMPLES", "300"))
 METHODS = ("slerp", "twtr", "auto")
 
 
+def _budget(examples: int, deadline: timedelta | None):
+    """The same fixed, derandomised budget for every fuzz test (each example within ``deadline``)."""
+    return settings(
+        max_examples=examples,
+        deadline=deadline,
+        derandomize=True,
+        database=None,
+        suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+    )
+
+
 @st.composite
 def mutants(draw) -> tuple:
     path = draw(st.sampled_from(FILES))
@@ -60,13 +71,7 @@ def mutants(draw) -> tuple:
     return path, how, data, draw(st.sampled_from(METHODS))
 
 
-@settings(
-    max_examples=EXAMPLES,
-    deadline=timedelta(seconds=60),
-    derandomize=True,
-    database=None,
-    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
-)
+@_budget(EXAMPLES, timedelta(seconds=60))
 @given(mutant=mutants())
 def test_mutated_files_keep_the_contract(mutant, cli, tmp_path):
     path, how, data, method = mutant
@@ -90,13 +95,7 @@ def test_mutated_files_keep_the_contract(mutant, cli, tmp_path):
 PROCESS_EXAMPLES = int(os.environ.get("TWEENKIT_FUZZ_PROCESSES", "24"))
 
 
-@settings(
-    max_examples=PROCESS_EXAMPLES,
-    deadline=None,
-    derandomize=True,
-    database=None,
-    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
-)
+@_budget(PROCESS_EXAMPLES, None)
 @given(mutant=mutants())
 def test_mutated_files_through_the_console_script_exit_0_1_or_2(mutant, tmp_path):
     """What a CI step sees: the process's own exit code. A thread alive at exit once turned clean
@@ -129,13 +128,7 @@ def character_mutants(draw) -> tuple:
     return path, data[: m.start()] + draw(st.sampled_from(REPLACEMENTS)) + data[m.end() :]
 
 
-@settings(
-    max_examples=CROSS_EXAMPLES,
-    deadline=timedelta(seconds=60),
-    derandomize=True,
-    database=None,
-    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
-)
+@_budget(CROSS_EXAMPLES, timedelta(seconds=60))
 @given(mutant=character_mutants())
 def test_mutated_characters_converted_to_another_format_keep_the_contract(mutant, cli, tmp_path):
     """A broken mesh, weight or material costs the mesh (a warning), never a traceback or a bad output."""
