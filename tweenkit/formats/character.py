@@ -100,6 +100,18 @@ class Character:
         return out
 
 
+def fan_triangles(counts: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Polygons (``counts`` corners each, their vertex indices in order in ``corners``) as (F, 3)
+    triangles, a fan from each polygon's first corner."""
+    counts = np.asarray(counts, dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    per = np.maximum(counts - 2, 0)
+    polygon = np.repeat(np.arange(len(counts)), per)
+    k = np.arange(int(per.sum())) - np.repeat(np.cumsum(per) - per, per) + 1
+    first = starts[polygon]
+    return np.asarray(corners, dtype=np.int64)[np.stack([first, first + k, first + k + 1], axis=1)].reshape(-1, 3)
+
+
 def carried(doc: Any, final: Path) -> Character | None:
     """The document's character for a writer of another format to carry into ``final``, with what
     cannot be carried said as warnings; a mesh that cannot be read is said too, and the skeleton and

@@ -15,7 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from tweenkit.core import quat
-from tweenkit.formats.character import Character, Material, SkinnedMesh, Texture
+from tweenkit.formats.character import Character, Material, SkinnedMesh, Texture, fan_triangles
 from tweenkit.formats.fbx_tree import Record
 
 
@@ -295,6 +295,26 @@ def _layer(
     return values[at]
 
 
+def _influences(clusters: dict, vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """(V, K) joint indices and weights per vertex from the Clusters' (vertex, weight) lists, the
+    strongest first; K is the most any vertex has (0 with no skin)."""
+    if not clusters:
+        return np.zeros((vertices, 0), dtype=np.int64), np.zeros((vertices, 0))
+    v = np.concatenate([idx for idx, _, _, _ in clusters.values()])
+    w = np.concatenate([wt for _, wt, _, _ in clusters.values()])
+    j = np.concatenate([np.full(len(idx), joint) for joint, (idx, _, _, _) in clusters.items()])
+    keep = (v >= 0) & (v < vertices) & (w > 0)
+    v, w, j = v[keep], w[keep], j[keep]
+    order = np.lexsort((-w, v))
+    v, w, j = v[order], w[order], j[order]
+    starts = np.concatenate([[0], np.nonzero(np.diff(v))[0] + 1]) if len(v) else np.zeros(0, dtype=np.int64)
+    slot = np.arange(len(v)) - np.repeat(starts, np.diff(np.concatenate([starts, [len(v)]])))
+    k = int(slot.max()) + 1 if len(v) else 1
+    joints, weights = np.zeros((vertices, k), dtype=np.int64), np.zeros((vertices, k))
+    joints[v, slot], weights[v, slot] = j, w
+    return joints, weights
+
+
 def _mesh_parts(geometry: Record, name: str, placed: np.ndarray, clusters: dict) -> list[tuple[SkinnedMesh, int]]:
     """The Geometry as one SkinnedMesh per material it uses: (mesh, material slot)."""
     points = np.asarray(geometry.child("Vertices").value(), dtype=np.float64).reshape(-1, 3)
@@ -303,25 +323,15 @@ def _mesh_parts(geometry: Record, name: str, placed: np.ndarray, clusters: dict)
     vertex_of = np.where(ends, -raw - 1, raw)  # each corner's vertex
     polygon_of = np.concatenate([[0], np.cumsum(ends)[:-1]])  # each corner's polygon
     corners = np.arange(len(raw))
-    starts = np.concatenate([[0], np.nonzero(ends)[0][:-1] + 1])
-    triangles = [(s, s + k, s + k + 1) for s, e in zip(starts, np.nonzero(ends)[0]) for k in range(1, e - s)]
-    faces = np.array(triangles, dtype=np.int64).reshape(-1, 3)
+    faces = fan_triangles(np.diff(np.concatenate([[-1], np.nonzero(ends)[0]])), corners)
     normals = _layer(geometry, "LayerElementNormal", "Normals", corners, vertex_of, polygon_of, 3)
     uvs = _layer(geometry, "LayerElementUV", "UV", corners, vertex_of, polygon_of, 2)
     material = _layer(geometry, "LayerElementMaterial", "Materials", corners, vertex_of, polygon_of, 1)
     material = (
         np.zeros(len(raw), dtype=np.int64) if material is None or len(material) != len(raw) else material[:, 0].astype(np.int64)
     )
-    influences: list[list[tuple[int, float]]] = [[] for _ in range(len(points))]
-    for joint, (idx, w, _, _) in clusters.items():
-        for v, weight in zip(idx, w):
-            if 0 <= v < len(points) and weight > 0:
-                influences[v].append((joint, weight))
-    k = max((len(i) for i in influences), default=0) if clusters else 0
-    joints, weights = np.zeros((len(points), k), dtype=np.int64), np.zeros((len(points), k))
-    for v, inf in enumerate(influences):
-        for slot, (j, weight) in enumerate(inf):
-            joints[v, slot], weights[v, slot] = j, weight
+    joints, weights = _influences(clusters, len(points))
+    k = joints.shape[1]
     if k:
         total = weights.sum(axis=1, keepdims=True)
         weights = np.where(total > 0, weights / np.where(total > 0, total, 1.0), np.eye(1, k))

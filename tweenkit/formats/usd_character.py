@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tweenkit.formats.character import Character, Material, SkinnedMesh, Texture
+from tweenkit.formats.character import Character, Material, SkinnedMesh, Texture, fan_triangles
 
 
 def author_character(stage, character: Character, root: str, skeleton_path, texture_dir: Path, texture_ref: str) -> None:
@@ -234,7 +234,7 @@ def _static_mesh(prim, placed: np.ndarray, code: float):
         normals = normals if normals is None or len(normals) == len(corners) else normals[corners]
         uvs = uvs if uvs is None or len(uvs) == len(corners) else uvs[corners]
         corners = np.arange(len(corners))
-    return SkinnedMesh(prim.GetName(), points, _triangles(counts, corners), none.astype(np.int64), none, normals, uvs), None
+    return SkinnedMesh(prim.GetName(), points, fan_triangles(counts, corners), none.astype(np.int64), none, normals, uvs), None
 
 
 def _skinned_mesh(target, index: dict[str, int], to_clip: np.ndarray, code: float):
@@ -281,7 +281,7 @@ def _skinned_mesh(target, index: dict[str, int], to_clip: np.ndarray, code: floa
         normals = normals if normals is None or len(normals) == len(corners) else normals[corners]
         uvs = uvs if uvs is None or len(uvs) == len(corners) else uvs[corners]
         corners = np.arange(len(corners))
-    faces = _triangles(counts, corners)
+    faces = fan_triangles(counts, corners)
     total = weights.sum(axis=1, keepdims=True)
     weights = np.where(total > 0, weights / np.where(total > 0, total, 1.0), np.eye(1, weights.shape[1]))
     return SkinnedMesh(prim.GetName(), points, faces, joint_ix, weights, normals, uvs), None
@@ -301,16 +301,6 @@ def _per_vertex(geom, name: str, vertices: int, corners: int, time):
         return None
     out = np.array(values, dtype=np.float64)
     return out if out.ndim == 2 and len(out) in (vertices, corners) else None
-
-
-def _triangles(counts: np.ndarray, corners: np.ndarray) -> np.ndarray:
-    """Polygons as a fan of triangles each."""
-    tris, start = [], 0
-    for n in counts:
-        face = corners[start : start + n]
-        tris.extend((face[0], face[i], face[i + 1]) for i in range(1, n - 1))
-        start += n
-    return np.array(tris, dtype=np.int64).reshape(-1, 3)
 
 
 def _bound_material(prim, path: Path) -> Material | None:
