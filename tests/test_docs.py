@@ -62,7 +62,7 @@ def test_every_command_in_the_readme_runs_as_printed(tmp_path):
         assert run.returncode == 0, (command, run.stderr[-2000:])
         shown = [ln for ln in _masked(printed) if not ln.startswith(("┃", "│"))]
         said = [ln for ln in _masked((run.stdout + run.stderr).splitlines()) if not ln.startswith(("┃", "│"))]
-        assert shown == said, (command, shown, said)
+        assert sorted(shown) == sorted(said), (command, shown, said)  # several files finish in any order
     python = re.search(r"```python\n(.*?)```", README, re.S).group(1)
     run = subprocess.run([sys.executable, "-c", python], capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert run.returncode == 0 and (tmp_path / "out" / "walk_cubic.bvh").is_file(), run.stderr[-2000:]
