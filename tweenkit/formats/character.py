@@ -15,7 +15,16 @@ from typing import Any
 
 import numpy as np
 
+from tweenkit.core import quat
 from tweenkit.errors import InputWarning
+
+EXTENSIONS = {"image/png": ".png", "image/jpeg": ".jpg", "image/webp": ".webp"}
+
+
+def mime_of(name: str) -> str:
+    """An image file's MIME type from its name (PNG where the name does not say)."""
+    suffix = Path(name).suffix.lower()
+    return "image/jpeg" if suffix == ".jpeg" else next((m for m, e in EXTENSIONS.items() if e == suffix), "image/png")
 
 
 @dataclass
@@ -28,7 +37,7 @@ class Texture:
 
     @property
     def extension(self) -> str:
-        return {"image/png": ".png", "image/jpeg": ".jpg", "image/webp": ".webp"}.get(self.mime, ".png")
+        return EXTENSIONS.get(self.mime, ".png")
 
 
 @dataclass
@@ -98,6 +107,35 @@ class Character:
             moved = np.einsum("vkij,vj->vki", skin[mesh.joints], homo)[..., :3]
             out.append(np.einsum("vk,vki->vi", mesh.weights, moved))
         return out
+
+
+def rigid(rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """(J, 4, 4) column-vector matrices of joint rotations (J, 4) and positions (J, 3)."""
+    out = np.tile(np.eye(4), (len(rotations), 1, 1))
+    out[:, :3, :3], out[:, :3, 3] = quat.to_matrix(rotations), positions
+    return out
+
+
+def placed(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """(V, 3) points moved by a 4x4 column-vector matrix."""
+    return points @ matrix[:3, :3].T + matrix[:3, 3]
+
+
+def placed_normals(normals: np.ndarray, linear: np.ndarray) -> np.ndarray:
+    """(V, 3) normals of a surface moved by the 3x3 ``linear`` (its inverse transpose), unit length."""
+    out = normals @ np.linalg.inv(linear)
+    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)
+
+
+def flip_v(uvs: np.ndarray) -> np.ndarray:
+    """UVs between glTF's convention (v down from the image's top) and USD's and FBX's (v up)."""
+    return np.stack([uvs[:, 0], 1.0 - uvs[:, 1]], axis=1)
+
+
+def normalised(weights: np.ndarray) -> np.ndarray:
+    """(V, K) skin weights scaled to sum to 1 (a vertex with none: all on its first joint)."""
+    total = weights.sum(axis=1, keepdims=True)
+    return np.where(total > 0, weights / np.where(total > 0, total, 1.0), np.eye(1, weights.shape[1]))
 
 
 def fan_triangles(counts: np.ndarray, corners: np.ndarray) -> np.ndarray:

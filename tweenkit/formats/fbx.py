@@ -1,22 +1,22 @@
 """FBX (.fbx): read with ufbx (the ``fbx`` extra), written as binary FBX by :mod:`fbx_tree`.
 
-Reading takes the bone nodes (and any node between two bones) as the skeleton, each
-animation stack as a clip, and the curves' own key times as the frames (every frame where the
-file is baked). The joints' local transforms are ufbx's, with pre/post-rotations, pivots and
-offsets folded in as FBX defines them; the file's axes and unit become tweenkit's Y-up
-centimetres, and whatever a root bone hangs under (an armature's node) its placement.
+Reading takes the bone nodes (and any node between two bones) as the skeleton and each
+animation stack as a clip: its frames are every frame of the stack plus any key between frames,
+each joint's own curve keys its keys. The joints' local transforms are FBX's (pre/post-rotations,
+pivots and offsets folded in; :mod:`fbx_scene`); the file's axes and unit become tweenkit's Y-up
+centimetres, and whatever a root bone hangs under (an armature's node) its placement. A binary
+file's meshes come along as its ``character`` (:mod:`fbx_character`).
 
 Writing a document read from a binary FBX 7.x file rewrites that file: the completed stacks'
 translation and rotation curves of the skeleton are replaced, everything else (meshes, skins,
 materials, other stacks, the joints' scale curves) is kept record for record. Any other
 document (BVH, USD, glTF, an ASCII or FBX 5/6 file) becomes a new binary FBX 7.4 file with
-the skeleton as LimbNodes and one stack per clip.
+the skeleton as LimbNodes, one stack per clip, and the document's character where it has one.
 """
 
 from __future__ import annotations
 
 import functools
-import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,13 +30,14 @@ from tweenkit.formats import fbx_tree
 from tweenkit.formats.character import carried
 from tweenkit.formats.document import Document, pick_animations
 from tweenkit.formats.fbx_character import character_records, read_character
+from tweenkit.formats.fbx_curves import KTIME, kinds_of, layers_of, objects_and_links, skeleton_channels
+from tweenkit.formats.fbx_records import Ids, connect, obj, prop
 from tweenkit.formats.fbx_scene import SceneData, StackData, read_scene
 from tweenkit.formats.fbx_transform import lcl_values, quat_euler
 from tweenkit.formats.fbx_tree import Record
 from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, place_roots, trs_from_clip
 
 READ_OPTIONS = {"animation", "first"}
-KTIME = 46186158000  # FBX time units per second
 WRITE_VERSION = 7400
 _AXES = {0: (0, 1), 1: (0, -1), 2: (1, 1), 3: (1, -1), 4: (2, 1), 5: (2, -1)}  # ufbx CoordinateAxis -> (axis, sign)
 
@@ -44,7 +45,7 @@ _AXES = {0: (0, 1), 1: (0, -1), 2: (1, 1), 3: (1, -1), 4: (2, 1), 5: (2, -1)}  #
 @dataclass
 class FbxSource:
     """What writing an FBX back needs: the scene as read, the file's record tree (binary 7.x
-    only), the stacks read and each clip's joint scales."""
+    only), each root joint's placement and the stacks read (their joint scales among them)."""
 
     path: Path
     scene: SceneData
@@ -53,7 +54,7 @@ class FbxSource:
     stacks: list[StackData] = field(default_factory=list)
 
 
-def _axes_matrix(axes: tuple[int, int, int], path: Path) -> np.ndarray:
+def _axes_matrix(axes: tuple[int, int, int]) -> np.ndarray:
     """The 4x4 rotation taking the file's axes (right, up, front) to tweenkit's X right, Y up, Z front."""
     if any(a not in _AXES for a in axes):  # files that do not say (FBX 5): Y up
         return np.eye(4)
@@ -76,7 +77,7 @@ def load_fbx(path: Path, animation: str | None = None, first: bool = False) -> D
     if not scene.stacks:
         raise FormatError("no animation stack moves the skeleton (nothing to complete)")
     src = FbxSource(path, scene, tree)
-    axes = _axes_matrix(scene.axes, path)
+    axes = _axes_matrix(scene.axes)
     for j in np.nonzero(scene.parents < 0)[0]:
         src.placement[int(j)] = Placement.from_matrix(axes @ scene.above[int(j)])
     clips = [_clip(src, stack) for stack in scene.stacks]
@@ -127,31 +128,14 @@ def _file_values(src: FbxSource, clip: Clip, scales: np.ndarray) -> tuple[np.nda
 # --- records ------------------------------------------------------------------------------
 
 
-def _p(name: str, kind: str, label: str, flags: str, *values) -> Record:
-    typed = [("D", float(v)) if isinstance(v, float) else ("I", v) if isinstance(v, int) else ("S", v) for v in values]
-    return Record("P", [("S", name), ("S", kind), ("S", label), ("S", flags)] + typed)
-
-
-def _vec(name: str, v, animatable: bool = True) -> Record:
-    x, y, z = (float(a) for a in v)
-    return _p(
-        name,
-        name if name.startswith("Lcl") else "Vector3D",
-        "" if name.startswith("Lcl") else "Vector",
-        "A" if animatable else "",
-        x,
-        y,
-        z,
-    )
-
-
-def _object(kind: str, oid: int, name: str, cls: str, sub: str, children: list[Record]) -> Record:
-    return Record(kind, [("L", oid), ("S", f"{name}\x00\x01{cls}"), ("S", sub)], children)
+def _lcl(name: str, v) -> Record:
+    """An Lcl Translation / Rotation / Scaling entry of a Model."""
+    return prop(name, name, "", "A", *(float(a) for a in v))
 
 
 def _curve(oid: int, times: np.ndarray, values: np.ndarray) -> Record:
     n = len(times)
-    return _object(
+    return obj(
         "AnimationCurve",
         oid,
         "",
@@ -173,29 +157,16 @@ def _ktime(times: np.ndarray) -> np.ndarray:
     return np.round(np.asarray(times, dtype=np.float64) * KTIME).astype(np.int64)
 
 
-def _connect(kind: str, child: int, parent: int, prop: str | None = None) -> Record:
-    values = [("S", kind), ("L", child), ("L", parent)]
-    return Record("C", values + ([("S", prop)] if prop else []))
-
-
-class _Ids:
-    def __init__(self, start: int):
-        self._next = itertools.count(start)
-
-    def __call__(self) -> int:
-        return next(self._next)
-
-
-def _curve_node(ids: _Ids, layer: int, model: int, prop: str, short: str, times: np.ndarray, values: np.ndarray):
-    """An AnimationCurveNode of three curves driving ``model``'s ``prop``: (objects, connections)."""
+def _curve_node(ids: Ids, layer: int, model: int, target: str, short: str, times: np.ndarray, values: np.ndarray):
+    """An AnimationCurveNode of three curves driving ``model``'s ``target`` property: (objects, connections)."""
     node = ids()
-    props = Record("Properties70", [], [_p(f"d|{a}", "Number", "", "A", float(values[0, k])) for k, a in enumerate("XYZ")])
-    objects = [_object("AnimationCurveNode", node, short, "AnimCurveNode", "", [props])]
-    links = [_connect("OO", node, layer), _connect("OP", node, model, prop)]
+    props = Record("Properties70", [], [prop(f"d|{a}", "Number", "", "A", float(values[0, k])) for k, a in enumerate("XYZ")])
+    objects = [obj("AnimationCurveNode", node, short, "AnimCurveNode", "", [props])]
+    links = [connect("OO", node, layer), connect("OP", node, model, target)]
     for k, a in enumerate("XYZ"):
         c = ids()
         objects.append(_curve(c, times, values[:, k]))
-        links.append(_connect("OP", c, node, f"d|{a}"))
+        links.append(connect("OP", c, node, f"d|{a}"))
     return objects, links
 
 
@@ -203,82 +174,44 @@ def _curve_node(ids: _Ids, layer: int, model: int, prop: str, short: str, times:
 
 
 def _rewrite(doc: Document, tmp: Path) -> None:
+    """The source file's records with the completed stacks' skeleton curves replaced: each written
+    channel's curve nodes (and curves) go from every layer of the stack, new ones go in its first."""
     src: FbxSource = doc.source
-    records = [fbx_tree.Record(r.name, list(r.values), list(r.children)) for r in src.tree]
-    objects = next(r for r in records if r.name == "Objects")
-    links = next(r for r in records if r.name == "Connections")
-    objects.children = list(objects.children)
-    links.children = list(links.children)
-    ids = _Ids(max((int(o.value()) for o in objects.children if o.values and o.values[0][0] == "L"), default=1) + 1000)
+    records = [Record(r.name, list(r.values), list(r.children)) for r in src.tree]  # the source tree stays as read
+    objects, links = objects_and_links(records)
+    kinds = kinds_of(objects)
+    ids = Ids(max(kinds, default=1) + 1000)
     for clip, stack in zip(doc.clips, src.stacks):
         scales = interp_samples(stack.times, stack.scale, clip.frame_times)
         lcl_t, lcl_r = _file_values(src, clip, scales)
-        layers = [
-            int(c.value(1))
-            for c in links.children
-            if _text(c.value(0)) == "OO" and int(c.value(2)) == stack.id and _kind(objects, int(c.value(1))) == "AnimationLayer"
-        ]
+        layers = layers_of(links, kinds, stack.id)
         if not layers:
             raise FormatError(f"stack {stack.name!r} has no animation layer to write into", doc.path)
-        moved = _moved(clip, src, stack)
-        drop = _skeleton_curve_nodes(objects, links, set(layers), src.scene.ids, moved)
-        _remove(objects, links, drop)
-        times = clip.frame_times
+        moved = _moved(clip, stack)
+        channels = skeleton_channels(records, stack.id, src.scene.ids)
+        drop = {i for key, nodes in channels.items() if key in moved for ch in nodes for i in (ch.node, *ch.curves)}
+        objects.children = [o for o in objects.children if not (o.values and o.values[0][1] in drop)]
+        links.children = [c for c in links.children if int(c.value(1)) not in drop and int(c.value(2)) not in drop]
         for j, model in enumerate(src.scene.ids):
-            for channel, prop, short, values in (
+            for channel, target, short, values in (
                 ("translation", "Lcl Translation", "T", lcl_t),
                 ("rotation", "Lcl Rotation", "R", lcl_r),
             ):
                 if (j, channel) in moved:
-                    o, c = _curve_node(ids, layers[0], model, prop, short, times, values[:, j])
+                    o, c = _curve_node(ids, layers[0], model, target, short, clip.frame_times, values[:, j])
                     objects.children += o
                     links.children += c
     tmp.write_bytes(fbx_tree.encode(records, src.scene.version))
 
 
-def _kind(objects: Record, oid: int) -> str | None:
-    for o in objects.children:
-        if o.values and o.values[0][1] == oid:
-            return o.name
-    return None
-
-
-def _moved(clip: Clip, src: FbxSource, stack: StackData) -> set[tuple[int, str]]:
+def _moved(clip: Clip, stack: StackData) -> set[tuple[int, str]]:
     """(joint, channel) pairs to write: those the stack keyed, and any the result moves off its rest."""
-    pairs = set()
-    for j in range(clip.skeleton.num_joints):
-        if (
-            not stack.own["rotation"][:, j].all()
-            or np.degrees(quat.angle(clip.rotations[:, j], clip.skeleton.rest_rotations[j])).max() > 1e-4
-        ):
-            pairs.add((j, "rotation"))
-        if not stack.own["translation"][:, j].all() or np.abs(clip.positions[:, j] - clip.skeleton.offsets[j]).max() > 1e-4:
-            pairs.add((j, "translation"))
-    return pairs
-
-
-def _skeleton_curve_nodes(objects: Record, links: Record, layers: set[int], models: list[int], moved) -> set[int]:
-    """Ids of the curve nodes (and their curves) in ``layers`` that drive a written channel of a joint."""
-    props = {"Lcl Translation": "translation", "Lcl Rotation": "rotation"}
-    where = {m: j for j, m in enumerate(models)}
-    in_layer = {int(c.value(1)) for c in links.children if _text(c.value(0)) == "OO" and int(c.value(2)) in layers}
-    nodes = set()
-    for c in links.children:
-        if _text(c.value(0)) == "OP" and int(c.value(1)) in in_layer and int(c.value(2)) in where:
-            channel = props.get(_text(c.value(3)))
-            if channel and (where[int(c.value(2))], channel) in moved:
-                nodes.add(int(c.value(1)))
-    curves = {int(c.value(1)) for c in links.children if _text(c.value(0)) == "OP" and int(c.value(2)) in nodes}
-    return nodes | curves
-
-
-def _text(v) -> str:
-    return v.decode("utf-8", "replace") if isinstance(v, bytes) else str(v)
-
-
-def _remove(objects: Record, links: Record, drop: set[int]) -> None:
-    objects.children = [o for o in objects.children if not (o.values and o.values[0][1] in drop)]
-    links.children = [c for c in links.children if int(c.value(1)) not in drop and int(c.value(2)) not in drop]
+    sk = clip.skeleton
+    turned = np.degrees(quat.angle(clip.rotations, sk.rest_rotations[None])).max(axis=0) > 1e-4
+    shifted = np.abs(clip.positions - sk.offsets[None]).max(axis=(0, 2)) > 1e-4
+    rotation = ~stack.own["rotation"].all(axis=0) | turned
+    translation = ~stack.own["translation"].all(axis=0) | shifted
+    return {(int(j), "rotation") for j in np.nonzero(rotation)[0]} | {(int(j), "translation") for j in np.nonzero(translation)[0]}
 
 
 # --- a new file from any clip ---------------------------------------------------------------
@@ -287,7 +220,7 @@ def _remove(objects: Record, links: Record, drop: set[int]) -> None:
 def _create(doc: Document, tmp: Path, final: Path) -> None:
     """A new binary FBX 7.4 file: the skeleton as LimbNodes, one stack per clip, and the document's
     skinned meshes where it has them (:mod:`fbx_character`)."""
-    ids = _Ids(1_000_000)
+    ids = Ids(1_000_000)
     clips = doc.clips
     sk = clips[0].skeleton
     J = sk.num_joints
@@ -298,16 +231,16 @@ def _create(doc: Document, tmp: Path, final: Path) -> None:
     for j in range(J):
         attr = ids()
         objects.append(
-            _object("NodeAttribute", attr, sk.names[j], "NodeAttribute", "LimbNode", [Record("TypeFlags", [("S", "Skeleton")])])
+            obj("NodeAttribute", attr, sk.names[j], "NodeAttribute", "LimbNode", [Record("TypeFlags", [("S", "Skeleton")])])
         )
         props = Record(
             "Properties70",
             [],
-            [_vec("Lcl Translation", sk.offsets[j]), _vec("Lcl Rotation", rest_euler[j]), _vec("Lcl Scaling", (1.0, 1.0, 1.0))],
+            [_lcl("Lcl Translation", sk.offsets[j]), _lcl("Lcl Rotation", rest_euler[j]), _lcl("Lcl Scaling", (1.0, 1.0, 1.0))],
         )
-        objects.append(_object("Model", models[j], sk.names[j], "Model", "LimbNode", [Record("Version", [("I", 232)]), props]))
-        links.append(_connect("OO", attr, models[j]))
-        links.append(_connect("OO", models[j], models[sk.parents[j]] if sk.parents[j] >= 0 else 0))
+        objects.append(obj("Model", models[j], sk.names[j], "Model", "LimbNode", [Record("Version", [("I", 232)]), props]))
+        links.append(connect("OO", attr, models[j]))
+        links.append(connect("OO", models[j], models[sk.parents[j]] if sk.parents[j] >= 0 else 0))
     for clip in clips:
         if clip.skeleton.names != sk.names:
             raise FormatError("the clips of one FBX file must share a skeleton", doc.path)
@@ -315,17 +248,15 @@ def _create(doc: Document, tmp: Path, final: Path) -> None:
         start, stop = int(_ktime(times[:1])[0]), int(_ktime(times[-1:])[0])
         stack, layer = ids(), ids()
         span = [
-            _p("LocalStart", "KTime", "Time", "", start),
-            _p("LocalStop", "KTime", "Time", "", stop),
-            _p("ReferenceStart", "KTime", "Time", "", start),
-            _p("ReferenceStop", "KTime", "Time", "", stop),
+            prop("LocalStart", "KTime", "Time", "", ("L", start)),
+            prop("LocalStop", "KTime", "Time", "", ("L", stop)),
+            prop("ReferenceStart", "KTime", "Time", "", ("L", start)),
+            prop("ReferenceStop", "KTime", "Time", "", ("L", stop)),
         ]
-        for p in span:
-            p.values[4:] = [("L", p.values[4][1])]
         name = clip.meta.name or (Path(doc.path).stem if doc.path else "Take 001")
-        objects.append(_object("AnimationStack", stack, name, "AnimStack", "", [Record("Properties70", [], span)]))
-        objects.append(_object("AnimationLayer", layer, "BaseLayer", "AnimLayer", "", []))
-        links.append(_connect("OO", layer, stack))
+        objects.append(obj("AnimationStack", stack, name, "AnimStack", "", [Record("Properties70", [], span)]))
+        objects.append(obj("AnimationLayer", layer, "BaseLayer", "AnimLayer", "", []))
+        links.append(connect("OO", layer, stack))
         euler = quat_euler(clip.rotations, "XYZ")
         for j in range(J):
             o, c = _curve_node(ids, layer, models[j], "Lcl Rotation", "R", times, euler[:, j])
@@ -337,7 +268,7 @@ def _create(doc: Document, tmp: Path, final: Path) -> None:
                 links += c
     character = carried(doc, final)
     if character is not None and character.meshes:
-        o, c = character_records(character, models, ids, _p, _object, _connect)
+        o, c = character_records(character, models, ids)
         objects += o
         links += c
     tmp.write_bytes(fbx_tree.encode(_document(objects, links, clips[0].fps), WRITE_VERSION))
@@ -362,16 +293,16 @@ def _document(objects: list[Record], links: list[Record], fps: float) -> list[Re
                 "Properties70",
                 [],
                 [
-                    _p("UpAxis", "int", "Integer", "", 1),
-                    _p("UpAxisSign", "int", "Integer", "", 1),
-                    _p("FrontAxis", "int", "Integer", "", 2),
-                    _p("FrontAxisSign", "int", "Integer", "", 1),
-                    _p("CoordAxis", "int", "Integer", "", 0),
-                    _p("CoordAxisSign", "int", "Integer", "", 1),
-                    _p("UnitScaleFactor", "double", "Number", "", 1.0),
-                    _p("OriginalUnitScaleFactor", "double", "Number", "", 1.0),
-                    _p("TimeMode", "enum", "", "", 14),  # custom frame rate
-                    _p("CustomFrameRate", "double", "Number", "", float(fps)),
+                    prop("UpAxis", "int", "Integer", "", 1),
+                    prop("UpAxisSign", "int", "Integer", "", 1),
+                    prop("FrontAxis", "int", "Integer", "", 2),
+                    prop("FrontAxisSign", "int", "Integer", "", 1),
+                    prop("CoordAxis", "int", "Integer", "", 0),
+                    prop("CoordAxisSign", "int", "Integer", "", 1),
+                    prop("UnitScaleFactor", "double", "Number", "", 1.0),
+                    prop("OriginalUnitScaleFactor", "double", "Number", "", 1.0),
+                    prop("TimeMode", "enum", "", "", 14),  # custom frame rate
+                    prop("CustomFrameRate", "double", "Number", "", float(fps)),
                 ],
             ),
         ],

@@ -14,37 +14,49 @@ from collections.abc import Callable
 
 import numpy as np
 
-from tweenkit.core import quat
-from tweenkit.formats.character import Character, Material, SkinnedMesh, Texture, fan_triangles
+from tweenkit.formats.character import (
+    Character,
+    Material,
+    SkinnedMesh,
+    Texture,
+    fan_triangles,
+    flip_v,
+    mime_of,
+    normalised,
+    placed,
+    placed_normals,
+    rigid,
+)
+from tweenkit.formats.fbx_curves import by_id as objects_by_id
+from tweenkit.formats.fbx_curves import objects_and_links, text
+from tweenkit.formats.fbx_records import connect, obj, prop
 from tweenkit.formats.fbx_tree import Record
 
 
-def character_records(
-    character: Character, models: list[int], new_id: Callable[[], int], p, obj, connect
-) -> tuple[list[Record], list[Record]]:
-    """(objects, connections) of the character's meshes bound to the joints' Models ``models``.
-    ``p``, ``obj`` and ``connect`` build P records, objects and connections (as :mod:`fbx` does)."""
+def character_records(character: Character, models: list[int], new_id: Callable[[], int]) -> tuple[list[Record], list[Record]]:
+    """(objects, connections) of the character's meshes bound to the joints' Models ``models``,
+    with ids from ``new_id``."""
     objects: list[Record] = []
     links: list[Record] = []
     materials = []
     for m in character.materials:
         mid = new_id()
-        objects.append(obj("Material", mid, m.name, "Material", "", _material(m, p)))
+        objects.append(obj("Material", mid, m.name, "Material", "", _material(m)))
         materials.append(mid)
         for slot, texture in m.textures.items():
             if slot not in TEXTURE_PROPS:
                 continue
             video, tex = new_id(), new_id()
             objects += [
-                obj("Video", video, texture.name, "Video", "Clip", _video(texture, p)),
-                obj("Texture", tex, texture.name, "Texture", "", _texture(texture, p)),
+                obj("Video", video, texture.name, "Video", "Clip", _video(texture)),
+                obj("Texture", tex, texture.name, "Texture", "", _texture(texture)),
             ]
             links += [connect("OO", video, tex), connect("OP", tex, mid, TEXTURE_PROPS[slot])]
     pose_nodes: list[Record] = []
     for mesh in character.meshes:
         model, geometry = new_id(), new_id()
         objects.append(obj("Geometry", geometry, mesh.name, "Geometry", "Mesh", _geometry(mesh)))
-        props = Record("Properties70", [], [p("Lcl Translation", "Lcl Translation", "", "A", 0.0, 0.0, 0.0)])
+        props = Record("Properties70", [], [prop("Lcl Translation", "Lcl Translation", "", "A", 0.0, 0.0, 0.0)])
         objects.append(obj("Model", model, mesh.name, "Model", "Mesh", [Record("Version", [("I", 232)]), props]))
         links += [connect("OO", geometry, model), connect("OO", model, 0)]
         if mesh.material is not None:
@@ -87,12 +99,12 @@ def character_records(
 TEXTURE_PROPS = {"base_color": "DiffuseColor", "normal": "NormalMap", "emissive": "EmissiveColor"}  # FBX's Phong slots
 
 
-def _video(texture: Texture, p) -> list[Record]:
+def _video(texture: Texture) -> list[Record]:
     """The image, embedded (Content), as Blender's exporter embeds it."""
     name = f"textures/{texture.name}"
     return [
         Record("Type", [("S", "Clip")]),
-        Record("Properties70", [], [p("Path", "KString", "XRefUrl", "", name)]),
+        Record("Properties70", [], [prop("Path", "KString", "XRefUrl", "", name)]),
         Record("UseMipMap", [("I", 0)]),
         Record("Filename", [("S", name)]),
         Record("RelativeFilename", [("S", name)]),
@@ -100,13 +112,13 @@ def _video(texture: Texture, p) -> list[Record]:
     ]
 
 
-def _texture(texture: Texture, p) -> list[Record]:
+def _texture(texture: Texture) -> list[Record]:
     name = f"textures/{texture.name}"
     return [
         Record("Type", [("S", "TextureVideoClip")]),
         Record("Version", [("I", 202)]),
         Record("TextureName", [("S", f"{texture.name}\x00\x01Texture")]),
-        Record("Properties70", [], [p("UVSet", "KString", "", "", "UVMap"), p("UseMaterial", "bool", "", "", 1)]),
+        Record("Properties70", [], [prop("UVSet", "KString", "", "", "UVMap"), prop("UseMaterial", "bool", "", "", 1)]),
         Record("Media", [("S", f"{texture.name}\x00\x01Video")]),
         Record("FileName", [("S", name)]),
         Record("RelativeFilename", [("S", name)]),
@@ -135,7 +147,7 @@ def _geometry(mesh: SkinnedMesh) -> list[Record]:
         out.append(_layer_element("LayerElementNormal", "Normals", mesh.normals[mesh.faces.reshape(-1)]))
         layer.append("LayerElementNormal")
     if mesh.uvs is not None:
-        uv = np.stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]], axis=1)  # FBX's v runs up
+        uv = flip_v(mesh.uvs)  # FBX's v runs up
         element = _layer_element("LayerElementUV", "UV", uv, indexed=mesh.faces.reshape(-1))
         out.append(element)
         layer.append("LayerElementUV")
@@ -171,13 +183,13 @@ def _layer_element(kind: str, name: str, values: np.ndarray, indexed: np.ndarray
     return Record(kind, [("I", 0)], children)
 
 
-def _material(m: Material, p) -> list[Record]:
+def _material(m: Material) -> list[Record]:
     r, g, b, a = m.base_color
     props = [
-        p("DiffuseColor", "Color", "", "A", float(r), float(g), float(b)),
-        p("EmissiveColor", "Color", "", "A", *map(float, m.emissive)),
-        p("Opacity", "double", "Number", "", float(a)),
-        p("Shininess", "double", "Number", "", float((1.0 - m.roughness) * 100.0)),
+        prop("DiffuseColor", "Color", "", "A", float(r), float(g), float(b)),
+        prop("EmissiveColor", "Color", "", "A", *map(float, m.emissive)),
+        prop("Opacity", "double", "Number", "", float(a)),
+        prop("Shininess", "double", "Number", "", float((1.0 - m.roughness) * 100.0)),
     ]
     return [
         Record("Version", [("I", 102)]),
@@ -197,18 +209,14 @@ def read_character(records: list[Record], path, scene, skeleton, to_clip: np.nda
     mesh placements); ``skeleton``: the clip's; ``to_clip``: the 4x4 from the file's space (axes,
     unit) to the clip's. Skinned meshes keep their Clusters' weights and bind matrices; a mesh with no
     skin stays where it stands. Polygons become triangles, one vertex per polygon corner."""
-    from tweenkit.formats.fbx_curves import objects_and_links, text
-
     objects, links = objects_and_links(records)
-    by_id = {int(o.value()): o for o in objects.children if o.values and o.values[0][0] == "L"}
+    by_id = objects_by_id(objects)
     children: dict[int, list[tuple[int, str | None]]] = {}
     for c in links.children:
         children.setdefault(int(c.value(2)), []).append((int(c.value(1)), text(c.value(3)) if len(c.values) > 3 else None))
     joint_of = {m: j for j, m in enumerate(scene.ids)}
-    rest = skeleton.rest_pose()
-    g_rot, g_pos = rest.global_transforms()
-    clip_rest = np.tile(np.eye(4), (skeleton.num_joints, 1, 1))
-    clip_rest[:, :3, :3], clip_rest[:, :3, 3] = quat.to_matrix(g_rot[0]), g_pos[0]
+    g_rot, g_pos = skeleton.rest_pose().global_transforms()
+    clip_rest = rigid(g_rot[0], g_pos[0])
     bind = clip_rest.copy()
     back = np.linalg.inv(to_clip)
     meshes, materials, dropped, textures = [], [], [], {}
@@ -222,7 +230,7 @@ def read_character(records: list[Record], path, scene, skeleton, to_clip: np.nda
         for j, (_, _, link, _) in clusters.items():  # the bind pose the Clusters were bound in
             bind[j] = np.linalg.inv(np.linalg.inv(clip_rest[j]) @ to_clip @ scene.world[j] @ np.linalg.inv(link) @ back)
         first = next(iter(clusters.values()), None)
-        placed = to_clip @ (first[2] @ first[3] if first else scene.mesh_worlds.get(model_id, np.eye(4)))
+        where = to_clip @ (first[2] @ first[3] if first else scene.mesh_worlds.get(model_id, np.eye(4)))
         name = text(model.value(1)).split("\x00")[0] or "mesh"
         mats = [
             _read_material(by_id, children, c, path, textures)
@@ -230,7 +238,7 @@ def read_character(records: list[Record], path, scene, skeleton, to_clip: np.nda
             if c in by_id and by_id[c].name == "Material"
         ]
         try:
-            parts = _mesh_parts(geometry, name, placed, clusters)
+            parts = _mesh_parts(geometry, name, where, clusters)
         except (ValueError, IndexError, TypeError) as e:
             dropped.append(f"mesh {name} ({type(e).__name__}: {str(e)[:80]})")
             continue
@@ -279,8 +287,6 @@ def _layer(
     element = geometry.child(kind)
     if element is None or element.child(name) is None:
         return None
-    from tweenkit.formats.fbx_curves import text
-
     values = np.asarray(element.child(name).value(), dtype=np.float64).reshape(-1, width)
     mapping = (
         text(element.child("MappingInformationType").value()) if element.child("MappingInformationType") else "ByPolygonVertex"
@@ -315,7 +321,7 @@ def _influences(clusters: dict, vertices: int) -> tuple[np.ndarray, np.ndarray]:
     return joints, weights
 
 
-def _mesh_parts(geometry: Record, name: str, placed: np.ndarray, clusters: dict) -> list[tuple[SkinnedMesh, int]]:
+def _mesh_parts(geometry: Record, name: str, where: np.ndarray, clusters: dict) -> list[tuple[SkinnedMesh, int]]:
     """The Geometry as one SkinnedMesh per material it uses: (mesh, material slot)."""
     points = np.asarray(geometry.child("Vertices").value(), dtype=np.float64).reshape(-1, 3)
     raw = np.asarray(geometry.child("PolygonVertexIndex").value(), dtype=np.int64)
@@ -331,16 +337,10 @@ def _mesh_parts(geometry: Record, name: str, placed: np.ndarray, clusters: dict)
         np.zeros(len(raw), dtype=np.int64) if material is None or len(material) != len(raw) else material[:, 0].astype(np.int64)
     )
     joints, weights = _influences(clusters, len(points))
-    k = joints.shape[1]
-    if k:
-        total = weights.sum(axis=1, keepdims=True)
-        weights = np.where(total > 0, weights / np.where(total > 0, total, 1.0), np.eye(1, k))
-    world = points @ placed[:3, :3].T + placed[:3, 3]
-    if normals is not None:
-        normals = normals @ np.linalg.inv(placed[:3, :3])
-        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-    if uvs is not None:
-        uvs = np.stack([uvs[:, 0], 1.0 - uvs[:, 1]], axis=1)  # to glTF's convention, v down
+    weights = normalised(weights) if weights.shape[1] else weights
+    world = placed(points, where)
+    normals = None if normals is None else placed_normals(normals, where[:3, :3])
+    uvs = None if uvs is None else flip_v(uvs)  # to glTF's convention, v down
     parts = []
     for slot in np.unique(material[faces[:, 0]]) if len(faces) else []:
         keep = faces[material[faces[:, 0]] == slot]
@@ -362,20 +362,18 @@ def _mesh_parts(geometry: Record, name: str, placed: np.ndarray, clusters: dict)
 
 
 def _read_material(by_id, children, material_id: int, path, textures: dict) -> Material:
-    from tweenkit.formats.fbx_curves import text
-
     record = by_id[material_id]
     out = Material(text(record.value(1)).split("\x00")[0] or "material", metallic=0.0, roughness=0.5)
     props = record.child("Properties70")
-    for prop in props.children if props else []:
-        name = text(prop.value(0))
-        if name in ("DiffuseColor", "Diffuse") and len(prop.values) >= 7:
-            out.base_color = (float(prop.value(4)), float(prop.value(5)), float(prop.value(6)), out.base_color[3])
-        elif name in ("EmissiveColor", "Emissive") and len(prop.values) >= 7:
-            out.emissive = (float(prop.value(4)), float(prop.value(5)), float(prop.value(6)))
+    for entry in props.children if props else []:
+        name = text(entry.value(0))
+        if name in ("DiffuseColor", "Diffuse") and len(entry.values) >= 7:
+            out.base_color = (float(entry.value(4)), float(entry.value(5)), float(entry.value(6)), out.base_color[3])
+        elif name in ("EmissiveColor", "Emissive") and len(entry.values) >= 7:
+            out.emissive = (float(entry.value(4)), float(entry.value(5)), float(entry.value(6)))
     slots = {"DiffuseColor": "base_color", "NormalMap": "normal", "Bump": "normal", "EmissiveColor": "emissive"}
-    for texture_id, prop in children.get(material_id, []):
-        slot = slots.get(prop or "")
+    for texture_id, target in children.get(material_id, []):
+        slot = slots.get(target or "")
         if slot is None or texture_id not in by_id or slot in out.textures:
             continue
         texture = textures.get(texture_id) or _read_texture(by_id, children, texture_id, path)
@@ -386,8 +384,6 @@ def _read_material(by_id, children, material_id: int, path, textures: dict) -> M
 
 def _read_texture(by_id, children, texture_id: int, path) -> Texture | None:
     """A Texture's image: its Video's embedded Content, else the file it names beside the FBX."""
-    from tweenkit.formats.fbx_curves import text
-
     for video_id, _ in children.get(texture_id, []):
         video = by_id.get(video_id)
         if video is None or video.name != "Video":
@@ -401,6 +397,5 @@ def _read_texture(by_id, children, texture_id: int, path) -> Texture | None:
             data = file.read_bytes() if file.is_file() else None
         if data is None:
             return None
-        mime = {"png": "image/png", "jpg": "image/jpeg", "jpeg": "image/jpeg"}.get(base.rsplit(".", 1)[-1].lower(), "image/png")
-        return Texture(base, data, mime)
+        return Texture(base, data, mime_of(base))
     return None

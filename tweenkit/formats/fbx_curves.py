@@ -48,8 +48,13 @@ def layers_of(links: Record, kinds: dict[int, str], stack: int) -> list[int]:
     ]
 
 
+def by_id(objects: Record) -> dict[int, Record]:
+    """The Objects section's records by their FBX id."""
+    return {int(o.value()): o for o in objects.children if o.values and o.values[0][0] == "L"}
+
+
 def kinds_of(objects: Record) -> dict[int, str]:
-    return {int(o.value()): o.name for o in objects.children if o.values and o.values[0][0] == "L"}
+    return {i: o.name for i, o in by_id(objects).items()}
 
 
 def skeleton_channels(records: list[Record], stack: int, models: list[int]) -> dict[tuple[int, str], list[Channel]]:
@@ -57,7 +62,7 @@ def skeleton_channels(records: list[Record], stack: int, models: list[int]) -> d
     layers (one per layer that animates it). ``models``: each joint's Model id."""
     objects, links = objects_and_links(records)
     kinds = kinds_of(objects)
-    by_id = {int(o.value()): o for o in objects.children if o.values and o.values[0][0] == "L"}
+    records_of = by_id(objects)
     in_layers = set()
     layers = set(layers_of(links, kinds, stack))
     for c in links.children:
@@ -76,16 +81,16 @@ def skeleton_channels(records: list[Record], stack: int, models: list[int]) -> d
             targets.append((child, joint_of[parent], PROPS[prop]))
     out: dict[tuple[int, str], list[Channel]] = {}
     for node, joint, channel in targets:
-        defaults = _defaults(by_id[node])
+        defaults = _defaults(records_of[node])
         components: list[tuple[np.ndarray, np.ndarray] | float] = []
         ids = []
         for axis in "XYZ":
             curve = curves_of.get(node, {}).get(f"d|{axis}")
-            if curve is None or curve not in by_id:
+            if curve is None or curve not in records_of:
                 components.append(defaults.get(axis, 0.0))
                 continue
             ids.append(curve)
-            components.append(_keys(by_id[curve]))
+            components.append(_keys(records_of[curve]))
         out.setdefault((joint, channel), []).append(Channel(node, ids, components))
     return out
 

@@ -14,13 +14,21 @@ import urllib.parse
 
 import numpy as np
 
-from tweenkit.core import quat
 from tweenkit.core.clip import Skeleton
-from tweenkit.formats.character import Character, Material, SkinnedMesh, Texture
+from tweenkit.formats.character import (
+    Character,
+    Material,
+    SkinnedMesh,
+    Texture,
+    mime_of,
+    normalised,
+    placed,
+    placed_normals,
+    rigid,
+)
 
 CM = 100.0
 NORMALISED = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}  # normalized integer components' largest
-MIMES = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp"}
 
 
 def read_character(src, skeleton: Skeleton, world_matrix) -> Character | None:
@@ -33,7 +41,8 @@ def read_character(src, skeleton: Skeleton, world_matrix) -> Character | None:
     ibm = np.tile(np.eye(4), (len(skin["joints"]), 1, 1))
     if "inverseBindMatrices" in skin:
         ibm = src.accessor(skin["inverseBindMatrices"], ("MAT4",)).reshape(-1, 4, 4).transpose(0, 2, 1)
-    bind = _bind(src, skeleton, skin, ibm, clip_joint, world_matrix)
+    rest = _rest_worlds(skeleton)
+    bind = _bind(src, rest, skin, ibm, clip_joint, world_matrix)
     meshes, dropped, used = [], [], {}
     parent_of = {c: i for i, n in enumerate(doc.get("nodes", [])) for c in n.get("children", [])}
     for index, node in enumerate(doc.get("nodes", [])):
@@ -50,14 +59,13 @@ def read_character(src, skeleton: Skeleton, world_matrix) -> Character | None:
                 continue
             if prim.get("targets"):
                 dropped.append(f"morph targets of {name}")
-            placed = np.diag([CM, CM, CM, 1.0]) @ world_matrix(doc, index, src.path)
+            where = np.diag([CM, CM, CM, 1.0]) @ world_matrix(doc, index, src.path)
             if node.get("skin") is not None:
                 meshes.append(_primitive(src, prim, name, skin_to_clip, used))
             elif joint is None:  # a mesh of the scene, apart from the skeleton: where it stands
-                meshes.append(_rigid_primitive(src, prim, name, None, placed, used))
+                meshes.append(_rigid_primitive(src, prim, name, None, where, used))
             else:  # a rigid part under a joint (a robot's limb, a prop in a hand): bound to it with weight 1
-                rest = np.linalg.inv(_rigid_rest(skeleton, joint)) @ placed
-                meshes.append(_rigid_primitive(src, prim, name, joint, bind[joint] @ rest, used))
+                meshes.append(_rigid_primitive(src, prim, name, joint, bind[joint] @ np.linalg.inv(rest[joint]) @ where, used))
     for mesh in list(meshes):
         why = mesh.problem(skeleton.num_joints)
         if why:
@@ -86,13 +94,9 @@ def _summarised(dropped: list[str]) -> list[str]:
     return out
 
 
-def _bind(src, skeleton: Skeleton, skin: dict, ibm: np.ndarray, clip_joint: dict, world_matrix) -> np.ndarray:
+def _bind(src, rest: np.ndarray, skin: dict, ibm: np.ndarray, clip_joint: dict, world_matrix) -> np.ndarray:
     """(J, 4, 4) bind matrices in the clip's space: B_j with G_j B_j^-1 = 100 W_j IBM_j / 100, from the
-    rest pose's clip transform G_j and glTF world matrix W_j (scales folded in)."""
-    g_rot, g_pos = skeleton.rest_pose().global_transforms()
-    rest = np.tile(np.eye(4), (skeleton.num_joints, 1, 1))
-    rest[:, :3, :3] = quat.to_matrix(g_rot[0])
-    rest[:, :3, 3] = g_pos[0]
+    rest pose's clip transform G_j (``rest``) and glTF world matrix W_j (scales folded in)."""
     bind = rest.copy()
     to_cm, from_cm = np.diag([CM, CM, CM, 1.0]), np.diag([1 / CM, 1 / CM, 1 / CM, 1.0])
     for i, node in enumerate(skin["joints"]):
@@ -122,22 +126,19 @@ def _joint_above(node: int, parent_of: dict[int, int], clip_joint: dict[int, int
     return None
 
 
-def _rigid_rest(skeleton: Skeleton, joint: int) -> np.ndarray:
+def _rest_worlds(skeleton: Skeleton) -> np.ndarray:
+    """(J, 4, 4) the clip's joint world matrices at the rest pose (cm)."""
     g_rot, g_pos = skeleton.rest_pose().global_transforms()
-    m = np.eye(4)
-    m[:3, :3], m[:3, 3] = quat.to_matrix(g_rot[0, joint]), g_pos[0, joint]
-    return m
+    return rigid(g_rot[0], g_pos[0])
 
 
-def _rigid_primitive(src, prim: dict, name: str, joint: int | None, placed: np.ndarray, used: dict) -> SkinnedMesh:
-    """A primitive that follows one joint: its points placed (``placed``: node to the bind pose, cm) and
+def _rigid_primitive(src, prim: dict, name: str, joint: int | None, where: np.ndarray, used: dict) -> SkinnedMesh:
+    """A primitive that follows one joint: its points placed (``where``: node to the bind pose, cm) and
     weighted 1 to the joint; with no joint, a static one placed where it stands."""
     attrs, faces = _attributes(src, prim)
-    points = attrs["POSITION"] @ placed[:3, :3].T + placed[:3, 3]
+    points = placed(attrs["POSITION"], where)
     normals = attrs.get("NORMAL")
-    if normals is not None:
-        normals = normals @ np.linalg.inv(placed[:3, :3])
-        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    normals = None if normals is None else placed_normals(normals, where[:3, :3])
     n, k = len(points), 0 if joint is None else 4
     joints, weights = np.zeros((n, k), dtype=np.int64), np.zeros((n, k))
     if joint is not None:
@@ -185,8 +186,7 @@ def _primitive(src, prim: dict, name: str, skin_to_clip: np.ndarray, used: dict)
         weights.append(attrs[f"WEIGHTS_{s}"])
     j, w = np.concatenate(joints, axis=1), np.concatenate(weights, axis=1)
     j = skin_to_clip[np.clip(j, 0, len(skin_to_clip) - 1)]
-    total = w.sum(axis=1, keepdims=True)
-    w = np.where(total > 0, w / np.where(total > 0, total, 1.0), np.eye(1, w.shape[1]))
+    w = normalised(w)
     normals = attrs.get("NORMAL")
     uvs = attrs.get("TEXCOORD_0")
     material = prim.get("material")
@@ -239,7 +239,7 @@ def _texture(src, ref: dict) -> Texture | None:
         file = src.path.parent / urllib.parse.unquote(image["uri"])
         if not file.is_file():
             return None
-        data, mime = file.read_bytes(), MIMES.get(file.suffix.lower(), "image/png")
+        data, mime = file.read_bytes(), mime_of(file.name)
     else:
         return None
     texture = Texture(name, bytes(data), mime)

@@ -35,7 +35,7 @@ from tweenkit.core import quat
 from tweenkit.core.clip import Clip
 from tweenkit.core.meta import BvhLayout, ClipMeta
 from tweenkit.errors import FormatError, UsageError
-from tweenkit.formats.character import Character, carried
+from tweenkit.formats.character import Character, carried, rigid
 from tweenkit.formats.document import Document
 from tweenkit.formats.transforms import Placement, clip_from_trs, interp_samples, trs_from_clip
 from tweenkit.formats.usd_character import author_character, read_character
@@ -208,8 +208,7 @@ def _character(source: UsdSource, clip: Clip):
     from pxr import UsdGeom
 
     g_rot, g_pos = clip.frames(slice(0, 1)).global_transforms()
-    frame0 = np.tile(np.eye(4), (clip.skeleton.num_joints, 1, 1))
-    frame0[:, :3, :3], frame0[:, :3, 3] = quat.to_matrix(g_rot[0]), g_pos[0]
+    frame0 = rigid(g_rot[0], g_pos[0])
     frame = _stage_frame(source.up_axis)
     to_clip = np.eye(4)
     to_clip[:3, :3] = quat.to_matrix(frame.rotation) * (source.meters_per_unit * 100.0)

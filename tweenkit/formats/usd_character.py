@@ -14,7 +14,18 @@ from pathlib import Path
 
 import numpy as np
 
-from tweenkit.formats.character import Character, Material, SkinnedMesh, Texture, fan_triangles
+from tweenkit.formats.character import (
+    Character,
+    Material,
+    SkinnedMesh,
+    Texture,
+    fan_triangles,
+    flip_v,
+    mime_of,
+    normalised,
+    placed,
+    placed_normals,
+)
 
 
 def author_character(stage, character: Character, root: str, skeleton_path, texture_dir: Path, texture_ref: str) -> None:
@@ -26,7 +37,7 @@ def author_character(stage, character: Character, root: str, skeleton_path, text
         for m in character.materials
     ]
     for mesh in character.meshes:
-        prim = _mesh(stage, f"{root}/{_unique(Tf.MakeValidIdentifier(mesh.name), names)}", mesh, skeleton_path)
+        prim = _author_mesh(stage, f"{root}/{_unique(Tf.MakeValidIdentifier(mesh.name), names)}", mesh, skeleton_path)
         if mesh.material is not None:
             UsdShade.MaterialBindingAPI.Apply(prim).Bind(materials[mesh.material])
 
@@ -39,7 +50,7 @@ def _unique(name: str, taken: set[str]) -> str:
     return out
 
 
-def _mesh(stage, path: str, mesh: SkinnedMesh, skeleton_path):
+def _author_mesh(stage, path: str, mesh: SkinnedMesh, skeleton_path):
     from pxr import Gf, Sdf, UsdGeom, UsdSkel, Vt
 
     geom = UsdGeom.Mesh.Define(stage, path)
@@ -54,7 +65,7 @@ def _mesh(stage, path: str, mesh: SkinnedMesh, skeleton_path):
         geom.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
     if mesh.uvs is not None:
         st = UsdGeom.PrimvarsAPI(geom).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
-        flipped = np.stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]], axis=1).astype(np.float32)  # glTF's v runs down
+        flipped = flip_v(mesh.uvs).astype(np.float32)  # glTF's v runs down
         st.Set(Vt.Vec2fArray.FromNumpy(flipped))
     if mesh.static:  # placed in the SkelRoot's space, bound to nothing
         return geom.GetPrim()
@@ -182,12 +193,8 @@ def read_character(path: Path, skeleton_path: str, joints: list[str], clip_frame
     ).T
     for prim in Usd.PrimRange(root.GetPrim()):
         if prim.IsA(UsdGeom.Mesh) and prim.GetPath() not in bound:  # a static mesh beside the skeleton
-            placed = (
-                to_clip
-                @ np.linalg.inv(skel_to_world)
-                @ np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode(code)), dtype=np.float64).T
-            )
-            mesh, why = _static_mesh(prim, placed, code)
+            mesh_to_world = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode(code)), dtype=np.float64).T
+            mesh, why = _read_mesh(UsdGeom.Mesh(prim), to_clip @ np.linalg.inv(skel_to_world) @ mesh_to_world, code, None)
             if mesh is None:
                 dropped.append(f"mesh {prim.GetName()} ({why})")
                 continue
@@ -210,46 +217,14 @@ def _add_material(mesh: SkinnedMesh, prim, path: Path, materials: list, seen: di
         mesh.material = seen[material.name]
 
 
-def _static_mesh(prim, placed: np.ndarray, code: float):
-    """A mesh bound to no skeleton, its points placed by ``placed`` (its own placement, to the clip's space)."""
-    from pxr import Usd, UsdGeom
-
-    geom, time = UsdGeom.Mesh(prim), Usd.TimeCode(code)
-    points = np.array(geom.GetPointsAttr().Get(time) or [], dtype=np.float64).reshape(-1, 3)
-    counts = np.array(geom.GetFaceVertexCountsAttr().Get(time) or [], dtype=np.int64)
-    corners = np.array(geom.GetFaceVertexIndicesAttr().Get(time) or [], dtype=np.int64)
-    if not len(points) or not len(counts) or counts.sum() != len(corners):
-        return None, "no points or faces"
-    points = points @ placed[:3, :3].T + placed[:3, 3]
-    normals = _per_vertex(geom, "normals", len(points), len(corners), time)
-    if normals is not None:
-        normals = normals @ np.linalg.inv(placed[:3, :3])
-        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-    uvs = _per_vertex(geom, "st", len(points), len(corners), time)
-    if uvs is not None:
-        uvs = np.stack([uvs[:, 0], 1.0 - uvs[:, 1]], axis=1)
-    none = np.zeros((len(points), 0))
-    if (normals is not None and len(normals) != len(points)) or (uvs is not None and len(uvs) != len(points)):
-        points, none = points[corners], np.zeros((len(corners), 0))
-        normals = normals if normals is None or len(normals) == len(corners) else normals[corners]
-        uvs = uvs if uvs is None or len(uvs) == len(corners) else uvs[corners]
-        corners = np.arange(len(corners))
-    return SkinnedMesh(prim.GetName(), points, fan_triangles(counts, corners), none.astype(np.int64), none, normals, uvs), None
-
-
 def _skinned_mesh(target, index: dict[str, int], to_clip: np.ndarray, code: float):
+    """A mesh a Skeleton skins: its influences (in the Skeleton's joint order) and its points at the
+    bind pose (geomBindTransform), in the clip's space."""
     from pxr import Usd, UsdGeom
 
-    prim = target.GetPrim()
-    geom = UsdGeom.Mesh(prim)
+    geom, time = UsdGeom.Mesh(target.GetPrim()), Usd.TimeCode(code)
     if not geom:
         return None, "not a mesh"
-    time = Usd.TimeCode(code)
-    points = np.array(geom.GetPointsAttr().Get(time) or [], dtype=np.float64).reshape(-1, 3)
-    counts = np.array(geom.GetFaceVertexCountsAttr().Get(time) or [], dtype=np.int64)
-    corners = np.array(geom.GetFaceVertexIndicesAttr().Get(time) or [], dtype=np.int64)
-    if not len(points) or not len(counts) or counts.sum() != len(corners):
-        return None, "no points or faces"
     influences = target.ComputeJointInfluences(time)
     if not influences:
         return None, "no joint influences"
@@ -257,34 +232,45 @@ def _skinned_mesh(target, index: dict[str, int], to_clip: np.ndarray, code: floa
     joint_ix = np.array(influences[0], dtype=np.int64).reshape(-1, k)
     weights = np.array(influences[1], dtype=np.float64).reshape(-1, k)
     if target.IsRigidlyDeformed():
-        joint_ix, weights = np.repeat(joint_ix, len(points), axis=0), np.repeat(weights, len(points), axis=0)
+        count = len(geom.GetPointsAttr().Get(time) or [])
+        joint_ix, weights = np.repeat(joint_ix, count, axis=0), np.repeat(weights, count, axis=0)
     order = target.GetJointOrder()
     if order:  # the mesh's own skel:joints: its indices into that list
         mapping = np.array([index.get(str(j), 0) for j in order], dtype=np.int64)
         joint_ix = mapping[np.clip(joint_ix, 0, len(mapping) - 1)]
     geom_bind = np.array(target.GetGeomBindTransform(time), dtype=np.float64).T
-    homo = np.concatenate([points, np.ones((len(points), 1))], axis=1)
-    points = (homo @ (to_clip @ geom_bind).T)[:, :3]
-    turn = to_clip[:3, :3] / np.cbrt(np.linalg.det(to_clip[:3, :3]))
-    normals = _per_vertex(geom, "normals", len(points), len(corners), time)
-    if normals is not None:
-        normals = normals @ (turn @ geom_bind[:3, :3]).T
-        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-    uvs = _per_vertex(geom, "st", len(points), len(corners), time)
-    if uvs is not None:
-        uvs = np.stack([uvs[:, 0], 1.0 - uvs[:, 1]], axis=1)  # to glTF's convention, v down
-    face_varying = (normals is not None and len(normals) == len(corners) != len(points)) or (
-        uvs is not None and len(uvs) == len(corners) != len(points)
+    return _read_mesh(geom, to_clip @ geom_bind, code, (joint_ix, weights))
+
+
+def _read_mesh(geom, where: np.ndarray, code: float, influences: tuple[np.ndarray, np.ndarray] | None):
+    """A UsdGeomMesh as a SkinnedMesh: points placed by ``where``, polygons as triangles, and one vertex
+    per face corner where its normals or UVs are face-varying. ``influences``: (V, K) joint indices and
+    weights, or None for a static mesh."""
+    from pxr import Usd
+
+    time = Usd.TimeCode(code)
+    points = np.array(geom.GetPointsAttr().Get(time) or [], dtype=np.float64).reshape(-1, 3)
+    counts = np.array(geom.GetFaceVertexCountsAttr().Get(time) or [], dtype=np.int64)
+    corners = np.array(geom.GetFaceVertexIndicesAttr().Get(time) or [], dtype=np.int64)
+    if not len(points) or not len(counts) or counts.sum() != len(corners):
+        return None, "no points or faces"
+    joint_ix, weights = (
+        influences if influences is not None else (np.zeros((len(points), 0), dtype=np.int64), np.zeros((len(points), 0)))
     )
-    if face_varying:  # one vertex per face corner
+    if len(joint_ix) != len(points):
+        return None, f"{len(joint_ix)} joint influences for {len(points)} points"
+    points = placed(points, where)
+    normals = _per_vertex(geom, "normals", len(points), len(corners), time)
+    normals = None if normals is None else placed_normals(normals, where[:3, :3])
+    uvs = _per_vertex(geom, "st", len(points), len(corners), time)
+    uvs = None if uvs is None else flip_v(uvs)  # to glTF's convention, v down
+    if any(a is not None and len(a) == len(corners) != len(points) for a in (normals, uvs)):  # one vertex per corner
         points, joint_ix, weights = points[corners], joint_ix[corners], weights[corners]
         normals = normals if normals is None or len(normals) == len(corners) else normals[corners]
         uvs = uvs if uvs is None or len(uvs) == len(corners) else uvs[corners]
         corners = np.arange(len(corners))
-    faces = fan_triangles(counts, corners)
-    total = weights.sum(axis=1, keepdims=True)
-    weights = np.where(total > 0, weights / np.where(total > 0, total, 1.0), np.eye(1, weights.shape[1]))
-    return SkinnedMesh(prim.GetName(), points, faces, joint_ix, weights, normals, uvs), None
+    weights = normalised(weights) if weights.shape[1] else weights
+    return SkinnedMesh(geom.GetPrim().GetName(), points, fan_triangles(counts, corners), joint_ix, weights, normals, uvs), None
 
 
 def _per_vertex(geom, name: str, vertices: int, corners: int, time):
@@ -362,8 +348,7 @@ def _input(shader_input, path: Path):
     if data is None:
         return None, None
     name = Path(str(asset.path)).name
-    mime = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg"}.get(Path(name).suffix.lower(), "image/png")
-    return None, Texture(name, data, mime)
+    return None, Texture(name, data, mime_of(name))
 
 
 def _asset_bytes(resolved: str, path: Path) -> bytes | None:
