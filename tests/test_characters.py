@@ -15,8 +15,8 @@ import pytest
 from helpers import ASSETS
 
 from tweenkit import formats
-from tweenkit.core import quat
 from tweenkit.formats import gltf, gltf_character
+from tweenkit.formats.character import rigid
 
 GLTF = [
     "CesiumMan_embedded.gltf",
@@ -31,12 +31,6 @@ ROOT = Path(__file__).resolve().parents[1]
 BLENDER = shutil.which("blender")
 
 
-def _rigid(rot: np.ndarray, pos: np.ndarray) -> np.ndarray:
-    m = np.tile(np.eye(4), (len(rot), 1, 1))
-    m[:, :3, :3], m[:, :3, 3] = quat.to_matrix(rot), pos
-    return m
-
-
 def gltf_skinned(doc, frame: int) -> list[np.ndarray]:
     """Where the glTF itself puts every mesh of the skin at ``frame`` (cm), from its own arrays:
     skinned ones by sum_k w W_j(t) IBM_j v, W_j(t) the joints' world matrices (the clip's, with the
@@ -44,7 +38,7 @@ def gltf_skinned(doc, frame: int) -> list[np.ndarray]:
     src, clip = doc.source, doc.clips[0]
     g_rot, g_pos = clip.global_transforms()
     r_rot, r_pos = clip.skeleton.rest_pose().global_transforms()
-    now, rest = _rigid(g_rot[frame], g_pos[frame]), _rigid(r_rot[0], r_pos[0])
+    now, rest = rigid(g_rot[frame], g_pos[frame]), rigid(r_rot[0], r_pos[0])
     skin = src.doc["skins"][src.skin]
     ibm = src.accessor(skin["inverseBindMatrices"], ("MAT4",)).reshape(-1, 4, 4).transpose(0, 2, 1)
     at = {n: j for j, n in enumerate(src.joints)}
@@ -167,7 +161,6 @@ def test_usd_to_glb_keeps_the_skinned_meshes_and_materials(tmp_path, name):
             assert np.abs(a * to_cm - b).max() < 1e-3 * height, (name, frame)
     character = usd_doc.character()
     mesh = back.source.doc["meshes"]
-    assert [m["primitives"][0]["attributes"]["POSITION"] for m in mesh]
     assert [back.source.doc["accessors"][m["primitives"][0]["attributes"]["POSITION"]]["count"] for m in mesh] == [
         len(m.points) for m in character.meshes
     ]

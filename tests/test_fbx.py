@@ -293,8 +293,11 @@ def test_a_cut_short_fbx_is_one_line_and_no_output(cli, tmp_path, cut):
 def test_not_fbx_at_all(cli, tmp_path):
     bad = tmp_path / "text.fbx"
     bad.write_text("hello, this is not an FBX file\n")
-    res = cli("check", bad)
-    assert res.exit_code == 1 and "FBX" in res.output and res.output.strip().count("\n") <= 2
+    res = cli("convert", bad, "-o", tmp_path / "out.bvh")
+    assert res.exit_code == 1 and res.output.strip().splitlines() == [
+        f"error: {bad}: cannot be read as FBX (UnknownError: Not an FBX file)"
+    ]
+    assert not (tmp_path / "out.bvh").exists()
 
 
 def test_check_retarget_and_a_batch_of_fbx_files(cli, tmp_path):
@@ -397,7 +400,7 @@ def test_an_fbx_characters_meshes_are_read_as_ufbx_skins_them(name):
         world[:, :3, :3], world[:, :3, 3] = quat.to_matrix(g_rot[frame]), g_pos[frame]
         ours = np.concatenate([p for p, m in zip(character.skinned(world), character.meshes) if not m.static])
         theirs = np.concatenate(_skinned_by_ufbx(source, float(clip.frame_times[frame])))
-        theirs = theirs @ _axes_matrix(scene.axes, source)[:3, :3].T * scene.unit_cm
+        theirs = theirs @ _axes_matrix(scene.axes)[:3, :3].T * scene.unit_cm
         distance, _ = cKDTree(theirs).query(ours)  # ours has a vertex per polygon corner: each lies on one of theirs
         assert distance.max() < 1e-3 * np.ptp(ours, axis=0).max(), (name, frame)
 
