@@ -20,6 +20,7 @@ from helpers import ASSETS
 from tweenkit import formats
 from tweenkit.core import quat
 from tweenkit.formats import fbx_tree
+from tweenkit.formats.fbx import records_of
 
 pytest.importorskip("ufbx")
 
@@ -121,8 +122,13 @@ def test_the_axes_and_unit_become_y_up_centimetres():
 
 
 def _tree_without_skeleton_curves(path: Path) -> list:
-    """The file's records with the AnimationCurveNodes and AnimationCurves (and their connections) taken out."""
-    records = fbx_tree.parse(path.read_bytes())
+    """The file's records (binary or ASCII) with the AnimationCurveNodes and AnimationCurves (and their
+    connections) taken out, and the version the header extension states (an ASCII 7.1 file is written as 7.4)."""
+    records = records_of(path.read_bytes())
+    header = next(r for r in records if r.name == "FBXHeaderExtension")
+    header.children = [c for c in header.children if c.name != "FBXVersion"]
+    settings = next(r for r in records if r.name == "GlobalSettings").child("Properties70")
+    settings.children = [p for p in settings.children if p.value(0) not in (b"TimeMode", b"CustomFrameRate")]
     objects = next(r for r in records if r.name == "Objects")
     links = next(r for r in records if r.name == "Connections")
     drop = {o.value() for o in objects.children if o.name in ("AnimationCurveNode", "AnimationCurve")}
@@ -132,15 +138,22 @@ def _tree_without_skeleton_curves(path: Path) -> list:
     return [(r.name, repr(r.values), repr(r.children)) for r in rest] + [repr(kept_objects), repr(kept_links)]
 
 
-BINARY_7 = [p.name for p in ANIMATED if fbx_tree.is_binary(p.read_bytes()) and fbx_tree.version(p.read_bytes()) >= 7100]
+FBX_7 = [p.name for p in ANIMATED if records_of(p.read_bytes()) is not None]  # binary and ASCII 7.x
 
 
-@pytest.mark.parametrize("name", BINARY_7)
+def test_ascii_and_binary_7x_files_have_record_trees():
+    assert "heaps__Model.FBX" in FBX_7 and len(FBX_7) == 10  # ASCII 7.1 among the nine binary 7.4-7.7 files
+
+
+@pytest.mark.parametrize("name", FBX_7)
 def test_fbx_to_fbx_keeps_the_animation_and_the_rest_of_the_file(cli, tmp_path, name):
     src = ASSETS / "fbx" / name
     out = tmp_path / "out.fbx"
     res = cli("convert", src, "-o", out)
     assert res.exit_code == 0, res.output
+    raw = out.read_bytes()
+    assert fbx_tree.is_binary(raw) and fbx_tree.version(raw) >= 7400
+    assert formats.load(out).source.scene.fps == formats.load(src).source.scene.fps  # a rate left to readers is stated
     _close_to_ufbx(_child(AGREEMENT, out))
     a, b = formats.load(src), formats.load(out)
     for ca, cb in zip(a.clips, b.clips, strict=True):
@@ -149,7 +162,7 @@ def test_fbx_to_fbx_keeps_the_animation_and_the_rest_of_the_file(cli, tmp_path, 
     assert _tree_without_skeleton_curves(src) == _tree_without_skeleton_curves(out)  # meshes, skins, materials, the rest
 
 
-@pytest.mark.parametrize("name", BINARY_7)
+@pytest.mark.parametrize("name", FBX_7)
 def test_complete_with_every_frame_a_key_gives_the_same_animation(cli, tmp_path, name):
     """``--method slerp --every 1``: every frame is a key of every joint (keys the user names are every
     joint's, whatever the file's own curve keys), so nothing moves and the file evaluates the same."""
@@ -202,11 +215,10 @@ def test_fbx_to_another_format_and_back(tmp_path, via):
         ASSETS / "bvh" / "cmu_60_01_salsa_sl.bvh",
         ASSETS / "gltf" / "Fox.glb",
         ASSETS / "usd" / "RiggedSimple_usdwg.usdz",
-        ASSETS / "fbx" / "heaps__Model.FBX",
     ],
     ids=lambda p: p.name,
 )
-def test_other_formats_and_ascii_fbx_become_a_new_binary_fbx(tmp_path, source):
+def test_other_formats_become_a_new_binary_fbx(tmp_path, source):
     out = tmp_path / "new.fbx"
     formats.save(formats.load(source), out)
     raw = out.read_bytes()
@@ -219,6 +231,47 @@ def test_other_formats_and_ascii_fbx_become_a_new_binary_fbx(tmp_path, source):
         assert np.allclose(cb.frame_times[at], ca.frame_times, atol=1e-6)
         _same_motion(ca, cb.frames(at))
     _close_to_ufbx(_child(AGREEMENT, out))
+
+
+LEGACY = [
+    "ufbx__blender_279_sausage_6100_ascii.fbx",
+    "ufbx__max_transformed_skin_6100_binary.fbx",
+    "ufbx__max7_skin_5000_binary.fbx",
+]
+
+
+@pytest.mark.parametrize("name", LEGACY)
+def test_fbx_5_and_6_files_become_binary_7_4_with_every_stack_and_their_meshes(tmp_path, name):
+    """FBX 5 and 6 cannot be written back as they are (output is binary 7.4): the new file holds the
+    skeleton, every stack, and (FBX 6) the skinned meshes, skinned by ufbx where the source's lie."""
+    src, out = ASSETS / "fbx" / name, tmp_path / "new.fbx"
+    a = formats.load(src)
+    formats.save(a, out)
+    raw = out.read_bytes()
+    assert fbx_tree.is_binary(raw) and fbx_tree.version(raw) == 7400
+    b = formats.load(out)
+    assert [c.meta.name for c in b.clips] == [c.meta.name for c in a.clips]
+    for ca, cb in zip(a.clips, b.clips, strict=True):
+        at = np.searchsorted(cb.frame_times.round(6), ca.frame_times.round(6))
+        _same_motion(ca, cb.frames(at))
+    _close_to_ufbx(_child(AGREEMENT, out))
+    if name.endswith("5000_binary.fbx"):
+        assert a.character is None  # FBX 5 keeps its objects outside an Objects section: not read
+        return
+    from scipy.spatial import cKDTree
+
+    ma, mb = a.character().meshes, b.character().meshes
+    assert ma and [len(m.faces) for m in ma] == [len(m.faces) for m in mb]  # the same triangles, corner for corner
+    for x, y in zip(ma, mb):
+        assert np.abs(x.points[x.faces] - y.points[y.faces]).max() < 1e-4 * np.ptp(x.points, axis=0).max()
+    clip = a.clips[0]
+    g_rot, g_pos = clip.global_transforms()
+    world = np.tile(np.eye(4), (clip.skeleton.num_joints, 1, 1))
+    world[:, :3, :3], world[:, :3, 3] = quat.to_matrix(g_rot[-1]), g_pos[-1]
+    ours = np.concatenate(a.character().skinned(world))
+    theirs = np.concatenate(_skinned_by_ufbx(out, float(clip.frame_times[-1] - clip.frame_times[0])))
+    distance, _ = cKDTree(theirs).query(ours)  # ufbx skins the written file where tweenkit skins the source
+    assert distance.max() < 1e-3 * np.ptp(ours, axis=0).max()
 
 
 def _blender_import(path: Path) -> dict:
@@ -237,7 +290,9 @@ def test_blender_imports_every_fbx_tweenkit_writes(tmp_path):
         "from_bvh.fbx": ASSETS / "bvh" / "cmu_08_01_trimmed_ganimator.bvh",
         "rewritten_kenney.fbx": ASSETS / "fbx" / "ufbx__maya_kenney_character_7700_binary.fbx",
         "rewritten_huesitos.fbx": ASSETS / "fbx" / "assimp__huesitos.fbx",
-        "from_ascii_heaps.fbx": ASSETS / "fbx" / "heaps__Model.FBX",
+        "rewritten_ascii_heaps.fbx": ASSETS / "fbx" / "heaps__Model.FBX",
+        "from_fbx6_ascii_sausage.fbx": ASSETS / "fbx" / "ufbx__blender_279_sausage_6100_ascii.fbx",
+        "from_fbx6_max_skin.fbx": ASSETS / "fbx" / "ufbx__max_transformed_skin_6100_binary.fbx",
     }
     for out_name, source in cases.items():
         out = tmp_path / out_name
@@ -245,7 +300,10 @@ def test_blender_imports_every_fbx_tweenkit_writes(tmp_path):
         formats.save(doc, out)
         clip = formats.read(out)
         seen = _blender_import(out)
-        assert clip.skeleton.num_joints in seen["bones"], (out_name, seen)
+        root = clip.skeleton.names[0]  # Blender may turn a root bone under a null into the armature
+        bones = [n + (name == root) for n, name in zip(seen["bones"], seen["armatures"])]
+        assert clip.skeleton.num_joints in bones, (out_name, seen)
+        assert seen["meshes"] == (len(doc.character().meshes) if doc.character else 0), (out_name, seen)
         frames = [round(end - start) + 1 for start, end in seen["actions"].values()]
         assert clip.num_frames in frames, (out_name, clip.num_frames, seen)
 
@@ -382,11 +440,14 @@ def test_blender_imports_a_converted_character_skinned_to_its_armature(tmp_path)
         "assimp__animation_with_skeleton.fbx",
         "ufbx__blender_279_sausage_7400_binary.fbx",
         "ufbx__maya_game_sausage_7500_binary_combined.fbx",
+        "heaps__Model.FBX",  # ASCII 7.1
+        "ufbx__blender_279_sausage_6100_ascii.fbx",  # FBX 6: objects known by name, geometry inside the Model
+        "ufbx__max_transformed_skin_6100_binary.fbx",  # FBX 6 binary, a mesh with a geometric transform
     ],
 )
 def test_an_fbx_characters_meshes_are_read_as_ufbx_skins_them(name):
-    """The skinned meshes of a binary FBX (Geometry, Skin, Clusters), posed by the clip's joints, lie
-    where ufbx's own skinning of the file puts them (the file's vertices, in the clip's axes and cm)."""
+    """The skinned meshes of an FBX 6 or 7 file, binary or ASCII (Geometry, Skin, Clusters), posed by the
+    clip's joints, lie where ufbx's own skinning of the file puts them (in the clip's axes and cm)."""
     from scipy.spatial import cKDTree
 
     from tweenkit.formats.fbx import _axes_matrix
@@ -413,3 +474,66 @@ def test_an_fbx_character_converts_to_glb_and_usdz_with_its_meshes(tmp_path):
         formats.save(doc, out)
         back = formats.load(out).character()
         assert back is not None and [len(m.points) for m in back.meshes] == [len(m.points) for m in doc.character().meshes], ext
+
+
+ASCII_SAMPLE = b"""; FBX 7.4.0 project file
+FBXHeaderExtension:  {
+    FBXVersion: 7400
+}
+GlobalSettings:  {
+    Properties70:  {
+        P: "UnitScaleFactor", "double", "Number", "",1
+        P: "TimeMode", "enum", "", "",6
+        P: "TimeSpanStop", "KTime", "Time", "",46186158000
+    }
+}
+Objects:  {
+    Model: 2035615390, "Model::Hips", "LimbNode" {
+        Shading: Y
+        Post-Extrapolation:  {
+            Type: C
+        }
+    }
+    AnimationCurve: 7, "AnimCurve::", "" {
+        Default: 0
+        KeyTime: *2 {
+            a: 0,46186158000
+        }
+        KeyValueFloat: *2 {
+            a: 1,
+            2.5
+        }
+    }
+}
+Connections:  {
+    C: "OO",2035615390,0
+}
+"""
+
+
+def test_an_ascii_fbx_is_typed_as_the_binary_file_holds_it():
+    """Numbers take the type a binary FBX gives them from where they stand, not from how they are printed."""
+    from tweenkit.formats import fbx_ascii
+
+    records = fbx_ascii.parse(ASCII_SAMPLE)
+    settings = next(r for r in records if r.name == "GlobalSettings").child("Properties70").children
+    assert [p.values[4] for p in settings] == [("D", 1.0), ("I", 6), ("L", 46186158000)]
+    model, curve = next(r for r in records if r.name == "Objects").children
+    assert model.values == [("L", 2035615390), ("S", b"Hips\x00\x01Model"), ("S", b"LimbNode")]
+    assert model.child("Shading").values == [("C", ord("Y"))] and model.child("Post-Extrapolation").child("Type").values == [
+        ("C", ord("C"))
+    ]
+    assert curve.child("Default").values == [("D", 0.0)]
+    assert curve.child("KeyTime").values[0][0] == "l" and curve.child("KeyValueFloat").values[0][0] == "f"
+    assert list(curve.child("KeyValueFloat").value()) == [1.0, 2.5]  # an array may go on past a line end
+    assert next(r for r in records if r.name == "Connections").child("C").values == [("S", b"OO"), ("L", 2035615390), ("L", 0)]
+    assert repr(fbx_tree.parse(fbx_tree.encode(records, 7400))) == repr(records)  # encodes as binary, value for value
+
+
+@pytest.mark.parametrize(
+    "broken", [ASCII_SAMPLE.replace(b"*2 {", b"*3 {", 1), ASCII_SAMPLE.replace(b"    }\n}\nConnections", b"Connections")]
+)
+def test_an_ascii_fbx_this_reader_cannot_follow_is_left_to_ufbx(broken):
+    """An array that holds fewer values than it states, or a brace never closed: no tree (the file is then
+    ufbx's to read or refuse, and written as a new file), never a crash."""
+    assert records_of(broken) is None

@@ -4,18 +4,21 @@ Reading takes the bone nodes (and any node between two bones) as the skeleton an
 animation stack as a clip: its frames are every frame of the stack plus any key between frames,
 each joint's own curve keys its keys. The joints' local transforms are FBX's (pre/post-rotations,
 pivots and offsets folded in; :mod:`fbx_scene`); the file's axes and unit become tweenkit's Y-up
-centimetres, and whatever a root bone hangs under (an armature's node) its placement. A binary
-file's meshes come along as its ``character`` (:mod:`fbx_character`).
+centimetres, and whatever a root bone hangs under (an armature's node) its placement. An FBX 6
+or 7 file's meshes come along as its ``character`` (:mod:`fbx_character`; FBX 6 through
+:mod:`fbx_legacy`).
 
-Writing a document read from a binary FBX 7.x file rewrites that file: the completed stacks'
-translation and rotation curves of the skeleton are replaced, everything else (meshes, skins,
-materials, other stacks, the joints' scale curves) is kept record for record. Any other
-document (BVH, USD, glTF, an ASCII or FBX 5/6 file) becomes a new binary FBX 7.4 file with
-the skeleton as LimbNodes, one stack per clip, and the document's character where it has one.
+Writing a document read from an FBX 7.x file (binary, or ASCII through :mod:`fbx_ascii`)
+rewrites that file as binary FBX 7.4 or later: the completed stacks' translation and rotation
+curves of the skeleton are replaced, everything else (meshes, skins, materials, other stacks,
+the joints' scale curves) is kept record for record. Any other document (BVH, USD, glTF, an
+FBX 5/6 file) becomes a new binary FBX 7.4 file with the skeleton as LimbNodes, one stack per
+clip, and the document's character where it has one.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,11 +29,11 @@ from tweenkit.core import quat
 from tweenkit.core.clip import Clip
 from tweenkit.core.meta import ClipMeta, KeyMask
 from tweenkit.errors import FormatError
-from tweenkit.formats import fbx_tree
+from tweenkit.formats import fbx_ascii, fbx_legacy, fbx_tree
 from tweenkit.formats.character import carried
 from tweenkit.formats.document import Document, pick_animations
 from tweenkit.formats.fbx_character import character_records, read_character
-from tweenkit.formats.fbx_curves import KTIME, kinds_of, layers_of, objects_and_links, skeleton_channels
+from tweenkit.formats.fbx_curves import KTIME, kinds_of, layers_of, objects_and_links, skeleton_channels, text
 from tweenkit.formats.fbx_records import Ids, connect, obj, prop
 from tweenkit.formats.fbx_scene import SceneData, StackData, read_scene
 from tweenkit.formats.fbx_transform import lcl_values, quat_euler
@@ -44,7 +47,7 @@ _AXES = {0: (0, 1), 1: (0, -1), 2: (1, 1), 3: (1, -1), 4: (2, 1), 5: (2, -1)}  #
 
 @dataclass
 class FbxSource:
-    """What writing an FBX back needs: the scene as read, the file's record tree (binary 7.x
+    """What writing an FBX back needs: the scene as read, the file's record tree (FBX 7.x
     only), each root joint's placement and the stacks read (their joint scales among them)."""
 
     path: Path
@@ -70,9 +73,8 @@ def _axes_matrix(axes: tuple[int, int, int]) -> np.ndarray:
 
 def load_fbx(path: Path, animation: str | None = None, first: bool = False) -> Document:
     """Read the skeleton of an FBX file and its animation stacks, one clip per stack."""
-    raw = path.read_bytes()
-    binary = fbx_tree.is_binary(raw)
-    tree = fbx_tree.parse(raw) if binary and fbx_tree.version(raw) >= 7100 else None
+    parsed = _parsed(path.read_bytes())
+    tree = parsed[0] if parsed is not None and parsed[1] >= 7100 else None
     scene = read_scene(path, lambda names: pick_animations(names, animation, first, path), tree)
     if not scene.stacks:
         raise FormatError("no animation stack moves the skeleton (nothing to complete)")
@@ -84,8 +86,45 @@ def load_fbx(path: Path, animation: str | None = None, first: bool = False) -> D
     src.stacks = list(scene.stacks)
     info = {"animations": [c.meta.name for c in clips], "fbx_version": scene.version, "ascii": scene.ascii}
     to_clip = np.diag([scene.unit_cm, scene.unit_cm, scene.unit_cm, 1.0]) @ axes
-    character = functools.partial(read_character, tree, path, scene, clips[0].skeleton, to_clip) if tree is not None else None
+    character = _character(parsed, path, scene, clips[0].skeleton, to_clip)
     return Document(path, "fbx", clips, src, info, character)
+
+
+def _character(parsed, path: Path, scene: SceneData, skeleton, to_clip: np.ndarray):
+    """The document's lazy character: the meshes of an FBX 7 tree, or of an FBX 6 one in FBX 7's form."""
+    if parsed is None or parsed[1] < 6000:
+        return None  # FBX 5 keeps its objects elsewhere
+    records, version = parsed
+    if version >= 7100:
+        return functools.partial(read_character, records, path, scene, skeleton, to_clip)
+    records, models = fbx_legacy.as_fbx7(records)
+    named = dataclasses.replace(
+        scene,
+        ids=[models.get(n, -1) for n in scene.names],
+        mesh_worlds={models[k]: m for k, m in scene.mesh_worlds.items() if k in models},
+    )
+    return functools.partial(read_character, records, path, named, skeleton, to_clip)
+
+
+def records_of(raw: bytes) -> list[Record] | None:
+    """The file's record tree, binary or ASCII, where it is FBX 7.x (None for FBX 5 and 6)."""
+    parsed = _parsed(raw)
+    return parsed[0] if parsed is not None and parsed[1] >= 7100 else None
+
+
+def _parsed(raw: bytes) -> tuple[list[Record], int] | None:
+    """(record tree, FBX version) of a binary or ASCII file, None where this reader does not follow
+    it (ufbx then reads it, or says what is wrong). A broken binary 7.x file is an error."""
+    binary = fbx_tree.is_binary(raw)
+    if binary and fbx_tree.version(raw) >= 7100:
+        return fbx_tree.parse(raw), fbx_tree.version(raw)
+    try:
+        if binary:
+            return fbx_tree.parse(raw), fbx_tree.version(raw)
+        tree = fbx_ascii.parse(raw)
+    except fbx_tree.TreeError:
+        return None
+    return tree, fbx_ascii.version(tree)
 
 
 def _place(src: FbxSource, parents: np.ndarray, undo: bool = False):
@@ -201,7 +240,33 @@ def _rewrite(doc: Document, tmp: Path) -> None:
                     o, c = _curve_node(ids, layers[0], model, target, short, clip.frame_times, values[:, j])
                     objects.children += o
                     links.children += c
-    tmp.write_bytes(fbx_tree.encode(records, src.scene.version))
+    _state_version(records)
+    _state_rate(records, src.scene.fps)
+    tmp.write_bytes(fbx_tree.encode(records, max(src.scene.version, WRITE_VERSION)))
+
+
+def _state_version(records: list[Record]) -> None:
+    """The header extension's FBXVersion raised to what is written (an ASCII 7.1 file is written as binary 7.4)."""
+    header = next((r for r in records if r.name == "FBXHeaderExtension"), None)
+    found = header.child("FBXVersion") if header is not None else None
+    if found is not None and found.values and int(found.value()) < WRITE_VERSION:
+        header.children = [Record("FBXVersion", [("I", WRITE_VERSION)]) if c is found else c for c in header.children]
+
+
+def _state_rate(records: list[Record], fps: float) -> None:
+    """A file that leaves its frame rate to the reader (TimeMode 0, which the FBX SDK and ufbx read as
+    30 fps and Blender as 25) states the rate it was read at."""
+    settings = next((r for r in records if r.name == "GlobalSettings"), None)
+    props = settings.child("Properties70") if settings is not None else None
+    if props is None:
+        return
+    mode = next((p for p in props.children if p.values and text(p.value(0)) == "TimeMode"), None)
+    if mode is not None and int(mode.values[-1][1]) != 0:
+        return
+    keep = [p for p in props.children if not (p.values and text(p.value(0)) in ("TimeMode", "CustomFrameRate"))]
+    custom = [prop("TimeMode", "enum", "", "", 14), prop("CustomFrameRate", "double", "Number", "", float(fps))]
+    stated = Record(props.name, props.values, keep + custom)
+    settings.children = [stated if c is props else c for c in settings.children]  # a new list: the source tree stays
 
 
 def _moved(clip: Clip, stack: StackData) -> set[tuple[int, str]]:
@@ -329,7 +394,7 @@ def _document(objects: list[Record], links: list[Record], fps: float) -> list[Re
 
 
 def save_fbx(doc: Document, path: Path, final: Path) -> None:
-    """Registry writer: back into the source file when it is a binary FBX 7.x, else a new file."""
+    """Registry writer: back into the source file when it is FBX 7.x (binary or ASCII), else a new file."""
     if doc.format == "fbx" and doc.source.tree is not None:
         _rewrite(doc, path)
     else:

@@ -30,6 +30,7 @@ from tweenkit.formats.character import (
 from tweenkit.formats.fbx_curves import by_id as objects_by_id
 from tweenkit.formats.fbx_curves import objects_and_links, text
 from tweenkit.formats.fbx_records import connect, obj, prop
+from tweenkit.formats.fbx_transform import euler_quat
 from tweenkit.formats.fbx_tree import Record
 
 
@@ -199,11 +200,11 @@ def _material(m: Material) -> list[Record]:
     ]
 
 
-# --- reading a binary FBX 7.x file's meshes -------------------------------------------------
+# --- reading an FBX file's meshes ----------------------------------------------------------
 
 
 def read_character(records: list[Record], path, scene, skeleton, to_clip: np.ndarray) -> Character | None:
-    """The meshes of a binary FBX 7.x record tree as a :class:`Character` in the clip's space.
+    """The meshes of an FBX 7.x record tree (or FBX 6's in its form) as a :class:`Character` in the clip's space.
 
     ``scene``: the :class:`tweenkit.formats.fbx_scene.SceneData` (joint ids and rest world matrices,
     mesh placements); ``skeleton``: the clip's; ``to_clip``: the 4x4 from the file's space (axes,
@@ -230,7 +231,8 @@ def read_character(records: list[Record], path, scene, skeleton, to_clip: np.nda
         for j, (_, _, link, _) in clusters.items():  # the bind pose the Clusters were bound in
             bind[j] = np.linalg.inv(np.linalg.inv(clip_rest[j]) @ to_clip @ scene.world[j] @ np.linalg.inv(link) @ back)
         first = next(iter(clusters.values()), None)
-        where = to_clip @ (first[2] @ first[3] if first else scene.mesh_worlds.get(model_id, np.eye(4)))
+        bound = first[2] @ first[3] @ _geometric(model) if first else None  # bind world @ mesh to bone @ geometry to node
+        where = to_clip @ (bound if first else scene.mesh_worlds.get(model_id, np.eye(4)))
         name = text(model.value(1)).split("\x00")[0] or "mesh"
         mats = [
             _read_material(by_id, children, c, path, textures)
@@ -252,6 +254,20 @@ def read_character(records: list[Record], path, scene, skeleton, to_clip: np.nda
     if any(np.ptp(stack.scale, axis=0).max() > 1e-3 for stack in scene.stacks):
         dropped.append("the joints' scale animation (the meshes follow their turns and moves only)")
     return Character(meshes, bind, materials, dropped)
+
+
+def _geometric(model: Record) -> np.ndarray:
+    """The 4x4 of a Model's geometric translation, rotation (XYZ, degrees) and scaling (3ds Max's
+    object offset), which moves its geometry and not its children."""
+    values = {"GeometricTranslation": np.zeros(3), "GeometricRotation": np.zeros(3), "GeometricScaling": np.ones(3)}
+    props = model.child("Properties70")
+    for entry in props.children if props else []:
+        name = text(entry.value(0))
+        if name in values and len(entry.values) >= 7:
+            values[name] = np.array([float(entry.value(k)) for k in (4, 5, 6)])
+    m = rigid(euler_quat(values["GeometricRotation"][None], "XYZ"), values["GeometricTranslation"][None])[0]
+    m[:3, :3] = m[:3, :3] * values["GeometricScaling"]
+    return m
 
 
 def _clusters(by_id, children, geometry: int, joint_of) -> dict[int, tuple]:

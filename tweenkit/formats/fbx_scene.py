@@ -58,7 +58,7 @@ class SceneData:
     rest: tuple[np.ndarray, np.ndarray, np.ndarray]  # (J, 3), (J, 4), (J, 3) local TRS
     above: list[np.ndarray]  # per joint, the 4x4 world matrix of what a root joint hangs under
     world: np.ndarray  # (J, 4, 4) each joint's world matrix at rest (the file's space)
-    mesh_worlds: dict[int, np.ndarray]  # FBX id of each mesh Model -> its geometry's world matrix at rest
+    mesh_worlds: dict[int | str, np.ndarray]  # each mesh Model's FBX id (FBX 5/6: name) -> its geometry's world at rest
     pre: np.ndarray  # (J, 3) PreRotation degrees (XYZ)
     post: np.ndarray  # (J, 3) PostRotation degrees
     pivots: dict[str, np.ndarray]  # PIVOTS name -> (J, 3)
@@ -69,7 +69,7 @@ class SceneData:
 
 def read_scene(path: Path, stack_filter=None, records: list | None = None) -> SceneData:
     """Read ``path`` with ufbx; ``stack_filter(names) -> indices`` picks the stacks to bake;
-    ``records``: the file's record tree (binary FBX 7.x), whose curves are read as arrays."""
+    ``records``: the file's record tree (FBX 7.x, binary or ASCII), whose curves are read as arrays."""
     require_extra("ufbx", "fbx", "reading FBX")
     import ufbx
 
@@ -109,9 +109,7 @@ def read_scene(path: Path, stack_filter=None, records: list | None = None) -> Sc
         rest=_transforms([nodes[n].local_transform for n in joints]),
         above=[_matrix(nodes[parent_of[n]].node_to_world) if parent_of[n] is not None else np.eye(4) for n in joints],
         world=np.array([_matrix(nodes[n].node_to_world) for n in joints]).reshape(-1, 4, 4),
-        mesh_worlds={
-            _object_id(n): _matrix(n.geometry_to_world) for n, k in zip(nodes, kinds) if k == int(ufbx.ElementType.MESH)
-        },
+        mesh_worlds={_mesh_key(n): _matrix(n.geometry_to_world) for n, k in zip(nodes, kinds) if k == int(ufbx.ElementType.MESH)},
         pre=np.array([_vec3(nodes[n], "PreRotation") for n in joints]) * active,
         post=np.array([_vec3(nodes[n], "PostRotation") for n in joints]) * active,
         pivots={k: np.array([_vec3(nodes[n], k) for n in joints]) for k in PIVOTS},
@@ -151,6 +149,12 @@ def _skeleton(bones: set[int], parent_of: dict[int, int | None]) -> list[int]:
         order.append(n)
         todo.extend(reversed(children.get(n, [])))
     return order
+
+
+def _mesh_key(node) -> int | str:
+    """A mesh node's FBX id, or its name in FBX 5/6 files, whose objects are known by name."""
+    oid = _object_id(node)
+    return oid if oid >= 0 else node.name
 
 
 def _object_id(node) -> int:
@@ -283,7 +287,7 @@ def _from_tree(channels: dict, j: int, times: np.ndarray, tolerance: float, data
 
 def _bake(ufbx, scene, stack, nodes, joints: list[int], data: SceneData, channels: dict | None) -> StackData | None:
     """The stack's joints at every frame and at their own key times (the union), and which of those
-    are each joint's own keys. ``channels``: the stack's curves from the record tree (binary 7.x),
+    are each joint's own keys. ``channels``: the stack's curves from the record tree (FBX 7.x),
     which give the key times, and the values of joints keyed at every frame, without a bake."""
     anim = stack.anim
     begin, end = float(stack.time_begin), float(stack.time_end)

@@ -2,7 +2,7 @@
 
 ``parse(data)`` reads a binary FBX file (versions 7100 to 7700) into :class:`Record` trees;
 ``encode(records, version)`` writes them back. Values keep their FBX type codes (``I`` int32,
-``L`` int64, ``D`` double, ``S`` string, ``R`` raw bytes, lower case for arrays), so a file read
+``L`` int64, ``C`` a byte, ``D`` double, ``S`` string, ``R`` raw bytes, lower case for arrays), so a file read
 and written again holds the same tree. The layout follows Blender's FBX exporter
 (``io_scene_fbx/encode_bin.py``) and ufbx's reader: a header, the top-level records, a null
 record, and a footer.
@@ -20,7 +20,7 @@ import numpy as np
 MAGIC = b"Kaydara FBX Binary  \x00\x1a\x00"
 FOOT_ID = b"\xfa\xbc\xab\x09\xd0\xc8\xd4\x66\xb1\x76\xfb\x83\x1c\xf7\x26\x7e"
 FOOT_MAGIC = b"\xf8\x5a\x8c\x6a\xde\xf5\xd9\x7e\xec\xe9\x0c\xe3\x75\x8f\x29\x0b"
-SCALARS = {"Y": "<h", "C": "<?", "I": "<i", "F": "<f", "D": "<d", "L": "<q"}
+SCALARS = {"Y": "<h", "C": "<B", "I": "<i", "F": "<f", "D": "<d", "L": "<q"}
 ARRAYS = {"f": np.float32, "d": np.float64, "l": np.int64, "i": np.int32, "b": np.bool_, "c": np.uint8}
 ALWAYS_SENTINEL = {"AnimationStack", "AnimationLayer"}  # records FBX SDK readers expect a null record in
 
