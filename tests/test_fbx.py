@@ -243,7 +243,7 @@ LEGACY = [
 @pytest.mark.parametrize("name", LEGACY)
 def test_fbx_5_and_6_files_become_binary_7_4_with_every_stack_and_their_meshes(tmp_path, name):
     """FBX 5 and 6 cannot be written back as they are (output is binary 7.4): the new file holds the
-    skeleton, every stack, and (FBX 6) the skinned meshes, skinned by ufbx where the source's lie."""
+    skeleton, every stack and the skinned meshes, skinned by ufbx where the source's lie."""
     src, out = ASSETS / "fbx" / name, tmp_path / "new.fbx"
     a = formats.load(src)
     formats.save(a, out)
@@ -255,9 +255,6 @@ def test_fbx_5_and_6_files_become_binary_7_4_with_every_stack_and_their_meshes(t
         at = np.searchsorted(cb.frame_times.round(6), ca.frame_times.round(6))
         _same_motion(ca, cb.frames(at))
     _close_to_ufbx(_child(AGREEMENT, out))
-    if name.endswith("5000_binary.fbx"):
-        assert a.character is None  # FBX 5 keeps its objects outside an Objects section: not read
-        return
     from scipy.spatial import cKDTree
 
     ma, mb = a.character().meshes, b.character().meshes
@@ -272,6 +269,22 @@ def test_fbx_5_and_6_files_become_binary_7_4_with_every_stack_and_their_meshes(t
     theirs = np.concatenate(_skinned_by_ufbx(out, float(clip.frame_times[-1] - clip.frame_times[0])))
     distance, _ = cKDTree(theirs).query(ours)  # ufbx skins the written file where tweenkit skins the source
     assert distance.max() < 1e-3 * np.ptp(ours, axis=0).max()
+
+
+def test_a_rebuilt_fbx_6_file_keeps_the_stacks_not_completed(cli, tmp_path):
+    src, out = ASSETS / "fbx" / "ufbx__blender_279_sausage_6100_ascii.fbx", tmp_path / "out.fbx"
+    res = cli("complete", src, "-o", out, "--animation", "Spin", "--every", "5", "--method", "slerp")
+    assert res.exit_code == 0, res.output
+    a, b = formats.load(src), formats.load(out)
+    assert [c.meta.name for c in b.clips] == ["Default Take", "Base", "Spin", "Wiggle"]
+    for ca, cb in zip(a.clips, b.clips, strict=True):
+        at = np.searchsorted(cb.frame_times.round(6), ca.frame_times.round(6))
+        if ca.meta.name != "Spin":
+            _same_motion(ca, cb.frames(at))  # as they were
+    spin = a.clips[2]
+    done = b.clips[2].frames(np.searchsorted(b.clips[2].frame_times.round(6), spin.frame_times.round(6)))
+    keys = np.arange(0, spin.num_frames, 5)
+    _same_motion(spin.frames(keys), done.frames(keys))  # the completed stack's keys exact
 
 
 def _blender_import(path: Path) -> dict:
@@ -293,6 +306,7 @@ def test_blender_imports_every_fbx_tweenkit_writes(tmp_path):
         "rewritten_ascii_heaps.fbx": ASSETS / "fbx" / "heaps__Model.FBX",
         "from_fbx6_ascii_sausage.fbx": ASSETS / "fbx" / "ufbx__blender_279_sausage_6100_ascii.fbx",
         "from_fbx6_max_skin.fbx": ASSETS / "fbx" / "ufbx__max_transformed_skin_6100_binary.fbx",
+        "from_fbx5_max7_skin.fbx": ASSETS / "fbx" / "ufbx__max7_skin_5000_binary.fbx",
     }
     for out_name, source in cases.items():
         out = tmp_path / out_name
@@ -443,10 +457,11 @@ def test_blender_imports_a_converted_character_skinned_to_its_armature(tmp_path)
         "heaps__Model.FBX",  # ASCII 7.1
         "ufbx__blender_279_sausage_6100_ascii.fbx",  # FBX 6: objects known by name, geometry inside the Model
         "ufbx__max_transformed_skin_6100_binary.fbx",  # FBX 6 binary, a mesh with a geometric transform
+        "ufbx__max7_skin_5000_binary.fbx",  # FBX 5: top-level Models, the skin as Links inside the mesh
     ],
 )
 def test_an_fbx_characters_meshes_are_read_as_ufbx_skins_them(name):
-    """The skinned meshes of an FBX 6 or 7 file, binary or ASCII (Geometry, Skin, Clusters), posed by the
+    """The skinned meshes of an FBX 5, 6 or 7 file, binary or ASCII (Geometry, Skin, Clusters), posed by the
     clip's joints, lie where ufbx's own skinning of the file puts them (in the clip's axes and cm)."""
     from scipy.spatial import cKDTree
 

@@ -4,8 +4,8 @@ Reading takes the bone nodes (and any node between two bones) as the skeleton an
 animation stack as a clip: its frames are every frame of the stack plus any key between frames,
 each joint's own curve keys its keys. The joints' local transforms are FBX's (pre/post-rotations,
 pivots and offsets folded in; :mod:`fbx_scene`); the file's axes and unit become tweenkit's Y-up
-centimetres, and whatever a root bone hangs under (an armature's node) its placement. An FBX 6
-or 7 file's meshes come along as its ``character`` (:mod:`fbx_character`; FBX 6 through
+centimetres, and whatever a root bone hangs under (an armature's node) its placement. An FBX
+file's meshes come along as its ``character`` (:mod:`fbx_character`; FBX 5/6 through
 :mod:`fbx_legacy`).
 
 Writing a document read from an FBX 7.x file (binary, or ASCII through :mod:`fbx_ascii`)
@@ -13,7 +13,7 @@ rewrites that file as binary FBX 7.4 or later: the completed stacks' translation
 curves of the skeleton are replaced, everything else (meshes, skins, materials, other stacks,
 the joints' scale curves) is kept record for record. Any other document (BVH, USD, glTF, an
 FBX 5/6 file) becomes a new binary FBX 7.4 file with the skeleton as LimbNodes, one stack per
-clip, and the document's character where it has one.
+clip (an FBX 5/6 source's every stack), and the document's character where it has one.
 """
 
 from __future__ import annotations
@@ -91,9 +91,9 @@ def load_fbx(path: Path, animation: str | None = None, first: bool = False) -> D
 
 
 def _character(parsed, path: Path, scene: SceneData, skeleton, to_clip: np.ndarray):
-    """The document's lazy character: the meshes of an FBX 7 tree, or of an FBX 6 one in FBX 7's form."""
-    if parsed is None or parsed[1] < 6000:
-        return None  # FBX 5 keeps its objects elsewhere
+    """The document's lazy character: the meshes of an FBX 7 tree, or of an FBX 5/6 one in FBX 7's form."""
+    if parsed is None:
+        return None
     records, version = parsed
     if version >= 7100:
         return functools.partial(read_character, records, path, scene, skeleton, to_clip)
@@ -286,7 +286,7 @@ def _create(doc: Document, tmp: Path, final: Path) -> None:
     """A new binary FBX 7.4 file: the skeleton as LimbNodes, one stack per clip, and the document's
     skinned meshes where it has them (:mod:`fbx_character`)."""
     ids = Ids(1_000_000)
-    clips = doc.clips
+    clips = _every_stack(doc)
     sk = clips[0].skeleton
     J = sk.num_joints
     models = [ids() for _ in range(J)]
@@ -337,6 +337,18 @@ def _create(doc: Document, tmp: Path, final: Path) -> None:
         objects += o
         links += c
     tmp.write_bytes(fbx_tree.encode(_document(objects, links, clips[0].fps), WRITE_VERSION))
+
+
+def _every_stack(doc: Document) -> list[Clip]:
+    """The clips a new file holds: an FBX 5/6 source's every stack (the file is rebuilt, so stacks
+    left out by ``--animation`` are read again), the completed ones in place of their originals."""
+    if doc.format != "fbx" or not isinstance(doc.source, FbxSource) or not doc.source.path.is_file():
+        return doc.clips
+    every = load_fbx(doc.source.path).clips
+    if every[0].skeleton.names != doc.clips[0].skeleton.names:  # retargeted: another skeleton
+        return doc.clips
+    done = {c.meta.name: c for c in doc.clips}
+    return [done.pop(c.meta.name, c) for c in every] + list(done.values())
 
 
 def _document(objects: list[Record], links: list[Record], fps: float) -> list[Record]:

@@ -204,7 +204,7 @@ def _material(m: Material) -> list[Record]:
 
 
 def read_character(records: list[Record], path, scene, skeleton, to_clip: np.ndarray) -> Character | None:
-    """The meshes of an FBX 7.x record tree (or FBX 6's in its form) as a :class:`Character` in the clip's space.
+    """The meshes of an FBX 7.x record tree (or FBX 5/6's in its form) as a :class:`Character` in the clip's space.
 
     ``scene``: the :class:`tweenkit.formats.fbx_scene.SceneData` (joint ids and rest world matrices,
     mesh placements); ``skeleton``: the clip's; ``to_clip``: the 4x4 from the file's space (axes,
