@@ -21,6 +21,7 @@ from tweenkit import formats
 from tweenkit.core import quat
 from tweenkit.formats import fbx_tree
 from tweenkit.formats.fbx import records_of
+from tweenkit.formats.fbx_tree import Record
 
 pytest.importorskip("ufbx")
 
@@ -546,9 +547,82 @@ def test_an_ascii_fbx_is_typed_as_the_binary_file_holds_it():
 
 
 @pytest.mark.parametrize(
-    "broken", [ASCII_SAMPLE.replace(b"*2 {", b"*3 {", 1), ASCII_SAMPLE.replace(b"    }\n}\nConnections", b"Connections")]
+    ("broken", "why"),
+    [
+        (ASCII_SAMPLE.replace(b"*2 {", b"*3 {", 1), "holds 2 values, not the 3 it states"),
+        (ASCII_SAMPLE.replace(b"    }\n}\nConnections", b"Connections"), "never closed"),
+    ],
 )
-def test_an_ascii_fbx_this_reader_cannot_follow_is_left_to_ufbx(broken):
+def test_an_ascii_fbx_this_reader_cannot_follow_is_left_to_ufbx(broken, why):
     """An array that holds fewer values than it states, or a brace never closed: no tree (the file is then
     ufbx's to read or refuse, and written as a new file), never a crash."""
+    from tweenkit.formats import fbx_ascii
+
+    with pytest.raises(fbx_tree.TreeError, match=why):
+        fbx_ascii.parse(broken)
     assert records_of(broken) is None
+
+
+FBX6_SAMPLE = b"""; FBX 6.1.0 project file
+FBXHeaderExtension:  {
+	FBXVersion: 6100
+}
+Objects:  {
+	Model: "Model::Skin", "Mesh" {
+		Vertices: 0,0,0,1,0,0,
+		1,1,0
+		PolygonVertexIndex: 0,1
+		,-3
+		CameraIndexName:
+		Shading: W
+	}
+}
+Takes:  {
+	Take: "Spin" {
+		Model: "Model::Skin" {
+			Key: 
+				0,87.4,L,
+				1924423250,78.8,U,s,0,0
+			Color: 1,0,0
+		}
+	}
+}
+"""
+
+
+def test_an_ascii_fbx_6_file_reads_its_lists_across_lines():
+    """FBX 6 writes arrays as plain lists that go on after a comma at a line's end or at the next
+    line's start, an empty value before the next record, and a take's keys as numbers and flags."""
+    from tweenkit.formats import fbx_ascii
+
+    records = fbx_ascii.parse(FBX6_SAMPLE)
+    assert fbx_ascii.version(records) == 6100
+    mesh = next(r for r in records if r.name == "Objects").child("Model")
+    assert mesh.values == [("S", b"Skin\x00\x01Model"), ("S", b"Mesh")]
+    assert mesh.child("Vertices").values[0][0] == "d" and list(mesh.child("Vertices").value()) == [0, 0, 0, 1, 0, 0, 1, 1, 0]
+    assert mesh.child("PolygonVertexIndex").values[0][0] == "i" and list(mesh.child("PolygonVertexIndex").value()) == [0, 1, -3]
+    assert mesh.child("CameraIndexName").values == [] and mesh.child("Shading").values == [("C", ord("W"))]
+    key = next(r for r in records if r.name == "Takes").child("Take").child("Model").child("Key")
+    assert key.values[:4] == [("L", 0), ("D", 87.4), ("C", ord("L")), ("L", 1924423250)]
+    assert [v for _, v in key.values[4:]] == [78.8, ord("U"), ord("s"), 0, 0]
+
+
+def test_fbx_6_objects_get_ids_of_their_own_whatever_their_order():
+    """Meshes first (each gets a Geometry besides its Model): no id is given twice."""
+    from tweenkit.formats import fbx_legacy
+
+    def model(name: bytes, kind: bytes, *children) -> Record:
+        return Record("Model", [("S", name + b"\x00\x01Model"), ("S", kind)], list(children))
+
+    vertices = Record("Vertices", [("D", 0.0)] * 9)
+    polygons = Record("PolygonVertexIndex", [("I", 0), ("I", 1), ("I", -3)])
+    meshes = [model(b"m%d" % k, b"Mesh", vertices, polygons) for k in range(4)]
+    bones = [model(b"b%d" % k, b"Limb") for k in range(2)]
+    links = [Record("Connect", [("S", b"OO"), ("S", b"b1\x00\x01Model"), ("S", b"b0\x00\x01Model")])]
+    (objects, connections), models = fbx_legacy.as_fbx7([Record("Objects", [], meshes + bones), Record("Connections", [], links)])
+    ids = [o.value() for o in objects.children]
+    assert len(ids) == len(set(ids)) == 4 * 2 + 2 and 0 not in ids
+    assert models == {"m0": ids[1], "m1": ids[3], "m2": ids[5], "m3": ids[7], "b0": ids[8], "b1": ids[9]}
+    geometry_of = {c.value(2): c.value(1) for c in connections.children if c.value(1) in ids[0:8:2]}
+    assert geometry_of == {ids[k + 1]: ids[k] for k in range(0, 8, 2)}  # each Geometry to its own Model
+    assert ("L", models["b0"]) in connections.children[-1].values  # names became ids

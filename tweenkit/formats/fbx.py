@@ -116,15 +116,13 @@ def _parsed(raw: bytes) -> tuple[list[Record], int] | None:
     """(record tree, FBX version) of a binary or ASCII file, None where this reader does not follow
     it (ufbx then reads it, or says what is wrong). A broken binary 7.x file is an error."""
     binary = fbx_tree.is_binary(raw)
-    if binary and fbx_tree.version(raw) >= 7100:
-        return fbx_tree.parse(raw), fbx_tree.version(raw)
     try:
-        if binary:
-            return fbx_tree.parse(raw), fbx_tree.version(raw)
-        tree = fbx_ascii.parse(raw)
+        tree = fbx_tree.parse(raw) if binary else fbx_ascii.parse(raw)
     except fbx_tree.TreeError:
+        if binary and fbx_tree.version(raw) >= 7100:
+            raise
         return None
-    return tree, fbx_ascii.version(tree)
+    return tree, fbx_tree.version(raw) if binary else fbx_ascii.version(tree)
 
 
 def _place(src: FbxSource, parents: np.ndarray, undo: bool = False):
@@ -342,9 +340,10 @@ def _create(doc: Document, tmp: Path, final: Path) -> None:
 def _every_stack(doc: Document) -> list[Clip]:
     """The clips a new file holds: an FBX 5/6 source's every stack (the file is rebuilt, so stacks
     left out by ``--animation`` are read again), the completed ones in place of their originals."""
-    if doc.format != "fbx" or not isinstance(doc.source, FbxSource) or not doc.source.path.is_file():
+    src = doc.source
+    if doc.format != "fbx" or not isinstance(src, FbxSource) or src.scene.every_stack or not src.path.is_file():
         return doc.clips
-    every = load_fbx(doc.source.path).clips
+    every = load_fbx(src.path).clips
     if every[0].skeleton.names != doc.clips[0].skeleton.names:  # retargeted: another skeleton
         return doc.clips
     done = {c.meta.name: c for c in doc.clips}

@@ -31,14 +31,14 @@ _TOKEN = re.compile(
     )""",
     re.VERBOSE,
 )
+_WORD = r"""(?![^\s,{}";:*]*[ \t]*:)[^\s,{}";:*]+"""  # a bare value, not a record name
+_LIST = re.compile(rf"[ \t\r\n]*({_WORD}(?:[ \t\r\n]*,[ \t\r\n]*{_WORD})+)")  # FBX 6's long lists, whole
 _BLANK = re.compile(r"\s*\Z")
-_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?$")
-_INT = re.compile(r"[-+]?\d+$")
 _NAMED = re.compile(r"(\w+)::(.*)$", re.DOTALL)
 
 INT32_PROPS = {"int", "Integer", "enum", "Enum", "bool", "Bool", "Visibility Inheritance"}
 INT64_PROPS = {"KTime", "ULongLong", "LongLong"}
-INT64_SCALARS = {"RootNode", "Node", "LocalTime", "ReferenceTime"}  # ids and times outside Objects
+INT64_SCALARS = {"RootNode", "Node", "LocalTime", "ReferenceTime", "Key"}  # ids and times outside Objects
 DOUBLE_SCALARS = {"Default", "Link_DeformAcuracy", "ModelUVTranslation", "ModelUVScaling", "DeformPercent", "Weight"}
 FLOAT_ARRAYS = {"KeyValueFloat", "KeyAttrDataFloat"}
 INT32_ARRAYS = {
@@ -55,12 +55,6 @@ INT32_ARRAYS = {
 INT64_ARRAYS = {"KeyTime"}
 DOUBLE_ARRAYS = {"Vertices", "Normals", "NormalsW", "Binormals", "Tangents", "UV", "Colors", "Weights"}
 DOUBLE_ARRAYS |= {"Transform", "TransformLink", "TransformAssociateModel", "Matrix", "Points", "Knots", "FullWeights"}
-
-
-def is_ascii(data: bytes) -> bool:
-    """Whether ``data`` looks like an ASCII FBX file (it is not binary and opens with text)."""
-    head = data[:64].lstrip(b"\xef\xbb\xbf \t\r\n")
-    return not head.startswith(b"Kaydara FBX Binary") and (head.startswith(b";") or b":" in head)
 
 
 def version(records: list[Record]) -> int:
@@ -106,6 +100,11 @@ def _record(text: str, pos: int, name: str) -> tuple[Record, int]:
     record = Record(name)
     expecting = True  # after the name or a comma a value may follow on the next line
     while True:
+        run = _LIST.match(text, pos) if expecting else None
+        if run:  # a list of bare values (numbers, key flags) taken in one step, across line ends
+            record.values += [("bare", t.strip()) for t in run.group(1).split(",")]
+            expecting, pos = False, run.end()
+            continue
         kind, token, after = _next(text, pos)
         if kind in ("newline", "comment"):
             ahead = _ahead(text, after)
@@ -201,24 +200,35 @@ def _value(record: Record, parent: str | None, i: int, kind: str, token: Any) ->
             if m:
                 s = f"{m.group(2)}\x00\x01{m.group(1)}"
         return "S", s.encode("utf-8")
-    if not _NUMBER.match(token):
+    n = _number(token)
+    if n is None:
         return ("C", ord(token)) if len(token) == 1 else ("S", token.encode("utf-8"))  # Shading: Y, Type: C
-    whole = bool(_INT.match(token))
+    whole = isinstance(n, int)
     if (name == "P" and i >= 4) or (name == "Property" and i >= 3):  # Properties70 / FBX 6's Properties60
         ptype = record.values[1][1][1:-1] if len(record.values) > 1 else ""
         if ptype in INT64_PROPS and whole:
-            return "L", int(token)
+            return "L", n
         if ptype in INT32_PROPS and whole:
-            return "I", int(token)
-        return "D", float(token)
+            return "I", n
+        return "D", float(n)
     if not whole or name in DOUBLE_SCALARS:
-        return "D", float(token)
-    n = int(token)
-    if (parent == "Objects" and i == 0) or (name == "C" and i in (1, 2)) or name in INT64_SCALARS:
-        return "L", n
-    if name == "Document" and i == 0:
+        return "D", float(n)
+    an_id = (parent == "Objects" and i == 0) or (name == "C" and i in (1, 2)) or (name == "Document" and i == 0)
+    if an_id or name in INT64_SCALARS:
         return "L", n
     return ("I", n) if -(2**31) <= n < 2**31 else ("L", n)
+
+
+def _number(token: str) -> int | float | None:
+    """A bare value as a whole number, a decimal one, or None (a letter or a word)."""
+    try:
+        return int(token)
+    except ValueError:
+        pass
+    try:
+        return float(token)
+    except ValueError:
+        return None
 
 
 def _holds_a_name(name: str, parent: str | None, i: int) -> bool:

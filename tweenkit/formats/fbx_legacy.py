@@ -29,37 +29,34 @@ def as_fbx7(records: list[Record]) -> tuple[list[Record], dict[str, int]]:
     if objects is None:
         return _fbx5(records)
     links = next((r for r in records if r.name == "Connections"), Record("Connections"))
+    named = [o for o in objects.children if o.name in KINDS and o.values and o.values[0][0] == "S"]
     ids: dict[bytes, int] = {SCENE: 0}
+    for o in named:
+        ids.setdefault(bytes(o.value()), len(ids))
+    geometry_of: dict[bytes, int] = {}  # a mesh Model's name -> its Geometry's id (after every object's)
     out: list[Record] = []
-    extra: list[Record] = []
-    for o in objects.children:
-        if o.name not in KINDS or not o.values or o.values[0][0] != "S":
-            continue
+    for o in named:
         name = bytes(o.value())
-        oid = ids.setdefault(name, len(ids) + 1)
         kind = o.values[1] if len(o.values) > 1 else ("S", b"")
         children = [_props70(c) if c.name == "Properties60" else _arrays(c) for c in o.children]
-        if o.name == "Model" and text(kind[1]) == "Mesh":
+        if o.name == "Model" and text(kind[1]) == "Mesh" and name not in geometry_of:
             geometry = [c for c in children if c.name in GEOMETRY or c.name.startswith("LayerElement")]
-            gid = len(ids) + 1 + len(objects.children)  # past every object's id
-            ids[b"\x00geometry" + name] = gid
-            out.append(
-                Record("Geometry", [("L", gid), ("S", name.split(b"\x00")[0] + b"\x00\x01Geometry"), ("S", b"Mesh")], geometry)
-            )
-            extra.append(Record("C", [("S", b"OO"), ("L", gid), ("L", oid)]))
+            geometry_of[name] = len(ids) + len(geometry_of)
+            label = name.split(b"\x00")[0] + b"\x00\x01Geometry"
+            out.append(Record("Geometry", [("L", geometry_of[name]), ("S", label), ("S", b"Mesh")], geometry))
             children = [c for c in children if c not in geometry]
-        out.append(Record(o.name, [("L", oid), ("S", name), kind], children))
-    connections = []
+        out.append(Record(o.name, [("L", ids[name]), ("S", name), kind], children))
+    connections = [_oo(g, ids[name]) for name, g in geometry_of.items()]
     for c in links.children:
         if c.name != "Connect" or len(c.values) < 3:
             continue
         child, parent = ids.get(bytes(c.value(1))), ids.get(bytes(c.value(2)))
         if child is None or parent is None:
             continue
-        target = ids.get(b"\x00geometry" + bytes(c.value(2)), parent) if _deforms(c) else parent
+        target = geometry_of.get(bytes(c.value(2)), parent) if _deforms(c) else parent
         connections.append(Record("C", [c.values[0], ("L", child), ("L", target), *c.values[3:]]))
     models = {text(n).split("\x00")[0]: i for n, i in ids.items() if n.endswith(b"\x00\x01Model") and i}
-    return [Record("Objects", [], out), Record("Connections", [], connections + extra)], models
+    return [Record("Objects", [], out), Record("Connections", [], connections)], models
 
 
 def _fbx5(records: list[Record]) -> tuple[list[Record], dict[str, int]]:

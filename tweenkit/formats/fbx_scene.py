@@ -65,6 +65,7 @@ class SceneData:
     lcl: dict[str, np.ndarray]  # channel -> (J, 3) the static Lcl Translation / Rotation (degrees) / Scaling
     order: list[str]  # each joint's rotation order, FBX naming ("XYZ": X first)
     stacks: list[StackData] = field(default_factory=list)
+    every_stack: bool = True  # whether every stack of the file was asked for (none left out by a filter)
 
 
 def read_scene(path: Path, stack_filter=None, records: list | None = None) -> SceneData:
@@ -120,6 +121,7 @@ def read_scene(path: Path, stack_filter=None, records: list | None = None) -> Sc
     stacks = [sl[i] for i in range(len(sl))]
     del sl
     chosen = stack_filter([s.name for s in stacks]) if stack_filter else range(len(stacks))
+    data.every_stack = len(set(chosen)) == len(stacks)
     for k in chosen:
         stack = stacks[k]
         channels = skeleton_channels(records, _object_id(stack), data.ids) if records is not None else None
