@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 # unreachable index cost about 8 s a package with pip's five).
 TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
 
-.PHONY: demo test lint fuzz docs plots bench train train-varied train-stage10 train-stage11 train-stage12 train-stage13 train-stage14 train-stage15 train-stage16 train-stage17 train-stage18 clean web
+.PHONY: demo test lint fuzz docs plots bench train train-varied train-stage10 train-stage11 train-stage12 train-stage13 train-stage14 train-stage15 train-stage16 train-stage17 train-stage18 train-stage19 clean web
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -168,3 +168,10 @@ train-stage17: train-stage15
 # train, then this (train-varied, stages 13, 14, 15 and 17 on the way; many hours on 2 CPU cores).
 train-stage18: train-stage17
 	$(call train_stage,stage18,runs/twtr_stage17)
+
+# Stage 19 (issue #45, build item 3; about 30 minutes on 2 CPU cores, resumable): the packaged model
+# (stage 18) trained on with the studios-dev pack's training sources mixed in
+# (configs/twtr_stage19.toml), calibrated as the others. Judged by docs/rules/stage19.txt.
+train-stage19: $(STAMP)
+	$(BIN)/tweenkit train $(DATA) -o runs/twtr_stage19 --config configs/twtr_stage19.toml --init tweenkit/data/twtr_default
+	$(call calibrate_stage,stage19)

@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import re
 import tempfile
 import zipfile
 from pathlib import Path
@@ -31,22 +30,12 @@ from tweenkit.errors import RetargetError
 from tweenkit.options import CompletionOptions
 from tweenkit.pipeline import complete_clip
 from tweenkit.retarget import skeleton_retargeter
+from tweenkit.tasks.studios import VALIDATION, catalogue  # whole sources held out of every choice made for #45
 
 ROOT = Path(__file__).resolve().parents[1]
 PACK = ROOT.parent / "shared" / "data" / "studios-dev.zip"
 SPACINGS = (5, 10, 15, 30)
 METHODS = ("twtr", "cubic", "slerp", "auto")
-# Whole sources held out of every choice made for issue #45 (the gate's rule and figures were
-# looked at on the others, the shared assets and the varied takes only).
-VALIDATION = ("facebookresearch/AnimatedDrawings", "perfume-dev/example-openFrameworks", "vrm-c/UniVRM", "kylemcdonald/ofxBvh")
-ROW = re.compile(r"^\| `clips/([^`]+)\.bvh` \| ([^|]+) \|(?:[^|]*\|){7} ([a-z]+) \|")
-
-
-def catalogue(readme: str) -> dict[str, tuple[str, str]]:
-    """Clip name -> (source repository, kind) from the pack's README table."""
-    return {m[1]: (m[2].strip(), m[3]) for m in map(ROW.match, readme.splitlines()) if m}
-
-
 def at_30_fps(clip, frames: int):
     if abs(clip.fps - 30.0) > 1e-3 * 30.0:
         clip = complete_clip(clip, CompletionOptions(KeySpec(), "slerp", fps=30.0), exact_key_times=False).clip

@@ -53,7 +53,8 @@ class TrainConfig:
     mix: LayoutMix = field(default_factory=LayoutMix)
     augment: Augment | None = None  # None: no augmentation (the first packaged model's setting)
     varied: str | None = None  # the varied-motion pack, mixed into the training clips (tweenkit.tasks.varied)
-    sources: dict | None = None  # [sources]: share of the windows per group ("main", the pack's categories), or per layout
+    studios: str | None = None  # the studios-dev pack: its training sources mixed in (tweenkit.tasks.studios)
+    sources: dict | None = None  # [sources]: share of the windows per group ("main", the packs' groups), or per layout
 
     def __post_init__(self) -> None:
         if self.samplers < 0:  # refused with the config, not when the first batch is asked for
@@ -85,10 +86,12 @@ class TrainConfig:
 
     def check_sources(self) -> None:
         """Raise ValueError unless every ``[sources]`` table names exactly the groups training will
-        have ("main", and the varied pack's categories when ``varied`` is set), before any data is read."""
+        have ("main", the varied pack's categories when ``varied`` is set, "studios" when ``studios``
+        is), before any data is read."""
+        from tweenkit.tasks import studios
         from tweenkit.tasks.varied import CATEGORIES
 
-        groups = {"main"} | (set(CATEGORIES) if self.varied else set())
+        groups = {"main"} | (set(CATEGORIES) if self.varied else set()) | ({studios.GROUP} if self.studios else set())
         for table in layout_shares(self.sources).values():
             if table:
                 check_shares(table, groups)
@@ -315,6 +318,10 @@ def train(
         from tweenkit.tasks import varied
 
         train_set = train_set + varied.load(cfg.varied, "train")
+    if cfg.studios:
+        from tweenkit.tasks import studios
+
+        train_set = train_set + studios.load(cfg.studios)
     val = validation_set(val_set, cfg.val_windows, cfg.seed) if val_set else None
     model, opt, step, history = _model_and_optimizer(cfg, out, init, device)
     net = model
