@@ -36,6 +36,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PACK = ROOT.parent / "shared" / "data" / "studios-dev.zip"
 SPACINGS = (5, 10, 15, 30)
 METHODS = ("twtr", "cubic", "slerp", "auto")
+
+
 def at_30_fps(clip, frames: int):
     if abs(clip.fps - 30.0) > 1e-3 * 30.0:
         clip = complete_clip(clip, CompletionOptions(KeySpec(), "slerp", fps=30.0), exact_key_times=False).clip
