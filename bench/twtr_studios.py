@@ -48,18 +48,13 @@ def geomean(values) -> float:
     return float(np.exp(np.mean(np.log(values)))) if len(values) else float("nan")
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--checkpoint", default=None)
-    ap.add_argument("--frames", type=int, default=900, help="the first N frames of each clip at 30 fps")
-    ap.add_argument("--json", default=None)
-    ap.add_argument("--part", choices=("dev", "validation", "all"), default="all", help="the sources to run")
-    args = ap.parse_args()
-    rows = []
+def pack_clips(part: str, frames: int):
+    """(name, source, kind, clip at 30 fps cut to ``frames``) of every clip of ``part`` ("dev",
+    "validation" or "all") that a map fits."""
     with zipfile.ZipFile(PACK) as z, tempfile.TemporaryDirectory() as tmp:
         kinds = catalogue(z.read("README.md").decode())
         for name, (source, kind) in sorted(kinds.items()):
-            if args.part != "all" and (source in VALIDATION) != (args.part == "validation"):
+            if part != "all" and (source in VALIDATION) != (part == "validation"):
                 continue
             path = Path(tmp) / f"{name}.bvh"
             path.write_bytes(z.read(f"clips/{name}.bvh"))
@@ -69,14 +64,25 @@ def main() -> None:
             except RetargetError:
                 print(f"skipped {name}: no map fits")
                 continue
-            clip = at_30_fps(clip, args.frames)
-            for every in SPACINGS:
-                opts = {m: CompletionOptions(KeySpec(every=every), m, checkpoint=args.checkpoint) for m in METHODS}
-                done = {m: complete_clip(clip, o) for m, o in opts.items()}
-                row = {"clip": name, "source": source, "kind": kind, "every": every, "frames": clip.num_frames}
-                row |= {m: d.report.accuracy["position_error"] for m, d in done.items()}
-                row["auto_chose"] = done["auto"].method
-                rows.append(row)
+            yield name, source, kind, at_30_fps(clip, frames)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--checkpoint", default=None)
+    ap.add_argument("--frames", type=int, default=900, help="the first N frames of each clip at 30 fps")
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--part", choices=("dev", "validation", "all"), default="all", help="the sources to run")
+    args = ap.parse_args()
+    rows = []
+    for name, source, kind, clip in pack_clips(args.part, args.frames):
+        for every in SPACINGS:
+            opts = {m: CompletionOptions(KeySpec(every=every), m, checkpoint=args.checkpoint) for m in METHODS}
+            done = {m: complete_clip(clip, o) for m, o in opts.items()}
+            row = {"clip": name, "source": source, "kind": kind, "every": every, "frames": clip.num_frames}
+            row |= {m: d.report.accuracy["position_error"] for m, d in done.items()}
+            row["auto_chose"] = done["auto"].method
+            rows.append(row)
     # A run whose SLERP error is 0 (a clip that stands still throughout) has nothing to judge.
     rows = [r for r in rows if r["slerp"] > 0 and r["cubic"] > 0]
     for r in rows:

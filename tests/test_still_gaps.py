@@ -99,3 +99,21 @@ def test_cubic_tangents_are_flat_beside_a_held_pose_and_bounded_beside_a_nearly_
     assert np.abs(curve(x) - 10.0).max() < 1e-12
     near = curve(np.array([0.0, 10.0, 10.1, 10.1]))
     assert near.min() >= 10.0 - 1e-9 and near.max() <= 10.1 + 0.3 * 0.1
+
+
+def test_without_the_gate_the_network_moves_between_identical_keys():
+    """What the gate holds still (bench/twtr_gate_bound.py measures against this): the network's one
+    answer at its calibrated weight turns joints between keys 120 and 150 of the synthetic hold;
+    its keys stay exact."""
+    from dataclasses import replace
+
+    from tweenkit.methods.twtr import TwtrMethod
+
+    held = _gesture()
+    ungated = replace(TwtrMethod.load(), gate=False)
+    done = complete_clip(held, CompletionOptions(KeySpec(every=30), "twtr"), method=ungated)
+    keys = done.key_frames
+    assert np.degrees(quat.angle(done.clip.rotations[keys], held.rotations[keys])).max() < 1e-4
+    turn = np.degrees(quat.angle(done.clip.rotations[121:150], held.rotations[120][None])).max()
+    assert turn > 1.0, turn
+    _assert_held(complete_clip(held, CompletionOptions(KeySpec(every=30), "twtr")).clip, held, 120, 150, "gated")

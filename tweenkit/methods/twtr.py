@@ -56,6 +56,9 @@ class TwtrMethod:
     needs_lafan1: bool = True
     floor: bool = True  # a generated foot never goes under the lowest a key puts it
     batch_size: int = 32  # windows per network call: at 32 a batch's activations stay in the caches
+    gate: bool = (
+        True  # False: the network's one answer at the calibrated weight, nothing else (what the gate is measured against)
+    )
 
     @classmethod
     def load(cls, checkpoint: str | Path | None = None, runtime: str = "onnx") -> TwtrMethod:
@@ -100,11 +103,15 @@ class TwtrMethod:
             keys = known[sl] & valid[sl]
             want = ~keys & valid[sl] if wanted is None else wanted[sl] & ~keys & valid[sl]
             (in_q, in_p, w), answers = self._answers(rot[sl], root[sl], known[sl], valid[sl], want)
+            at = np.nonzero(want)  # the frames whose answer is kept (predict puts the keys back)
+            weight = correction.weights_for(self.info["correction_weights"], keys) if self.calibrated else np.ones(keys.shape)
+            if not self.gate:
+                q, p = answers[0]
+                q[at], p[at] = correction.blend(in_q[at], in_p[at], q[at], p[at], weight[at])
+                return np.where(want[..., None, None], q, in_q), np.where(want[..., None], p, in_p)
             q, p, share, share_root = correction.agreement(in_q, in_p, answers, want)
             q = quat.slerp(in_q, q, np.broadcast_to(share[:, None], in_q.shape[:-1]))
             p = in_p + share_root[:, None, None] * (p - in_p)
-            at = np.nonzero(want)  # the frames whose answer is kept (predict puts the keys back)
-            weight = correction.weights_for(self.info["correction_weights"], keys) if self.calibrated else np.ones(keys.shape)
             turn, shift = correction.gap_motion(w.rot, w.root, keys)
             moving, travelling = correction.stillness(turn, shift)
             w_rot, w_root = weight[at][:, None] * moving[at], weight[at] * travelling[at]
@@ -142,7 +149,7 @@ class TwtrMethod:
         w, given = run(rot, root, known, valid, want)
         answers = [given]
         both_ways = correction.reversible(known & valid, want)
-        if both_ways.any():  # the other windows count their one answer four times: its own mean, no spread
+        if self.gate and both_ways.any():  # the other windows count their one answer four times: its own mean, no spread
             m_rot, m_root = augment.mirror(rot, root, sk, tpose)
             _, (mq, mp) = run(m_rot, m_root, known, valid, want)
             _, (rq, rp) = run(rot[back], root[back], known[back], valid[back], want[back])
