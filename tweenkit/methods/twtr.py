@@ -56,9 +56,8 @@ class TwtrMethod:
     needs_lafan1: bool = True
     floor: bool = True  # a generated foot never goes under the lowest a key puts it
     batch_size: int = 32  # windows per network call: at 32 a batch's activations stay in the caches
-    gate: bool = (
-        True  # False: the network's one answer at the calibrated weight, nothing else (what the gate is measured against)
-    )
+    # False: the network's one answer at the calibrated weight and nothing else (bench/twtr_gate_bound.py)
+    gate: bool = True
 
     @classmethod
     def load(cls, checkpoint: str | Path | None = None, runtime: str = "onnx") -> TwtrMethod:
