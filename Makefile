@@ -169,7 +169,7 @@ train-stage17: train-stage15
 train-stage18: train-stage17
 	$(call train_stage,stage18,runs/twtr_stage17)
 
-# Stage 19 (issue #45, build item 3; about 30 minutes on 2 CPU cores, resumable): the packaged model
+# Stage 19 (issue #45, build item 3; about 20 minutes on 2 CPU cores, resumable): the packaged model
 # (stage 18) trained on with the studios-dev pack's training sources mixed in
 # (configs/twtr_stage19.toml), calibrated as the others. Judged by docs/rules/stage19.txt.
 train-stage19: $(STAMP)

@@ -48,8 +48,8 @@ def per_gap_best(errors: dict[str, np.ndarray], generated: np.ndarray, pair: tup
     """The mean error over the generated frames when each gap (a run of generated frames) takes
     whichever of ``pair`` is nearer the truth there."""
     gap = np.cumsum(np.diff(generated, prepend=generated[0] - 2) > 1)  # a new gap where frames skip a key
-    total = sum(min(errors[m][gap == k].sum() for m in pair) for k in np.unique(gap))
-    return total / len(generated)
+    per_gap = np.stack([np.bincount(gap, weights=errors[m]) for m in pair])  # (methods, gaps) summed errors
+    return float(per_gap.min(axis=0).sum() / len(generated))
 
 
 def main() -> None:

@@ -39,10 +39,10 @@ def test_training_clips_come_at_30_fps_on_lafan1_with_what_their_rig_lacks_maske
     assert all(n.startswith("studios/") for n in train_set.names)
     assert not any("slimevr" in n for n in train_set.names)  # an armless rig no map fits is left out
     louise = train_set.names.index("studios/bvhmatlab_louise#0")
-    assert len(train_set.rotations[louise]) == 900  # 30 s at 100 fps -> 30 fps (the glitch-free stretch)
+    assert len(train_set.rotations[louise]) == 900  # 2,998 frames at 100 fps, whole, at 30 fps
     for r, k in zip(train_set.rotations, train_set.known):
         assert r.shape[1:] == (22, 4) and np.allclose(np.linalg.norm(r, axis=-1), 1, atol=1e-4)
-        assert 18 <= k.sum() < 22  # none of the rigs has LaFAN1's toes and all its spine joints
+        assert 18 <= k.sum() < 22  # every rig lacks some of LaFAN1's joints (toes, spine joints)
     sampler = WindowSampler(train_set, seed=0, interpolation="cubic")
     batch = sampler.sample(4, sparse_layout(10, 3))
     assert batch.joints is not None and not batch.joints.all()

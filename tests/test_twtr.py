@@ -596,22 +596,24 @@ def test_twtr_beats_slerp_on_characters_it_never_saw(file, every, bound):
     assert twtr.checks["foot_sliding"] <= slerp.checks["foot_sliding"]
 
 
-def test_training_mixes_the_varied_motion_pack_in_its_shares(lafan_small, tmp_path, monkeypatch):
-    """Issue #23: the pack's takes join the training clips, each group drawn in its share, the joints
-    a rig lacks masked out of the loss; the shares are recorded with the checkpoint."""
+def test_training_mixes_the_varied_and_studios_packs_in_their_shares(lafan_small, tmp_path, monkeypatch):
+    """Issues #23 and #45: the packs' clips join the training clips, each group drawn in its share,
+    the joints a rig lacks masked out of the loss; the shares are recorded with the checkpoint."""
     from tweenkit.tasks.train import TrainConfig, train
 
-    pack = SHARED / "data" / "varied-motion.zip"
-    if not pack.exists():
-        pytest.skip("the varied-motion pack is not in ../shared")
+    pack, studios = SHARED / "data" / "varied-motion.zip", SHARED / "data" / "studios-dev.zip"
+    if not pack.exists() or not studios.exists():
+        pytest.skip("the varied-motion or studios-dev pack is not in ../shared")
     monkeypatch.setenv("TWEENKIT_CACHE", str(lafan_small.parent / "cache"))
-    shares = "[sources]\nmain = 0.5\nidle = 0.15\nsalsa = 0.1\nmartial = 0.1\nindian = 0.05\ndeepmimic = 0.1\n"
-    (tmp_path / "mixed.toml").write_text(TINY_TOML.replace("steps = 1", f'steps = 2\nvaried = "{pack}"') + shares)
+    shares = "[sources]\nmain = 0.4\nidle = 0.15\nsalsa = 0.1\nmartial = 0.1\nindian = 0.05\ndeepmimic = 0.1\nstudios = 0.1\n"
+    packs = f'steps = 2\nvaried = "{pack}"\nstudios = "{studios}"'
+    (tmp_path / "mixed.toml").write_text(TINY_TOML.replace("steps = 1", packs) + shares)
     cfg = TrainConfig.from_file(tmp_path / "mixed.toml")
     last = train(lafan_small, None, tmp_path / "run", cfg, workers=1)
     assert last["step"] == 2 and np.isfinite(last["loss"])
     info = json.loads((tmp_path / "run" / "config.json").read_text())
     assert info["config"]["sources"]["idle"] == 0.15 and info["config"]["train"]["varied"] == str(pack)
+    assert info["config"]["sources"]["studios"] == 0.1 and info["config"]["train"]["studios"] == str(studios)
 
 
 def test_the_self_check_of_a_key_only_file_leaves_out_every_other_key(bandai_clips):
